@@ -1,0 +1,13 @@
+"""The Typer application and the registration of every sub-command module."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="aeroio", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    help="Learned aerodynamics-inspired inertial odometry for quadrotors.",
+)
+
+# Importing the modules registers their commands on `app`; they import heavy code lazily.
+from aeroio.cli import logs as _logs  # noqa: E402,F401

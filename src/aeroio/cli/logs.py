@@ -1,0 +1,90 @@
+"""``aeroio inspect`` and ``aeroio convert``: look at a flight log, write the native format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from aeroio.cli.app import app
+
+FormatOpt = Annotated[str | None, typer.Option("--format", "-f",
+                      help="Reader to use (default: detected from the file).")]
+MappingOpt = Annotated[Path | None, typer.Option("--mapping",
+                       help="TOML column mapping for the generic CSV reader.")]
+MaxGapOpt = Annotated[float, typer.Option("--max-imu-gap", help="Longest allowed IMU gap, s.")]
+RotorGapOpt = Annotated[float, typer.Option(
+    "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s.")]
+
+
+def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float, rotor_gap: float):  # noqa: ANN201
+    from aeroio.log.clean import GapPolicy
+    from aeroio.readers import read_log
+
+    return read_log(path, fmt, mapping=mapping, policy=GapPolicy(imu=imu_gap, rotors=rotor_gap))
+
+
+def summary(log) -> list[str]:  # noqa: ANN001 - FlightLog
+    """Lines describing a log: span, rates, speeds, rotor range, checks, gaps, repairs."""
+    import numpy as np
+
+    from aeroio.log.checks import check_conventions
+
+    lines = [f"{log.name}  (source {log.source}, platform {log.platform.name}"
+             + (f", {log.platform.mass} kg" if log.platform.mass else "") + ")",
+             f"  common span     {log.duration:.2f} s  [{log.t0:.3f}, {log.t1:.3f}]"]
+    for name, s in log.streams().items():
+        dt = np.diff(s.t)
+        lines.append(f"  {name:<6} rate     {1 / np.median(dt):7.1f} Hz  ({s.t.size} samples, "
+                     f"longest gap {dt.max() * 1e3:.1f} ms)")
+    if log.gt is not None:
+        speed = np.linalg.norm(log.gt.v, axis=1)
+        lines.append(f"  speed           {speed.min():.2f} .. {speed.max():.2f} m/s")
+    if log.rotors is not None:
+        r = log.rotors.speed
+        kind = " (collective: equal per-motor equivalent)" if log.rotors.collective else ""
+        lines.append(f"  rotor speed     {r.min():.0f} .. {r.max():.0f} rad/s, "
+                     f"{log.rotors.n_motors} motors{kind}")
+    rep = check_conventions(log)
+    f = rep.hover_force
+    lines.append(f"  hover force     ({f[0]:+.2f}, {f[1]:+.2f}, {f[2]:+.2f}) m/s² body over "
+                 f"{rep.hover_samples} samples")
+    if rep.accel_correlation is not None:
+        c = rep.accel_correlation
+        lines.append(f"  GT/IMU accel    correlation x {c[0]:.3f}  y {c[1]:.3f}  z {c[2]:.3f}")
+    lines.append("  checks          " + ("pass" if rep.passed else "FAIL"))
+    lines += [f"    - {p}" for p in rep.problems()]
+    lines += [f"  conversion      {c}" for c in log.conversions]
+    lines += [f"  repair          {r}" for r in log.repairs] or ["  repairs         none"]
+    return lines
+
+
+@app.command()
+def inspect(
+    log: Annotated[Path, typer.Argument(help="Flight log (file or folder).")],
+    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxGapOpt = 0.05,
+    max_rotor_gap: RotorGapOpt = 0.25,
+) -> None:
+    """Print duration, rates, speed and rotor-speed ranges, the convention checks, gaps and
+    repairs of a flight log."""
+    typer.echo("\n".join(summary(load(log, fmt, mapping, max_imu_gap, max_rotor_gap))))
+
+
+@app.command()
+def convert(
+    log: Annotated[Path, typer.Argument(help="Flight log (file or folder).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Native HDF5 file to write.")],
+    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxGapOpt = 0.05,
+    max_rotor_gap: RotorGapOpt = 0.25,
+) -> None:
+    """Convert any supported log to aeroio's native HDF5 format."""
+    from aeroio.log.native import write_native
+
+    flight = load(log, fmt, mapping, max_imu_gap, max_rotor_gap)
+    if output.resolve() == log.resolve():
+        from aeroio.errors import LogError
+
+        raise LogError("output would overwrite the input", file=str(output))
+    write_native(flight, output)
+    typer.echo(f"wrote {output} ({flight.duration:.1f} s, {flight.source})")

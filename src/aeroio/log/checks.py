@@ -1,0 +1,90 @@
+"""Checks that prove a log follows aeroio's conventions (see :mod:`aeroio.log.types`).
+
+A reader that gets a sign, a frame or a unit wrong fails at least one of them:
+
+1. near hover the body-frame specific force is ≈ +9.81 m/s² on z;
+2. the ground-truth world acceleration (finite differences of GT velocity, low-passed) agrees with
+   R·a_imu + g, correlation per axis (gravity g = (0, 0, -9.81));
+3. rotor speeds lie in a plausible range (rad/s) for a quadrotor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial.transform import Rotation
+
+from aeroio.log.resample import resample
+from aeroio.log.types import GRAVITY, FlightLog
+
+HOVER_TOL = 0.5
+"""m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
+MIN_CORRELATION = 0.9
+"""Minimum per-axis correlation between GT and IMU-derived world acceleration."""
+ROTOR_RANGE = (50.0, 6000.0)
+"""rad/s: plausible rotor-speed range for quadrotors from micro to 5-inch racers."""
+
+
+@dataclass(frozen=True)
+class ConventionReport:
+    """Results of the convention checks on one log."""
+
+    hover_force: np.ndarray
+    """(3,) m/s², mean body specific force over the near-hover samples."""
+    hover_samples: int
+    accel_correlation: np.ndarray | None
+    """(3,) per-axis correlation of GT vs IMU world acceleration, None without ground truth."""
+    rotor_percentiles: tuple[float, float] | None
+    """(1st, 99th) percentile of rotor speed, rad/s; None without rotor telemetry."""
+
+    def problems(self) -> list[str]:
+        """Human-readable failures; empty when every check passes."""
+        out = []
+        if abs(self.hover_force[2] - 9.81) > HOVER_TOL:
+            out.append(f"near-hover specific force on body z is {self.hover_force[2]:+.2f} m/s², "
+                       "expected +9.81 (is the IMU z axis pointing down?)")
+        if self.accel_correlation is not None:
+            for axis, c in zip("xyz", self.accel_correlation, strict=True):
+                if not c > MIN_CORRELATION:
+                    out.append(f"GT and IMU world acceleration disagree on {axis} "
+                               f"(correlation {c:.2f} < {MIN_CORRELATION}): frame or sign error")
+        if self.rotor_percentiles is not None:
+            lo, hi = self.rotor_percentiles
+            if lo < ROTOR_RANGE[0] or hi > ROTOR_RANGE[1]:
+                out.append(f"rotor speeds {lo:.0f}..{hi:.0f} rad/s outside the plausible "
+                           f"{ROTOR_RANGE[0]:.0f}..{ROTOR_RANGE[1]:.0f} (RPM or krpm units?)")
+        return out
+
+    @property
+    def passed(self) -> bool:
+        return not self.problems()
+
+
+def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
+    sos = butter(2, cutoff, fs=rate, output="sos")
+    return sosfiltfilt(sos, x, axis=0)
+
+
+def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) -> ConventionReport:
+    """Run the three checks. ``rate`` Hz is the working grid, ``cutoff`` Hz the low-pass applied to
+    both accelerations before correlating them."""
+    u = resample(log, rate)
+    acc, gyr = u.imu.acc, u.imu.gyr
+    if u.gt is not None:
+        a_gt = np.gradient(u.gt.v, u.imu.t, axis=0)
+        calm = (np.linalg.norm(a_gt, axis=1) < 1.0) & (np.linalg.norm(gyr, axis=1) < 0.5)
+        if calm.sum() < 50:
+            calm = np.linalg.norm(a_gt, axis=1) <= np.quantile(np.linalg.norm(a_gt, axis=1), 0.05)
+        a_imu = Rotation.from_quat(u.gt.q).apply(acc) + GRAVITY
+        fa, fb = _lowpass(a_gt, rate, cutoff), _lowpass(a_imu, rate, cutoff)
+        corr = np.array([np.corrcoef(fa[:, j], fb[:, j])[0, 1] for j in range(3)])
+    else:
+        score = np.linalg.norm(gyr, axis=1) + np.abs(np.linalg.norm(acc, axis=1) - 9.81)
+        calm = score <= np.quantile(score, 0.05)
+        corr = None
+    rotor = None
+    if u.rotors is not None:
+        rotor = (float(np.percentile(u.rotors.speed, 1)), float(np.percentile(u.rotors.speed, 99)))
+    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, rotor)

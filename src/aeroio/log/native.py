@@ -1,0 +1,111 @@
+"""aeroio's native on-disk format: one HDF5 file per flight (h5py), lossless round trip.
+
+Layout (schema version 1)::
+
+    /                 attrs: format="aeroio-flightlog", schema_version, name, source, origin,
+                             platform (JSON), conversions (JSON), repairs (JSON),
+                             rotor_time_offset, R_body_imu (3,3), lever_arm (3,)
+    /imu/t, acc, gyr
+    /rotors/t, speed  attrs: collective          (optional)
+    /gt/t, p, q, v    q in x,y,z,w order         (optional)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from aeroio.errors import LogError
+from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
+
+FORMAT = "aeroio-flightlog"
+SCHEMA_VERSION = 1
+_STREAMS = {"imu": (Imu, ("t", "acc", "gyr")), "rotors": (Rotors, ("t", "speed")),
+            "gt": (GroundTruth, ("t", "p", "q", "v"))}
+
+
+def write_native(log: FlightLog, path: str | Path) -> Path:
+    """Write ``log`` to ``path`` (HDF5). The file is written to a temporary name and moved into
+    place, so an existing file is never left half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        a = f.attrs
+        a["format"] = FORMAT
+        a["schema_version"] = SCHEMA_VERSION
+        a["name"], a["source"], a["origin"] = log.name, log.source, log.origin
+        a["platform"] = json.dumps(
+            {"name": log.platform.name, "mass": log.platform.mass,
+             "n_motors": log.platform.n_motors})
+        a["conversions"] = json.dumps(list(log.conversions))
+        a["repairs"] = json.dumps(list(log.repairs))
+        a["rotor_time_offset"] = log.rotor_time_offset
+        a["R_body_imu"] = log.R_body_imu
+        a["lever_arm"] = log.lever_arm
+        for name, stream in log.streams().items():
+            g = f.create_group(name)
+            for key in _STREAMS[name][1]:
+                g.create_dataset(key, data=getattr(stream, key))
+            if name == "rotors":
+                g.attrs["collective"] = bool(stream.collective)
+    tmp.replace(path)
+    return path
+
+
+def is_native(path: str | Path) -> bool:
+    """True when ``path`` is an HDF5 file in aeroio's native format."""
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("format") == FORMAT
+    except (OSError, ValueError):
+        return False
+
+
+def read_native(path: str | Path) -> FlightLog:
+    """Read a native file written by :func:`write_native`."""
+    file = str(path)
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise LogError("file not found", file=file) from None
+    except OSError as e:
+        raise LogError(f"not a readable HDF5 file (truncated or wrong format): {e}",
+                       file=file) from None
+    with f:
+        if f.attrs.get("format") != FORMAT:
+            raise LogError("not an aeroio flight log (missing format attribute)", file=file)
+        version = int(f.attrs.get("schema_version", -1))
+        if version != SCHEMA_VERSION:
+            raise LogError(f"schema version {version} is not supported (this aeroio reads "
+                           f"{SCHEMA_VERSION})", file=file)
+        streams = {}
+        for name, (cls, keys) in _STREAMS.items():
+            if name not in f:
+                if name == "imu":
+                    raise LogError("missing group", file=file, stream="imu")
+                continue
+            g = f[name]
+            missing = [k for k in keys if k not in g]
+            if missing:
+                raise LogError(f"missing dataset {missing[0]!r}", file=file, stream=name)
+            try:
+                arrays = {k: np.asarray(g[k][()]) for k in keys}
+            except OSError as e:
+                raise LogError(f"unreadable data (truncated file?): {e}", file=file,
+                               stream=name) from None
+            if name == "rotors":
+                arrays["collective"] = bool(g.attrs.get("collective", False))
+            streams[name] = cls(**arrays)
+        a = f.attrs
+        platform = json.loads(a["platform"])
+        return FlightLog(
+            name=str(a["name"]), source=str(a["source"]), origin=file,
+            platform=Platform(**platform), rotor_time_offset=float(a["rotor_time_offset"]),
+            R_body_imu=np.asarray(a["R_body_imu"]), lever_arm=np.asarray(a["lever_arm"]),
+            conversions=tuple(json.loads(a["conversions"])),
+            repairs=tuple(json.loads(a["repairs"])), **streams,
+        )

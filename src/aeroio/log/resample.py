@@ -1,0 +1,51 @@
+"""Resampling a :class:`FlightLog` onto one uniform time grid: linear interpolation for vectors,
+slerp for attitude, the grid clipped to the span where all streams exist."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.errors import LogError
+from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
+
+
+def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
+    """Grid ``t0 + k / rate`` for all k with the value ≤ ``t1`` (s)."""
+    n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
+    return t0 + np.arange(n) / rate
+
+
+def interp_vectors(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Linear interpolation of (N, k) samples ``x`` at times ``t`` onto ``t_new`` (M,) → (M, k)."""
+    return np.stack([np.interp(t_new, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Slerp of (N, 4) x,y,z,w quaternions onto ``t_new`` (M,) → (M, 4) x,y,z,w."""
+    return Slerp(t, Rotation.from_quat(q))(t_new).as_quat()
+
+
+def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
+    """``log`` on a uniform grid at ``rate`` Hz over the span every stream covers.
+
+    All streams of the result share one timestamp array (s). Rotor speeds are interpolated
+    linearly, which also bridges short telemetry gaps (recorded by the reader)."""
+    if rate <= 0:
+        raise LogError(f"resampling rate must be positive, got {rate}", file=log.origin)
+    if log.duration <= 0:
+        raise LogError("streams do not overlap in time", file=log.origin)
+    t = uniform_grid(log.t0, log.t1, rate)
+    if t.size < 2:
+        raise LogError(f"common span of {log.duration:.3f} s is too short for {rate} Hz",
+                       file=log.origin)
+    imu = Imu(t, interp_vectors(t, log.imu.t, log.imu.acc), interp_vectors(t, log.imu.t, log.imu.gyr))
+    rotors = None
+    if log.rotors is not None:
+        rotors = Rotors(t, interp_vectors(t, log.rotors.t, log.rotors.speed), log.rotors.collective)
+    gt = None
+    if log.gt is not None:
+        g = log.gt
+        gt = GroundTruth(t, interp_vectors(t, g.t, g.p), slerp_quaternions(t, g.t, g.q),
+                         interp_vectors(t, g.t, g.v))
+    return log.replace(imu=imu, rotors=rotors, gt=gt)

@@ -1,0 +1,238 @@
+"""The canonical flight-log type. Every reader produces a :class:`FlightLog`; every later stage
+(simulator output included) consumes one.
+
+Conventions (enforced on construction, see :meth:`FlightLog.__post_init__`):
+
+* time: seconds, float64, strictly increasing within each stream; all streams on one clock (the
+  IMU's). Each stream keeps its own timestamps (rates differ: DIDO IMU ~410 Hz with rotor ~100 Hz,
+  NeuroBEM 400 Hz, Blackbird 100 Hz).
+* world frame ``W``: z up, gravity ``(0, 0, -9.81)`` m/s².
+* body frame ``B``: forward-left-up (FLU), origin at the centre of mass.
+* accelerometer: specific force in ``B``, m/s² (about +9.81 on z at hover); gyroscope: rad/s in
+  ``B``. Readers rotate the IMU frame into ``B`` (``R_body_imu``) before constructing the log.
+* rotor speeds: rad/s, one column per motor. ``Rotors.collective`` is True when the source only
+  measured a collective quantity (Blackbird's thrust ∝ Σωᵢ²): every column then holds the
+  equivalent equal per-motor speed sqrt(mean ωᵢ²), which preserves Σωᵢ².
+* ground truth (optional): position in ``W`` (m), attitude quaternion body→world in order
+  **(x, y, z, w)** (scipy's order), velocity in ``W`` (m/s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aeroio.errors import LogError
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+"""Gravity in the world frame, m/s² (z up)."""
+
+QUAT_ORDER = "xyzw"
+"""Order of quaternion components everywhere in aeroio (scipy.spatial.transform.Rotation)."""
+
+_QUAT_NORM_TOL = 1e-2
+"""Quaternions further than this from unit norm are rejected; closer ones are normalised."""
+
+
+def _as_f64(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(x, dtype=np.float64))
+
+
+@dataclass(frozen=True, eq=False)
+class Imu:
+    """IMU stream. ``t`` (N,) s; ``acc`` (N, 3) m/s² specific force, body FLU; ``gyr`` (N, 3) rad/s,
+    body FLU."""
+
+    t: np.ndarray
+    acc: np.ndarray
+    gyr: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("t", "acc", "gyr"):
+            object.__setattr__(self, name, _as_f64(getattr(self, name)))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"acc": self.acc, "gyr": self.gyr}
+
+
+@dataclass(frozen=True, eq=False)
+class Rotors:
+    """Rotor-speed telemetry. ``t`` (M,) s; ``speed`` (M, n_motors) rad/s.
+
+    ``collective``: the source measured only a collective quantity; columns then all hold the
+    equal per-motor speed sqrt(mean ωᵢ²) rad/s."""
+
+    t: np.ndarray
+    speed: np.ndarray
+    collective: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", _as_f64(self.t))
+        object.__setattr__(self, "speed", _as_f64(self.speed))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"speed": self.speed}
+
+    @property
+    def n_motors(self) -> int:
+        return int(self.speed.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """Ground truth. ``t`` (K,) s; ``p`` (K, 3) m, world; ``q`` (K, 4) body→world quaternion
+    (x, y, z, w); ``v`` (K, 3) m/s, world."""
+
+    t: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("t", "p", "q", "v"):
+            object.__setattr__(self, name, _as_f64(getattr(self, name)))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"p": self.p, "q": self.q, "v": self.v}
+
+
+@dataclass(frozen=True)
+class Platform:
+    """The vehicle. ``mass`` kg and ``n_motors`` where the source states them."""
+
+    name: str = "unknown"
+    mass: float | None = None
+    n_motors: int | None = None
+
+
+_WIDTH = {"acc": 3, "gyr": 3, "p": 3, "q": 4, "v": 3}
+
+
+def check_stream(stream: str, t: np.ndarray, fields: dict[str, np.ndarray], file: str) -> None:
+    """Raise :class:`LogError` unless ``t`` is a finite, strictly increasing (N,) array and every
+    field is a finite (N, width) array."""
+    if t.ndim != 1 or t.size < 2:
+        raise LogError(f"time must be a 1-D array of at least 2 samples, got shape {t.shape}",
+                       file=file, stream=f"{stream}.t")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise LogError("non-finite timestamp", file=file, stream=f"{stream}.t", index=int(bad[0]))
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        kind = "duplicated" if dt[bad[0]] == 0 else "non-monotonic (goes back in time)"
+        raise LogError(f"{kind} timestamp {t[bad[0] + 1]:.6f} s after {t[bad[0]]:.6f} s",
+                       file=file, stream=f"{stream}.t", index=int(bad[0] + 1))
+    for name, x in fields.items():
+        width = _WIDTH.get(name)
+        if x.ndim != 2 or x.shape[0] != t.size or (width is not None and x.shape[1] != width):
+            want = f"({t.size}, {width if width is not None else 'n'})"
+            raise LogError(f"wrong shape {x.shape}, expected {want}", file=file,
+                           stream=f"{stream}.{name}")
+        bad_rows = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
+        if bad_rows.size:
+            raise LogError("non-finite value", file=file, stream=f"{stream}.{name}",
+                           index=int(bad_rows[0]))
+
+
+@dataclass(frozen=True, eq=False)
+class FlightLog:
+    """One flight in aeroio's conventions (see the module docstring).
+
+    Attributes:
+        name: sequence name.
+        imu: IMU stream (required).
+        rotors: rotor-speed telemetry, or None when the source has none.
+        gt: ground truth, or None.
+        source: reader that produced the log ("dido", "blackbird", "neurobem", "sim", ...).
+        origin: file or folder it was read from ("<memory>" otherwise); errors name it.
+        platform: vehicle description.
+        R_body_imu: (3, 3) rotation IMU→body already applied to the IMU stream by the reader.
+        lever_arm: (3,) m, IMU position in the body frame (informational; not compensated).
+        rotor_time_offset: s, offset the reader added to rotor timestamps to put them on the IMU
+            clock.
+        conversions: every unit or frame conversion the reader applied, in words.
+        repairs: every repair applied to the data (dropped duplicates, bridged gaps), in words.
+    """
+
+    name: str
+    imu: Imu
+    rotors: Rotors | None = None
+    gt: GroundTruth | None = None
+    source: str = "unknown"
+    origin: str = "<memory>"
+    platform: Platform = field(default_factory=Platform)
+    R_body_imu: np.ndarray = field(default_factory=lambda: np.eye(3))
+    lever_arm: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotor_time_offset: float = 0.0
+    conversions: tuple[str, ...] = ()
+    repairs: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "R_body_imu", _as_f64(self.R_body_imu))
+        object.__setattr__(self, "lever_arm", _as_f64(self.lever_arm))
+        object.__setattr__(self, "conversions", tuple(self.conversions))
+        object.__setattr__(self, "repairs", tuple(self.repairs))
+        for stream, s in self.streams().items():
+            check_stream(stream, s.t, s.fields(), self.origin)
+        if self.gt is not None:
+            norm = np.linalg.norm(self.gt.q, axis=1)
+            bad = np.flatnonzero(np.abs(norm - 1.0) > _QUAT_NORM_TOL)
+            if bad.size:
+                raise LogError(f"quaternion norm {norm[bad[0]]:.4f} is not 1 (order x,y,z,w)",
+                               file=self.origin, stream="gt.q", index=int(bad[0]))
+            object.__setattr__(self.gt, "q", self.gt.q / norm[:, None])
+        if self.rotors is not None:
+            neg = np.flatnonzero(np.any(self.rotors.speed < 0, axis=1))
+            if neg.size:
+                raise LogError("negative rotor speed (expected rad/s magnitudes)",
+                               file=self.origin, stream="rotors.speed", index=int(neg[0]))
+        if self.R_body_imu.shape != (3, 3) or not np.allclose(
+            self.R_body_imu @ self.R_body_imu.T, np.eye(3), atol=1e-6
+        ):
+            raise LogError("R_body_imu is not a rotation matrix", file=self.origin,
+                           stream="R_body_imu")
+
+    def streams(self) -> dict[str, Imu | Rotors | GroundTruth]:
+        """The streams that are present, by name ("imu", "rotors", "gt")."""
+        out: dict[str, Imu | Rotors | GroundTruth] = {"imu": self.imu}
+        if self.rotors is not None:
+            out["rotors"] = self.rotors
+        if self.gt is not None:
+            out["gt"] = self.gt
+        return out
+
+    @property
+    def t0(self) -> float:
+        """Start of the span covered by every stream, s."""
+        return max(float(s.t[0]) for s in self.streams().values())
+
+    @property
+    def t1(self) -> float:
+        """End of the span covered by every stream, s."""
+        return min(float(s.t[-1]) for s in self.streams().values())
+
+    @property
+    def duration(self) -> float:
+        """Length of the common span, s."""
+        return self.t1 - self.t0
+
+    def replace(self, **changes: object) -> FlightLog:
+        """A copy with some attributes changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def crop(self, t_start: float, t_end: float) -> FlightLog:
+        """The part of the log with ``t_start <= t <= t_end`` in every stream."""
+
+        def cut(s):  # noqa: ANN001, ANN202 - any stream dataclass
+            keep = (s.t >= t_start) & (s.t <= t_end)
+            kw = {k: getattr(s, k)[keep] for k in ("t", *s.fields())}
+            return dataclasses.replace(s, **kw)
+
+        return self.replace(
+            imu=cut(self.imu),
+            rotors=None if self.rotors is None else cut(self.rotors),
+            gt=None if self.gt is None else cut(self.gt),
+        )

@@ -1,0 +1,105 @@
+"""Readers: third-party flight-log formats → :class:`aeroio.log.types.FlightLog`.
+
+:func:`read_log` detects the format from the path and the file's content; ``fmt`` forces one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from aeroio.errors import LogError
+from aeroio.log.clean import GapPolicy
+from aeroio.log.types import FlightLog
+
+FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "csv")
+
+
+def _hdf5_keys(path: Path) -> set[str] | None:
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return set(f.keys()) | ({"__native__"} if f.attrs.get("format") ==
+                                    "aeroio-flightlog" else set())
+    except OSError:
+        return None
+
+
+def detect_format(path: str | Path) -> str:
+    """Name of the reader for ``path`` (one of :data:`FORMATS`), from its name and content."""
+    path = Path(path)
+    if not path.exists():
+        raise LogError("file not found", file=str(path))
+    if path.is_dir():
+        if (path / "metadata.yaml").exists() or any(path.glob("*.mcap")):
+            return "rosbag"
+        if (path / "data.hdf5").exists():
+            path = path / "data.hdf5"
+        else:
+            raise LogError("folder holds no known flight log (data.hdf5 or a ROS 2 bag)",
+                           file=str(path))
+    suffix = path.suffix.lower()
+    if suffix in (".bag", ".mcap", ".db3"):
+        return "rosbag"
+    if suffix == ".mat":
+        return "neurobem-mat"
+    if suffix == ".csv":
+        head = path.open(errors="replace").readline()
+        if "mot 1" in head and "quat w" in head:
+            return "neurobem-csv"
+        return "csv"
+    if suffix in (".h5", ".hdf5", ".hdf"):
+        keys = _hdf5_keys(path)
+        if keys is None:
+            raise LogError("not a readable HDF5 file (truncated or wrong format)", file=str(path))
+        if "__native__" in keys:
+            return "native"
+        if "meas_rpm" in keys:
+            return "dido"
+        if "thrust" in keys and "accel_calib" in keys:
+            return "blackbird"
+        raise LogError(f"HDF5 file of unknown layout (fields: {', '.join(sorted(keys))})",
+                       file=str(path))
+    raise LogError(f"unknown file type {suffix!r}; pass --format (one of {', '.join(FORMATS)})",
+                   file=str(path))
+
+
+def _reader(fmt: str) -> Callable[..., FlightLog]:
+    if fmt == "native":
+        from aeroio.log.native import read_native
+
+        return lambda p, policy=None: read_native(p)
+    if fmt == "dido":
+        from aeroio.readers.dido import read_dido as r
+    elif fmt == "blackbird":
+        from aeroio.readers.blackbird import read_blackbird as r
+    elif fmt == "neurobem-mat":
+        from aeroio.readers.neurobem import read_neurobem_mat as r
+    elif fmt == "neurobem-csv":
+        from aeroio.readers.neurobem import read_neurobem_csv as r
+    elif fmt == "rosbag":
+        from aeroio.readers.rosbag import read_rosbag as r
+    else:
+        raise LogError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
+    return r
+
+
+def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | None = None,
+             policy: GapPolicy | None = None) -> FlightLog:
+    """Read any supported flight log into a checked :class:`FlightLog`.
+
+    ``mapping`` (TOML) is required for the generic CSV reader (see :mod:`aeroio.readers.csvmap`).
+    """
+    fmt = fmt or ("csv" if mapping is not None else detect_format(path))
+    if fmt == "csv":
+        if mapping is None:
+            raise LogError("generic CSV needs a column mapping (--mapping FILE.toml)",
+                           file=str(path))
+        from aeroio.readers.csvmap import read_csv_mapped
+
+        return read_csv_mapped(path, mapping, policy)
+    return _reader(fmt)(path, policy=policy)
+
+
+__all__ = ["FORMATS", "detect_format", "read_log"]

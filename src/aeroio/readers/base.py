@@ -1,0 +1,72 @@
+"""What every reader shares: turning arrays in aeroio's conventions into a checked FlightLog."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from aeroio.errors import LogError
+from aeroio.log.clean import GapPolicy, prepare
+from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
+
+RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+"""Multiply revolutions per minute by this to get rad/s."""
+
+
+def build_log(
+    *,
+    file: str,
+    name: str,
+    source: str,
+    imu: tuple[np.ndarray, np.ndarray, np.ndarray],
+    rotors: tuple[np.ndarray, np.ndarray] | None = None,
+    collective: bool = False,
+    gt: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    platform: Platform | None = None,
+    conversions: Sequence[str] = (),
+    policy: GapPolicy | None = None,
+    **extra: object,
+) -> FlightLog:
+    """Apply the standard repairs and gap checks to each stream, then construct and validate the
+    log. Arrays must already be in aeroio's units and frames:
+
+    imu: (t (N,) s, acc (N,3) m/s² body FLU, gyr (N,3) rad/s body FLU);
+    rotors: (t (M,) s, speed (M,n) rad/s); gt: (t (K,) s, p (K,3) m world, q (K,4) xyzw, v (K,3)
+    m/s world)."""
+    policy = policy or GapPolicy()
+    repairs: list[str] = []
+
+    def stream(label: str, t: np.ndarray, **fields: np.ndarray) -> dict[str, np.ndarray]:
+        t2, f2, notes = prepare(label, np.asarray(t, dtype=np.float64),
+                                {k: np.asarray(v, dtype=np.float64) for k, v in fields.items()},
+                                file, policy)
+        repairs.extend(notes)
+        return {"t": t2, **f2}
+
+    imu_s = Imu(**stream("imu", imu[0], acc=imu[1], gyr=imu[2]))
+    rot_s = None
+    if rotors is not None:
+        rot_s = Rotors(**stream("rotors", rotors[0], speed=rotors[1]), collective=collective)
+    gt_s = None
+    if gt is not None:
+        gt_s = GroundTruth(**stream("gt", gt[0], p=gt[1], q=gt[2], v=gt[3]))
+    return FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
+                     platform=platform or Platform(), conversions=tuple(conversions),
+                     repairs=tuple(repairs), **extra)
+
+
+def require(cond: bool, problem: str, *, file: str, stream: str | None = None) -> None:
+    """Raise a :class:`LogError` with ``problem`` unless ``cond``."""
+    if not cond:
+        raise LogError(problem, file=file, stream=stream)
+
+
+def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | None = None,
+                 last: bool = False) -> np.ndarray:
+    """Check that ``x`` is (n, ≥width) and return its first (or ``last``) ``width`` columns."""
+    x = np.asarray(x)
+    ok = x.ndim == 2 and x.shape[1] >= width and (n is None or x.shape[0] == n)
+    require(ok, f"wrong shape {x.shape}, expected ({n if n is not None else 'N'}, {width})",
+            file=file, stream=stream)
+    return x[:, -width:] if last else x[:, :width]

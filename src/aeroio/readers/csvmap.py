@@ -1,0 +1,173 @@
+"""Generic CSV reader for users' own logs, driven by a small TOML column-mapping file.
+
+Example mapping (every key but ``[time]`` and ``[imu]`` optional)::
+
+    [time]
+    column = "timestamp"
+    scale = 1e-9              # multiply to get seconds (here: nanoseconds in the file)
+
+    [imu]
+    acc = ["ax", "ay", "az"]
+    gyr = ["gx", "gy", "gz"]
+    acc_unit = "m/s^2"        # or "g"
+    gyr_unit = "rad/s"        # or "deg/s"
+    frame = "flu"             # or "frd" (x forward, y right, z down)
+
+    [rotors]
+    speed = ["m1", "m2", "m3", "m4"]
+    unit = "rpm"              # "rad/s", "rpm" or "krpm"
+    collective = false
+    time_offset = 0.0         # s, added to put rotor telemetry on the IMU clock
+
+    [gt]
+    p = ["px", "py", "pz"]
+    q = ["qw", "qx", "qy", "qz"]
+    q_order = "wxyz"          # or "xyzw"
+    v = ["vx", "vy", "vz"]    # optional: finite differences of p when absent
+    v_frame = "world"         # or "body"
+
+    [platform]
+    name = "my quad"
+    mass = 0.8
+
+Streams at different rates may share one file: each stream takes the rows in which all its columns
+are filled; a row with only some of a stream's columns is an error.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import LogError
+from aeroio.log.clean import GapPolicy
+from aeroio.log.types import FlightLog, Platform
+from aeroio.readers.base import RPM_TO_RAD_S, build_log
+
+ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665}
+GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
+ROTOR_UNITS = {"rad/s": 1.0, "rpm": RPM_TO_RAD_S, "krpm": 1e3 * RPM_TO_RAD_S}
+FRAMES = {"flu": np.eye(3), "frd": np.diag([1.0, -1.0, -1.0])}
+
+
+def load_mapping(path: str | Path) -> dict:
+    """Parse and sanity-check a TOML mapping file."""
+    file = str(path)
+    try:
+        m = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise LogError("mapping file not found", file=file) from None
+    except tomllib.TOMLDecodeError as e:
+        raise LogError(f"malformed TOML: {e}", file=file) from None
+    for section, keys in (("time", ("column",)), ("imu", ("acc", "gyr"))):
+        for k in keys:
+            if k not in m.get(section, {}):
+                raise LogError(f"missing key {k!r}", file=file, stream=f"[{section}]")
+    return m
+
+
+def _choose(table: dict, key: str, options: dict, default: str, file: str, section: str):  # noqa: ANN202
+    value = str(table.get(key, default)).lower()
+    if value not in options:
+        raise LogError(f"unknown {key} {value!r} (choose from {', '.join(options)})", file=file,
+                       stream=f"[{section}]")
+    return options[value]
+
+
+def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
+                    policy: GapPolicy | None = None) -> FlightLog:
+    """Read a CSV log according to ``mapping`` (a TOML file path or its parsed dict)."""
+    import pandas as pd
+
+    path = Path(path)
+    file = str(path)
+    mfile = str(mapping) if not isinstance(mapping, dict) else "<mapping>"
+    m = mapping if isinstance(mapping, dict) else load_mapping(mapping)
+    if not path.exists():
+        raise LogError("file not found", file=file)
+    try:
+        df = pd.read_csv(path, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+        raise LogError(f"malformed CSV: {e}", file=file) from None
+    df.columns = [str(c).strip() for c in df.columns]
+
+    def block(section: str, key: str, width: int) -> tuple[np.ndarray, np.ndarray]:
+        cols = list(m[section][key])
+        if len(cols) != width:
+            raise LogError(f"{key} needs {width} columns, got {len(cols)}", file=mfile,
+                           stream=f"[{section}]")
+        missing = [c for c in cols if c not in df.columns]
+        if missing:
+            raise LogError(f"missing column {missing[0]!r} (mapped as {section}.{key})",
+                           file=file)
+        try:
+            x = df[cols].to_numpy(dtype=np.float64)
+        except ValueError as e:
+            raise LogError(f"non-numeric value in {section}.{key}: {e}", file=file) from None
+        filled = ~np.isnan(x)
+        partial = np.flatnonzero(filled.any(axis=1) & ~filled.all(axis=1))
+        if partial.size:
+            raise LogError(f"row has only some of the columns {cols}", file=file,
+                           stream=f"{section}.{key}", index=int(partial[0]))
+        return x, filled.all(axis=1)
+
+    tcol = m["time"]["column"]
+    if tcol not in df.columns:
+        raise LogError(f"missing time column {tcol!r}", file=file)
+    t_all = df[tcol].to_numpy(dtype=np.float64) * float(m["time"].get("scale", 1.0))
+    imu_m = m["imu"]
+    R = _choose(imu_m, "frame", FRAMES, "flu", mfile, "imu")
+    acc, rows_a = block("imu", "acc", 3)
+    gyr, rows_g = block("imu", "gyr", 3)
+    rows = rows_a & rows_g
+    acc = acc[rows] * _choose(imu_m, "acc_unit", ACC_UNITS, "m/s^2", mfile, "imu") @ R.T
+    gyr = gyr[rows] * _choose(imu_m, "gyr_unit", GYR_UNITS, "rad/s", mfile, "imu") @ R.T
+    conversions = [f"CSV mapped by {mfile}; IMU frame {imu_m.get('frame', 'flu')} → body FLU"]
+    extra: dict[str, object] = {"R_body_imu": R}
+
+    rotors = None
+    collective = False
+    if "rotors" in m:
+        r = m["rotors"]
+        n = len(r.get("speed", []))
+        speed, rows_r = block("rotors", "speed", n)
+        offset = float(r.get("time_offset", 0.0))
+        rotors = (t_all[rows_r] + offset,
+                  speed[rows_r] * _choose(r, "unit", ROTOR_UNITS, "rad/s", mfile, "rotors"))
+        collective = bool(r.get("collective", False))
+        extra["rotor_time_offset"] = offset
+        conversions.append(f"rotor speed {r.get('unit', 'rad/s')} → rad/s")
+
+    gt = None
+    if "gt" in m:
+        g = m["gt"]
+        p, rows_p = block("gt", "p", 3)
+        q, rows_q = block("gt", "q", 4)
+        rows_gt = rows_p & rows_q
+        order = str(g.get("q_order", "xyzw")).lower()
+        if order not in ("xyzw", "wxyz"):
+            raise LogError(f"unknown q_order {order!r} (xyzw or wxyz)", file=mfile,
+                           stream="[gt]")
+        q = q[rows_gt][:, [1, 2, 3, 0]] if order == "wxyz" else q[rows_gt]
+        tg, p = t_all[rows_gt], p[rows_gt]
+        if "v" in g:
+            v, rows_v = block("gt", "v", 3)
+            v = v[rows_gt]
+            if str(g.get("v_frame", "world")).lower() == "body":
+                v = Rotation.from_quat(q).apply(v)
+                conversions.append("GT velocity body → world")
+        else:
+            v = np.gradient(p, tg, axis=0) if tg.size >= 2 else np.zeros_like(p)
+            conversions.append("GT velocity by central differences of position")
+        gt = (tg, p, q, v)
+    plat = m.get("platform", {})
+    return build_log(
+        file=file, name=path.stem, source="csv", imu=(t_all[rows], acc, gyr), rotors=rotors,
+        collective=collective, gt=gt, conversions=conversions, policy=policy,
+        platform=Platform(name=str(plat.get("name", "unknown")), mass=plat.get("mass"),
+                          n_motors=None if rotors is None else rotors[1].shape[1]),
+        **extra,
+    )
