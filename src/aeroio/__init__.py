@@ -16,7 +16,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
     __version__ = "0.0.0+local"
 
 from aeroio.errors import AeroioError, LogError
-from aeroio.log.types import GroundTruth, Imu, Platform, FlightLog, Rotors
+from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 
 __all__ = [
     "AeroioError",

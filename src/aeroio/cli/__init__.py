@@ -13,7 +13,7 @@ def main(argv: list[str] | None = None) -> int:
     from aeroio.errors import AeroioError
 
     try:
-        app(args=argv, standalone_mode=False)
+        app(args=argv, prog_name="aeroio")  # usage errors: Typer prints them and exits 2
     except AeroioError as e:
         print(f"aeroio: error: {e}", file=sys.stderr)
         return 2
@@ -23,17 +23,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("aeroio: interrupted", file=sys.stderr)
         return 130
-    except Exception as e:  # click's own usage errors
-        import click
-
-        if isinstance(e, click.exceptions.ClickException):
-            e.show()
-            return 2
-        if isinstance(e, click.exceptions.Exit):
-            return e.exit_code
-        if isinstance(e, click.exceptions.Abort):
-            return 130
-        raise
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     return 0
 
 

@@ -18,14 +18,14 @@ RotorGapOpt = Annotated[float, typer.Option(
     "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s.")]
 
 
-def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float, rotor_gap: float):  # noqa: ANN201
+def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float, rotor_gap: float):
     from aeroio.log.clean import GapPolicy
     from aeroio.readers import read_log
 
     return read_log(path, fmt, mapping=mapping, policy=GapPolicy(imu=imu_gap, rotors=rotor_gap))
 
 
-def summary(log) -> list[str]:  # noqa: ANN001 - FlightLog
+def summary(log) -> list[str]:
     """Lines describing a log: span, rates, speeds, rotor range, checks, gaps, repairs."""
     import numpy as np
 

@@ -23,6 +23,8 @@ HOVER_TOL = 0.5
 """m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
 MIN_CORRELATION = 0.9
 """Minimum per-axis correlation between GT and IMU-derived world acceleration."""
+MIN_EXCITATION = 0.1
+"""m/s²: below this GT acceleration std an axis is judged by its mean offset, not correlation."""
 ROTOR_RANGE = (50.0, 6000.0)
 """rad/s: plausible rotor-speed range for quadrotors from micro to 5-inch racers."""
 
@@ -35,7 +37,10 @@ class ConventionReport:
     """(3,) m/s², mean body specific force over the near-hover samples."""
     hover_samples: int
     accel_correlation: np.ndarray | None
-    """(3,) per-axis correlation of GT vs IMU world acceleration, None without ground truth."""
+    """(3,) per-axis correlation of GT vs IMU world acceleration, None without ground truth; NaN
+    on an axis the flight does not excite (GT std below :data:`MIN_EXCITATION`)."""
+    accel_offset: np.ndarray | None
+    """(3,) m/s², mean of IMU-derived minus GT world acceleration (bias plus any frame error)."""
     rotor_percentiles: tuple[float, float] | None
     """(1st, 99th) percentile of rotor speed, rad/s; None without rotor telemetry."""
 
@@ -46,8 +51,13 @@ class ConventionReport:
             out.append(f"near-hover specific force on body z is {self.hover_force[2]:+.2f} m/s², "
                        "expected +9.81 (is the IMU z axis pointing down?)")
         if self.accel_correlation is not None:
-            for axis, c in zip("xyz", self.accel_correlation, strict=True):
-                if not c > MIN_CORRELATION:
+            for axis, c, off in zip("xyz", self.accel_correlation, self.accel_offset,
+                                    strict=True):
+                if np.isnan(c):
+                    if abs(off) > HOVER_TOL:
+                        out.append(f"GT and IMU world acceleration differ by {off:+.2f} m/s² on "
+                                   f"{axis}: frame or sign error")
+                elif not c > MIN_CORRELATION:
                     out.append(f"GT and IMU world acceleration disagree on {axis} "
                                f"(correlation {c:.2f} < {MIN_CORRELATION}): frame or sign error")
         if self.rotor_percentiles is not None:
@@ -79,12 +89,14 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
             calm = np.linalg.norm(a_gt, axis=1) <= np.quantile(np.linalg.norm(a_gt, axis=1), 0.05)
         a_imu = Rotation.from_quat(u.gt.q).apply(acc) + GRAVITY
         fa, fb = _lowpass(a_gt, rate, cutoff), _lowpass(a_imu, rate, cutoff)
-        corr = np.array([np.corrcoef(fa[:, j], fb[:, j])[0, 1] for j in range(3)])
+        corr = np.array([np.corrcoef(fa[:, j], fb[:, j])[0, 1]
+                         if fa[:, j].std() >= MIN_EXCITATION else np.nan for j in range(3)])
+        offset = (fb - fa).mean(axis=0)
     else:
         score = np.linalg.norm(gyr, axis=1) + np.abs(np.linalg.norm(acc, axis=1) - 9.81)
         calm = score <= np.quantile(score, 0.05)
-        corr = None
+        corr = offset = None
     rotor = None
     if u.rotors is not None:
         rotor = (float(np.percentile(u.rotors.speed, 1)), float(np.percentile(u.rotors.speed, 99)))
-    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, rotor)
+    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, rotor)

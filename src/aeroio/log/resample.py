@@ -39,7 +39,8 @@ def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
     if t.size < 2:
         raise LogError(f"common span of {log.duration:.3f} s is too short for {rate} Hz",
                        file=log.origin)
-    imu = Imu(t, interp_vectors(t, log.imu.t, log.imu.acc), interp_vectors(t, log.imu.t, log.imu.gyr))
+    imu = Imu(t, interp_vectors(t, log.imu.t, log.imu.acc),
+              interp_vectors(t, log.imu.t, log.imu.gyr))
     rotors = None
     if log.rotors is not None:
         rotors = Rotors(t, interp_vectors(t, log.rotors.t, log.rotors.speed), log.rotors.collective)

@@ -183,7 +183,11 @@ class FlightLog:
             if bad.size:
                 raise LogError(f"quaternion norm {norm[bad[0]]:.4f} is not 1 (order x,y,z,w)",
                                file=self.origin, stream="gt.q", index=int(bad[0]))
-            object.__setattr__(self.gt, "q", self.gt.q / norm[:, None])
+            off = np.abs(norm - 1.0) > 1e-12  # idempotent: unit rows are left bit-identical
+            if off.any():
+                q = self.gt.q.copy()
+                q[off] /= norm[off, None]
+                object.__setattr__(self.gt, "q", q)
         if self.rotors is not None:
             neg = np.flatnonzero(np.any(self.rotors.speed < 0, axis=1))
             if neg.size:
@@ -226,7 +230,7 @@ class FlightLog:
     def crop(self, t_start: float, t_end: float) -> FlightLog:
         """The part of the log with ``t_start <= t <= t_end`` in every stream."""
 
-        def cut(s):  # noqa: ANN001, ANN202 - any stream dataclass
+        def cut(s):
             keep = (s.t >= t_start) & (s.t <= t_end)
             kw = {k: getattr(s, k)[keep] for k in ("t", *s.fields())}
             return dataclasses.replace(s, **kw)

@@ -69,7 +69,7 @@ def load_mapping(path: str | Path) -> dict:
     return m
 
 
-def _choose(table: dict, key: str, options: dict, default: str, file: str, section: str):  # noqa: ANN202
+def _choose(table: dict, key: str, options: dict, default: str, file: str, section: str):
     value = str(table.get(key, default)).lower()
     if value not in options:
         raise LogError(f"unknown {key} {value!r} (choose from {', '.join(options)})", file=file,
@@ -154,7 +154,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
         q = q[rows_gt][:, [1, 2, 3, 0]] if order == "wxyz" else q[rows_gt]
         tg, p = t_all[rows_gt], p[rows_gt]
         if "v" in g:
-            v, rows_v = block("gt", "v", 3)
+            v, _rows_v = block("gt", "v", 3)
             v = v[rows_gt]
             if str(g.get("v_frame", "world")).lower() == "body":
                 v = Rotation.from_quat(q).apply(v)

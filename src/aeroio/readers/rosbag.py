@@ -29,7 +29,8 @@ from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import RPM_TO_RAD_S, build_log, require
-from aeroio.readers.blackbird import PLATFORM as BLACKBIRD, R_BODY_IMU
+from aeroio.readers.blackbird import PLATFORM as BLACKBIRD
+from aeroio.readers.blackbird import R_BODY_IMU
 
 ESC_ITEM_MSG = """std_msgs/Header header
 int32 rpm
@@ -49,7 +50,7 @@ BLACKBIRD_TOPICS = {"imu": "/blackbird/imu", "rpm": "/blackbird/rotor_rpm",
 AIIO_PLATFORM = Platform(name="AI-IO 5-inch (SpeedyBee Bee35)", mass=None, n_motors=4)
 
 
-def typestore(ros1: bool):  # noqa: ANN201 - rosbags.typesys.store.Typestore
+def typestore(ros1: bool):
     """A rosbags typestore with the custom message types of both layouts registered."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -62,11 +63,11 @@ def typestore(ros1: bool):  # noqa: ANN201 - rosbags.typesys.store.Typestore
     return store
 
 
-def _stamp(s) -> float:  # noqa: ANN001 - a rosbags Time message
+def _stamp(s) -> float:
     return float(s.sec) + 1e-9 * float(s.nanosec)
 
 
-def _vec(v) -> list[float]:  # noqa: ANN001
+def _vec(v) -> list[float]:
     return [v.x, v.y, v.z]
 
 

@@ -1,0 +1,40 @@
+import subprocess
+import sys
+
+import numpy as np
+
+from aeroio.cli import main
+from aeroio.log.native import read_native, write_native
+from tests.conftest import analytic_log
+
+
+def test_inspect_and_convert(tmp_path, capsys):
+    src = write_native(analytic_log(duration=5.0), tmp_path / "a.h5")
+    assert main(["inspect", str(src)]) == 0
+    out = capsys.readouterr().out
+    assert "checks          pass" in out and "imu    rate" in out and "200.0 Hz" in out
+    assert main(["convert", str(src), "-o", str(tmp_path / "b.h5")]) == 0
+    np.testing.assert_array_equal(read_native(tmp_path / "b.h5").imu.acc,
+                                  read_native(src).imu.acc)
+
+
+def test_convert_refuses_to_overwrite_input(tmp_path, capsys):
+    src = write_native(analytic_log(duration=2.0), tmp_path / "a.h5")
+    before = src.read_bytes()
+    assert main(["convert", str(src), "-o", str(src)]) == 2
+    assert "overwrite the input" in capsys.readouterr().err
+    assert src.read_bytes() == before
+
+
+def test_bad_input_exits_2_with_one_line_no_traceback(tmp_path):
+    bad = tmp_path / "broken.h5"
+    bad.write_bytes(b"\x89HDF\r\n\x1a\n garbage")
+    r = subprocess.run([sys.executable, "-m", "aeroio.cli", "inspect", str(bad)],
+                       capture_output=True, text=True, check=False)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0] and "Traceback" not in r.stderr
+
+
+def test_unknown_option_is_usage_error(capsys):
+    assert main(["inspect", "--bogus"]) == 2

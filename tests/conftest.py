@@ -1,0 +1,64 @@
+"""Shared fixtures. Real-data tests need ../shared/data: under CI (``CI`` set) a missing folder is a
+failure, elsewhere a skip with the reason."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aeroio.log.types import GRAVITY, FlightLog, GroundTruth, Imu, Platform, Rotors
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    if not SHARED.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"CI is set but the shared data folder {SHARED} is missing")
+        pytest.skip(f"shared data folder {SHARED} not present (a fresh clone has none)")
+    return SHARED
+
+
+def analytic_log(duration: float = 20.0, rate: float = 200.0, radius: float = 2.0,
+                 period: float = 8.0, heave: float = 0.5) -> FlightLog:
+    """A physically consistent flight in closed form: a circle at constant horizontal speed with a
+    vertical oscillation of amplitude ``heave`` m, the
+    body yawing with the velocity and tilted so that thrust (body z) points along a - g.
+
+    Specific force is R^T (a - g) exactly, so every convention check must pass."""
+    t = np.arange(0.0, duration, 1.0 / rate)
+    w = 2 * np.pi / period
+    p = np.stack([radius * np.cos(w * t), radius * np.sin(w * t),
+                  1.0 + heave * np.sin(2 * w * t)], axis=1)
+    v = np.stack([-radius * w * np.sin(w * t), radius * w * np.cos(w * t),
+                  2 * w * heave * np.cos(2 * w * t)], axis=1)
+    a = np.stack([-radius * w**2 * np.cos(w * t), -radius * w**2 * np.sin(w * t),
+                  -4 * w**2 * heave * np.sin(2 * w * t)], axis=1)
+    z_b = a - GRAVITY
+    z_b /= np.linalg.norm(z_b, axis=1, keepdims=True)
+    yaw = w * t + np.pi / 2
+    x_c = np.stack([np.cos(yaw), np.sin(yaw), 0 * t], axis=1)
+    y_b = np.cross(z_b, x_c)
+    y_b /= np.linalg.norm(y_b, axis=1, keepdims=True)
+    x_b = np.cross(y_b, z_b)
+    rot = Rotation.from_matrix(np.stack([x_b, y_b, z_b], axis=2))
+    acc = rot.inv().apply(a - GRAVITY)
+    # body rate from the attitude derivative: R^T dR/dt = [ω]x, by finite differences of Log
+    dt = 1.0 / rate
+    gyr = (rot[:-1].inv() * rot[1:]).as_rotvec() / dt
+    gyr = np.vstack([gyr, gyr[-1:]])
+    speed = np.full((t.size, 4), 1500.0)
+    return FlightLog(
+        name="analytic-circle", imu=Imu(t, acc, gyr), rotors=Rotors(t, speed),
+        gt=GroundTruth(t, p, rot.as_quat(), v), source="test", platform=Platform("test", 1.0, 4),
+    )
+
+
+@pytest.fixture
+def circle_log() -> FlightLog:
+    return analytic_log()

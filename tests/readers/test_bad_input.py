@@ -1,0 +1,103 @@
+"""Property-based: corrupted arrays and files give a LogError (one line) or a recorded repair,
+never another exception and never a silently wrong log."""
+
+import h5py
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from aeroio.errors import LogError
+from aeroio.readers import read_log
+from aeroio.readers.dido import read_dido
+
+N = 400
+
+
+def _dido_file(path, t, acc, rpm):
+    with h5py.File(path, "w") as f:
+        f["ts"] = t
+        f["acc"] = acc
+        f["gyr"] = np.zeros((t.size, 3))
+        f["gt_p"] = np.zeros((t.size, 3))
+        f["gt_v"] = np.zeros((t.size, 3))
+        f["gt_q"] = np.tile([1.0, 0, 0, 0], (t.size, 1))
+        f["meas_rpm"] = rpm
+    return path
+
+
+def _clean():
+    t = 1.6e9 + np.arange(N) * 0.0025
+    acc = np.tile([0.0, 0.0, 9.81], (N, 1))
+    rpm = np.repeat(1.45 + 0.01 * np.arange(N // 4), 4)[:N, None] * np.ones((1, 4))
+    return t, acc, rpm
+
+
+corruption = st.sampled_from(["nan_acc", "inf_t", "dup_t", "back_t", "gap", "nan_rpm",
+                              "short_rpm", "rotor_gap"])
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(kind=corruption, idx=st.integers(min_value=5, max_value=N - 5))
+def test_corrupted_dido_arrays(tmp_path, kind, idx):
+    t, acc, rpm = _clean()
+    if kind == "nan_acc":
+        acc[idx, idx % 3] = np.nan
+    elif kind == "inf_t":
+        t[idx] = np.inf
+    elif kind == "dup_t":
+        t[idx] = t[idx - 1]
+    elif kind == "back_t":
+        t[idx] = t[idx - 1] - 0.01
+    elif kind == "gap":
+        t[idx:] += 0.5
+    elif kind == "nan_rpm":
+        rpm[idx, 0] = np.nan
+    elif kind == "short_rpm":
+        rpm = rpm[:-3]
+    elif kind == "rotor_gap":
+        idx = min(idx, N - 60)  # a dropout inside the flight, not at its end
+        rpm[idx: idx + 40] = rpm[idx - 1]  # telemetry frozen for 100 ms: a dropout
+    path = _dido_file(tmp_path / "data.hdf5", t, acc, rpm)
+    try:
+        log = read_dido(path)
+    except LogError as e:
+        msg = str(e)
+        assert "\n" not in msg and msg.startswith(str(path)) and e.stream
+        assert kind in ("nan_acc", "inf_t", "back_t", "gap", "nan_rpm", "short_rpm")
+        return
+    # what was accepted is either clean or carries a recorded repair
+    assert kind in ("dup_t", "rotor_gap")
+    assert log.repairs, kind
+    assert np.all(np.diff(log.imu.t) > 0) and np.all(np.isfinite(log.imu.acc))
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.floats(min_value=0.0, max_value=0.95), junk=st.binary(max_size=64))
+def test_truncated_or_garbage_files(tmp_path, cut, junk):
+    t, acc, rpm = _clean()
+    path = _dido_file(tmp_path / "data.hdf5", t, acc, rpm)
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * cut)] + junk)
+    with pytest.raises(LogError) as e:
+        read_log(path)
+    assert "\n" not in str(e.value) and str(path) in str(e.value)
+
+
+def test_missing_field_named(tmp_path):
+    t, acc, rpm = _clean()
+    path = _dido_file(tmp_path / "data.hdf5", t, acc, rpm)
+    with h5py.File(path, "a") as f:
+        del f["gyr"]
+    with pytest.raises(LogError, match=r"data\.hdf5: gyr: missing field"):
+        read_dido(path)
+
+
+def test_original_file_untouched_by_reading(tmp_path):
+    t, acc, rpm = _clean()
+    path = _dido_file(tmp_path / "data.hdf5", t, acc, rpm)
+    before = path.read_bytes()
+    read_dido(path)
+    assert path.read_bytes() == before

@@ -1,0 +1,94 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from aeroio.errors import LogError
+from aeroio.log.checks import check_conventions
+from aeroio.readers import read_log
+from aeroio.readers.neurobem import CSV_COLUMNS
+from tests.conftest import analytic_log
+
+MAPPING = """
+[time]
+column = "stamp_ns"
+scale = 1e-9
+[imu]
+acc = ["ax", "ay", "az"]
+gyr = ["gx", "gy", "gz"]
+acc_unit = "g"
+gyr_unit = "deg/s"
+frame = "frd"
+[rotors]
+speed = ["m1", "m2", "m3", "m4"]
+unit = "rpm"
+[gt]
+p = ["px", "py", "pz"]
+q = ["qw", "qx", "qy", "qz"]
+q_order = "wxyz"
+[platform]
+name = "my quad"
+mass = 0.8
+"""
+
+
+def _write(tmp_path, log, rotor_every=4):
+    frd = np.diag([1.0, -1.0, -1.0])
+    acc = log.imu.acc @ frd / 9.80665
+    gyr = np.degrees(log.imu.gyr @ frd)
+    df = pd.DataFrame({"stamp_ns": (log.imu.t * 1e9).round().astype(np.int64)})
+    for i, a in enumerate("xyz"):
+        df[f"a{a}"], df[f"g{a}"], df[f"p{a}"] = acc[:, i], gyr[:, i], log.gt.p[:, i]
+    for i, a in enumerate("xyzw"):
+        df[f"q{a}"] = log.gt.q[:, i]
+    rpm = log.rotors.speed * 60 / (2 * np.pi)
+    for j in range(4):
+        col = np.full(len(df), np.nan)
+        col[::rotor_every] = rpm[::rotor_every, j]
+        df[f"m{j + 1}"] = col
+    df.to_csv(tmp_path / "log.csv", index=False)
+    (tmp_path / "map.toml").write_text(MAPPING)
+    return tmp_path / "log.csv", tmp_path / "map.toml"
+
+
+def test_mapped_csv_converts_units_frames_and_rates(tmp_path):
+    src = analytic_log(duration=5.0)
+    csv, mapping = _write(tmp_path, src)
+    log = read_log(csv, mapping=mapping)
+    np.testing.assert_allclose(log.imu.acc, src.imu.acc, atol=1e-9)
+    np.testing.assert_allclose(log.imu.gyr, src.imu.gyr, atol=1e-9)
+    np.testing.assert_allclose(log.rotors.speed, src.rotors.speed[::4], rtol=1e-12)
+    assert log.rotors.t.size == src.imu.t[::4].size and log.platform.mass == 0.8
+    np.testing.assert_allclose(log.gt.v, np.gradient(src.gt.p, src.gt.t, axis=0), atol=1e-9)
+    assert check_conventions(log).passed
+
+
+def test_mapped_csv_errors(tmp_path):
+    src = analytic_log(duration=2.0)
+    csv, mapping = _write(tmp_path, src)
+    with pytest.raises(LogError, match="needs a column mapping"):
+        read_log(csv)
+    df = pd.read_csv(csv)
+    df.loc[8, "m2"] = np.nan  # row 8 carries a rotor packet with one motor missing
+    df.to_csv(csv, index=False)
+    with pytest.raises(LogError, match=r"rotors\.speed\[8\]: row has only some"):
+        read_log(csv, mapping=mapping)
+    csv, mapping = _write(tmp_path, src)
+    mapping.write_text(MAPPING.replace('unit = "rpm"', 'unit = "furlongs"'))
+    with pytest.raises(LogError, match="unknown unit 'furlongs'"):
+        read_log(csv, mapping=mapping)
+    mapping.write_text("[time\n")
+    with pytest.raises(LogError, match="malformed TOML"):
+        read_log(csv, mapping=mapping)
+
+
+def test_neurobem_csv_layout(tmp_path):
+    src = analytic_log(duration=3.0, rate=400.0)
+    from scipy.spatial.transform import Rotation
+
+    v_body = Rotation.from_quat(src.gt.q).inv().apply(src.gt.v)
+    cols = np.hstack([src.imu.t[:, None], src.imu.gyr, src.gt.q, src.imu.acc, v_body, src.gt.p,
+                      src.rotors.speed])
+    pd.DataFrame(cols, columns=CSV_COLUMNS).to_csv(tmp_path / "seg.csv", index=False)
+    log = read_log(tmp_path / "seg.csv")
+    assert log.source == "neurobem"
+    np.testing.assert_allclose(log.gt.v, src.gt.v, atol=1e-9)
