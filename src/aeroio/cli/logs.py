@@ -55,7 +55,8 @@ def summary(log) -> list[str]:
         lines.append(f"  GT/IMU accel    correlation x {c[0]:.3f}  y {c[1]:.3f}  z {c[2]:.3f}")
     lines.append("  checks          " + ("pass" if rep.passed else "FAIL"))
     lines += [f"    - {p}" for p in rep.problems()]
-    lines += [f"  conversion      {c}" for c in log.conversions]
+    lines += [f"  conversion      {c if len(c) < 160 else c[:157] + '...'}"
+              for c in log.conversions]
     lines += [f"  repair          {r}" for r in log.repairs] or ["  repairs         none"]
     return lines
 

@@ -84,9 +84,12 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
     acc, gyr = u.imu.acc, u.imu.gyr
     if u.gt is not None:
         a_gt = np.gradient(u.gt.v, u.imu.t, axis=0)
-        calm = (np.linalg.norm(a_gt, axis=1) < 1.0) & (np.linalg.norm(gyr, axis=1) < 0.5)
+        # near hover: slow, unaccelerated, not rotating (drag makes fast cruise no hover)
+        score = (np.linalg.norm(a_gt, axis=1) + 0.5 * np.linalg.norm(u.gt.v, axis=1)
+                 + np.linalg.norm(gyr, axis=1))
+        calm = score < 1.0
         if calm.sum() < 50:
-            calm = np.linalg.norm(a_gt, axis=1) <= np.quantile(np.linalg.norm(a_gt, axis=1), 0.05)
+            calm = score <= np.quantile(score, 0.05)
         a_imu = Rotation.from_quat(u.gt.q).apply(acc) + GRAVITY
         fa, fb = _lowpass(a_gt, rate, cutoff), _lowpass(a_imu, rate, cutoff)
         corr = np.array([np.corrcoef(fa[:, j], fb[:, j])[0, 1]

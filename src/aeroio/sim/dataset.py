@@ -1,0 +1,111 @@
+"""Many simulated flights with a train/val/test split, in parallel over processes, reproducible
+from one seed: flight i gets seed SeedSequence(seed).spawn(n)[i] whatever the worker count."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from aeroio.errors import AeroioError
+from aeroio.sim.params import PRESETS
+from aeroio.sim.simulate import SimConfig, simulate
+from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """A simulated data set."""
+
+    n_flights: int = 24
+    """Number of flights."""
+    duration: float = 60.0
+    """Length of each flight, s."""
+    seed: int = 0
+    """Master seed."""
+    platforms: tuple[str, ...] = tuple(PRESETS)
+    """Presets to draw from (cycled)."""
+    trajectories: tuple[str, ...] = (*PATTERNS, "random", "manual-low", "manual-medium",
+                                     "manual-high")
+    """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level."""
+    split: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    """Fractions of flights for train / val / test."""
+
+
+def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
+    """(split, SimConfig) for every flight: kinds and platforms cycle, speeds and seeds are drawn
+    from the master seed."""
+    if not np.isclose(sum(cfg.split), 1.0) or min(cfg.split) < 0:
+        raise AeroioError(f"split fractions must be non-negative and sum to 1, got {cfg.split}")
+    seqs = np.random.SeedSequence(cfg.seed).spawn(cfg.n_flights)
+    n_train = round(cfg.split[0] * cfg.n_flights)
+    n_val = round(cfg.split[1] * cfg.n_flights)
+    out = []
+    order = np.random.default_rng(cfg.seed).permutation(cfg.n_flights)
+    for i in range(cfg.n_flights):
+        rng = np.random.default_rng(seqs[i])
+        kind = cfg.trajectories[i % len(cfg.trajectories)]
+        level = None
+        if kind.startswith("manual"):
+            kind, _, level = kind.partition("-")
+            level = level or "medium"
+            if level not in MANUAL_LEVELS:
+                raise AeroioError(f"unknown manual level {level!r}")
+        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(1.0, 6.0)),
+                                size=float(rng.uniform(2.0, 6.0)))
+        seed = int(seqs[i].generate_state(1)[0])
+        sim = SimConfig(platform=cfg.platforms[i % len(cfg.platforms)], trajectory=traj,
+                        duration=cfg.duration, seed=seed)
+        rank = int(np.flatnonzero(order == i)[0])
+        split = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
+        out.append((split, sim))
+    return out
+
+
+def _run_one(args: tuple[int, str, SimConfig, str]) -> str:
+    from aeroio.log.native import write_native
+
+    i, split, sim, out = args
+    log, _ = simulate(sim)
+    path = Path(out) / split / f"{i:04d}-{log.name}.h5"
+    write_native(log.replace(name=f"{i:04d}-{log.name}"), path)
+    return str(path)
+
+
+def simulate_dataset(cfg: DatasetConfig, out: str | Path, workers: int = 1,
+                     progress: Callable[[int], None] | None = None) -> dict:
+    """Write every flight under ``out/<split>/`` and a ``manifest.json`` holding the
+    configuration of each flight; return the manifest."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(i, split, sim, str(out)) for i, (split, sim) in enumerate(flight_configs(cfg))]
+    paths: Sequence[str]
+    if workers <= 1:
+        paths = []
+        for j in jobs:
+            paths.append(_run_one(j))
+            if progress:
+                progress(1)
+    else:
+        with ProcessPoolExecutor(workers) as ex:
+            paths = []
+            for p in ex.map(_run_one, jobs):
+                paths.append(p)
+                if progress:
+                    progress(1)
+    manifest = {
+        "dataset": json.loads(json.dumps(cfg.__dict__, default=list)),
+        "flights": [{"file": str(Path(p).relative_to(out)), "split": s,
+                     "config": json.loads(sim.to_json())}
+                    for p, (_, s, sim, _) in zip(paths, jobs, strict=True)],
+    }
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    return manifest
+
+
+def with_overrides(cfg: DatasetConfig, **kw: object) -> DatasetConfig:
+    return replace(cfg, **{k: v for k, v in kw.items() if v is not None})

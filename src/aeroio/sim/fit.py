@@ -1,0 +1,71 @@
+"""Least-squares identification of equation (2) (see :mod:`aeroio.sim.aero`) from a real log with
+rotor speeds and ground truth. Coefficients are constrained non-negative (drag opposes motion,
+thrust is positive); a constant per-axis offset absorbs the accelerometer bias."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import lsq_linear
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import LogError
+from aeroio.log.resample import resample
+from aeroio.log.types import FlightLog
+from aeroio.sim.aero import AeroCoeffs
+
+
+@dataclass(frozen=True)
+class AeroFit:
+    """Result of :func:`fit_aero`."""
+
+    coeffs: AeroCoeffs
+    bias: np.ndarray
+    """(3,) m/s², fitted constant offset per axis (accelerometer bias)."""
+    r2: np.ndarray
+    """(3,) coefficient of determination per body axis."""
+    rmse: np.ndarray
+    """(3,) m/s², residual RMS per body axis."""
+    samples: int
+
+
+def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: float = 5.0
+             ) -> AeroFit:
+    """Fit λ_x, λ_y, k₁…k₆, α of equation (2) to one or more logs.
+
+    Each log is resampled at ``rate`` Hz; the accelerometer is low-passed at ``cutoff`` Hz (the
+    ground truth is smooth, the IMU carries vibration)."""
+    logs = [logs] if isinstance(logs, FlightLog) else list(logs)
+    rows_a, rows_v, rows_w = [], [], []
+    for log in logs:
+        if log.rotors is None or log.gt is None:
+            raise LogError("fit-aero needs rotor speeds and ground truth", file=log.origin)
+        u = resample(log, rate)
+        sos = butter(2, cutoff, fs=rate, output="sos")
+        rows_a.append(sosfiltfilt(sos, u.imu.acc, axis=0))
+        rows_v.append(Rotation.from_quat(u.gt.q).inv().apply(u.gt.v))
+        rows_w.append(np.mean(u.rotors.speed**2, axis=1))
+    acc, v, w2 = np.concatenate(rows_a), np.concatenate(rows_v), np.concatenate(rows_w)
+    one = np.ones_like(w2)
+    params, bias, r2, rmse = [], [], [], []
+    designs = [
+        np.stack([-w2 * v[:, 0], -v[:, 0], -v[:, 0] * np.abs(v[:, 0]), one], axis=1),
+        np.stack([-w2 * v[:, 1], -v[:, 1], -v[:, 1] * np.abs(v[:, 1]), one], axis=1),
+        np.stack([4 * w2, -v[:, 2], -v[:, 2] * np.abs(v[:, 2]), one], axis=1),
+    ]
+    for j, A in enumerate(designs):
+        scale = np.abs(A).max(axis=0) + 1e-12  # conditioning: ω² columns are ~1e6
+        res = lsq_linear(A / scale, acc[:, j], bounds=([0, 0, 0, -np.inf], [np.inf] * 4))
+        x = res.x / scale
+        pred = A @ x
+        ss_res = np.sum((acc[:, j] - pred) ** 2)
+        ss_tot = np.sum((acc[:, j] - acc[:, j].mean()) ** 2)
+        params.append(x[:3])
+        bias.append(x[3])
+        r2.append(1 - ss_res / ss_tot)
+        rmse.append(np.sqrt(ss_res / acc.shape[0]))
+    (lx, k1, k2), (ly, k3, k4), (alpha, k5, k6) = params
+    return AeroFit(AeroCoeffs(lx, ly, k1, k2, k3, k4, k5, k6, alpha), np.array(bias),
+                   np.array(r2), np.array(rmse), int(acc.shape[0]))

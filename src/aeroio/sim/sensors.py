@@ -1,0 +1,158 @@
+"""Sensor models applied to the simulated truth (sampled at the integration rate).
+
+IMU defaults are BMI270-class (Bosch datasheet): accelerometer noise density 160 µg/√Hz =
+1.6e-3 m/s²/√Hz, zero-g offset ±20 mg (turn-on bias σ 0.1 m/s²); gyroscope noise density
+0.008 °/s/√Hz = 1.4e-4 rad/s/√Hz, zero-rate offset ±0.5 °/s (σ 5e-3 rad/s). Bias random walks are
+typical consumer-MEMS values (2e-4 m/s³/√Hz, 2e-5 rad/s²/√Hz). Frame vibration adds white noise
+whose standard deviation grows with (ω_m / ω_hover)².
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """IMU model."""
+
+    rate: float = 200.0
+    """Output rate, Hz (100-1000)."""
+    acc_noise: float = 1.6e-3
+    """Accelerometer white-noise density, m/s²/√Hz."""
+    gyr_noise: float = 1.4e-4
+    """Gyroscope white-noise density, rad/s/√Hz."""
+    acc_bias_rw: float = 2e-4
+    """Accelerometer bias random walk, m/s³/√Hz."""
+    gyr_bias_rw: float = 2e-5
+    """Gyroscope bias random walk, rad/s²/√Hz."""
+    acc_bias0: float = 0.1
+    """Standard deviation of the turn-on accelerometer bias, m/s²."""
+    gyr_bias0: float = 5e-3
+    """Standard deviation of the turn-on gyroscope bias, rad/s."""
+    scale: float = 0.0
+    """Standard deviation of the per-axis scale-factor error (0: none)."""
+    misalignment: float = 0.0
+    """Standard deviation of the axis misalignment, rad (0: none)."""
+    acc_vibration: float = 0.3
+    """Accelerometer vibration noise std at hover rotor speed, m/s²."""
+    gyr_vibration: float = 0.02
+    """Gyroscope vibration noise std at hover rotor speed, rad/s."""
+
+
+@dataclass(frozen=True)
+class RotorConfig:
+    """Rotor-speed telemetry model (bidirectional DShot)."""
+
+    rate: float = 200.0
+    """Packet rate, Hz."""
+    latency: float = 0.005
+    """Age of the measurement when its packet is stamped, s."""
+    erpm_step: float = 100.0
+    """Resolution of the reported electrical RPM."""
+    pole_pairs: int = 7
+    """Motor pole pairs: mechanical RPM = eRPM / pole_pairs."""
+    drop_prob: float = 0.02
+    """Probability that a packet is lost."""
+    burst_rate: float = 0.05
+    """Expected number of longer dropouts per second."""
+    burst_length: float = 0.08
+    """Mean length of a longer dropout, s."""
+
+
+@dataclass(frozen=True)
+class GtConfig:
+    """Motion-capture ground truth model."""
+
+    rate: float = 200.0
+    """Output rate, Hz."""
+    pos_noise: float = 0.0
+    """Position noise std, m."""
+    att_noise: float = 0.0
+    """Attitude noise std, rad."""
+
+
+@dataclass(frozen=True)
+class ImuTruthBiases:
+    """The simulated biases, for tests of estimators: (N, 3) at the IMU timestamps."""
+
+    acc: np.ndarray
+    gyr: np.ndarray
+
+
+def _resample(t_out: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.stack([np.interp(t_out, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.ndarray,
+        cfg: ImuConfig, rng: np.random.Generator
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, ImuTruthBiases]:
+    """IMU samples from truth at the integration rate.
+
+    t (N,) s; f_body (N, 3) m/s² true specific force; w_body (N, 3) rad/s; rotor_ratio (N,)
+    ω_m/ω_hover. Returns t_imu (M,), acc (M, 3), gyr (M, 3) and the true biases. The anti-alias
+    filter (2nd-order Butterworth at 0.4 × rate) is applied zero-phase so that samples stay
+    aligned with the truth."""
+    fs = 1.0 / float(t[1] - t[0])
+    sos = butter(2, min(0.4 * cfg.rate, 0.45 * fs), fs=fs, output="sos")
+    f_f, w_f = sosfiltfilt(sos, f_body, axis=0), sosfiltfilt(sos, w_body, axis=0)
+    t_out = np.arange(t[0], t[-1] + 1e-9, 1.0 / cfg.rate)
+    m = t_out.size
+    f_o, w_o = _resample(t_out, t, f_f), _resample(t_out, t, w_f)
+    vib = np.interp(t_out, t, rotor_ratio) ** 2
+    out = []
+    biases = []
+    for x, nd, rw, b0, vibs in ((f_o, cfg.acc_noise, cfg.acc_bias_rw, cfg.acc_bias0,
+                                 cfg.acc_vibration),
+                                (w_o, cfg.gyr_noise, cfg.gyr_bias_rw, cfg.gyr_bias0,
+                                 cfg.gyr_vibration)):
+        M = np.eye(3) + np.diag(rng.normal(0, cfg.scale, 3))
+        if cfg.misalignment:
+            a = rng.normal(0, cfg.misalignment, 3)
+            M = M + np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        bias = rng.normal(0, b0, 3) + np.cumsum(
+            rng.normal(0, rw * np.sqrt(1.0 / cfg.rate), (m, 3)), axis=0)
+        noise = rng.normal(0, nd * np.sqrt(cfg.rate), (m, 3))
+        noise += rng.normal(0, 1.0, (m, 3)) * (vibs * vib)[:, None]
+        out.append(x @ M.T + bias + noise)
+        biases.append(bias)
+    return t_out, out[0], out[1], ImuTruthBiases(*biases)
+
+
+def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.random.Generator
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s: stamped at t, holding the
+    speed at t − latency, eRPM-quantised, with random packet loss and burst dropouts."""
+    t_pkt = np.arange(t[0] + cfg.latency, t[-1] + 1e-9, 1.0 / cfg.rate)
+    meas = _resample(t_pkt - cfg.latency, t, omega)
+    step = cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60  # rad/s per eRPM step
+    meas = np.round(meas / step) * step
+    keep = rng.random(t_pkt.size) >= cfg.drop_prob
+    n_burst = rng.poisson(cfg.burst_rate * (t[-1] - t[0]))
+    for start, length in zip(rng.uniform(t[0], t[-1], n_burst),
+                             np.minimum(rng.exponential(cfg.burst_length, n_burst), 0.2),
+                             strict=True):
+        keep &= ~((t_pkt >= start) & (t_pkt < start + length))
+    keep[[0, -1]] = True  # the stream spans the flight
+    return t_pkt[keep], meas[keep]
+
+
+def ground_truth(t: np.ndarray, p: np.ndarray, q: np.ndarray, v: np.ndarray, cfg: GtConfig,
+                 rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Ground truth at ``cfg.rate`` Hz with optional motion-capture noise."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    t_out = np.arange(t[0], t[-1] + 1e-9, 1.0 / cfg.rate)
+    p_o = _resample(t_out, t, p) + rng.normal(0, cfg.pos_noise, (t_out.size, 3))
+    step = (t[1] - t[0]) * cfg.rate
+    ratio = round(1.0 / step)
+    if abs(ratio * step - 1.0) < 1e-9:  # output grid is a subset of the truth grid: no slerp
+        rot = Rotation.from_quat(q[::ratio][: t_out.size])
+    else:
+        rot = Slerp(t, Rotation.from_quat(q))(t_out)
+    if cfg.att_noise:
+        rot = rot * Rotation.from_rotvec(rng.normal(0, cfg.att_noise, (t_out.size, 3)))
+    return t_out, p_o, rot.as_quat(), _resample(t_out, t, v)

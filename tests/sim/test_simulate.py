@@ -1,0 +1,125 @@
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aeroio.log.checks import check_conventions
+from aeroio.log.native import read_native
+from aeroio.sim.dataset import DatasetConfig, simulate_dataset
+from aeroio.sim.fit import fit_aero
+from aeroio.sim.params import PRESETS, get_preset
+from aeroio.sim.sensors import ImuConfig, RotorConfig, imu, rotor_telemetry
+from aeroio.sim.simulate import SimConfig, simulate, simulate_truth
+from aeroio.sim.trajectories import MANUAL_LEVELS, TRAJECTORIES, TrajectoryConfig
+
+
+def test_gt_acceleration_equals_rotated_specific_force_plus_gravity():
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="updown-eight", max_speed=5), duration=10)
+    t, X, F = simulate_truth(cfg)
+    a_fd = np.gradient(X[:, 3:6], t, axis=0)
+    a_imu = Rotation.from_quat(X[:, 6:10]).apply(F) + np.array([0.0, 0.0, -9.81])
+    inner = slice(5, -5)
+    assert np.abs(a_fd[inner] - a_imu[inner]).max() < 0.05
+
+
+@pytest.mark.parametrize("platform", list(PRESETS))
+@pytest.mark.parametrize("kind", TRAJECTORIES)
+def test_every_platform_and_trajectory_passes_convention_checks(platform, kind):
+    cfg = SimConfig(platform=platform, duration=12, seed=4,
+                    trajectory=TrajectoryConfig(kind=kind, level="medium" if kind == "manual"
+                                                else None, max_speed=3.0))
+    log, _ = simulate(cfg)
+    rep = check_conventions(log)
+    assert rep.passed, rep.problems()
+
+
+@pytest.mark.parametrize("level", list(MANUAL_LEVELS))
+def test_manual_levels_reach_their_top_speeds(level):
+    _log, truth = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level=level),
+                                    duration=60, seed=11))
+    top = np.linalg.norm(truth.state[:, 3:6], axis=1).max()
+    assert top == pytest.approx(MANUAL_LEVELS[level], rel=0.1)
+
+
+@pytest.mark.parametrize("kind", ["circle", "eight", "updown-circle", "random"])
+def test_patterns_track_their_reference_and_top_speed(kind):
+    _, truth = simulate(SimConfig(trajectory=TrajectoryConfig(kind=kind, max_speed=4.0),
+                                  duration=30, seed=2))
+    speed = np.linalg.norm(truth.state[:, 3:6], axis=1)
+    assert speed.max() == pytest.approx(4.0, rel=0.1)
+
+
+def test_same_seed_bit_identical_different_seed_differs():
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=5, seed=7)
+    a, _ = simulate(cfg)
+    b, _ = simulate(cfg)
+    c, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=5, seed=8))
+    for s in ("imu", "rotors", "gt"):
+        for k, v in a.streams()[s].__dict__.items():
+            if isinstance(v, np.ndarray):
+                assert np.array_equal(v, b.streams()[s].__dict__[k])
+    assert not np.array_equal(a.imu.acc, c.imu.acc)
+    assert not np.array_equal(a.gt.p, c.gt.p)
+
+
+def _allan(x, rate, taus):
+    """Overlapping Allan deviation of a rate signal x sampled at ``rate`` Hz."""
+    theta = np.cumsum(x) / rate
+    out = []
+    for tau in taus:
+        m = int(tau * rate)
+        d = theta[2 * m:] - 2 * theta[m:-m] + theta[:-2 * m]
+        out.append(np.sqrt(np.mean(d**2) / (2 * tau**2)))
+    return np.array(out)
+
+
+def test_imu_allan_deviation_matches_density_and_random_walk():
+    cfg = ImuConfig(rate=200.0, acc_bias0=0.0, gyr_bias0=0.0, acc_vibration=0.0,
+                    gyr_vibration=0.0)
+    n = 200_000 * 5  # 1000 s at the 1 kHz truth rate
+    t = np.arange(n) / 1000.0
+    zero = np.zeros((n, 3))
+    _, acc, gyr, _ = imu(t, zero, zero, np.ones(n), cfg, np.random.default_rng(0))
+    for x, nd, rw in ((acc, cfg.acc_noise, cfg.acc_bias_rw), (gyr, cfg.gyr_noise,
+                                                               cfg.gyr_bias_rw)):
+        white = _allan(x[:, 0], cfg.rate, [0.1])[0]
+        # σ(τ) = N/√τ for white noise (the random walk adds K√(τ/3), negligible at 0.1 s)
+        assert white == pytest.approx(nd / np.sqrt(0.1), rel=0.1)
+        long = np.mean([_allan(x[:, j], cfg.rate, [100.0])[0] for j in range(3)])
+        expect = np.sqrt((nd / 10) ** 2 + rw**2 * 100 / 3)
+        assert long == pytest.approx(expect, rel=0.35)
+
+
+def test_rotor_telemetry_quantisation_latency_and_dropouts():
+    cfg = RotorConfig(rate=200, latency=0.01, drop_prob=0.05, burst_rate=0.5)
+    t = np.arange(20001) / 1000.0
+    omega = np.tile(1000 + 100 * t[:, None], (1, 4))
+    t_p, w = rotor_telemetry(t, omega, cfg, np.random.default_rng(3))
+    step = cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60
+    np.testing.assert_allclose(w / step, np.round(w / step), atol=1e-9)
+    np.testing.assert_allclose(w[:, 0], 1000 + 100 * (t_p - 0.01), atol=step / 2 + 1e-9)
+    assert t_p.size < 0.97 * 20 * 200 and np.diff(t_p).max() > 0.02
+
+
+def test_fit_aero_recovers_simulated_coefficients():
+    quad = get_preset("neurobem")
+    cfg = SimConfig(platform="neurobem", trajectory=TrajectoryConfig(kind="manual",
+                                                                     level="medium"),
+                    duration=60, seed=5)
+    log, _ = simulate(cfg)
+    fit = fit_aero(log)
+    assert fit.coeffs.alpha == pytest.approx(quad.aero.alpha, rel=0.02)
+    assert fit.coeffs.lam_x == pytest.approx(quad.aero.lam_x, rel=0.2)
+    assert fit.coeffs.lam_y == pytest.approx(quad.aero.lam_y, rel=0.2)
+    assert np.all(fit.r2 > 0.85) and np.all(fit.rmse < 0.15)  # residual = sensor noise
+
+
+def test_dataset_reproducible_across_worker_counts(tmp_path):
+    cfg = DatasetConfig(n_flights=4, duration=4.0, seed=3)
+    m1 = simulate_dataset(cfg, tmp_path / "a", workers=1)
+    m2 = simulate_dataset(cfg, tmp_path / "b", workers=2)
+    assert [f["file"] for f in m1["flights"]] == [f["file"] for f in m2["flights"]]
+    for f in m1["flights"]:
+        a, b = read_native(tmp_path / "a" / f["file"]), read_native(tmp_path / "b" / f["file"])
+        assert np.array_equal(a.imu.acc, b.imu.acc)
+    assert {f["split"] for f in m1["flights"]} <= {"train", "val", "test"}
+    assert (tmp_path / "a" / "manifest.json").exists()
