@@ -62,3 +62,33 @@ def analytic_log(duration: float = 20.0, rate: float = 200.0, radius: float = 2.
 @pytest.fixture
 def circle_log() -> FlightLog:
     return analytic_log()
+
+
+@pytest.fixture(scope="session")
+def sim_sequences():
+    """Three short simulated flights (fpv5) as 100 Hz sequences."""
+    from aeroio.data.sequence import from_log
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    out = []
+    for i, (kind, level) in enumerate((("random", None), ("manual", "low"), ("eight", None))):
+        log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind=kind, level=level),
+                                    duration=12.0, seed=100 + i))
+        out.append(from_log(log, 100.0))
+    return out
+
+
+@pytest.fixture(scope="session")
+def sim_files(tmp_path_factory, sim_sequences):
+    """The same kind of flights written as native files, for config-driven training."""
+    from aeroio.log.native import write_native
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    root = tmp_path_factory.mktemp("simlogs")
+    for i, kind in enumerate(("random", "circle")):
+        log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind=kind), duration=8.0,
+                                    seed=200 + i))
+        write_native(log, root / f"f{i}.h5")
+    return root

@@ -13,3 +13,4 @@ app = typer.Typer(
 from aeroio.cli import demo as _demo  # noqa: E402,F401
 from aeroio.cli import logs as _logs  # noqa: E402,F401
 from aeroio.cli import sim as _sim  # noqa: E402,F401
+from aeroio.cli import train as _train  # noqa: E402,F401

@@ -1,0 +1,79 @@
+"""``aeroio train`` and ``aeroio predict``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from aeroio.cli.app import app
+
+
+@app.command()
+def train(
+    config: Annotated[Path, typer.Argument(help="Training config (TOML or JSON).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Run folder.")] = Path("runs/run"),
+    resume: Annotated[bool, typer.Option(help="Continue from OUTPUT/last.pt.")] = False,
+    init_from: Annotated[Path | None, typer.Option(
+        help="Start from this checkpoint's weights (fine-tuning).")] = None,
+    device: Annotated[str | None, typer.Option(help="auto, cpu or cuda.")] = None,
+    epochs: Annotated[int | None, typer.Option(help="Override the number of epochs.")] = None,
+    max_windows: Annotated[int | None, typer.Option(
+        help="Training windows per epoch (random subset).")] = None,
+) -> None:
+    """Train a velocity network. Under ``torchrun --nproc_per_node N -m aeroio train ...`` it
+    trains with DistributedDataParallel."""
+    from dataclasses import replace
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import train as run
+
+    cfg = TrainConfig.load(config)
+    changes = {k: v for k, v in (("device", device), ("epochs", epochs),
+                                 ("max_windows_per_epoch", max_windows)) if v is not None}
+    cfg = replace(cfg, **changes)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  transient=True) as bar:
+        task = bar.add_task("loading data", total=None)
+
+        def tick(desc: str, done: int, total: int) -> None:
+            bar.update(task, description=desc, completed=done, total=total)
+
+        res = run(cfg, output, resume=resume, init_from=init_from, progress=tick)
+    for row in res.history[-3:]:
+        typer.echo(f"epoch {row['epoch']:3d} {row['loss_kind']:5s} loss {row['train_loss']:.4f}"
+                   f"  val RMSE {row['val_rmse']:.3f} m/s")
+    typer.echo(f"best val RMSE {res.best_val_rmse:.3f} m/s at epoch {res.best_epoch}; "
+               f"checkpoints in {output}")
+
+
+@app.command()
+def predict(
+    log: Annotated[Path, typer.Argument(help="Flight log.")],
+    model: Annotated[Path, typer.Option("--model", "-m", help="Checkpoint (.pt).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
+    Path("out/predict"),
+    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+) -> None:
+    """Write the network's per-sample body velocity and σ (online windows, stride 1) as CSV."""
+    import numpy as np
+
+    from aeroio.data.sequence import from_log
+    from aeroio.models.inference import Predictor
+    from aeroio.readers import read_log
+
+    pred = Predictor.from_checkpoint(str(model))
+    flight = read_log(log, fmt)
+    seq = from_log(flight, pred.rate, require_gt=False)
+    p = pred.predict(seq)
+    output.mkdir(parents=True, exist_ok=True)
+    name = "v_b" if p.target == "v_b" else "dp_w"
+    path = output / f"{flight.name}.{name}.csv"
+    header = ("t," + ",".join(f"{name}_{a}" for a in "xyz") + ","
+              + ",".join(f"sigma_{a}" for a in "xyz"))
+    np.savetxt(path, np.column_stack([p.t, p.mean, p.sigma]), delimiter=",", header=header,
+               comments="", fmt="%.9g")
+    typer.echo(f"wrote {path} ({p.t.size} predictions)")

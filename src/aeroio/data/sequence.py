@@ -1,0 +1,75 @@
+"""One flight as contiguous uniform-grid arrays: what every window is a view into."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import LogError
+from aeroio.log.resample import resample
+from aeroio.log.types import FlightLog
+
+
+@dataclass(frozen=True, eq=False)
+class Sequence:
+    """A flight resampled at ``rate`` Hz. All arrays share the first axis (N samples).
+
+    t (N,) s; acc (N, 3) m/s² body specific force; gyr (N, 3) rad/s body; rotor (N, n) rad/s
+    (zeros with n = 4 when the log has no rotor telemetry, ``has_rotors`` False); q (N, 4) x,y,z,w
+    body→world (identity without ground truth); v_w (N, 3) m/s world; v_b (N, 3) m/s body
+    (R^T v_w); p (N, 3) m world. ``has_gt`` False means q, v, p are placeholders."""
+
+    name: str
+    rate: float
+    t: np.ndarray
+    acc: np.ndarray
+    gyr: np.ndarray
+    rotor: np.ndarray
+    q: np.ndarray
+    v_w: np.ndarray
+    v_b: np.ndarray
+    p: np.ndarray
+    has_rotors: bool
+    collective: bool
+    has_gt: bool
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def digest(self) -> str:
+        """SHA-256 of the arrays (for the data manifest hash stored in checkpoints)."""
+        h = hashlib.sha256(self.name.encode())
+        for a in (self.t, self.acc, self.gyr, self.rotor, self.v_b):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+    def slice(self, start: int, stop: int, suffix: str = "") -> Sequence:
+        """Samples [start, stop) as a new sequence (views, no copies)."""
+        kw = {k: getattr(self, k)[start:stop] for k in ("t", "acc", "gyr", "rotor", "q", "v_w",
+                                                          "v_b", "p")}
+        return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
+                        collective=self.collective, has_gt=self.has_gt, **kw)
+
+
+def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Sequence:
+    """Resample ``log`` at ``rate`` Hz into a :class:`Sequence`."""
+    if require_gt and log.gt is None:
+        raise LogError("training and evaluation need ground truth", file=log.origin, stream="gt")
+    u = resample(log, rate)
+    n = u.imu.t.size
+    if u.rotors is not None:
+        rotor, has_rot, coll = u.rotors.speed, True, u.rotors.collective
+    else:
+        rotor, has_rot, coll = np.zeros((n, 4)), False, False
+    if u.gt is not None:
+        q, v_w, p = u.gt.q, u.gt.v, u.gt.p
+        v_b = Rotation.from_quat(q).inv().apply(v_w)
+    else:
+        q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+        v_w = v_b = p = np.zeros((n, 3))
+    return Sequence(name=log.name, rate=rate, t=u.imu.t, acc=u.imu.acc, gyr=u.imu.gyr,
+                    rotor=np.ascontiguousarray(rotor), q=q, v_w=v_w, v_b=v_b, p=p,
+                    has_rotors=has_rot, collective=coll, has_gt=u.gt is not None)

@@ -1,0 +1,41 @@
+"""Data sources named in a training configuration: files, folders or globs of flight logs."""
+
+from __future__ import annotations
+
+import glob
+from dataclasses import dataclass
+from pathlib import Path
+
+from aeroio.data.sequence import Sequence, from_log
+from aeroio.errors import AeroioError
+
+
+@dataclass(frozen=True)
+class Source:
+    """Logs to read. ``path`` may be a glob (relative paths are taken from the config file's
+    folder); ``split`` puts every sequence of the source into train, val or test instead of
+    splitting each sequence in time."""
+
+    path: str
+    format: str | None = None
+    """Reader (default: detected)."""
+    split: str | None = None
+    """train, val or test; None: time fractions within each sequence."""
+
+
+def expand(source: Source, root: Path | None = None) -> list[Path]:
+    """Paths matched by ``source.path`` (sorted)."""
+    pattern = source.path
+    if root is not None and not Path(pattern).is_absolute():
+        pattern = str(root / pattern)
+    paths = sorted(Path(p) for p in glob.glob(pattern))
+    if not paths:
+        raise AeroioError(f"data source {source.path!r} matches no file")
+    return [p for p in paths if not p.name.endswith((".json", ".toml", ".txt"))]
+
+
+def load(source: Source, rate: float, root: Path | None = None) -> list[Sequence]:
+    """Read and resample every log of ``source``."""
+    from aeroio.readers import read_log
+
+    return [from_log(read_log(p, source.format), rate) for p in expand(source, root)]

@@ -1,0 +1,91 @@
+"""Network input windows over a set of sequences.
+
+Windows are never materialised: the set stores the concatenated per-sequence arrays once and an
+index of window end positions; :meth:`WindowSet.batch` gathers a batch with one fancy-indexing
+operation. Memory is linear in the data, not in the number of windows.
+
+Online mode (the paper's default for every comparison): stride 1, target = body velocity at the
+window's last sample. Offline mode: windows move by their whole length, targets are dense (every
+sample of the window).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence as Seq
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeroio.data.sequence import Sequence
+from aeroio.errors import AeroioError
+
+FIELDS = ("acc", "gyr", "rotor", "q", "v_b", "v_w", "p")
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """How windows are cut."""
+
+    rate: float = 100.0
+    """Uniform grid rate, Hz."""
+    length: int = 100
+    """Window length, samples (1 s at 100 Hz)."""
+    mode: str = "online"
+    """online (stride 1, target at the last sample) or offline (stride = length, dense)."""
+    stride: int | None = None
+    """Override the stride (samples); default 1 online, length offline."""
+
+    @property
+    def step(self) -> int:
+        if self.stride is not None:
+            return self.stride
+        return 1 if self.mode == "online" else self.length
+
+
+class WindowSet:
+    """Windows over ``sequences`` (see module docstring)."""
+
+    def __init__(self, sequences: Seq[Sequence], cfg: WindowConfig) -> None:
+        if cfg.mode not in ("online", "offline"):
+            raise AeroioError(f"window mode must be online or offline, got {cfg.mode!r}")
+        self.cfg = cfg
+        self.sequences = list(sequences)
+        usable = [s for s in self.sequences if len(s) >= cfg.length]
+        if not usable:
+            raise AeroioError(f"no sequence is at least {cfg.length} samples long")
+        n_motors = {s.rotor.shape[1] for s in usable}
+        if len(n_motors) != 1:
+            raise AeroioError(f"sequences disagree on the number of motors: {sorted(n_motors)}")
+        self.arrays = {f: np.ascontiguousarray(np.concatenate([getattr(s, f) for s in usable]),
+                                               dtype=np.float32) for f in FIELDS}
+        ends, seq_id, offset = [], [], 0
+        for i, s in enumerate(usable):
+            e = np.arange(cfg.length - 1, len(s), cfg.step) + offset
+            ends.append(e)
+            seq_id.append(np.full(e.size, i))
+            offset += len(s)
+        self.ends = np.concatenate(ends)
+        self.seq_id = np.concatenate(seq_id)
+        self.usable = usable
+        self.collective = any(s.collective for s in usable)
+        self.has_rotors = all(s.has_rotors for s in usable)
+
+    def __len__(self) -> int:
+        return int(self.ends.size)
+
+    @property
+    def n_motors(self) -> int:
+        return int(self.arrays["rotor"].shape[1])
+
+    def batch(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """Windows ``idx`` as arrays (B, L, k) per field, float32."""
+        L = self.cfg.length
+        rows = self.ends[np.asarray(idx)][:, None] - (L - 1) + np.arange(L)
+        return {f: a[rows] for f, a in self.arrays.items()}
+
+    def rotor_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std (n,) of the squared rotor speed over the samples these windows cover —
+        the frozen normalisation of the network's rotor input."""
+        w2 = self.arrays["rotor"].astype(np.float64) ** 2
+        std = w2.std(axis=0)
+        return w2.mean(axis=0), np.where(std > 0, std, 1.0)

@@ -1,0 +1,76 @@
+"""The AI-IO network: per-modality 1-D CNN → sinusoidal positional encoding → transformer encoder
+→ two linear heads (velocity, log σ) on the last token (paper Fig. 2 and Sec. III-B).
+
+Inputs (B, L, ·) at the checkpoint's rate: body accelerometer (3, gravity included), gyroscope
+(3) and rotor speeds (n, rad/s). Rotor speeds enter squared and normalised with the training
+set's mean and std per motor, frozen in buffers (the reference code keeps updating them at
+inference; here nothing changes inside ``forward``). Output: body-frame velocity (B, 3) m/s and
+log σ (B, 3) (per token, (B, T, 3), in offline mode).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from aeroio.models.config import ModelConfig
+from aeroio.models.layers import ModalityEmbedding, SinusoidalPE, make_backbone
+
+
+class RotorNorm(nn.Module):
+    """ω² normalised per channel with frozen statistics: (B, L, n) rad/s → (B, L, n or 1)."""
+
+    def __init__(self, n: int, collective: bool, mean=None, std=None) -> None:
+        super().__init__()
+        k = 1 if collective else n
+        self.collective = collective
+        mean = torch.zeros(k) if mean is None else torch.as_tensor(mean, dtype=torch.float32)
+        std = torch.ones(k) if std is None else torch.as_tensor(std, dtype=torch.float32)
+        if collective and mean.numel() != 1:
+            mean, std = mean.mean().reshape(1), std.mean().reshape(1)
+        self.register_buffer("mean", mean.reshape(k).clone())
+        self.register_buffer("std", std.reshape(k).clone())
+
+    def forward(self, rotor: torch.Tensor) -> torch.Tensor:
+        w2 = rotor * rotor
+        if self.collective:
+            w2 = w2.mean(dim=-1, keepdim=True)
+        return (w2 - self.mean) / self.std
+
+
+class AIIONet(nn.Module):
+    """See module docstring; ``cfg`` selects the paper's ablation variants."""
+
+    def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None) -> None:
+        super().__init__()
+        self.cfg = cfg
+        c = cfg.branch_channels
+        if cfg.rotor_input == "none":
+            ins, outs = [3, 3], [c * 3 // 2, c * 3 - c * 3 // 2]  # keep d_model
+            self.rotor_norm = None
+        else:
+            coll = cfg.rotor_input == "collective"
+            ins, outs = [3, 3, 1 if coll else cfg.n_motors], [c, c, c]
+            self.rotor_norm = RotorNorm(cfg.n_motors, coll, rotor_mean, rotor_std)
+        d = sum(outs)
+        self.embed = ModalityEmbedding(ins, outs, cfg.embedding, cfg.kernel)
+        self.pe = SinusoidalPE(d)
+        self.backbone = make_backbone(cfg.backbone, d, cfg.n_layers, cfg.n_heads, cfg.ff,
+                                      cfg.dropout, cfg.attn_dropout)
+        self.head_v = nn.Linear(d, 3)
+        self.head_sigma = nn.Linear(d, 3)
+
+    @property
+    def offset(self) -> int:
+        """Samples lost at the window start by the embedding (token i ↔ sample i + offset)."""
+        return self.embed.offset
+
+    def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,
+                q: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        inputs = [acc, gyr]
+        if self.rotor_norm is not None:
+            inputs.append(self.rotor_norm(rotor))
+        h = self.backbone(self.pe(self.embed(inputs)))
+        if not self.cfg.dense:
+            h = h[:, -1]
+        return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)

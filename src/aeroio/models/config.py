@@ -1,0 +1,84 @@
+"""Model configuration (frozen, saved in every checkpoint)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from aeroio.errors import AeroioError
+
+KINDS = ("aiio", "airio", "imo")
+BACKBONES = ("transformer", "tcn", "gru")
+EMBEDDINGS = ("cnn", "linear")
+ROTOR_INPUTS = ("per-motor", "collective", "none")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Network architecture. Defaults are the AI-IO reference configuration (70 102 parameters).
+
+    The AirIO-style baseline is ``kind="airio"`` (IMU + attitude encoding, body velocity, no
+    rotor speed, CNN + GRU); the IMO-style one ``kind="imo"`` (gyroscope and collective thrust
+    rotated into the world frame, TCN, displacement over a 0.5 s window)."""
+
+    kind: str = "aiio"
+    """aiio, airio or imo."""
+    backbone: str = "transformer"
+    """transformer, tcn or gru (AI-IO ablation: tcn)."""
+    embedding: str = "cnn"
+    """cnn (one Conv1d per modality) or linear (per-sample linear token embedding)."""
+    rotor_input: str = "per-motor"
+    """per-motor (ωᵢ² each), collective (mean ω² only, for Blackbird-style logs) or none."""
+    n_motors: int = 4
+    window: int = 100
+    """Input window, samples."""
+    rate: float = 100.0
+    """Sample rate of the window, Hz."""
+    branch_channels: int = 16
+    """Channels of each modality branch; d_model = sum over branches."""
+    kernel: int = 5
+    """Conv1d kernel (no padding: 100 samples → 96 tokens)."""
+    n_layers: int = 2
+    n_heads: int = 8
+    ff: int = 256
+    """Transformer feed-forward width."""
+    dropout: float = 0.2
+    """Dropout on the residual and feed-forward paths (the reference's 0.2)."""
+    attn_dropout: float = 0.0
+    """Dropout on attention weights (reference: 0.2; off by default, see layers.EncoderLayer)."""
+    dense: bool = False
+    """Offline mode: predict at every token instead of the last one."""
+    logsig_min: float = -4.6
+    """Floor of the predicted log σ (σ ≥ 0.01 m/s)."""
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("kind", KINDS), ("backbone", BACKBONES),
+                              ("embedding", EMBEDDINGS), ("rotor_input", ROTOR_INPUTS)):
+            if getattr(self, name) not in allowed:
+                raise AeroioError(f"model {name} {getattr(self, name)!r} is not one of "
+                                  f"{', '.join(allowed)}")
+
+    @property
+    def target(self) -> str:
+        """What the network predicts: body velocity ``v_b`` or world displacement ``dp_w``."""
+        return "dp_w" if self.kind == "imo" else "v_b"
+
+    @property
+    def uses_attitude(self) -> bool:
+        return self.kind in ("airio", "imo")
+
+    @property
+    def uses_rotors(self) -> bool:
+        return self.kind == "imo" or (self.kind == "aiio" and self.rotor_input != "none")
+
+
+PRESET_MODELS = {
+    "aiio": ModelConfig(),
+    "aiio-collective": ModelConfig(rotor_input="collective"),
+    "aiio-norotor": ModelConfig(rotor_input="none"),
+    "aiio-tcn": ModelConfig(backbone="tcn"),
+    "aiio-nocnn": ModelConfig(embedding="linear"),
+    "aiio-offline": ModelConfig(dense=True),
+    "airio": ModelConfig(kind="airio", backbone="gru", rotor_input="none"),
+    "imo": ModelConfig(kind="imo", backbone="tcn", rotor_input="collective", window=51),
+}
+"""Named configurations: the AI-IO default, its paper ablations and the two baselines."""

@@ -1,0 +1,73 @@
+"""Running a trained network over a whole sequence (online windows, stride configurable)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from aeroio.data.sequence import Sequence
+from aeroio.data.windows import WindowConfig, WindowSet
+from aeroio.errors import AeroioError
+
+
+@dataclass(frozen=True)
+class Predictions:
+    """Network outputs at window ends. t (M,) s; mean (M, 3); sigma (M, 3) (same units as the
+    target: body velocity m/s, or world displacement m for IMO-style models); target name."""
+
+    t: np.ndarray
+    mean: np.ndarray
+    sigma: np.ndarray
+    target: str
+    window_s: float
+    """Time spanned by one window (s): displacement / window_s is an average velocity."""
+
+
+class Predictor:
+    """A network with the window length and rate taken from its checkpoint, never constants."""
+
+    def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu") -> None:
+        self.net = net.to(device).eval()
+        self.cfg = model_cfg
+        self.device = torch.device(device)
+
+    @staticmethod
+    def from_checkpoint(path: str, device: str = "cpu") -> Predictor:
+        from aeroio.train.checkpoint import load_checkpoint
+
+        ck = load_checkpoint(path)
+        return Predictor(ck.model(device), ck.config.model, device)
+
+    @property
+    def rate(self) -> float:
+        return self.cfg.rate
+
+    @property
+    def window(self) -> int:
+        return self.cfg.window
+
+    @torch.no_grad()
+    def predict(self, seq: Sequence, stride: int = 1, batch: int = 512) -> Predictions:
+        """Predict at every ``stride``-th window end of ``seq`` (resampled at the model's rate)."""
+        if abs(seq.rate - self.rate) > 1e-9:
+            raise AeroioError(f"sequence {seq.name} is at {seq.rate} Hz, the model at "
+                              f"{self.rate} Hz")
+        if self.cfg.uses_rotors and not seq.has_rotors:
+            raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
+        ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))
+        means, logs = [], []
+        for i in range(0, len(ws), batch):
+            b = ws.batch(np.arange(i, min(i + batch, len(ws))))
+            out = self.net(*(torch.from_numpy(b[k]).to(self.device) for k in
+                             ("acc", "gyr", "rotor", "q")))
+            m, s = out[0], out[1]
+            if m.ndim == 3:  # offline (dense) models: take the last token online
+                m, s = m[:, -1], s[:, -1]
+            means.append(m.cpu().numpy())
+            logs.append(s.cpu().numpy())
+        t = seq.t[ws.ends]
+        return Predictions(t, np.concatenate(means).astype(np.float64),
+                           np.exp(np.concatenate(logs)).astype(np.float64), self.cfg.target,
+                           (self.window - 1) / self.rate)

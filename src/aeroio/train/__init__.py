@@ -1,0 +1,2 @@
+"""Training: configuration, losses, the loop (single process or DistributedDataParallel),
+checkpoints."""

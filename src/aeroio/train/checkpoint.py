@@ -1,0 +1,82 @@
+"""Checkpoints: weights (with the frozen rotor normalisation buffers), the full configuration,
+the package version, a hash of the data manifest, and the optimiser / scheduler / RNG state that
+``--resume`` needs to continue with nothing lost."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from aeroio.errors import AeroioError
+
+FORMAT = "aeroio-checkpoint"
+FORMAT_VERSION = 1
+REQUIRED = ("format", "format_version", "aeroio_version", "config", "model_state", "epoch",
+            "data_hash")
+
+
+@dataclass
+class Checkpoint:
+    """A loaded checkpoint (see :func:`load_checkpoint`)."""
+
+    data: dict
+    path: str
+
+    @property
+    def config(self):
+        from aeroio.train.config import TrainConfig
+
+        return TrainConfig.from_dict(self.data["config"])
+
+    def model(self, device: str = "cpu"):
+        """The network in eval mode with the stored weights."""
+        from aeroio.models import build_model
+
+        net = build_model(self.config.model)
+        try:
+            net.load_state_dict(self.data["model_state"])
+        except RuntimeError as e:
+            first = str(e).splitlines()[0] if str(e) else "mismatch"
+            raise AeroioError(f"{self.path}: weights do not fit the stored model config: "
+                              f"{first}") from None
+        return net.to(device).eval()
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    """Write atomically (temporary file + rename)."""
+    from aeroio import __version__
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"format": FORMAT, "format_version": FORMAT_VERSION, "aeroio_version": __version__,
+            **payload}
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(data, tmp)
+    tmp.replace(path)
+    return path
+
+
+def load_checkpoint(path: str | Path) -> Checkpoint:
+    """Read and validate a checkpoint; every problem is one :class:`AeroioError` line."""
+    path = Path(path)
+    if not path.exists():
+        raise AeroioError(f"{path}: checkpoint not found")
+    try:
+        raw = path.read_bytes()
+        data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises many types for corrupt files
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise AeroioError(f"{path}: not a readable checkpoint (corrupt or truncated): "
+                          f"{msg}") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise AeroioError(f"{path}: not an aeroio checkpoint")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise AeroioError(f"{path}: checkpoint format version {data.get('format_version')} is "
+                          f"not supported (this aeroio reads {FORMAT_VERSION})")
+    missing = [k for k in REQUIRED if k not in data]
+    if missing:
+        raise AeroioError(f"{path}: checkpoint is missing {', '.join(missing)}")
+    return Checkpoint(data, str(path))

@@ -1,0 +1,290 @@
+"""The training loop: Huber then Gaussian NLL, Adam, an optional learning-rate schedule that is
+stepped every epoch, best checkpoint on validation velocity RMSE, per-epoch CSV and TensorBoard,
+exact resume, DistributedDataParallel under ``torchrun``."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from aeroio.data.sequence import Sequence
+from aeroio.data.splits import split_by_fraction
+from aeroio.data.windows import WindowConfig, WindowSet
+from aeroio.errors import AeroioError
+from aeroio.models import build_model
+from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
+from aeroio.train.config import TrainConfig
+from aeroio.train.losses import gaussian_nll, huber
+
+METRICS = ("epoch", "loss_kind", "train_loss", "val_rmse", "val_nll", "lr", "windows")
+
+
+def data_hash(seqs: dict[str, list[Sequence]]) -> str:
+    """SHA-256 over the split assignment and every sequence's array digest."""
+    h = hashlib.sha256()
+    for split in sorted(seqs):
+        for s in seqs[split]:
+            h.update(f"{split}:{s.digest()}".encode())
+    return h.hexdigest()
+
+
+def prepare_data(cfg: TrainConfig) -> dict[str, list[Sequence]]:
+    """Read the configured sources and split them."""
+    from aeroio.data import sources
+
+    root = Path(cfg.data.root)
+    out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
+    if not cfg.data.sources:
+        raise AeroioError("the training config names no data sources")
+    for src in cfg.data.sources:
+        seqs = sources.load(src, cfg.data.rate, root)
+        if src.split is None:
+            for k, v in split_by_fraction(seqs, cfg.data.fractions).items():
+                out[k] += v
+        elif src.split in out:
+            out[src.split] += seqs
+        else:
+            raise AeroioError(f"unknown split {src.split!r} for source {src.path!r}")
+    return out
+
+
+def _target(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int) -> torch.Tensor:
+    m = cfg.model
+    if m.target == "dp_w":
+        return batch["p"][:, -1] - batch["p"][:, 0]
+    if m.dense:
+        return batch["v_b"][:, offset:]
+    return batch["v_b"][:, -1]
+
+
+def _velocity_scale(cfg: TrainConfig) -> float:
+    """Divide prediction errors by this to get m/s (displacement targets span the window)."""
+    if cfg.model.target == "dp_w":
+        return (cfg.model.window - 1) / cfg.model.rate
+    return 1.0
+
+
+def _to_tensors(b: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(v).to(device) for k, v in b.items()}
+
+
+def _augment(b: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generator) -> None:
+    n = b["acc"].shape[0]
+    if cfg.augment_acc_bias:
+        b["acc"] += rng.normal(0, cfg.augment_acc_bias, (n, 1, 3)).astype(np.float32)
+    if cfg.augment_gyr_bias:
+        b["gyr"] += rng.normal(0, cfg.augment_gyr_bias, (n, 1, 3)).astype(np.float32)
+    if cfg.augment_acc_noise:
+        b["acc"] += rng.normal(0, cfg.augment_acc_noise, b["acc"].shape).astype(np.float32)
+    if cfg.augment_gyr_noise:
+        b["gyr"] += rng.normal(0, cfg.augment_gyr_noise, b["gyr"].shape).astype(np.float32)
+
+
+def _forward(net: torch.nn.Module, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, ...]:
+    return net(b["acc"], b["gyr"], b["rotor"], b["q"])
+
+
+@dataclass
+class RunResult:
+    """What :func:`train` returns."""
+
+    out_dir: Path
+    best_val_rmse: float
+    best_epoch: int
+    history: list[dict]
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise AeroioError("--device cuda requested but no CUDA device is available")
+    return torch.device(name)
+
+
+def _dist() -> tuple[int, int]:
+    """(rank, world size); initialises the process group under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not torch.distributed.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        torch.distributed.init_process_group(backend)
+    if world > 1:
+        return torch.distributed.get_rank(), world
+    return 0, 1
+
+
+def _scheduler(opt: torch.optim.Optimizer, cfg: TrainConfig):
+    if cfg.lr_schedule == "none":
+        return None
+    if cfg.lr_schedule == "cosine":
+        return torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1),
+                                                          eta_min=0.05 * cfg.lr)
+    if cfg.lr_schedule == "step":
+        return torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_every, gamma=0.5)
+    raise AeroioError(f"unknown lr_schedule {cfg.lr_schedule!r} (none, cosine, step)")
+
+
+@torch.no_grad()
+def evaluate(net: torch.nn.Module, windows: WindowSet, cfg: TrainConfig, device: torch.device,
+             stride: int = 1, batch: int = 1024) -> tuple[float, float]:
+    """Validation velocity RMSE (m/s, all three axes) and NLL over every ``stride``-th window."""
+    net.eval()
+    idx = np.arange(0, len(windows), stride)
+    se, nll, n = 0.0, 0.0, 0
+    scale = _velocity_scale(cfg)
+    for i in range(0, idx.size, batch):
+        b = _to_tensors(windows.batch(idx[i:i + batch]), device)
+        pred, logsig = _forward(net, b)
+        tgt = _target(b, cfg, getattr(net, "offset", 0))
+        se += float((((pred - tgt) / scale) ** 2).sum())
+        nll += float(gaussian_nll(pred, logsig, tgt)) * pred.shape[0]
+        n += tgt.numel() // 3
+    return math.sqrt(se / (3 * n)), nll / max(n, 1)
+
+
+def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
+          init_from: str | Path | None = None,
+          data: dict[str, list[Sequence]] | None = None,
+          max_epochs: int | None = None,
+          progress: Callable[[str, int, int], None] | None = None) -> RunResult:
+    """Train ``cfg`` into ``out_dir`` (``last.pt``, ``best.pt``, ``config.json``,
+    ``metrics.csv``, ``tb/``). ``resume`` continues from ``out_dir/last.pt``; ``init_from``
+    starts from another checkpoint's weights (fine-tuning); ``data`` overrides the configured
+    sources (already split); ``max_epochs`` stops early (the schedule still spans
+    ``cfg.epochs``)."""
+    rank, world = _dist()
+    out = Path(out_dir)
+    device = _device(cfg.device)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    if cfg.batch_size % world:
+        raise AeroioError(f"batch_size {cfg.batch_size} is not divisible by {world} processes")
+    seqs = data if data is not None else prepare_data(cfg)
+    wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
+    train_w = WindowSet(seqs["train"], wcfg)
+    val_w = WindowSet(seqs["val"] or seqs["train"], WindowConfig(
+        rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode))
+    if cfg.model.n_motors != train_w.n_motors:
+        raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
+                          f"{train_w.n_motors}")
+    if cfg.model.uses_rotors and not train_w.has_rotors:
+        raise AeroioError("this model needs rotor speeds but some training logs have none")
+    mean, std = train_w.rotor_stats()
+    torch.manual_seed(cfg.seed)
+    net = build_model(cfg.model, mean, std).to(device)
+    dhash = data_hash(seqs)
+    start_epoch, best, best_epoch, history = 1, math.inf, 0, []
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = _scheduler(opt, cfg)
+    if init_from is not None and not resume:
+        src = load_checkpoint(init_from)
+        state = src.data["model_state"]
+        # fine-tuning keeps the pretrained network, including its frozen rotor statistics
+        try:
+            net.load_state_dict(state)
+        except RuntimeError:
+            raise AeroioError(f"{init_from}: weights do not fit this model config") from None
+    if resume:
+        ck = load_checkpoint(out / "last.pt")
+        if ck.data["config"] != cfg.to_dict():
+            raise AeroioError(f"{out / 'last.pt'}: configuration differs from the one given; "
+                              "resume needs the same config")
+        if ck.data["data_hash"] != dhash:
+            raise AeroioError(f"{out / 'last.pt'}: training data changed since the checkpoint")
+        net.load_state_dict(ck.data["model_state"])
+        opt.load_state_dict(ck.data["optimizer"])
+        if sched is not None:
+            sched.load_state_dict(ck.data["scheduler"])
+        torch.set_rng_state(ck.data["torch_rng"])
+        start_epoch = ck.data["epoch"] + 1
+        best, best_epoch = ck.data["best_val_rmse"], ck.data["best_epoch"]
+        history = ck.data["history"]
+    model = net
+    if world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(net)
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(cfg.to_json())
+        from torch.utils.tensorboard import SummaryWriter
+
+        tb = SummaryWriter(str(out / "tb"))
+    offset = getattr(net, "offset", 0)
+    last = min(cfg.epochs, max_epochs) if max_epochs else cfg.epochs
+    for epoch in range(start_epoch, last + 1):
+        use_nll = epoch >= cfg.nll_from_epoch
+        rng = np.random.default_rng([cfg.seed, epoch])
+        order = rng.permutation(len(train_w))
+        if cfg.max_windows_per_epoch:
+            order = order[: cfg.max_windows_per_epoch]
+        n_steps = order.size // cfg.batch_size
+        per = cfg.batch_size // world
+        model.train()
+        total = 0.0
+        for step in range(n_steps):
+            glob_idx = order[step * cfg.batch_size:(step + 1) * cfg.batch_size]
+            b_np = train_w.batch(glob_idx)
+            _augment(b_np, cfg, np.random.default_rng([cfg.seed, epoch, step]))
+            b_np = {k: v[rank * per:(rank + 1) * per] for k, v in b_np.items()}
+            b = _to_tensors(b_np, device)
+            pred, logsig = _forward(model, b)
+            tgt = _target(b, cfg, offset)
+            if use_nll:
+                loss = gaussian_nll(pred, logsig, tgt)
+            else:  # the σ head joins with zero weight so that DDP sees every parameter used
+                loss = huber(pred, tgt, cfg.huber_delta) + 0.0 * logsig.sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            opt.step()
+            total += loss.item()
+            if progress and rank == 0:
+                progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps)
+        lr = opt.param_groups[0]["lr"]
+        if sched is not None:
+            sched.step()
+        rmse, nll = evaluate(net, val_w, cfg, device, stride=cfg.val_stride)
+        row = {"epoch": epoch, "loss_kind": "nll" if use_nll else "huber",
+               "train_loss": total / max(n_steps, 1), "val_rmse": rmse, "val_nll": nll,
+               "lr": lr, "windows": int(order.size)}
+        history.append(row)
+        improved = rmse < best
+        if improved:
+            best, best_epoch = rmse, epoch
+        if rank == 0:
+            payload = {"config": cfg.to_dict(), "model_state": net.state_dict(),
+                       "epoch": epoch, "data_hash": dhash, "best_val_rmse": best,
+                       "best_epoch": best_epoch, "history": history,
+                       "optimizer": opt.state_dict(),
+                       "scheduler": None if sched is None else sched.state_dict(),
+                       "torch_rng": torch.get_rng_state(),
+                       "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+            save_checkpoint(out / "last.pt", payload)
+            if improved:
+                save_checkpoint(out / "best.pt", payload)
+            _write_metrics(out / "metrics.csv", history)
+            for k in ("train_loss", "val_rmse", "val_nll", "lr"):
+                tb.add_scalar(k, row[k], epoch)
+            tb.flush()
+    if rank == 0:
+        tb.close()
+        (out / "result.json").write_text(json.dumps(
+            {"best_val_rmse": best, "best_epoch": best_epoch, "data_hash": dhash,
+             "epochs_run": len(history)}, indent=1))
+    return RunResult(out, best, best_epoch, history)
+
+
+def _write_metrics(path: Path, history: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=METRICS)
+        w.writeheader()
+        w.writerows(history)

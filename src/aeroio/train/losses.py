@@ -1,0 +1,16 @@
+"""Losses of the paper's Sec. III-B."""
+
+from __future__ import annotations
+
+import torch
+
+
+def huber(pred: torch.Tensor, target: torch.Tensor, delta: float) -> torch.Tensor:
+    """L_V: Huber loss per component (½e² inside δ, δ(|e| − ½δ) outside), mean."""
+    return torch.nn.functional.huber_loss(pred, target, delta=delta)
+
+
+def gaussian_nll(pred: torch.Tensor, logsig: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """L_C = eᵀ Σ⁻¹ e + ln det Σ with Σ = diag(σ²), σ = exp(log σ); mean over the batch."""
+    e2 = (pred - target) ** 2
+    return (e2 * torch.exp(-2 * logsig) + 2 * logsig).sum(dim=-1).mean()

@@ -1,0 +1,71 @@
+import pytest
+import torch
+
+from aeroio.models import build_model
+from aeroio.models.baselines import quat_to_matrix
+from aeroio.models.config import PRESET_MODELS, ModelConfig
+
+
+def _inputs(B, L):
+    g = torch.Generator().manual_seed(0)
+    q = torch.nn.functional.normalize(torch.randn(B, L, 4, generator=g), dim=-1)
+    return (torch.randn(B, L, 3, generator=g), torch.randn(B, L, 3, generator=g),
+            1000 + 500 * torch.rand(B, L, 4, generator=g), q)
+
+
+def test_reference_parameter_count():
+    net = build_model(ModelConfig())
+    assert sum(p.numel() for p in net.parameters() if p.requires_grad) == 70_102
+
+
+@pytest.mark.parametrize("name", list(PRESET_MODELS))
+def test_shapes(name):
+    cfg = PRESET_MODELS[name]
+    net = build_model(cfg)
+    v, s = net(*_inputs(5, cfg.window))
+    if cfg.dense:
+        assert v.shape == (5, cfg.window - net.offset, 3) == s.shape
+    else:
+        assert v.shape == (5, 3) == s.shape
+    assert torch.all(s >= cfg.logsig_min)
+
+
+@pytest.mark.parametrize("mode", ["train", "eval"])
+def test_forward_changes_no_buffer(mode):
+    net = build_model(ModelConfig(), torch.full((4,), 2e6), torch.full((4,), 3e5))
+    getattr(net, mode)()
+    before = {k: v.clone() for k, v in net.state_dict().items()}
+    with torch.no_grad():
+        for _ in range(3):
+            net(*_inputs(4, 100))
+    after = net.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    assert torch.equal(net.rotor_norm.mean, torch.full((4,), 2e6))
+
+
+def test_eval_is_deterministic_and_train_uses_dropout():
+    net = build_model(ModelConfig())
+    x = _inputs(8, 100)
+    net.eval()
+    with torch.no_grad():
+        assert torch.equal(net(*x)[0], net(*x)[0])
+    net.train()
+    with torch.no_grad():
+        assert not torch.equal(net(*x)[0], net(*x)[0])
+
+
+def test_rotor_input_matters_only_when_used():
+    acc, gyr, rot, q = _inputs(3, 100)
+    with torch.no_grad():
+        for name, used in (("aiio", True), ("aiio-norotor", False)):
+            net = build_model(PRESET_MODELS[name]).eval()
+            changed = not torch.allclose(net(acc, gyr, rot, q)[0], net(acc, gyr, rot * 1.3, q)[0])
+            assert changed == used
+
+
+def test_quat_to_matrix_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    r = Rotation.random(10, random_state=3)
+    got = quat_to_matrix(torch.tensor(r.as_quat(), dtype=torch.float64))
+    torch.testing.assert_close(got, torch.tensor(r.as_matrix()), atol=1e-12, rtol=0)

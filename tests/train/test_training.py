@@ -1,0 +1,161 @@
+import json
+import socket
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from aeroio.data.splits import split_by_fraction
+from aeroio.errors import AeroioError
+from aeroio.models.config import PRESET_MODELS, ModelConfig
+from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
+from aeroio.train.config import TrainConfig
+from aeroio.train.loop import train
+
+SMALL = TrainConfig(epochs=4, nll_from_epoch=3, batch_size=32, max_windows_per_epoch=96,
+                    val_stride=20, threads=1)
+
+
+@pytest.fixture(scope="module")
+def data(sim_sequences):
+    return split_by_fraction(sim_sequences, (0.7, 0.15, 0.15))
+
+
+def _weights(path):
+    return load_checkpoint(path).data["model_state"]
+
+
+def test_loss_switch_schedule_and_best_checkpoint(tmp_path, data):
+    cfg = replace(SMALL, lr_schedule="cosine")
+    res = train(cfg, tmp_path, data=data)
+    kinds = [r["loss_kind"] for r in res.history]
+    assert kinds == ["huber", "huber", "nll", "nll"]  # switch at the configured epoch 3
+    lrs = [r["lr"] for r in res.history]
+    assert lrs[0] == pytest.approx(3e-4) and all(np.diff(lrs) < 0)
+    rmse = [r["val_rmse"] for r in res.history]
+    assert res.best_epoch == int(np.argmin(rmse)) + 1 and res.best_val_rmse == min(rmse)
+    assert load_checkpoint(tmp_path / "best.pt").data["epoch"] == res.best_epoch
+    assert (tmp_path / "metrics.csv").read_text().count("\n") == 5
+    assert list((tmp_path / "tb").iterdir())
+    assert json.loads((tmp_path / "config.json").read_text())["nll_from_epoch"] == 3
+
+
+def test_normalisation_statistics_are_the_training_sets(tmp_path, data):
+    train(replace(SMALL, epochs=1), tmp_path, data=data)
+    state = _weights(tmp_path / "last.pt")
+    w2 = np.concatenate([s.rotor for s in data["train"]]) ** 2
+    np.testing.assert_allclose(state["rotor_norm.mean"].numpy(), w2.mean(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(state["rotor_norm.std"].numpy(), w2.std(axis=0), rtol=1e-4)
+
+
+def test_resume_equals_straight_run_and_seed_reproduces(tmp_path, data):
+    cfg = replace(SMALL, augment_acc_noise=0.05, augment_gyr_bias=0.01)
+    train(cfg, tmp_path / "a", data=data)
+    train(cfg, tmp_path / "b", data=data, max_epochs=2)
+    assert load_checkpoint(tmp_path / "b" / "last.pt").data["epoch"] == 2
+    train(cfg, tmp_path / "b", data=data, resume=True)
+    a, b = _weights(tmp_path / "a" / "last.pt"), _weights(tmp_path / "b" / "last.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    train(cfg, tmp_path / "c", data=data)
+    c = _weights(tmp_path / "c" / "last.pt")
+    assert all(torch.equal(a[k], c[k]) for k in a)
+    with pytest.raises(AeroioError, match="configuration differs"):
+        train(replace(cfg, lr=1e-3), tmp_path / "b", data=data, resume=True)
+
+
+def test_tiny_set_overfits(tmp_path, sim_sequences):
+    seq = sim_sequences[0].slice(300, 450)
+    tiny = {"train": [seq], "val": [seq], "test": []}
+    cfg = TrainConfig(model=replace(ModelConfig(), dropout=0.0), epochs=80,
+                      nll_from_epoch=1000, batch_size=16, lr=3e-3, val_stride=1, threads=1)
+    res = train(cfg, tmp_path, data=tiny)
+    first, last = res.history[0], res.history[-1]
+    speed = np.abs(seq.v_b).max()
+    assert last["train_loss"] < 0.02 * first["train_loss"]
+    assert res.best_val_rmse < 0.05 * speed, (res.best_val_rmse, speed)
+
+
+def test_fine_tuning_starts_from_the_given_weights(tmp_path, data):
+    train(replace(SMALL, epochs=1), tmp_path / "pre", data=data)
+    cfg = replace(SMALL, epochs=1, lr=0.0)
+    train(cfg, tmp_path / "ft", data=data, init_from=tmp_path / "pre" / "last.pt")
+    a, b = _weights(tmp_path / "pre" / "last.pt"), _weights(tmp_path / "ft" / "last.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)  # lr 0: nothing moved from the init
+
+
+def test_bad_checkpoints_give_clear_errors(tmp_path, data):
+    train(replace(SMALL, epochs=1), tmp_path, data=data)
+    good = load_checkpoint(tmp_path / "last.pt").data
+    p = tmp_path / "bad.pt"
+    p.write_bytes((tmp_path / "last.pt").read_bytes()[:1000])
+    with pytest.raises(AeroioError, match="not a readable checkpoint"):
+        load_checkpoint(p)
+    torch.save({**good, "format_version": 99}, p)
+    with pytest.raises(AeroioError, match="format version 99"):
+        load_checkpoint(p)
+    torch.save({k: v for k, v in good.items() if k != "model_state"}, p)
+    with pytest.raises(AeroioError, match="missing model_state"):
+        load_checkpoint(p)
+    torch.save({"weights": 1}, p)
+    with pytest.raises(AeroioError, match="not an aeroio checkpoint"):
+        load_checkpoint(p)
+    with pytest.raises(AeroioError, match="not found"):
+        load_checkpoint(tmp_path / "nope.pt")
+    payload = {k: v for k, v in good.items() if k not in ("format", "format_version",
+                                                         "aeroio_version")}
+    payload["config"] = {**good["config"], "model": {**good["config"]["model"], "ff": 64}}
+    save_checkpoint(p, payload)
+    with pytest.raises(AeroioError, match="do not fit"):
+        load_checkpoint(p).model()
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ddp_worker(rank, world, port, cfg, data, out):
+    import os
+
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE=str(world),
+                      RANK=str(rank), LOCAL_RANK=str(rank))
+    torch.set_num_threads(1)
+    try:
+        train(cfg, out, data=data)
+    finally:
+        torch.distributed.destroy_process_group()
+
+
+def test_ddp_two_processes_agree_with_one(tmp_path, data):
+    cfg = replace(SMALL, epochs=2, model=replace(ModelConfig(), dropout=0.0))
+    train(cfg, tmp_path / "single", data=data)
+    torch.multiprocessing.spawn(_ddp_worker, args=(2, _free_port(), cfg, data,
+                                                   str(tmp_path / "ddp")), nprocs=2, join=True)
+    a, b = _weights(tmp_path / "single" / "last.pt"), _weights(tmp_path / "ddp" / "last.pt")
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], atol=2e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", list(PRESET_MODELS))
+def test_every_method_trains_two_steps_through_the_cli(tmp_path, sim_files, name, capsys):
+    """nerfstudio-style integration test: each model preset trains for two steps on CPU, then
+    predicts through the CLI."""
+    from aeroio.cli import main
+
+    cfg = tmp_path / "cfg.toml"
+    dense = PRESET_MODELS[name].dense  # offline windows do not overlap: fewer of them
+    cfg.write_text(f'model = "{name}"\nepochs = 1\nbatch_size = {2 if dense else 16}\n'
+                   f'threads = 1\nmax_windows_per_epoch = {4 if dense else 32}\n[data]\n'
+                   f'mode = "{"offline" if PRESET_MODELS[name].dense else "online"}"\n'
+                   f'[[data.sources]]\npath = "{sim_files}/*.h5"\n')
+    assert main(["train", str(cfg), "-o", str(tmp_path / "run")]) == 0
+    ck = load_checkpoint(tmp_path / "run" / "best.pt")
+    assert ck.data["history"][0]["windows"] == (4 if dense else 32)
+    assert ck.config.model == PRESET_MODELS[name]
+    assert main(["predict", str(sim_files / "f0.h5"), "-m", str(tmp_path / "run" / "best.pt"),
+                 "-o", str(tmp_path / "pred")]) == 0
+    csv = next((tmp_path / "pred").glob("*.csv"))
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert rows.shape[1] == 7 and np.all(rows[:, 4:] > 0)
