@@ -58,7 +58,8 @@ def test_rotor_input_matters_only_when_used():
     acc, gyr, rot, q = _inputs(3, 100)
     with torch.no_grad():
         for name, used in (("aiio", True), ("aiio-norotor", False)):
-            net = build_model(PRESET_MODELS[name]).eval()
+            net = build_model(PRESET_MODELS[name], torch.full((4,), 1.6e6),
+                              torch.full((4,), 5e5)).eval()
             changed = not torch.allclose(net(acc, gyr, rot, q)[0], net(acc, gyr, rot * 1.3, q)[0])
             assert changed == used
 
