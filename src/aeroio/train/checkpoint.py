@@ -36,13 +36,24 @@ class Checkpoint:
         from aeroio.models import build_model
 
         net = build_model(self.config.model)
-        try:
-            net.load_state_dict(self.data["model_state"])
-        except RuntimeError as e:
-            first = str(e).splitlines()[0] if str(e) else "mismatch"
-            raise AeroioError(f"{self.path}: weights do not fit the stored model config: "
-                              f"{first}") from None
+        load_weights(net, self.data["model_state"], self.path)
         return net.to(device).eval()
+
+
+def load_weights(net: torch.nn.Module, state: dict, path: str) -> None:
+    """Load ``state`` into ``net`` or raise one line naming what does not fit."""
+    want = net.state_dict()
+    missing = [k for k in want if k not in state]
+    extra = [k for k in state if k not in want]
+    shape = [k for k in want if k in state and tuple(state[k].shape) != tuple(want[k].shape)]
+    if missing or extra or shape:
+        what = (f"missing {missing[0]!r}" if missing else f"unexpected {extra[0]!r}" if extra
+                else f"shape of {shape[0]!r} {tuple(state[shape[0]].shape)} ≠ "
+                f"{tuple(want[shape[0]].shape)}")
+        raise AeroioError(f"{path}: weights do not fit the stored model config ({what}; "
+                          f"{len(missing)} missing, {len(extra)} unexpected, {len(shape)} "
+                          "wrong shape)")
+    net.load_state_dict(state)
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> Path:

@@ -21,7 +21,7 @@ from aeroio.data.splits import split_by_fraction
 from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
 from aeroio.models import build_model
-from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
+from aeroio.train.checkpoint import load_checkpoint, load_weights, save_checkpoint
 from aeroio.train.config import TrainConfig
 from aeroio.train.losses import gaussian_nll, huber
 
@@ -186,13 +186,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = _scheduler(opt, cfg)
     if init_from is not None and not resume:
-        src = load_checkpoint(init_from)
-        state = src.data["model_state"]
         # fine-tuning keeps the pretrained network, including its frozen rotor statistics
-        try:
-            net.load_state_dict(state)
-        except RuntimeError:
-            raise AeroioError(f"{init_from}: weights do not fit this model config") from None
+        load_weights(net, load_checkpoint(init_from).data["model_state"], str(init_from))
     if resume:
         ck = load_checkpoint(out / "last.pt")
         if ck.data["config"] != cfg.to_dict():

@@ -1,0 +1,173 @@
+"""The error-state EKF over a flight: configuration, initial state, measurements, results.
+The mathematics lives in :mod:`aeroio.filter.kernel`."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
+
+from aeroio.errors import AeroioError
+from aeroio.filter import kernel
+from aeroio.log.types import FlightLog
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Noise model and behaviour of the filter (saved beside every result)."""
+
+    acc_noise: float = 0.03
+    """Accelerometer white-noise density, m/s²/√Hz (frame vibration included)."""
+    gyr_noise: float = 2e-3
+    """Gyroscope white-noise density, rad/s/√Hz."""
+    acc_bias_rw: float = 1e-3
+    """Accelerometer bias random walk, m/s³/√Hz."""
+    gyr_bias_rw: float = 1e-4
+    """Gyroscope bias random walk, rad/s²/√Hz."""
+    sigma_att0: float = 0.02
+    """Initial attitude std, rad."""
+    sigma_vel0: float = 0.1
+    """Initial velocity std, m/s."""
+    sigma_pos0: float = 0.01
+    """Initial position std, m."""
+    sigma_ba0: float = 0.2
+    """Initial accelerometer-bias std, m/s²."""
+    sigma_bg0: float = 0.01
+    """Initial gyroscope-bias std, rad/s."""
+    update_rate: float = 20.0
+    """Velocity updates per second, Hz."""
+    meas_scale: float = 1.0
+    """Multiplies the measurement covariance (the network's predicted Σ)."""
+    gate_prob: float = 0.999
+    """χ² gate: reject updates whose NIS exceeds this quantile of χ²(3) (0: no gating)."""
+
+    @property
+    def gate(self) -> float:
+        return float(chi2.ppf(self.gate_prob, 3)) if self.gate_prob > 0 else 0.0
+
+    @property
+    def noise(self) -> np.ndarray:
+        return np.array([self.acc_noise, self.gyr_noise, self.acc_bias_rw, self.gyr_bias_rw])
+
+    def P0(self) -> np.ndarray:
+        s = np.repeat([self.sigma_att0, self.sigma_vel0, self.sigma_pos0, self.sigma_ba0,
+                       self.sigma_bg0], 3)
+        return np.diag(s**2)
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Nominal state at time ``t`` (s): attitude body→world x,y,z,w, v (m/s world), p (m world),
+    biases (m/s², rad/s), and how it was obtained."""
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    p: np.ndarray
+    ba: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    bg: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    how: str = "given"
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Body-velocity measurements: t (M,) s, z (M, 3) m/s body, Sigma (M, 3, 3) (m/s)²."""
+
+    t: np.ndarray
+    z: np.ndarray
+    Sigma: np.ndarray
+    source: str = "unknown"
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """Filter output at IMU timestamps: t (K,), q (K, 4) x,y,z,w, v (K, 3) world, p (K, 3),
+    ba, bg (K, 3), P_diag (K, 15) in δθ, δv, δp, δb_a, δb_g order; per-update records."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    p: np.ndarray
+    ba: np.ndarray
+    bg: np.ndarray
+    P_diag: np.ndarray
+    updates: np.ndarray
+    """(M, 6): status (1 accepted, 0 rejected by the gate, −1 outside the run), NIS, innovation
+    (3) m/s, time s."""
+    config: FilterConfig
+    init: InitialState
+    P_final: np.ndarray
+
+    @property
+    def n_rejected(self) -> int:
+        return int(np.sum(self.updates[:, 0] == 0))
+
+    @property
+    def n_accepted(self) -> int:
+        return int(np.sum(self.updates[:, 0] == 1))
+
+    def v_body(self) -> np.ndarray:
+        """(K, 3) m/s velocity in the body frame."""
+        return Rotation.from_quat(self.q).inv().apply(self.v)
+
+    def write(self, out: str | Path, name: str = "aeroio") -> dict[str, Path]:
+        """TUM trajectory (t x y z qx qy qz qw), velocities, biases, covariance diagonal,
+        updates and the configuration, in ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        files = {
+            "trajectory": out / f"{name}.tum",
+            "velocity": out / f"{name}.velocity.csv",
+            "biases": out / f"{name}.biases.csv",
+            "covariance": out / f"{name}.cov_diag.csv",
+            "updates": out / f"{name}.updates.csv",
+            "config": out / f"{name}.filter.json",
+        }
+        np.savetxt(files["trajectory"], np.column_stack([self.t, self.p, self.q]),
+                   fmt="%.9f", header="t x y z qx qy qz qw")
+        vb = self.v_body()
+        np.savetxt(files["velocity"], np.column_stack([self.t, self.v, vb]), delimiter=",",
+                   fmt="%.9g", header="t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b", comments="")
+        np.savetxt(files["biases"], np.column_stack([self.t, self.ba, self.bg]), delimiter=",",
+                   fmt="%.9g", header="t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z", comments="")
+        names = [f"{b}_{a}" for b in ("th", "v", "p", "ba", "bg") for a in "xyz"]
+        np.savetxt(files["covariance"], np.column_stack([self.t, self.P_diag]), delimiter=",",
+                   fmt="%.6g", header="t," + ",".join(names), comments="")
+        np.savetxt(files["updates"], self.updates[:, [5, 0, 1, 2, 3, 4]], delimiter=",",
+                   fmt="%.9g", header="t,status,nis,r_x,r_y,r_z", comments="")
+        init = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in asdict(self.init).items()}
+        files["config"].write_text(json.dumps({"filter": asdict(self.config), "init": init,
+                                               "accepted": self.n_accepted,
+                                               "rejected": self.n_rejected}, indent=1))
+        return files
+
+
+def run_filter(log: FlightLog, meas: Measurements, init: InitialState,
+               cfg: FilterConfig = FilterConfig(), out_every: int = 1) -> FilterResult:
+    """Run the EKF over the IMU stream of ``log`` from ``init.t``, applying ``meas``."""
+    t_imu, acc, gyr = log.imu.t, log.imu.acc, log.imu.gyr
+    i0 = int(np.searchsorted(t_imu, init.t - 1e-9))
+    if i0 >= t_imu.size - 1:
+        raise AeroioError(f"{log.origin}: filter start {init.t:.3f} s is after the IMU data")
+    if abs(t_imu[i0] - init.t) > 1e-6:
+        raise AeroioError(f"{log.origin}: filter start {init.t:.6f} s is not an IMU timestamp")
+    R = Rotation.from_quat(init.q).as_matrix()
+    v, p = np.array(init.v, float), np.array(init.p, float)
+    ba, bg = np.array(init.ba, float), np.array(init.bg, float)
+    P = cfg.P0()
+    order = np.argsort(meas.t, kind="stable")
+    T, X, Pd, upd = kernel.run_events(
+        R, v, p, ba, bg, P, t_imu, acc, gyr, np.ascontiguousarray(meas.t[order]),
+        np.ascontiguousarray(meas.z[order]),
+        np.ascontiguousarray(meas.Sigma[order] * cfg.meas_scale), cfg.noise, cfg.gate, i0,
+        out_every)
+    back = np.empty_like(order)
+    back[order] = np.arange(order.size)
+    q = Rotation.from_matrix(X[:, 0:9].reshape(-1, 3, 3)).as_quat()
+    return FilterResult(T, q, X[:, 9:12], X[:, 12:15], X[:, 15:18], X[:, 18:21], Pd,
+                        upd[back], cfg, init, P)

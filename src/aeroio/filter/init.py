@@ -1,0 +1,79 @@
+"""Initial states: from ground truth (benchmark parity), a static start (gravity-aligned attitude
+and gyro bias from the first still second — no ground truth needed), or given values."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.errors import AeroioError
+from aeroio.filter.ekf import InitialState
+from aeroio.log.types import FlightLog
+
+STILL_ACC_STD = 0.6
+"""m/s²: accelerometer std below which the first second counts as still (hover vibration
+included: a quadrotor holding position counts as still)."""
+STILL_GYR_STD = 0.1
+"""rad/s."""
+
+
+def _first_imu_time(log: FlightLog, t: float) -> float:
+    i = int(np.searchsorted(log.imu.t, t - 1e-9))
+    if i >= log.imu.t.size:
+        raise AeroioError(f"{log.origin}: start time {t:.3f} s is after the IMU data")
+    return float(log.imu.t[i])
+
+
+def from_ground_truth(log: FlightLog, t: float | None = None) -> InitialState:
+    """Attitude, velocity and position from ground truth at the first IMU sample ≥ ``t``
+    (default: the start of the common span); biases zero."""
+    if log.gt is None:
+        raise AeroioError(f"{log.origin}: --init gt needs ground truth; use --init static")
+    t0 = _first_imu_time(log, log.t0 if t is None else max(t, log.t0))
+    g = log.gt
+    q = Slerp(g.t, Rotation.from_quat(g.q))([t0]).as_quat()[0]
+    v = np.array([np.interp(t0, g.t, g.v[:, j]) for j in range(3)])
+    p = np.array([np.interp(t0, g.t, g.p[:, j]) for j in range(3)])
+    return InitialState(t0, q, v, p, how="ground truth")
+
+
+def gravity_aligned(acc_mean: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """Body→world quaternion (x,y,z,w) whose body z maps the measured specific force (3,) onto
+    world +z, with heading ``yaw`` rad."""
+    z = acc_mean / np.linalg.norm(acc_mean)
+    # rotation taking body z-axis measurement to world z: R such that R z = e_z
+    tilt, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [z])
+    r = Rotation.from_euler("z", yaw) * tilt
+    return r.as_quat()
+
+
+def static_start(log: FlightLog, duration: float = 1.0, yaw: float = 0.0,
+                 p: np.ndarray | None = None) -> InitialState:
+    """Static start: over the first ``duration`` s the vehicle must be still; the mean specific
+    force gives roll and pitch, the mean gyro the gyro bias; v = 0; yaw and position as given
+    (default 0) — they are unobservable from the IMU alone."""
+    t = log.imu.t
+    sel = t <= t[0] + duration
+    if sel.sum() < 10:
+        raise AeroioError(f"{log.origin}: fewer than 10 IMU samples in the first {duration} s")
+    a, w = log.imu.acc[sel], log.imu.gyr[sel]
+    a_std, w_std = a.std(axis=0).max(), w.std(axis=0).max()
+    if a_std > STILL_ACC_STD or w_std > STILL_GYR_STD:
+        raise AeroioError(f"{log.origin}: not still during the first {duration} s (acc std "
+                          f"{a_std:.2f} m/s², gyro std {w_std:.3f} rad/s); use --init gt or "
+                          "--init given")
+    t0 = float(t[np.flatnonzero(sel)[-1]])
+    q = gravity_aligned(a.mean(axis=0), yaw)
+    return InitialState(t0, q, np.zeros(3), np.zeros(3) if p is None else np.asarray(p, float),
+                        bg=w.mean(axis=0), how=f"static start over {duration} s")
+
+
+def given(log: FlightLog, t: float | None = None, q: np.ndarray | None = None,
+          v: np.ndarray | None = None, p: np.ndarray | None = None) -> InitialState:
+    """User-given start; attitude defaults to gravity alignment of the first 50 ms."""
+    t0 = _first_imu_time(log, log.imu.t[0] if t is None else t)
+    if q is None:
+        sel = (log.imu.t >= t0) & (log.imu.t <= t0 + 0.05)
+        q = gravity_aligned(log.imu.acc[sel].mean(axis=0))
+    return InitialState(t0, np.asarray(q, float), np.zeros(3) if v is None else np.asarray(v,
+                        float), np.zeros(3) if p is None else np.asarray(p, float), how="given")

@@ -1,0 +1,154 @@
+"""The compiled core of the error-state EKF (paper Sec. III-D), one convention throughout:
+
+* nominal state R (body→world), v, p (world), b_a, b_g;
+* error state δx = [δθ, δv, δp, δb_a, δb_g] (15,), with a **left (world-frame)** attitude error
+  R = Exp(δθ) R̂ (the paper's δθ = Log(R R̂⁻¹)).
+
+Propagation with IMU sample (ã, ω̃) over dt, â = ã − b̂_a, φ = (ω̃ − b̂_g) dt (paper eq. 4):
+    R ← R Exp(φ);  v ← v + (g + R â) dt;  p ← p + v dt + ½ (g + R â) dt²
+Error transition A (eq. 5), non-identity blocks:
+    A_θ,bg = −R J_l(φ) dt;  A_v,θ = −[R â]× dt;  A_v,ba = −R dt
+    A_p,θ = −½ [R â]× dt²;  A_p,v = I dt;  A_p,ba = −½ R dt²
+Noise n = [n_a, n_g, w_a, w_g] with W = diag(σ_a²/dt, σ_g²/dt, σ_wa² dt, σ_wg² dt) for white-noise
+densities σ_a (m/s²/√Hz), σ_g (rad/s/√Hz) and bias random walks σ_wa (m/s³/√Hz), σ_wg
+(rad/s²/√Hz); B_θ,g = −R J_l dt, B_v,a = −R dt, B_p,a = −½ R dt², B_ba = B_bg = I (eq. 6).
+
+Body-velocity update (eqs. 7-9): h(x) = Rᵀ v, H = [Rᵀ[v]×, Rᵀ, 0, 0, 0]; Joseph-form covariance
+update, symmetrised; χ² gate on the normalised innovation squared; error reset with
+G_θθ = I + ½[δθ]× for the left attitude error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from aeroio.filter.so3 import exp_so3, left_jacobian, skew
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@njit(cache=True)
+def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
+    """One IMU step in place. noise = (σ_a, σ_g, σ_wa, σ_wg) continuous-time densities."""
+    a_hat = acc - ba
+    phi = (gyr - bg) * dt
+    Ra = R @ a_hat
+    acc_w = Ra + GRAVITY
+    Jl = left_jacobian(phi)
+    RJ = R @ Jl
+    # A (15×15) and B·W·Bᵀ, written blockwise
+    A = np.eye(15)
+    A[0:3, 12:15] = -RJ * dt
+    S = skew(Ra)
+    A[3:6, 0:3] = -S * dt
+    A[3:6, 9:12] = -R * dt
+    A[6:9, 0:3] = -0.5 * S * dt * dt
+    A[6:9, 3:6] = np.eye(3) * dt
+    A[6:9, 9:12] = -0.5 * R * dt * dt
+    Q = np.zeros((15, 15))
+    qa = noise[0] ** 2 / dt
+    qg = noise[1] ** 2 / dt
+    Q[0:3, 0:3] = qg * (RJ @ RJ.T) * dt * dt
+    Q[3:6, 3:6] = qa * np.eye(3) * dt * dt  # R Rᵀ = I
+    Q[3:6, 6:9] = qa * np.eye(3) * 0.5 * dt**3
+    Q[6:9, 3:6] = Q[3:6, 6:9]
+    Q[6:9, 6:9] = qa * np.eye(3) * 0.25 * dt**4
+    Q[9:12, 9:12] = noise[2] ** 2 * dt * np.eye(3)
+    Q[12:15, 12:15] = noise[3] ** 2 * dt * np.eye(3)
+    P[:, :] = A @ P @ A.T + Q
+    p += v * dt + 0.5 * acc_w * dt * dt
+    v += acc_w * dt
+    R[:, :] = R @ exp_so3(phi)
+    # keep R orthonormal (SVD projection is cheap at 3×3)
+    U, _, Vt = np.linalg.svd(R)
+    R[:, :] = U @ Vt
+
+
+@njit(cache=True)
+def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate):
+    """Body-velocity update in place. Returns (accepted, NIS, innovation (3,))."""
+    H = np.zeros((3, 15))
+    RT = R.T.copy()
+    H[:, 0:3] = RT @ skew(v)
+    H[:, 3:6] = RT
+    r = z - RT @ v
+    S = H @ P @ H.T + Sigma
+    Sinv = np.linalg.inv(S)
+    nis = r @ Sinv @ r
+    if gate > 0 and nis > gate:
+        return False, nis, r
+    K = P @ H.T @ Sinv
+    dx = K @ r
+    IKH = np.eye(15) - K @ H
+    Pn = IKH @ P @ IKH.T + K @ Sigma @ K.T
+    G = np.eye(15)
+    G[0:3, 0:3] += 0.5 * skew(dx[0:3])
+    Pn = G @ Pn @ G.T
+    P[:, :] = 0.5 * (Pn + Pn.T)
+    R[:, :] = exp_so3(dx[0:3]) @ R
+    v += dx[3:6]
+    p += dx[6:9]
+    ba += dx[9:12]
+    bg += dx[12:15]
+    return True, nis, r
+
+
+@njit(cache=True)
+def _record(k, t, R, v, p, ba, bg, P, T, X, Pd):
+    T[k] = t
+    for a in range(3):
+        for b in range(3):
+            X[k, 3 * a + b] = R[a, b]
+    X[k, 9:12] = v
+    X[k, 12:15] = p
+    X[k, 15:18] = ba
+    X[k, 18:21] = bg
+    for a in range(15):
+        Pd[k, a] = P[a, a]
+
+
+@njit(cache=True)
+def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, i0,
+               out_every):
+    """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample.
+
+    Each measurement is applied exactly at its timestamp: at an IMU timestamp before that
+    sample's propagation, between two samples by splitting the interval there (the IMU sample is
+    held over its interval). States are recorded (posterior) at every ``out_every``-th IMU
+    timestamp. Returns T (K,), X (K, 21) = R row-major, v, p, b_a, b_g, P diagonal (K, 15) and
+    per-measurement records (M, 6) = status (1 accepted, 0 gated, −1 outside the run), NIS,
+    innovation (3), time."""
+    n = t_imu.size
+    m = t_meas.size
+    T = np.empty(n // out_every + 2)
+    X = np.empty((T.size, 21))
+    Pd = np.empty((T.size, 15))
+    upd = np.full((m, 6), np.nan)
+    upd[:, 0] = -1.0
+    upd[:, 5] = t_meas
+    j = 0
+    while j < m and t_meas[j] < t_imu[i0] - 1e-9:
+        j += 1
+    k = 0
+    for i in range(i0, n):
+        t = t_imu[i]
+        t_end = t_imu[i + 1] if i + 1 < n else t
+        while True:
+            while j < m and t_meas[j] <= t + 1e-9:
+                ok, nis, r = velocity_update(R, v, p, ba, bg, P, z[j], Sig[j], gate)
+                upd[j, 0] = 1.0 if ok else 0.0
+                upd[j, 1] = nis
+                upd[j, 2:5] = r
+                j += 1
+            if t == t_imu[i] and (i - i0) % out_every == 0:
+                _record(k, t, R, v, p, ba, bg, P, T, X, Pd)
+                k += 1
+            if t >= t_end:
+                break
+            stop = t_end
+            if j < m and t_meas[j] < t_end - 1e-9:
+                stop = t_meas[j]
+            propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
+            t = stop if stop < t_end else t_end
+    return T[:k], X[:k], Pd[:k], upd

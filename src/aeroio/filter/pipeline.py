@@ -1,0 +1,62 @@
+"""Odometry over a whole log: choose the initial state and the velocity source, run the EKF."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from aeroio.errors import AeroioError
+from aeroio.filter import init as initial
+from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, Measurements, run_filter
+from aeroio.filter.sources import gt_noisy, network
+from aeroio.log.types import FlightLog
+
+INIT_MODES = ("gt", "static", "given")
+SOURCES = ("network", "gt-noisy")
+
+
+@dataclass(frozen=True)
+class OdometryOptions:
+    """How ``aeroio run`` runs."""
+
+    init: str = "gt"
+    """gt (start from ground truth, benchmark parity), static (still first second) or given."""
+    source: str = "network"
+    """network or gt-noisy."""
+    gt_sigma: float = 0.1
+    """Noise of the gt-noisy source, m/s."""
+    seed: int = 0
+    """Seed of the gt-noisy noise."""
+    warmup: float = 0.0
+    """Seconds skipped after the log's start before the filter starts."""
+
+
+def initial_state(log: FlightLog, mode: str, t: float | None = None) -> InitialState:
+    if mode == "gt":
+        return initial.from_ground_truth(log, t)
+    if mode == "static":
+        return initial.static_start(log)
+    if mode == "given":
+        return initial.given(log, t)
+    raise AeroioError(f"unknown init mode {mode!r} ({', '.join(INIT_MODES)})")
+
+
+def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,
+                 t_start: float | None = None) -> Measurements:
+    if opts.source == "gt-noisy":
+        return gt_noisy(log, cfg.update_rate, opts.gt_sigma, opts.seed, t_start)
+    if opts.source == "network":
+        if predictor is None:
+            raise AeroioError("--velocity-source network needs --model CHECKPOINT")
+        return network(log, predictor, cfg.update_rate)
+    raise AeroioError(f"unknown velocity source {opts.source!r} ({', '.join(SOURCES)})")
+
+
+def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
+                 cfg: FilterConfig = FilterConfig(), predictor=None
+                 ) -> tuple[FilterResult, Measurements]:
+    """EKF odometry over ``log``. With a network source the filter starts once the first window
+    is full (before that there is nothing to fuse: the paper propagates only)."""
+    start = log.t0 + opts.warmup
+    init = initial_state(log, opts.init, start)
+    meas = measurements(log, opts, cfg, predictor, init.t)
+    return run_filter(log, meas, init, cfg), meas

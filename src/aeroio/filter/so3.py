@@ -1,0 +1,61 @@
+"""SO(3) maps used by the filter (numba-compiled, float64). Conventions: rotation vectors in
+rad; Exp(φ) = I + sin|φ|/|φ| [φ]× + (1 − cos|φ|)/|φ|² [φ]×² (Rodrigues); the left Jacobian
+J_l(φ) = I + (1 − cos|φ|)/|φ|² [φ]× + (|φ| − sin|φ|)/|φ|³ [φ]×², with J_l(φ) = Exp(φ) J_r(φ).
+Small angles use the Taylor series (|φ| < 1e-5)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def skew(v):
+    """[v]×: (3,) → (3, 3) with [v]× w = v × w."""
+    S = np.zeros((3, 3))
+    S[0, 1], S[0, 2] = -v[2], v[1]
+    S[1, 0], S[1, 2] = v[2], -v[0]
+    S[2, 0], S[2, 1] = -v[1], v[0]
+    return S
+
+
+@njit(cache=True)
+def exp_so3(phi):
+    """Exp: rotation vector (3,) → rotation matrix (3, 3)."""
+    th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    K = skew(phi)
+    if th < 1e-5:
+        return np.eye(3) + K + 0.5 * (K @ K)
+    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
+
+
+@njit(cache=True)
+def log_so3(R):
+    """Log: rotation matrix → rotation vector (3,), |φ| ≤ π."""
+    c = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2, -1.0), 1.0)
+    th = np.arccos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-5:
+        return 0.5 * w
+    if np.pi - th < 1e-4:  # near π: axis from the symmetric part
+        i = np.argmax(np.array([R[0, 0], R[1, 1], R[2, 2]]))
+        a = np.empty(3)
+        a[i] = np.sqrt(max((R[i, i] + 1) / 2, 0.0))
+        for j in range(3):
+            if j != i:
+                a[j] = (R[i, j] + R[j, i]) / (4 * a[i])
+        if w @ a < 0:
+            a = -a
+        return th * a / np.linalg.norm(a)
+    return th / (2 * np.sin(th)) * w
+
+
+@njit(cache=True)
+def left_jacobian(phi):
+    """J_l(φ) (3, 3)."""
+    th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    K = skew(phi)
+    if th < 1e-5:
+        return np.eye(3) + 0.5 * K + (K @ K) / 6.0
+    return (np.eye(3) + (1 - np.cos(th)) / th**2 * K
+            + (th - np.sin(th)) / th**3 * (K @ K))

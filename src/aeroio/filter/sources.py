@@ -1,0 +1,46 @@
+"""Velocity sources for the filter: a trained network, or ground truth plus noise (for testing
+and tuning without a network)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.errors import AeroioError
+from aeroio.filter.ekf import Measurements
+from aeroio.log.types import FlightLog
+
+
+def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int = 0,
+             t_start: float | None = None) -> Measurements:
+    """Body velocity R^T v from ground truth at ``rate`` Hz plus N(0, σ²) noise per axis;
+    Σ = σ² I."""
+    if log.gt is None:
+        raise AeroioError(f"{log.origin}: --velocity-source gt-noisy needs ground truth")
+    g = log.gt
+    t0 = log.t0 if t_start is None else max(t_start, log.t0)
+    t = np.arange(t0, log.t1 + 1e-9, 1.0 / rate)
+    t = t[(t >= g.t[0]) & (t <= g.t[-1])]
+    rot = Slerp(g.t, Rotation.from_quat(g.q))(t)
+    v = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)
+    z = rot.inv().apply(v) + np.random.default_rng(seed).normal(0, sigma, (t.size, 3))
+    return Measurements(t, z, np.tile(np.eye(3) * sigma**2, (t.size, 1, 1)),
+                        source=f"gt-noisy σ={sigma}")
+
+
+def network(log: FlightLog, predictor, rate: float = 20.0) -> Measurements:
+    """The network's body velocity and Σ = diag(σ²) at ``rate`` Hz: windows end every
+    model_rate / rate samples on the model's grid, and each measurement carries the timestamp of
+    its window's last sample."""
+    from aeroio.data.sequence import from_log
+
+    if predictor.cfg.target != "v_b":
+        raise AeroioError("the EKF takes body-velocity networks; this model predicts "
+                          f"{predictor.cfg.target}")
+    stride = predictor.rate / rate
+    if abs(stride - round(stride)) > 1e-9 or stride < 1:
+        raise AeroioError(f"update rate {rate} Hz must divide the model rate {predictor.rate} Hz")
+    seq = from_log(log, predictor.rate, require_gt=False)
+    pred = predictor.predict(seq, stride=round(stride))
+    Sigma = np.einsum("ni,ij->nij", pred.sigma**2, np.eye(3))
+    return Measurements(pred.t, pred.mean, Sigma, source="network")
