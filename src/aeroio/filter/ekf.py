@@ -101,6 +101,8 @@ class FilterResult:
     config: FilterConfig
     init: InitialState
     P_final: np.ndarray
+    P_full: np.ndarray | None = None
+    """(K, 15, 15) covariances when requested (``full_cov=True``)."""
 
     @property
     def n_rejected(self) -> int:
@@ -148,8 +150,11 @@ class FilterResult:
 
 
 def run_filter(log: FlightLog, meas: Measurements, init: InitialState,
-               cfg: FilterConfig = FilterConfig(), out_every: int = 1) -> FilterResult:
-    """Run the EKF over the IMU stream of ``log`` from ``init.t``, applying ``meas``."""
+               cfg: FilterConfig = FilterConfig(), out_every: int = 1,
+               full_cov: bool = False, P0: np.ndarray | None = None) -> FilterResult:
+    """Run the EKF over the IMU stream of ``log`` from ``init.t``, applying ``meas``; states
+    are recorded at every ``out_every``-th IMU sample (full covariances with ``full_cov``);
+    ``P0`` overrides the configured initial covariance."""
     t_imu, acc, gyr = log.imu.t, log.imu.acc, log.imu.gyr
     i0 = int(np.searchsorted(t_imu, init.t - 1e-9))
     if i0 >= t_imu.size - 1:
@@ -159,15 +164,15 @@ def run_filter(log: FlightLog, meas: Measurements, init: InitialState,
     R = Rotation.from_quat(init.q).as_matrix()
     v, p = np.array(init.v, float), np.array(init.p, float)
     ba, bg = np.array(init.ba, float), np.array(init.bg, float)
-    P = cfg.P0()
+    P = cfg.P0() if P0 is None else np.array(P0, dtype=np.float64)
     order = np.argsort(meas.t, kind="stable")
-    T, X, Pd, upd = kernel.run_events(
+    T, X, Pd, upd, Pf = kernel.run_events(
         R, v, p, ba, bg, P, t_imu, acc, gyr, np.ascontiguousarray(meas.t[order]),
         np.ascontiguousarray(meas.z[order]),
         np.ascontiguousarray(meas.Sigma[order] * cfg.meas_scale), cfg.noise, cfg.gate, i0,
-        out_every)
+        out_every, full_cov)
     back = np.empty_like(order)
     back[order] = np.arange(order.size)
     q = Rotation.from_matrix(X[:, 0:9].reshape(-1, 3, 3)).as_quat()
     return FilterResult(T, q, X[:, 9:12], X[:, 12:15], X[:, 15:18], X[:, 18:21], Pd,
-                        upd[back], cfg, init, P)
+                        upd[back], cfg, init, P, Pf if full_cov else None)

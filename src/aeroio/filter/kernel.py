@@ -56,7 +56,8 @@ def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
     Q[6:9, 6:9] = qa * np.eye(3) * 0.25 * dt**4
     Q[9:12, 9:12] = noise[2] ** 2 * dt * np.eye(3)
     Q[12:15, 12:15] = noise[3] ** 2 * dt * np.eye(3)
-    P[:, :] = A @ P @ A.T + Q
+    Pn = A @ P @ A.T + Q
+    P[:, :] = 0.5 * (Pn + Pn.T)
     p += v * dt + 0.5 * acc_w * dt * dt
     v += acc_w * dt
     R[:, :] = R @ exp_so3(phi)
@@ -95,7 +96,7 @@ def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate):
 
 
 @njit(cache=True)
-def _record(k, t, R, v, p, ba, bg, P, T, X, Pd):
+def _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf):
     T[k] = t
     for a in range(3):
         for b in range(3):
@@ -106,11 +107,13 @@ def _record(k, t, R, v, p, ba, bg, P, T, X, Pd):
     X[k, 18:21] = bg
     for a in range(15):
         Pd[k, a] = P[a, a]
+    if Pf.shape[0] > 0:
+        Pf[k] = P
 
 
 @njit(cache=True)
 def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, i0,
-               out_every):
+               out_every, full_cov):
     """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample.
 
     Each measurement is applied exactly at its timestamp: at an IMU timestamp before that
@@ -118,12 +121,13 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
     held over its interval). States are recorded (posterior) at every ``out_every``-th IMU
     timestamp. Returns T (K,), X (K, 21) = R row-major, v, p, b_a, b_g, P diagonal (K, 15) and
     per-measurement records (M, 6) = status (1 accepted, 0 gated, −1 outside the run), NIS,
-    innovation (3), time."""
+    innovation (3), time; and the full covariance (K, 15, 15) when ``full_cov``."""
     n = t_imu.size
     m = t_meas.size
     T = np.empty(n // out_every + 2)
     X = np.empty((T.size, 21))
     Pd = np.empty((T.size, 15))
+    Pf = np.empty((T.size if full_cov else 0, 15, 15))
     upd = np.full((m, 6), np.nan)
     upd[:, 0] = -1.0
     upd[:, 5] = t_meas
@@ -142,7 +146,7 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
                 upd[j, 2:5] = r
                 j += 1
             if t == t_imu[i] and (i - i0) % out_every == 0:
-                _record(k, t, R, v, p, ba, bg, P, T, X, Pd)
+                _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf)
                 k += 1
             if t >= t_end:
                 break
@@ -151,4 +155,4 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
                 stop = t_meas[j]
             propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
             t = stop if stop < t_end else t_end
-    return T[:k], X[:k], Pd[:k], upd
+    return T[:k], X[:k], Pd[:k], upd, Pf[:k] if full_cov else Pf

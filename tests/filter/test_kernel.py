@@ -1,0 +1,126 @@
+"""Filter Jacobians against finite differences of the nominal model, and update mechanics."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aeroio.filter import kernel
+from aeroio.filter.so3 import exp_so3, log_so3
+
+NOISE0 = np.zeros(4)
+
+
+def _state(seed, angle):
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    R = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle).as_matrix()
+    return (R, rng.normal(size=3) * 3, rng.normal(size=3), rng.normal(size=3) * 0.1,
+            rng.normal(size=3) * 0.01)
+
+
+def _propagate(state, acc, gyr, dt):
+    R, v, p, ba, bg = (x.copy() for x in state)
+    P = np.eye(15)
+    kernel.propagate(R, v, p, ba, bg, P, acc, gyr, dt, NOISE0)
+    return (R, v, p, ba, bg), P
+
+
+def _perturb(state, dx):
+    R, v, p, ba, bg = state
+    return (exp_so3(dx[0:3]) @ R, v + dx[3:6], p + dx[6:9], ba + dx[9:12], bg + dx[12:15])
+
+
+def _error(a, b):
+    """δx with a = b ⊕ δx (left attitude error)."""
+    return np.concatenate([log_so3(a[0] @ b[0].T), a[1] - b[1], a[2] - b[2], a[3] - b[3],
+                           a[4] - b[4]])
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-4, 1.0, 3.1])
+@pytest.mark.parametrize("gyr_scale", [0.0, 1e-6, 2.0])
+def test_transition_matrix_matches_finite_differences(angle, gyr_scale):
+    state = _state(1, angle)
+    acc = np.array([0.3, -0.2, 9.9])
+    gyr = np.array([0.4, -0.7, 1.1]) * gyr_scale
+    dt = 0.005
+    nominal, _ = _propagate(state, acc, gyr, dt)
+    # A as the kernel computes it: P = A P Aᵀ with P = I and zero noise gives A Aᵀ; get A by
+    # propagating P = I and reading A from the state response instead
+    eps = 1e-7
+    A_num = np.empty((15, 15))
+    for k in range(15):
+        d = np.zeros(15)
+        d[k] = eps
+        pert, _ = _propagate(_perturb(state, d), acc, gyr, dt)
+        A_num[:, k] = _error(pert, nominal) / eps
+    # the kernel's covariance propagation must equal A_num P A_numᵀ for any P
+    rng = np.random.default_rng(2)
+    L = rng.normal(size=(15, 15)) * 0.1
+    P0 = L @ L.T + np.eye(15) * 1e-3
+    R, v, p, ba, bg = (x.copy() for x in state)
+    P = P0.copy()
+    kernel.propagate(R, v, p, ba, bg, P, acc, gyr, dt, NOISE0)
+    np.testing.assert_allclose(P, A_num @ P0 @ A_num.T, atol=2e-7, rtol=1e-5)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.5, 3.1])
+def test_measurement_jacobian_matches_finite_differences(angle):
+    state = _state(3, angle)
+    R, v = state[0], state[1]
+    H = np.zeros((3, 15))
+    from aeroio.filter.so3 import skew
+
+    H[:, 0:3] = R.T @ skew(v)
+    H[:, 3:6] = R.T
+    eps = 1e-7
+    h0 = R.T @ v
+    for k in range(15):
+        d = np.zeros(15)
+        d[k] = eps
+        Rp, vp = _perturb(state, d)[:2]
+        np.testing.assert_allclose((Rp.T @ vp - h0) / eps, H[:, k], atol=1e-5)
+
+
+def test_update_is_exact_for_linear_gaussian_velocity():
+    """With the attitude and velocity known up to their covariance, the update equals the
+    Kalman posterior computed independently in the linear case (R fixed: H_v = Rᵀ only)."""
+    R = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix()
+    v = np.array([1.0, 2.0, -0.5])
+    P = np.zeros((15, 15))
+    P[3:6, 3:6] = np.diag([0.04, 0.09, 0.01])  # only velocity uncertain
+    Sigma = np.eye(3) * 0.01
+    z = R.T @ v + np.array([0.1, -0.2, 0.05])
+    st = [R.copy(), v.copy(), np.zeros(3), np.zeros(3), np.zeros(3)]
+    ok, nis, r = kernel.velocity_update(*st, P, z, Sigma, 0.0)
+    Pv = np.diag([0.04, 0.09, 0.01])
+    Hv = R.T
+    S = Hv @ Pv @ Hv.T + Sigma
+    K = Pv @ Hv.T @ np.linalg.inv(S)
+    np.testing.assert_allclose(st[1], v + K @ (z - R.T @ v), atol=1e-12)
+    np.testing.assert_allclose(P[3:6, 3:6], (np.eye(3) - K @ Hv) @ Pv, atol=1e-12)
+    assert ok and nis == pytest.approx(r @ np.linalg.solve(S, r))
+
+
+def test_covariance_stays_symmetric_positive_definite():
+    rng = np.random.default_rng(5)
+    st = list(_state(4, 0.3))
+    P = np.eye(15) * 0.01
+    noise = np.array([0.03, 2e-3, 1e-3, 1e-4])
+    for k in range(4000):
+        kernel.propagate(*st, P, np.array([0.1, 0.0, 9.81]) + rng.normal(0, 0.5, 3),
+                         rng.normal(0, 0.5, 3), 0.0025, noise)
+        if k % 20 == 0:
+            z = st[0].T @ st[1] + rng.normal(0, 0.1, 3)
+            kernel.velocity_update(*st, P, z, np.eye(3) * 1e-4, 0.0)
+    assert np.array_equal(P, P.T)
+    assert np.linalg.eigvalsh(P).min() > 0
+
+
+def test_chi2_gate_rejects_and_leaves_state_untouched():
+    st = [np.eye(3), np.array([1.0, 0, 0]), np.zeros(3), np.zeros(3), np.zeros(3)]
+    P = np.eye(15) * 0.01
+    before = [x.copy() for x in st], P.copy()
+    ok, nis, _ = kernel.velocity_update(*st, P, np.array([6.0, 0, 0]), np.eye(3) * 0.01, 16.27)
+    assert not ok and nis > 16.27
+    assert all(np.array_equal(a, b) for a, b in zip(before[0], st, strict=True))
+    assert np.array_equal(before[1], P)

@@ -1,0 +1,44 @@
+"""SO(3) maps against scipy and numeric derivatives, over batch of random, tiny and near-π
+angles (theseus-style)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aeroio.filter.so3 import exp_so3, left_jacobian, log_so3, skew
+
+RNG = np.random.default_rng(0)
+AXES = RNG.normal(size=(6, 3))
+AXES /= np.linalg.norm(AXES, axis=1, keepdims=True)
+ANGLES = [0.0, 1e-9, 1e-6, 1e-3, 0.5, 2.0, np.pi - 1e-3, np.pi - 1e-6]
+CASES = [(a * th) for a in AXES for th in ANGLES]
+
+
+@pytest.mark.parametrize("phi", CASES)
+def test_exp_log_match_scipy(phi):
+    R = exp_so3(phi)
+    np.testing.assert_allclose(R, Rotation.from_rotvec(phi).as_matrix(), atol=1e-12)
+    back = log_so3(R)
+    if np.linalg.norm(phi) < np.pi - 1e-5:
+        np.testing.assert_allclose(back, phi, atol=1e-9)
+    else:  # at π the sign of the axis is ambiguous; the rotation is not
+        np.testing.assert_allclose(exp_so3(back), R, atol=1e-9)
+
+
+@pytest.mark.parametrize("phi", [c for c in CASES if np.linalg.norm(c) < 3.0])
+def test_left_jacobian_numeric(phi):
+    """Exp(φ + δ) ≈ Exp(J_l(φ) δ) Exp(φ) to first order."""
+    J = left_jacobian(phi)
+    eps = 1e-6
+    num = np.empty((3, 3))
+    R0 = Rotation.from_rotvec(phi)
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = eps
+        num[:, k] = (Rotation.from_rotvec(phi + d) * R0.inv()).as_rotvec() / eps
+    np.testing.assert_allclose(J, num, atol=2e-6)
+
+
+def test_skew_is_cross_product():
+    a, b = RNG.normal(size=3), RNG.normal(size=3)
+    np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-15)
