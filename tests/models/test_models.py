@@ -70,3 +70,16 @@ def test_quat_to_matrix_matches_scipy():
     r = Rotation.random(10, random_state=3)
     got = quat_to_matrix(torch.tensor(r.as_quat(), dtype=torch.float64))
     torch.testing.assert_close(got, torch.tensor(r.as_matrix()), atol=1e-12, rtol=0)
+
+
+def test_last_token_shortcut_equals_full_computation():
+    """Online models compute only the last token in the final layer: same numbers as running
+    the whole stack and taking the last token."""
+    net = build_model(ModelConfig()).eval()
+    acc, gyr, rot, q = _inputs(6, 100)
+    with torch.no_grad():
+        v_fast, s_fast = net(acc, gyr, rot, q)
+        tokens = net.pe(net.embed([acc, gyr, net.rotor_norm(rot)]))
+        full = net.backbone(tokens, last_only=False)[:, -1]
+    torch.testing.assert_close(v_fast, net.head_v(full), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(s_fast, net.head_sigma(full).clamp_min(-4.6), atol=1e-5, rtol=1e-5)

@@ -70,7 +70,7 @@ class AIIONet(nn.Module):
         inputs = [acc, gyr]
         if self.rotor_norm is not None:
             inputs.append(self.rotor_norm(rotor))
-        h = self.backbone(self.pe(self.embed(inputs)))
+        h = self.backbone(self.pe(self.embed(inputs)), last_only=not self.cfg.dense)
         if not self.cfg.dense:
             h = h[:, -1]
         return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)

@@ -45,7 +45,7 @@ class _Heads(nn.Module):
         return self.embed.offset
 
     def run(self, inputs: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.backbone(self.embed(inputs))
+        h = self.backbone(self.embed(inputs), last_only=not self.cfg.dense)
         if not self.cfg.dense:
             h = h[:, -1]
         return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)

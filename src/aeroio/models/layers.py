@@ -62,7 +62,7 @@ class TCN(nn.Module):
             self.blocks.append(nn.Sequential(
                 nn.Conv1d(d, d, kernel, dilation=dil), nn.ReLU(), nn.Dropout(dropout)))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, last_only: bool = False) -> torch.Tensor:
         h = x.transpose(1, 2)
         for pad, block in zip(self.pads, self.blocks, strict=True):
             h = h + block(nn.functional.pad(h, (pad, 0)))
@@ -110,23 +110,45 @@ class EncoderLayer(nn.Module):
         self.norm2 = nn.LayerNorm(d)
         self.drop = Dropout(dropout)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, last_only: bool = False) -> torch.Tensor:
+        """(B, T, d) → (B, T, d), or (B, 1, d) for the last token only (its output depends on
+        every token through the keys and values, but needs only the last query)."""
         B, T, d = x.shape
-        q, k, v = self.in_proj(x).view(B, T, 3, self.heads, d // self.heads).permute(
-            2, 0, 3, 1, 4).unbind(0)
+        h = d // self.heads
+        qkv = self.in_proj(x)
+        k, v = (qkv[..., d:2 * d].view(B, T, self.heads, h).transpose(1, 2),
+                qkv[..., 2 * d:].view(B, T, self.heads, h).transpose(1, 2))
+        if last_only:
+            x, qkv = x[:, -1:], qkv[:, -1:]
+        q = qkv[..., :d].view(B, x.shape[1], self.heads, h).transpose(1, 2)
         a = nn.functional.scaled_dot_product_attention(
             q, k, v, dropout_p=self.attn_dropout if self.training else 0.0)
-        x = self.norm1(x + self.drop(self.out_proj(a.transpose(1, 2).reshape(B, T, d))))
-        h = self.linear2(self.drop(torch.relu(self.linear1(x))))
-        return self.norm2(x + self.drop(h))
+        x = self.norm1(x + self.drop(self.out_proj(a.transpose(1, 2).reshape(B, -1, d))))
+        y = self.linear2(self.drop(torch.relu(self.linear1(x))))
+        return self.norm2(x + self.drop(y))
+
+
+class Transformer(nn.Module):
+    """A stack of :class:`EncoderLayer`; with ``last_only`` the final layer computes only the
+    last token (identical output for it, about half the work of the whole stack)."""
+
+    def __init__(self, d: int, n_layers: int, heads: int, ff: int, dropout: float,
+                 attn_dropout: float) -> None:
+        super().__init__()
+        self.layers = nn.ModuleList(EncoderLayer(d, heads, ff, dropout, attn_dropout)
+                                    for _ in range(n_layers))
+
+    def forward(self, x: torch.Tensor, last_only: bool = False) -> torch.Tensor:
+        for i, layer in enumerate(self.layers):
+            x = layer(x, last_only and i == len(self.layers) - 1)
+        return x
 
 
 def make_backbone(kind: str, d: int, n_layers: int, n_heads: int, ff: int, dropout: float,
                   attn_dropout: float = 0.0) -> nn.Module:
     """(B, T, d) → (B, T, d): post-LN transformer encoder, TCN or GRU."""
     if kind == "transformer":
-        return nn.Sequential(*(EncoderLayer(d, n_heads, ff, dropout, attn_dropout)
-                               for _ in range(n_layers)))
+        return Transformer(d, n_layers, n_heads, ff, dropout, attn_dropout)
     if kind == "tcn":
         return TCN(d, levels=5, kernel=3, dropout=dropout)
     return _GRU(d, n_layers, dropout)
@@ -137,5 +159,5 @@ class _GRU(nn.Module):
         super().__init__()
         self.gru = nn.GRU(d, d, n_layers, batch_first=True, dropout=dropout)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, last_only: bool = False) -> torch.Tensor:
         return self.gru(x)[0]
