@@ -1,0 +1,86 @@
+"""``aeroio evaluate`` and ``aeroio ablate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from aeroio.cli.app import app
+
+
+def parse_labelled(items: list[str], what: str) -> list[tuple[str | None, str]]:
+    """``[LABEL=]PATH`` items → (label or None, path)."""
+    out = []
+    for it in items:
+        label, sep, path = it.partition("=")
+        out.append((label, path) if sep and label and not Path(it).exists() else (None, it))
+    return out
+
+
+@app.command()
+def evaluate(
+    logs: Annotated[list[str], typer.Argument(
+        help="Logs with ground truth, each [ROW=]PATH; logs sharing a ROW form one table row.")],
+    model: Annotated[list[str] | None, typer.Option(
+        "--model", "-m", help="LABEL=CHECKPOINT, repeatable: adds 'LABEL Net' (and 'LABEL EKF' "
+        "for body-velocity models).")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
+    Path("out/evaluate"),
+    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
+    no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
+) -> None:
+    """Compare methods over sequences: a table in the layout of the paper's Tables I/II
+    (Markdown, CSV, JSON), plots and report.md / report.html."""
+    from rich.progress import Progress
+
+    from aeroio.eval.methods import methods_for
+    from aeroio.eval.report import evaluate as run
+    from aeroio.readers import read_log
+
+    ckpts = {}
+    for label, path in parse_labelled(model or [], "model"):
+        if label is None:
+            label = Path(path).parent.name or Path(path).stem
+        ckpts[label] = path
+    methods = methods_for(ckpts)
+    if no_preintegration:
+        methods = methods[1:]
+    flights = []
+    for row, path in parse_labelled(logs, "log"):
+        flight = read_log(path, fmt)
+        flights.append((row or flight.name, flight))
+    with Progress(transient=True) as bar:
+        task = bar.add_task("evaluating", total=len(flights) * len(methods))
+
+        def tick(desc: str) -> None:
+            bar.update(task, description=desc, advance=1)
+
+        results = run(flights, methods, output, with_plots=not no_plots, progress=tick)
+    from aeroio.eval.tables import markdown
+
+    typer.echo(markdown(results))
+    typer.echo(f"wrote {output}/results.md, results.csv, results.json, report.md, report.html")
+
+
+@app.command()
+def ablate(
+    config: Annotated[Path, typer.Argument(help="Ablation config (TOML).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
+    Path("runs/ablation"),
+) -> None:
+    """Train the paper's ablation variants (transformer vs TCN, CNN vs none, with vs without
+    rotor speed, online vs offline) over repeated seeds; report mean ± std and the relative
+    improvement, and a fine-tuning vs from-scratch curve when ``finetune_from`` is set."""
+    from rich.progress import Progress
+
+    from aeroio.eval.ablation import AblationConfig, ablation_markdown, run_ablation
+
+    cfg = AblationConfig.load(config)
+    with Progress(transient=True) as bar:
+        task = bar.add_task("ablation", total=None)
+        summary = run_ablation(cfg, output, lambda d: bar.update(task, description=d))
+    typer.echo(ablation_markdown(summary))
+    typer.echo(f"wrote {output}/ablation.md and ablation.json")

@@ -1,0 +1,113 @@
+"""The methods an evaluation compares, each turning a flight log into an :class:`Estimate`.
+
+* ``IMU preintegration``: SO(3) preintegration from the ground-truth start (model-based).
+* ``<label> Net``: a network alone, integrated with ground-truth attitude (the paper's "Net"
+  columns): body-velocity networks give v_w = R_gt v̂_b, integrated from the GT start; an
+  IMO-style displacement network chains its non-overlapping 0.5 s displacements.
+* ``<label> EKF``: a body-velocity network fused by aeroio's EKF from the ground-truth start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.data.sequence import from_log
+from aeroio.errors import AeroioError
+from aeroio.filter.ekf import FilterConfig, FilterResult
+from aeroio.filter.init import from_ground_truth
+from aeroio.filter.pipeline import OdometryOptions, run_odometry
+from aeroio.filter.strapdown import preintegration
+from aeroio.log.types import FlightLog
+from aeroio.models.inference import Predictor
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A method's output: t (K,) s, p (K, 3) m world, v (K, 3) m/s world, optional q (K, 4)
+    x,y,z,w, body velocity σ (K, 3) m/s, the filter result, and measurements for plots."""
+
+    method: str
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray | None = None
+    sigma_b: np.ndarray | None = None
+    filter: FilterResult | None = None
+
+
+@dataclass(frozen=True)
+class Method:
+    """A named method: kind ``preintegration``, ``net`` or ``ekf``; checkpoint for learned ones."""
+
+    name: str
+    kind: str
+    checkpoint: str | None = None
+
+
+def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
+    return Slerp(log.gt.t, Rotation.from_quat(log.gt.q))(t)
+
+
+def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
+    """Network integrated with ground-truth attitude from the ground-truth start."""
+    seq = from_log(log, predictor.rate)
+    if predictor.cfg.target == "v_b":
+        pred = predictor.predict(seq)
+        t = pred.t
+        R = _gt_attitude(log, t)
+        v = R.apply(pred.mean)
+        dt = np.diff(t, prepend=t[0])
+        p0 = np.array([np.interp(t[0], log.gt.t, log.gt.p[:, j]) for j in range(3)])
+        # trapezoidal integration of the world velocity
+        p = p0 + np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt[1:, None],
+                                                           axis=0)])
+        return Estimate(name, t, p, v, R.as_quat(), pred.sigma)
+    w = predictor.window - 1
+    pred = predictor.predict(seq, stride=w)  # non-overlapping: window k ends where k+1 starts
+    t_end = pred.t
+    t_start = t_end - pred.window_s
+    p0 = np.array([np.interp(t_start[0], log.gt.t, log.gt.p[:, j]) for j in range(3)])
+    p = p0 + np.cumsum(pred.mean, axis=0)
+    v_mid = pred.mean / pred.window_s  # average velocity, centred on each window
+    t_mid = t_end - 0.5 * pred.window_s
+    v = np.stack([np.interp(t_end, t_mid, v_mid[:, j]) for j in range(3)], axis=1)
+    return Estimate(name, t_end, p, v)
+
+
+def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = FilterConfig(),
+                    predictors: dict[str, Predictor] | None = None) -> Estimate:
+    """Run ``method`` on ``log`` (which must have ground truth)."""
+    if log.gt is None:
+        raise AeroioError(f"{log.origin}: evaluation needs ground truth")
+    predictors = {} if predictors is None else predictors
+    if method.kind == "preintegration":
+        t, q, v, p = preintegration(log, from_ground_truth(log))
+        return Estimate(method.name, t, p, v, q)
+    if method.checkpoint not in predictors:
+        predictors[method.checkpoint] = Predictor.from_checkpoint(method.checkpoint)
+    pred = predictors[method.checkpoint]
+    if method.kind == "net":
+        return network_only(log, pred, method.name)
+    if method.kind == "ekf":
+        res, _ = run_odometry(log, OdometryOptions(init="gt", source="network"),
+                              replace(filter_cfg), pred)
+        return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]),
+                        res)
+    raise AeroioError(f"unknown method kind {method.kind!r} (preintegration, net, ekf)")
+
+
+def methods_for(checkpoints: dict[str, str]) -> list[Method]:
+    """The standard method list: IMU preintegration, then for each labelled checkpoint its Net
+    column and (for body-velocity models) its EKF column."""
+    from aeroio.train.checkpoint import load_checkpoint
+
+    out = [Method("IMU preintegration", "preintegration")]
+    for label, path in checkpoints.items():
+        cfg = load_checkpoint(path).config.model
+        out.append(Method(f"{label} Net", "net", path))
+        if cfg.target == "v_b":
+            out.append(Method(f"{label} EKF", "ekf", path))
+    return out

@@ -1,0 +1,133 @@
+"""``aeroio evaluate``'s engine: methods × sequences → metrics, tables, plots and a report."""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aeroio.eval import plots
+from aeroio.eval.methods import Estimate, Method, evaluate_method
+from aeroio.eval.metrics import Metrics, compute, gt_at
+from aeroio.eval.tables import markdown, write_tables
+from aeroio.filter.ekf import FilterConfig
+from aeroio.log.types import FlightLog
+
+
+def _mean_metrics(ms: list[Metrics]) -> Metrics:
+    """Mean over the logs of a row, NaNs (e.g. no attitude, run shorter than 5 s) skipped."""
+    d = [m.as_dict() for m in ms]
+
+    def mean(vals: list[float]) -> float:
+        ok = [v for v in vals if not np.isnan(v)]
+        return float(np.mean(ok)) if ok else float("nan")
+
+    return Metrics(**{k: mean([x[k] for x in d]) for k in d[0]})
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def sequence_plots(log: FlightLog, ests: list[Estimate], out: Path) -> list[Path]:
+    """Trajectory, error, velocity and calibration plots of one sequence."""
+    gt = log.gt
+    name = _safe(log.name)
+    tracks = {e.method: (e.t, e.p) for e in ests}
+    files = [plots.trajectories(tracks, gt, out / f"{name}.trajectory.png", log.name),
+             plots.errors(tracks, gt, out / f"{name}.errors.png", log.name)]
+    for e in ests:
+        if e.sigma_b is None:
+            continue
+        tag = _safe(e.method)
+        if e.filter is None:  # network: body velocity with its predicted σ
+            vb = Rotation.from_quat(e.q).inv().apply(e.v)
+            files.append(plots.velocity(e.t, vb, e.sigma_b, gt,
+                                        out / f"{name}.{tag}.velocity.png",
+                                        f"{log.name}: {e.method}", body=True))
+            _, qg, vg = gt_at(gt, e.t)
+            err = vb - Rotation.from_quat(qg).inv().apply(vg)
+        else:  # filter: world velocity with σ from the covariance
+            files.append(plots.velocity(e.t, e.v, e.sigma_b, gt,
+                                        out / f"{name}.{tag}.velocity.png",
+                                        f"{log.name}: {e.method}", body=False))
+            err = e.v - gt_at(gt, e.t)[2]
+        files.append(plots.calibration(e.t, err, e.sigma_b,
+                                       out / f"{name}.{tag}.calibration.png", e.method))
+    return files
+
+
+def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str | Path,
+             filter_cfg: FilterConfig = FilterConfig(), with_plots: bool = True,
+             progress: Callable[[str], None] | None = None) -> dict[str, dict[str, Metrics]]:
+    """Run every method on every (row label, log); logs sharing a label form one row (their
+    metrics averaged). Writes results.md/.csv/.json, plots and report.md + report.html."""
+    from aeroio import __version__
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    per_row: dict[str, dict[str, list[Metrics]]] = {}
+    figures: list[Path] = []
+    predictors: dict = {}
+    for label, log in logs:
+        ests = []
+        for m in methods:
+            if progress:
+                progress(f"{log.name}: {m.name}")
+            e = evaluate_method(log, m, filter_cfg, predictors)
+            ests.append(e)
+            met = compute(e.t, e.p, e.v, log.gt, e.q)
+            per_row.setdefault(label, {}).setdefault(m.name, []).append(met)
+        if with_plots:
+            figures += sequence_plots(log, ests, out)
+    results = {r: {m: _mean_metrics(v) for m, v in ms.items()} for r, ms in per_row.items()}
+    meta = {"aeroio": __version__, "python": platform.python_version(),
+            "numpy": np.__version__, "methods": [asdict(m) for m in methods],
+            "sequences": [{"row": r, "log": log.name, "origin": log.origin} for r, log in logs],
+            "filter": asdict(filter_cfg), "metrics": "paper definitions, no alignment, 5 s"}
+    try:
+        import torch
+
+        meta["torch"] = torch.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    files = write_tables(results, out, meta)
+    _report(out, markdown(results), figures, meta)
+    (out / "evaluate.json").write_text(json.dumps({k: str(v) for k, v in files.items()}))
+    return results
+
+
+def _report(out: Path, table: str, figures: list[Path], meta: dict) -> None:
+    md = ["# aeroio evaluation", "", table, "", "## Figures", ""]
+    md += [f"![{f.stem}]({f.name})" for f in figures]
+    md += ["", "## Configuration", "", "```json", json.dumps(meta, indent=1, default=str), "```"]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    rows = []
+    for line in table.splitlines():
+        if line.startswith("|---"):
+            continue
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            tag = "th" if not rows else "td"
+            html_cells = []
+            for c in cells:
+                c = c.replace("<u>", "\x00u").replace("</u>", "\x00/u")
+                if c.startswith("**") and c.endswith("**"):
+                    c = f"<b>{c[2:-2]}</b>"
+                c = c.replace("\x00u", "<u>").replace("\x00/u", "</u>")
+                html_cells.append(f"<{tag}>{c}</{tag}>")
+            rows.append("<tr>" + "".join(html_cells) + "</tr>")
+    imgs = "".join(f'<figure><img src="{f.name}" width="900"><figcaption>{f.stem}'
+                   "</figcaption></figure>" for f in figures)
+    html = ("<!doctype html><meta charset='utf-8'><title>aeroio evaluation</title>"
+            "<style>body{font-family:sans-serif}table{border-collapse:collapse}"
+            "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}</style>"
+            f"<h1>aeroio evaluation</h1><table>{''.join(rows)}</table>"
+            "<p>AVE, RVE in m/s; ATE, RTE in m (5 s). Best in bold, second underlined.</p>"
+            f"{imgs}<h2>Configuration</h2><pre>{json.dumps(meta, indent=1, default=str)}</pre>")
+    (out / "report.html").write_text(html)

@@ -1,0 +1,86 @@
+"""Tables in the layout of the paper's Tables I and II: one row per sequence (or group) plus an
+average row; per method the columns AVE, RVE, ATE, RTE; the best value of each metric in a row in
+bold, the second best underlined. Markdown, CSV and JSON."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+from aeroio.eval.metrics import Metrics
+
+COLUMNS = ("ave", "rve", "ate", "rte")
+LABELS = {"ave": "AVE", "rve": "RVE", "ate": "ATE", "rte": "RTE"}
+
+
+def with_average(results: dict[str, dict[str, Metrics]]) -> dict[str, dict[str, dict]]:
+    """{row: {method: {metric: value}}} including an ``Average`` row (mean over rows, NaNs
+    skipped)."""
+    rows = {r: {m: x.as_dict() for m, x in ms.items()} for r, ms in results.items()}
+    methods = list(dict.fromkeys(m for ms in rows.values() for m in ms))
+    avg = {}
+    for m in methods:
+        avg[m] = {}
+        for c in COLUMNS:
+            vals = [rows[r][m][c] for r in rows if m in rows[r] and not math.isnan(rows[r][m][c])]
+            avg[m][c] = sum(vals) / len(vals) if vals else float("nan")
+    rows["Average"] = avg
+    return rows
+
+
+def ranks(row: dict[str, dict]) -> dict[tuple[str, str], int]:
+    """(method, metric) → 1 for the best (lowest) value in the row, 2 for the second."""
+    out = {}
+    for c in COLUMNS:
+        vals = sorted({v[c] for v in row.values() if not math.isnan(v[c])})
+        for m, v in row.items():
+            if not math.isnan(v[c]) and v[c] in vals[:2]:
+                out[(m, c)] = vals.index(v[c]) + 1
+    return out
+
+
+def markdown(results: dict[str, dict[str, Metrics]], digits: int = 3) -> str:
+    rows = with_average(results)
+    methods = list(dict.fromkeys(m for ms in rows.values() for m in ms))
+    head = "| Sequence | " + " | ".join(f"{m} {LABELS[c]}" for m in methods for c in COLUMNS)
+    lines = [head + " |", "|---" * (1 + len(methods) * len(COLUMNS)) + "|"]
+    for r, ms in rows.items():
+        rk = ranks(ms)
+        cells = []
+        for m in methods:
+            for c in COLUMNS:
+                v = ms.get(m, {}).get(c, float("nan"))
+                s = "–" if math.isnan(v) else f"{v:.{digits}f}"
+                rank = rk.get((m, c))
+                cells.append(f"**{s}**" if rank == 1 else f"<u>{s}</u>" if rank == 2 else s)
+        name = f"**{r}**" if r == "Average" else r
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\nAVE, RVE in m/s; ATE, RTE in m (RTE/RVE over 5 s). Best in bold, " \
+        "second best underlined.\n"
+
+
+def to_csv(results: dict[str, dict[str, Metrics]]) -> str:
+    rows = with_average(results)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["sequence", "method", *COLUMNS, "rank_ave", "rank_rve", "rank_ate", "rank_rte"])
+    for r, ms in rows.items():
+        rk = ranks(ms)
+        for m, v in ms.items():
+            w.writerow([r, m, *(v[c] for c in COLUMNS), *(rk.get((m, c), "") for c in COLUMNS)])
+    return buf.getvalue()
+
+
+def write_tables(results: dict[str, dict[str, Metrics]], out: Path, meta: dict) -> dict[str, Path]:
+    """results.md / .csv / .json plus the configuration and versions in ``meta``."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"markdown": out / "results.md", "csv": out / "results.csv",
+             "json": out / "results.json"}
+    files["markdown"].write_text(markdown(results))
+    files["csv"].write_text(to_csv(results))
+    files["json"].write_text(json.dumps({"results": with_average(results), "meta": meta},
+                                        indent=1, default=str))
+    return files
