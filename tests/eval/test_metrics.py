@@ -57,7 +57,7 @@ def test_alignment_recovers_a_known_transform(kind):
                                                                                [0.2, -0.3, 0.7])
     tr = np.array([1.0, -2.0, 0.5])
     est = R.inv().apply(gt.p - tr)
-    Ra, ta = alignment(est, gt.p, kind)
+    Ra, _ = alignment(est, gt.p, kind)
     np.testing.assert_allclose(Ra, R.as_matrix(), atol=1e-9)
     assert compute(gt.t, est, R.inv().apply(gt.v), gt, align=kind).ate < 1e-9
 

@@ -128,7 +128,7 @@ def _finetune_curve(cfg: AblationConfig, data: dict, out: Path,
                        nll_from_epoch=min(base.nll_from_epoch, cfg.finetune_epochs))
     curve = {"fraction": [], "seconds": [], "scratch": [], "finetuned": []}
     for f in cfg.fractions:
-        part = [s.slice(0, max(int(round(f * len(s))), base.model.window + 1), f"[:{f}]")
+        part = [s.slice(0, max(round(f * len(s)), base.model.window + 1), f"[:{f}]")
                 for s in data["train"]]
         sub = {"train": part, "val": data["val"], "test": data["test"]}
         curve["fraction"].append(f)

@@ -58,8 +58,9 @@ def markdown(results: dict[str, dict[str, Metrics]], digits: int = 3) -> str:
                 cells.append(f"**{s}**" if rank == 1 else f"<u>{s}</u>" if rank == 2 else s)
         name = f"**{r}**" if r == "Average" else r
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n\nAVE, RVE in m/s; ATE, RTE in m (RTE/RVE over 5 s). Best in bold, " \
-        "second best underlined.\n"
+    note = ("AVE, RVE in m/s; ATE, RTE in m (RTE/RVE over 5 s). Best in bold, second best "
+            "underlined.")
+    return "\n".join(lines) + f"\n\n{note}\n"
 
 
 def to_csv(results: dict[str, dict[str, Metrics]]) -> str:
