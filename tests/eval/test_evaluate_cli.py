@@ -5,23 +5,6 @@ import numpy as np
 import pytest
 
 from aeroio.cli import main
-from aeroio.data.splits import split_by_fraction
-from aeroio.models.config import PRESET_MODELS
-from aeroio.train.config import TrainConfig
-from aeroio.train.loop import train
-
-
-@pytest.fixture(scope="module")
-def checkpoints(tmp_path_factory, sim_sequences):
-    root = tmp_path_factory.mktemp("ck")
-    data = split_by_fraction(sim_sequences, (0.7, 0.15, 0.15))
-    out = {}
-    for name in ("aiio", "airio", "imo"):
-        cfg = TrainConfig(model=PRESET_MODELS[name], epochs=1, batch_size=16,
-                          max_windows_per_epoch=32, threads=1)
-        train(cfg, root / name, data=data)
-        out[name] = root / name / "best.pt"
-    return out
 
 
 def test_evaluate_writes_table_plots_and_report(tmp_path, sim_files, checkpoints, capsys):

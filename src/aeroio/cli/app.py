@@ -12,6 +12,7 @@ app = typer.Typer(
 # Importing the modules registers their commands on `app`; they import heavy code lazily.
 from aeroio.cli import demo as _demo  # noqa: E402,F401
 from aeroio.cli import evaluate as _evaluate  # noqa: E402,F401
+from aeroio.cli import live as _live  # noqa: E402,F401
 from aeroio.cli import logs as _logs  # noqa: E402,F401
 from aeroio.cli import run as _run  # noqa: E402,F401
 from aeroio.cli import sim as _sim  # noqa: E402,F401

@@ -1,0 +1,160 @@
+"""``aeroio export``, ``aeroio replay`` and ``aeroio live``."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from aeroio.cli.app import app
+
+
+def default_model() -> Path:
+    """The checkpoint shipped with aeroio."""
+    from aeroio.models.shipped import shipped_checkpoint
+
+    return shipped_checkpoint()
+
+
+@app.command()
+def export(
+    checkpoint: Annotated[Path | None, typer.Argument(
+        help="Checkpoint (.pt); default: the shipped model.")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="ONNX file.")] =
+    Path("model.onnx"),
+) -> None:
+    """Export a checkpoint to ONNX with the rotor normalisation baked in and a dynamic batch
+    axis; checks that onnxruntime agrees with torch."""
+    from aeroio.realtime.export import export_onnx, input_dims, max_abs_difference
+
+    ck = checkpoint or default_model()
+    path = export_onnx(ck, output)
+    diff = max_abs_difference(ck, path)
+    dims = input_dims(path)
+    typer.echo(f"wrote {path}: inputs {dims}; max |torch − onnxruntime| = {diff:.2e}")
+
+
+class _Latency:
+    def __init__(self) -> None:
+        self.samples: list[float] = []
+
+    def add(self, dt: float) -> None:
+        self.samples.append(dt)
+
+    def text(self) -> str:
+        import numpy as np
+
+        if not self.samples:
+            return "–"
+        x = np.array(self.samples[-2000:]) * 1e3
+        return f"p50 {np.percentile(x, 50):.3f} ms  p99 {np.percentile(x, 99):.3f} ms"
+
+
+@app.command()
+def replay(
+    log: Annotated[Path, typer.Argument(help="Flight log.")],
+    model: Annotated[Path | None, typer.Option("--model", "-m",
+                                               help="Checkpoint or .onnx; default shipped.")] = None,
+    realtime: Annotated[bool, typer.Option(help="Play at wall-clock speed.")] = False,
+    speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
+    init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
+    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output",
+                                                help="Write the streamed trajectory (TUM).")] = None,
+) -> None:
+    """Play a log through the streaming API, with a live status line and latency statistics."""
+    import numpy as np
+    from rich.live import Live
+
+    from aeroio.filter.ekf import FilterConfig
+    from aeroio.filter.init import from_ground_truth
+    from aeroio.readers import read_log
+    from aeroio.realtime.backends import load_backend
+    from aeroio.realtime.odometry import Odometry
+
+    flight = read_log(log, fmt)
+    backend = load_backend(model or default_model())
+    start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
+    odo = Odometry(backend, FilterConfig(), init=start)
+    ns = lambda t: round(float(t) * 1e9)  # noqa: E731
+    events = [(ns(t), 0, i) for i, t in enumerate(flight.rotors.t)] if flight.rotors else []
+    events += [(ns(t), 1, i) for i, t in enumerate(flight.imu.t)]
+    events.sort()
+    lat = _Latency()
+    rows = []
+    t_wall0 = time.perf_counter()
+    t_log0 = events[0][0] * 1e-9
+    with Live(refresh_per_second=8, transient=False) as live:
+        for n, (_, kind, i) in enumerate(events):
+            t_log = events[n][0] * 1e-9
+            if realtime:
+                wait = (t_log - t_log0) / speed - (time.perf_counter() - t_wall0)
+                if wait > 0:
+                    time.sleep(wait)
+            if kind == 0:
+                odo.add_rotor(float(flight.rotors.t[i]), flight.rotors.speed[i])
+                continue
+            t0 = time.perf_counter()
+            s = odo.add_imu(float(flight.imu.t[i]), flight.imu.acc[i], flight.imu.gyr[i])
+            lat.add(time.perf_counter() - t0)
+            if s is None:
+                continue
+            rows.append(np.concatenate([[s.t], s.p, s.q, s.v]))
+            if len(rows) % 50 == 0:
+                h = s.health
+                live.update(f"t {s.t - t_log0:7.2f} s  p ({s.p[0]:+.2f}, {s.p[1]:+.2f}, "
+                            f"{s.p[2]:+.2f}) m  |v| {np.linalg.norm(s.v):.2f} m/s  updates "
+                            f"{h.updates} rejected {h.rejected} skipped {h.skipped}  per IMU "
+                            f"sample {lat.text()}")
+    h = odo.state().health
+    typer.echo(f"{len(rows)} states, {h.updates} network updates ({h.rejected} rejected, "
+               f"{h.skipped} skipped, {h.late_dropped} late rotor packets); per IMU sample "
+               f"{lat.text()}")
+    if flight.gt is not None and rows:
+        from aeroio.eval.metrics import compute
+
+        a = np.array(rows)
+        m = compute(a[:, 0], a[:, 1:4], a[:, 8:11], flight.gt, a[:, 4:8],
+                    align="none" if init == "gt" else "yaw")
+        typer.echo(f"  ATE {m.ate:.3f} m  RTE {m.rte:.3f} m  AVE {m.ave:.3f} m/s  "
+                   f"attitude {m.att_deg:.2f}°")
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(output, np.array(rows)[:, :8], fmt="%.9f", header="t x y z qx qy qz qw")
+        typer.echo(f"  wrote {output}")
+
+
+@app.command()
+def live(
+    listen: Annotated[str, typer.Option(help="HOST:PORT to receive JSON lines on.")] =
+    "127.0.0.1:9870",
+    reply: Annotated[str | None, typer.Option(help="HOST:PORT to send states to.")] = None,
+    model: Annotated[Path | None, typer.Option("--model", "-m",
+                                               help="Checkpoint or .onnx; default shipped.")] = None,
+    timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
+) -> None:
+    """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
+    newline-delimited JSON over UDP (see aeroio.realtime.udp). Starts with a static alignment
+    on the first still second."""
+    from aeroio.filter.ekf import FilterConfig
+    from aeroio.realtime.backends import load_backend
+    from aeroio.realtime.odometry import Odometry
+    from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, serve
+
+    host, _, port = listen.rpartition(":")
+    src = UdpJsonSource(host, int(port), timeout)
+    sink = None
+    if reply:
+        rh, _, rp = reply.rpartition(":")
+        sink = UdpJsonSink(rh, int(rp))
+    odo = Odometry(load_backend(model or default_model()), FilterConfig(), init="static")
+    typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
+    try:
+        n = serve(odo, src, sink)
+    finally:
+        src.close()
+        if sink:
+            sink.close()
+    typer.echo(f"processed {n} IMU samples")

@@ -1,0 +1,81 @@
+"""ONNX export with the rotor normalisation baked in (it lives in the network's frozen buffers)
+and a dynamic batch axis."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from aeroio.errors import AeroioError
+
+OPSET = 18
+
+
+def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
+    """Export ``checkpoint`` to ``output`` (.onnx). Inputs acc, gyr (B, L, 3), rotor (B, L, n),
+    q (B, L, 4) float32 with B dynamic; outputs velocity (B, 3) and log σ (B, 3). The model
+    configuration is stored in the file's metadata."""
+    import onnx
+    import torch
+
+    from aeroio.train.checkpoint import load_checkpoint
+
+    ck = load_checkpoint(checkpoint)
+    cfg = ck.config.model
+    net = ck.model()
+    L, n = cfg.window, cfg.n_motors
+    g = torch.Generator().manual_seed(0)
+    example = (torch.randn(2, L, 3, generator=g), torch.randn(2, L, 3, generator=g),
+               1500 * torch.rand(2, L, n, generator=g),
+               torch.nn.functional.normalize(torch.randn(2, L, 4, generator=g), dim=-1))
+    batch = torch.export.Dim("batch", min=1, max=4096)
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        prog = torch.onnx.export(
+            net, example, dynamo=True, opset_version=OPSET, verbose=False,
+            input_names=["acc", "gyr", "rotor", "q"], output_names=["velocity", "log_sigma"],
+            dynamic_shapes=({0: batch}, {0: batch}, {0: batch}, {0: batch}))
+        prog.save(str(output))
+    except Exception as e:  # the exporter raises many types
+        raise AeroioError(f"ONNX export of {checkpoint} failed: {e}") from None
+    model = onnx.load(str(output))
+    meta = model.metadata_props.add()
+    meta.key, meta.value = "aeroio_model_config", json.dumps(asdict(cfg))
+    src = model.metadata_props.add()
+    src.key, src.value = "aeroio_checkpoint", str(checkpoint)
+    onnx.save(model, str(output))
+    return output
+
+
+def input_dims(path: str | Path) -> dict[str, list[int | str]]:
+    """Input name → dimensions of an ONNX model (a string for a symbolic dimension)."""
+    import onnx
+
+    model = onnx.load(str(path))
+    out = {}
+    for inp in model.graph.input:
+        dims = inp.type.tensor_type.shape.dim
+        out[inp.name] = [d.dim_param if d.dim_param else d.dim_value for d in dims]
+    return out
+
+
+def max_abs_difference(checkpoint: str | Path, onnx_path: str | Path, batch: int = 8,
+                       seed: int = 0) -> float:
+    """Largest |torch − onnxruntime| over both outputs on random windows."""
+    from aeroio.realtime.backends import OnnxBackend, TorchBackend
+
+    tb = TorchBackend.from_checkpoint(checkpoint)
+    ob = OnnxBackend(onnx_path)
+    rng = np.random.default_rng(seed)
+    L, n = tb.cfg.window, tb.cfg.n_motors
+    q = rng.normal(size=(batch, L, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    x = [rng.normal(size=(batch, L, 3)), rng.normal(size=(batch, L, 3)) * 0.5,
+         1200 + 400 * rng.random((batch, L, n)), q]
+    x = [a.astype(np.float32) for a in x]
+    (m1, s1), (m2, s2) = tb.predict(*x), ob.predict(*x)
+    return float(max(np.abs(m1 - m2).max(), np.abs(np.log(s1) - np.log(s2)).max()))

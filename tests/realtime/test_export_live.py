@@ -1,0 +1,137 @@
+import json
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from aeroio.cli import main
+from aeroio.errors import AeroioError
+from aeroio.filter.ekf import FilterConfig
+from aeroio.filter.init import from_ground_truth
+from aeroio.realtime.backends import OnnxBackend, TorchBackend, load_backend
+from aeroio.realtime.export import export_onnx, input_dims
+from aeroio.realtime.odometry import Odometry, replay_log
+from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, parse_message, serve
+from aeroio.sim.simulate import SimConfig, simulate
+from aeroio.sim.trajectories import TrajectoryConfig
+
+
+@pytest.fixture(scope="module")
+def onnx_model(tmp_path_factory, checkpoints):
+    return export_onnx(checkpoints["aiio"], tmp_path_factory.mktemp("onnx") / "m.onnx")
+
+
+def test_exported_graph_keeps_a_dynamic_batch_axis(onnx_model):
+    dims = input_dims(onnx_model)
+    assert dims["acc"][1:] == [100, 3] and dims["rotor"][1:] == [100, 4]
+    assert isinstance(dims["acc"][0], str)  # symbolic, not specialised to the example's 2
+
+
+@pytest.mark.parametrize("batch", [1, 7])
+def test_onnxruntime_agrees_with_torch(onnx_model, checkpoints, batch):
+    tb, ob = TorchBackend.from_checkpoint(checkpoints["aiio"]), OnnxBackend(onnx_model)
+    rng = np.random.default_rng(batch)
+    x = [rng.normal(size=(batch, 100, 3)), rng.normal(size=(batch, 100, 3)),
+         1200 + 400 * rng.random((batch, 100, 4)), rng.normal(size=(batch, 100, 4))]
+    x = [a.astype(np.float32) for a in x]
+    (m1, s1), (m2, s2) = tb.predict(*x), ob.predict(*x)
+    assert m2.shape == (batch, 3)
+    assert np.abs(m1 - m2).max() < 1e-5 and np.abs(np.log(s1) - np.log(s2)).max() < 1e-5
+    assert ob.cfg == tb.cfg  # the model configuration travels inside the ONNX file
+
+
+def test_onnx_backend_in_the_streaming_filter(onnx_model, checkpoints):
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="eight"), duration=6, seed=1))
+    runs = []
+    for be in (load_backend(checkpoints["aiio"]), load_backend(onnx_model)):
+        odo = Odometry(be, FilterConfig(), init=from_ground_truth(log, log.t0))
+        runs.append(np.array([s.p for s in replay_log(odo, log)]))
+    assert np.abs(runs[0] - runs[1]).max() < 1e-4
+
+
+def test_bad_onnx_files(tmp_path):
+    with pytest.raises(AeroioError, match="not found"):
+        OnnxBackend(tmp_path / "x.onnx")
+    (tmp_path / "y.onnx").write_bytes(b"garbage")
+    with pytest.raises(AeroioError, match="not a readable ONNX"):
+        OnnxBackend(tmp_path / "y.onnx")
+
+
+def test_export_cli(tmp_path, checkpoints, capsys):
+    assert main(["export", str(checkpoints["aiio"]), "-o", str(tmp_path / "m.onnx")]) == 0
+    out = capsys.readouterr().out
+    assert "max |torch − onnxruntime|" in out and (tmp_path / "m.onnx").exists()
+
+
+def test_live_udp_round_trip_on_loopback(checkpoints):
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"),
+                                duration=4, seed=2))
+    src = UdpJsonSource("127.0.0.1", 0, timeout=5.0)
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5.0)
+    sink = UdpJsonSink(*rx.getsockname())
+    lines = [json.dumps({"type": "rotor", "t": float(t), "rad_s": w.tolist()})
+             for t, w in zip(log.rotors.t, log.rotors.speed, strict=True)]
+    lines += [json.dumps({"type": "imu", "t": float(t), "acc": a.tolist(), "gyr": g.tolist()})
+              for t, a, g in zip(log.imu.t, log.imu.acc, log.imu.gyr, strict=True)]
+    order = np.argsort([json.loads(x)["t"] for x in lines], kind="stable")
+
+    def send():
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for n, i in enumerate(order):
+            tx.sendto((lines[i] + "\n").encode(), src.address)
+            if n % 20 == 0:
+                time.sleep(0.002)  # paced like a sensor stream (~10 kHz messages at most)
+        tx.sendto(b'{"type": "end"}\n', src.address)
+        tx.close()
+
+    got = []
+
+    def receive():
+        while True:
+            try:
+                got.append(json.loads(rx.recvfrom(65536)[0]))
+            except TimeoutError:
+                return
+
+    threads = [threading.Thread(target=send), threading.Thread(target=receive)]
+    odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
+    threads[1].start()
+    threads[0].start()
+    n = serve(odo, src, sink)
+    threads[0].join()
+    rx.settimeout(0.5)
+    threads[1].join()
+    src.close(), sink.close(), rx.close()
+    assert n == log.imu.t.size  # nothing lost on loopback with a paced sender
+    assert len(got) == n - 200  # one state per IMU sample after the 1 s static alignment
+    assert {"t", "p", "q", "v", "flags"} <= set(got[-1])
+    assert np.all(np.isfinite(got[-1]["p"]))
+
+
+def test_malformed_live_message():
+    with pytest.raises(AeroioError, match="bad live message"):
+        parse_message('{"type": "imu", "t": 1.0, "acc": [1, 2]}')
+    assert parse_message('{"type": "rotor", "t": 1.0, "rpm": [60, 60, 60, 60]}').speed[0] == \
+        pytest.approx(2 * np.pi)
+
+
+def test_replay_cli(tmp_path, checkpoints, capsys):
+    from aeroio.log.native import write_native
+
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="circle"), duration=3, seed=1))
+    path = write_native(log, tmp_path / "f.h5")
+    assert main(["replay", str(path), "-m", str(checkpoints["aiio"]), "-o",
+                 str(tmp_path / "s.tum")]) == 0
+    out = capsys.readouterr().out
+    assert "network updates" in out and "ATE" in out
+    rows = np.loadtxt(tmp_path / "s.tum")
+    assert rows.shape[1] == 8 and rows.shape[0] > 500
+    t0 = time.perf_counter()
+    short = write_native(log.crop(0, 1.0), tmp_path / "g.h5")
+    assert main(["replay", str(short), "-m", str(checkpoints["aiio"]), "--realtime",
+                 "--speed", "2"]) == 0
+    assert time.perf_counter() - t0 >= 0.45  # 1 s of flight at twice wall-clock speed

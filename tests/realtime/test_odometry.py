@@ -1,0 +1,132 @@
+"""Streaming odometry: equality with `aeroio run`, rotor-telemetry edge cases."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aeroio.filter.ekf import FilterConfig
+from aeroio.filter.init import from_ground_truth
+from aeroio.filter.pipeline import OdometryOptions, run_odometry
+from aeroio.models.inference import Predictor
+from aeroio.realtime.backends import TorchBackend
+from aeroio.realtime.odometry import Odometry, RotorPolicy, replay_log
+from aeroio.sim.simulate import SimConfig, simulate
+from aeroio.sim.trajectories import TrajectoryConfig
+
+
+@pytest.fixture(scope="module")
+def clean_log():
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=12, seed=3)
+    cfg = replace(cfg, rotors=replace(cfg.rotors, drop_prob=0.0, burst_rate=0.0))
+    return simulate(cfg)[0]
+
+
+def _odo(ck, log, **kw):
+    return Odometry(TorchBackend.from_checkpoint(ck), FilterConfig(),
+                    init=from_ground_truth(log, log.t0), **kw)
+
+
+def _feed(odo, events):
+    states = []
+    for kind, t, a, b in events:
+        if kind == "rotor":
+            odo.add_rotor(t, a)
+        else:
+            s = odo.add_imu(t, a, b)
+            if s is not None:
+                states.append(s)
+    odo.finish()
+    return states
+
+
+def _events(log, rotor_delay=0.0):
+    ev = [(round((t + rotor_delay) * 1e9), 0, ("rotor", t, w, None))
+          for t, w in zip(log.rotors.t, log.rotors.speed, strict=True)]
+    ev += [(round(t * 1e9), 1, ("imu", t, a, g))
+           for t, a, g in zip(log.imu.t, log.imu.acc, log.imu.gyr, strict=True)]
+    return [e[2] for e in sorted(ev, key=lambda x: (x[0], x[1]))]
+
+
+def test_streaming_equals_offline_run(clean_log, checkpoints):
+    log = clean_log
+    res, meas = run_odometry(log, OdometryOptions(), FilterConfig(),
+                             Predictor.from_checkpoint(str(checkpoints["aiio"])))
+    odo = _odo(checkpoints["aiio"], log)
+    states = replay_log(odo, log)
+    assert len(states) == res.t.size
+    np.testing.assert_array_equal([s.t for s in states], res.t)
+    assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-6
+    assert np.abs(np.array([s.v for s in states]) - res.v).max() < 1e-6
+    np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
+
+
+def test_late_and_reordered_rotor_packets_give_the_same_result(clean_log, checkpoints):
+    log = clean_log
+    ref = _odo(checkpoints["aiio"], log)
+    _feed(ref, _events(log))
+    late = _odo(checkpoints["aiio"], log)  # every packet 20 ms late (< the 50 ms hold)
+    states = _feed(late, _events(log, rotor_delay=0.02))
+    ev = _events(log)
+    rot = [i for i, e in enumerate(ev) if e[0] == "rotor"]
+    for a, b in zip(rot[10:-1:7], rot[11::7], strict=False):  # swap neighbouring packets
+        ev[a], ev[b] = ev[b], ev[a]
+    shuffled = _odo(checkpoints["aiio"], log, rotor=RotorPolicy(reorder=0.01))
+    _feed(shuffled, ev)
+    for odo in (late, shuffled):
+        assert [m[0] for m in odo.measurements] == [m[0] for m in ref.measurements]
+        np.testing.assert_allclose(odo.state().p, ref.state().p, atol=1e-9)
+        assert odo.state().health.late_dropped == 0
+    assert len(states) == np.sum(log.imu.t >= log.t0 - 1e-9)  # one state per IMU sample
+
+
+def test_too_late_packet_is_dropped_and_counted(clean_log, checkpoints):
+    log = clean_log
+    odo = _odo(checkpoints["aiio"], log)
+    ev = _events(log)
+    cut = len(ev) // 2
+    _feed(odo, ev[:cut])
+    t_old = log.rotors.t[5]
+    odo.add_rotor(float(t_old) + 1e-4, log.rotors.speed[5])
+    assert odo.state().health.late_dropped == 1
+
+
+def test_missing_rotor_telemetry_holds_then_skips_and_keeps_propagating(clean_log,
+                                                                        checkpoints):
+    log = clean_log
+    odo = _odo(checkpoints["aiio"], log, rotor=RotorPolicy(hold=0.05))
+    ev = _events(log)
+    short = (log.rotors.t > 4.0) & (log.rotors.t < 4.03)  # 30 ms: held
+    long_ = (log.rotors.t > 7.0) & (log.rotors.t < 7.6)  # 600 ms: stale, updates skipped
+    drop = set(log.rotors.t[short | long_].tolist())
+    ev = [e for e in ev if not (e[0] == "rotor" and e[1] in drop)]
+    held_seen = False
+    states = []
+    for kind, t, a, b in ev:
+        if kind == "rotor":
+            odo.add_rotor(t, a)
+        else:
+            s = odo.add_imu(t, a, b)
+            if s is not None:
+                states.append(s)
+                held_seen |= s.health.rotor_held
+    h = odo.state().health
+    assert held_seen and h.skipped >= 10
+    assert len(states) == np.sum(log.imu.t >= log.t0 - 1e-9)
+    assert all(np.all(np.isfinite(s.p)) for s in states)
+    in_gap = [s for s in states if 7.3 < s.t < 7.6]
+    assert all(s.health.network_skipped for s in in_gap)
+    assert not states[-1].health.network_skipped  # updates resume after the gap
+
+
+def test_bad_streaming_input_is_rejected(clean_log, checkpoints):
+    from aeroio.errors import AeroioError
+
+    odo = _odo(checkpoints["aiio"], clean_log)
+    odo.add_imu(0.0, np.zeros(3), np.zeros(3))
+    with pytest.raises(AeroioError, match="not after the previous"):
+        odo.add_imu(0.0, np.zeros(3), np.zeros(3))
+    with pytest.raises(AeroioError, match="not finite"):
+        odo.add_imu(0.1, np.array([np.nan, 0, 0]), np.zeros(3))
+    with pytest.raises(AeroioError, match="finite and ≥ 0"):
+        odo.add_rotor(0.1, np.array([-1.0, 0, 0, 0]))
