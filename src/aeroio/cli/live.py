@@ -55,14 +55,14 @@ class _Latency:
 @app.command()
 def replay(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path | None, typer.Option("--model", "-m",
-                                               help="Checkpoint or .onnx; default shipped.")] = None,
+    model: Annotated[Path | None, typer.Option(
+        "--model", "-m", help="Checkpoint or .onnx; default shipped.")] = None,
     realtime: Annotated[bool, typer.Option(help="Play at wall-clock speed.")] = False,
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
     fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
-    output: Annotated[Path | None, typer.Option("-o", "--output",
-                                                help="Write the streamed trajectory (TUM).")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
 ) -> None:
     """Play a log through the streaming API, with a live status line and latency statistics."""
     import numpy as np
@@ -131,8 +131,8 @@ def live(
     listen: Annotated[str, typer.Option(help="HOST:PORT to receive JSON lines on.")] =
     "127.0.0.1:9870",
     reply: Annotated[str | None, typer.Option(help="HOST:PORT to send states to.")] = None,
-    model: Annotated[Path | None, typer.Option("--model", "-m",
-                                               help="Checkpoint or .onnx; default shipped.")] = None,
+    model: Annotated[Path | None, typer.Option(
+        "--model", "-m", help="Checkpoint or .onnx; default shipped.")] = None,
     timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as

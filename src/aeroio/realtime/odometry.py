@@ -28,6 +28,7 @@ from __future__ import annotations
 import bisect
 from collections import deque
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -263,7 +264,7 @@ class Odometry:
 
     def _imu_at(self, tau: float) -> tuple[np.ndarray, np.ndarray] | None:
         pts = list(self._imu)
-        for (t0, a0, g0), (t1, a1, g1) in zip(pts, pts[1:], strict=False):
+        for (t0, a0, g0), (t1, a1, g1) in pairwise(pts):
             if t0 - 1e-9 <= tau <= t1 + 1e-9:  # grid and IMU stamps may differ by rounding
                 w = min(max((tau - t0) / (t1 - t0), 0.0), 1.0)
                 return a0 + w * (a1 - a0), g0 + w * (g1 - g0)
