@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench models clean
 
 $(BIN)/aeroio: pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -27,6 +27,20 @@ lint: install
 
 bench: install
 	$(BIN)/python -m bench
+
+# Retrain the shipped models from scratch (CPU: about an hour; see docs/models.md)
+models: install
+	$(BIN)/aeroio simulate-dataset -o runs/simdata --n-flights 64 --duration 60 --seed 7 --workers 2
+	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
+	$(BIN)/aeroio train configs/pretrain-sim-airio.toml -o runs/airio-sim
+	$(BIN)/aeroio train configs/pretrain-sim-imo.toml -o runs/imo-sim
+	$(BIN)/aeroio train configs/finetune-dido.toml -o runs/aiio-dido --init-from runs/aiio-sim/best.pt
+	$(BIN)/aeroio train configs/finetune-blackbird.toml -o runs/aiio-blackbird --init-from runs/aiio-sim/best.pt
+	$(BIN)/python -m aeroio.models.shipped runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
+	$(BIN)/python -m aeroio.models.shipped runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
+	$(BIN)/python -m aeroio.models.shipped runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
+	$(BIN)/python -m aeroio.models.shipped runs/aiio-dido aiio-dido "AI-IO fine-tuned on DIDO v_* (70/15/15)"
+	$(BIN)/python -m aeroio.models.shipped runs/aiio-blackbird aiio-blackbird "AI-IO fine-tuned on Blackbird clover train"
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -31,6 +31,9 @@ def evaluate(
     fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
     no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
+    part: Annotated[tuple[float, float] | None, typer.Option(
+        help="Evaluate only this fraction of each log, e.g. 0.85 1.0 (the test part of a "
+        "70/15/15 split).")] = None,
 ) -> None:
     """Compare methods over sequences: a table in the layout of the paper's Tables I/II
     (Markdown, CSV, JSON), plots and report.md / report.html."""
@@ -51,6 +54,9 @@ def evaluate(
     flights = []
     for row, path in parse_labelled(logs, "log"):
         flight = read_log(path, fmt)
+        if part is not None:
+            a, b = part
+            flight = flight.crop(flight.t0 + a * flight.duration, flight.t0 + b * flight.duration)
         flights.append((row or flight.name, flight))
     with Progress(transient=True) as bar:
         task = bar.add_task("evaluating", total=len(flights) * len(methods))

@@ -99,3 +99,37 @@ def fit_aero(
         output.write_text(json.dumps({"coeffs": dataclasses.asdict(c), "r2": res.r2.tolist(),
                                       "rmse": res.rmse.tolist(), "bias": res.bias.tolist(),
                                       "logs": [str(p) for p in logs]}, indent=1))
+
+
+@app.command("drag-baseline")
+def drag_baseline(
+    config: Annotated[Path, typer.Argument(help="Training config naming the data and split.")],
+    model: Annotated[Path | None, typer.Option(
+        "--model", "-m", help="Also score this checkpoint on the same test windows.")] = None,
+) -> None:
+    """Fit the two-coefficient linear rotor-drag model (eq. 2) on the config's training split
+    and report horizontal body-velocity RMSE on its test split (and the network's, with
+    --model)."""
+    import numpy as np
+
+    from aeroio.data.windows import WindowConfig, WindowSet
+    from aeroio.eval.dragmodel import LinearDragModel
+    from aeroio.models.inference import Predictor
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    data = prepare_data(TrainConfig.load(config))
+    drag = LinearDragModel.fit(data["train"])
+    typer.echo(f"linear drag model: c = {drag.c.tolist()}, b = {drag.b.tolist()}")
+    typer.echo(f"  test horizontal body-velocity RMSE {drag.rmse(data['test']):.3f} m/s "
+               f"({len(data['test'])} held-out parts)")
+    if model is not None:
+        pred = Predictor.from_checkpoint(str(model))
+        errs = []
+        for s in data["test"]:
+            p = pred.predict(s)
+            ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
+            errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])
+        e = np.concatenate(errs)
+        typer.echo(f"  network {model}: {np.sqrt(np.mean(np.sum(e**2, axis=1))):.3f} m/s on the "
+                   "same windows")

@@ -13,8 +13,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from aeroio.models.base import WindowNet
 from aeroio.models.config import ModelConfig
-from aeroio.models.layers import ModalityEmbedding, SinusoidalPE, make_backbone
 
 
 class RotorNorm(nn.Module):
@@ -38,39 +38,25 @@ class RotorNorm(nn.Module):
         return (w2 - self.mean) / self.std
 
 
-class AIIONet(nn.Module):
+class AIIONet(WindowNet):
     """See module docstring; ``cfg`` selects the paper's ablation variants."""
 
     def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None) -> None:
-        super().__init__()
-        self.cfg = cfg
         c = cfg.branch_channels
         if cfg.rotor_input == "none":
             ins, outs = [3, 3], [c * 3 // 2, c * 3 - c * 3 // 2]  # keep d_model
-            self.rotor_norm = None
         else:
             coll = cfg.rotor_input == "collective"
             ins, outs = [3, 3, 1 if coll else cfg.n_motors], [c, c, c]
-            self.rotor_norm = RotorNorm(cfg.n_motors, coll, rotor_mean, rotor_std)
-        d = sum(outs)
-        self.embed = ModalityEmbedding(ins, outs, cfg.embedding, cfg.kernel)
-        self.pe = SinusoidalPE(d)
-        self.backbone = make_backbone(cfg.backbone, d, cfg.n_layers, cfg.n_heads, cfg.ff,
-                                      cfg.dropout, cfg.attn_dropout)
-        self.head_v = nn.Linear(d, 3)
-        self.head_sigma = nn.Linear(d, 3)
-
-    @property
-    def offset(self) -> int:
-        """Samples lost at the window start by the embedding (token i ↔ sample i + offset)."""
-        return self.embed.offset
+        super().__init__(cfg, ins, outs, positional=True)
+        self.rotor_norm = None
+        if cfg.rotor_input != "none":
+            self.rotor_norm = RotorNorm(cfg.n_motors, cfg.rotor_input == "collective",
+                                        rotor_mean, rotor_std)
 
     def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,
                 q: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         inputs = [acc, gyr]
         if self.rotor_norm is not None:
             inputs.append(self.rotor_norm(rotor))
-        h = self.backbone(self.pe(self.embed(inputs)), last_only=not self.cfg.dense)
-        if not self.cfg.dense:
-            h = h[:, -1]
-        return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)
+        return self.run(inputs)

@@ -11,11 +11,10 @@
 from __future__ import annotations
 
 import torch
-from torch import nn
 
 from aeroio.models.aiio import RotorNorm
+from aeroio.models.base import WindowNet
 from aeroio.models.config import ModelConfig
-from aeroio.models.layers import ModalityEmbedding, make_backbone
 
 
 def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
@@ -28,34 +27,12 @@ def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
     ], dim=-1).reshape(*q.shape[:-1], 3, 3)
 
 
-class _Heads(nn.Module):
-    def __init__(self, cfg: ModelConfig, ins: list[int], c: int) -> None:
-        super().__init__()
-        self.cfg = cfg
-        outs = [c] * len(ins)
-        d = sum(outs)
-        self.embed = ModalityEmbedding(ins, outs, cfg.embedding, cfg.kernel)
-        self.backbone = make_backbone(cfg.backbone, d, cfg.n_layers, cfg.n_heads, cfg.ff,
-                                      cfg.dropout, cfg.attn_dropout)
-        self.head_v = nn.Linear(d, 3)
-        self.head_sigma = nn.Linear(d, 3)
-
-    @property
-    def offset(self) -> int:
-        return self.embed.offset
-
-    def run(self, inputs: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.backbone(self.embed(inputs), last_only=not self.cfg.dense)
-        if not self.cfg.dense:
-            h = h[:, -1]
-        return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)
-
-
-class AirIONet(_Heads):
+class AirIONet(WindowNet):
     """AirIO-style body-velocity network (see module docstring)."""
 
     def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None) -> None:
-        super().__init__(cfg, [3, 3, 9], cfg.branch_channels)
+        c = cfg.branch_channels
+        super().__init__(cfg, [3, 3, 9], [c, c, c], positional=False)
 
     def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,
                 q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -63,11 +40,12 @@ class AirIONet(_Heads):
         return self.run([acc, gyr, R])
 
 
-class IMONet(_Heads):
+class IMONet(WindowNet):
     """IMO-style displacement network (see module docstring)."""
 
     def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None) -> None:
-        super().__init__(cfg, [3, 3], cfg.branch_channels * 3 // 2)
+        c = cfg.branch_channels * 3 // 2
+        super().__init__(cfg, [3, 3], [c, c], positional=False)
         self.rotor_norm = RotorNorm(cfg.n_motors, True, rotor_mean, rotor_std)
 
     def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,

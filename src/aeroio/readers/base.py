@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -70,3 +71,19 @@ def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | 
     require(ok, f"wrong shape {x.shape}, expected ({n if n is not None else 'N'}, {width})",
             file=file, stream=stream)
     return x[:, -width:] if last else x[:, :width]
+
+
+def read_csv_frame(path: Path):
+    """A CSV file as a DataFrame with stripped column names; one :class:`LogError` line for a
+    missing or malformed file."""
+    import pandas as pd
+
+    file = str(path)
+    if not Path(path).exists():
+        raise LogError("file not found", file=file)
+    try:
+        df = pd.read_csv(path, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+        raise LogError(f"malformed CSV: {e}", file=file) from None
+    df.columns = [str(c).strip() for c in df.columns]
+    return df

@@ -45,7 +45,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log
+from aeroio.readers.base import RPM_TO_RAD_S, build_log, read_csv_frame
 
 ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
@@ -80,19 +80,12 @@ def _choose(table: dict, key: str, options: dict, default: str, file: str, secti
 def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
                     policy: GapPolicy | None = None) -> FlightLog:
     """Read a CSV log according to ``mapping`` (a TOML file path or its parsed dict)."""
-    import pandas as pd
 
     path = Path(path)
     file = str(path)
     mfile = str(mapping) if not isinstance(mapping, dict) else "<mapping>"
     m = mapping if isinstance(mapping, dict) else load_mapping(mapping)
-    if not path.exists():
-        raise LogError("file not found", file=file)
-    try:
-        df = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
-        raise LogError(f"malformed CSV: {e}", file=file) from None
-    df.columns = [str(c).strip() for c in df.columns]
+    df = read_csv_frame(path)
 
     def block(section: str, key: str, width: int) -> tuple[np.ndarray, np.ndarray]:
         cols = list(m[section][key])

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import build_log, require
+from aeroio.readers.base import build_log, read_csv_frame, require
 
 PLATFORM = Platform(name="NeuroBEM racer", mass=0.772, n_motors=4)
 CSV_COLUMNS = (
@@ -66,17 +66,10 @@ def read_neurobem_mat(path: str | Path, policy: GapPolicy | None = None) -> Flig
 
 def read_neurobem_csv(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
     """Read the publisher's processed CSV (headers ``t, ang vel x, ..., mot 4``)."""
-    import pandas as pd
 
     path = Path(path)
     file = str(path)
-    if not path.exists():
-        raise LogError("file not found", file=file)
-    try:
-        df = pd.read_csv(path, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
-        raise LogError(f"malformed CSV: {e}", file=file) from None
-    df.columns = [str(c).strip() for c in df.columns]
+    df = read_csv_frame(path)
     missing = [c for c in CSV_COLUMNS if c not in df.columns]
     require(not missing, f"missing column {missing[0]!r}" if missing else "", file=file)
     try:

@@ -1,0 +1,35 @@
+"""The checkpoints shipped inside the package load, have their training record, and work."""
+
+import numpy as np
+import pytest
+
+from aeroio.errors import AeroioError
+from aeroio.models.shipped import DEFAULT, available, record, shipped_checkpoint
+from aeroio.train.checkpoint import load_checkpoint
+
+
+def test_default_model_is_shipped_with_its_record():
+    assert DEFAULT in available()
+    ck = load_checkpoint(shipped_checkpoint())
+    net = ck.model()
+    assert sum(p.numel() for p in net.parameters()) == 70_102
+    rec = record()
+    assert rec["name"] == DEFAULT and rec["epochs_run"] >= 1 and "seed" in rec
+    assert rec["best_val_rmse"] == pytest.approx(ck.data["best_val_rmse"])
+    assert shipped_checkpoint().stat().st_size < 1_000_000  # well under 1 MB
+    assert np.all(np.isfinite(net.rotor_norm.mean.numpy()))
+
+
+def test_unknown_shipped_model():
+    with pytest.raises(AeroioError, match="no shipped model"):
+        shipped_checkpoint("nope")
+
+
+def test_ship_strips_optimiser_state(tmp_path, checkpoints, monkeypatch):
+    from aeroio.models import shipped
+
+    monkeypatch.setattr(shipped, "_dir", lambda: tmp_path / "w")
+    path = shipped.ship(checkpoints["aiio"].parent, "tiny", "test")
+    data = load_checkpoint(path).data
+    assert "optimizer" not in data and "model_state" in data
+    assert shipped.record("tiny")["note"] == "test"
