@@ -8,7 +8,7 @@ import os
 import platform
 import sys
 
-BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency"]
+BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy"]
 
 
 def machine() -> str:

@@ -34,7 +34,8 @@ def test_loss_switch_schedule_and_best_checkpoint(tmp_path, data):
     lrs = [r["lr"] for r in res.history]
     assert lrs[0] == pytest.approx(3e-4) and all(np.diff(lrs) < 0)
     rmse = [r["val_rmse"] for r in res.history]
-    assert res.best_epoch == int(np.argmin(rmse)) + 1 and res.best_val_rmse == min(rmse)
+    # chosen on validation RMSE among the epochs with a trained σ head (the NLL phase, 3 and 4)
+    assert res.best_epoch == int(np.argmin(rmse[2:])) + 3 and res.best_val_rmse == min(rmse[2:])
     assert load_checkpoint(tmp_path / "best.pt").data["epoch"] == res.best_epoch
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 5
     assert list((tmp_path / "tb").iterdir())

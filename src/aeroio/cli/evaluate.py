@@ -31,6 +31,11 @@ def evaluate(
     fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
     no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
+    acc_noise: Annotated[float, typer.Option(help="EKF accelerometer noise, m/s²/√Hz.")] = 0.03,
+    gyr_noise: Annotated[float, typer.Option(help="EKF gyroscope noise, rad/s/√Hz.")] = 2e-3,
+    meas_scale: Annotated[float, typer.Option(help="Scale of the network's Σ.")] = 1.0,
+    min_duration: Annotated[float, typer.Option(
+        help="Skip (and say so) logs shorter than this after --part, s.")] = 2.0,
     part: Annotated[tuple[float, float] | None, typer.Option(
         help="Evaluate only this fraction of each log, e.g. 0.85 1.0 (the test part of a "
         "70/15/15 split).")] = None,
@@ -41,6 +46,7 @@ def evaluate(
 
     from aeroio.eval.methods import methods_for
     from aeroio.eval.report import evaluate as run
+    from aeroio.filter.ekf import FilterConfig
     from aeroio.readers import read_log
 
     ckpts = {}
@@ -57,6 +63,9 @@ def evaluate(
         if part is not None:
             a, b = part
             flight = flight.crop(flight.t0 + a * flight.duration, flight.t0 + b * flight.duration)
+        if flight.duration < min_duration:
+            typer.echo(f"skipped {flight.name}: {flight.duration:.1f} s < {min_duration} s")
+            continue
         flights.append((row or flight.name, flight))
     with Progress(transient=True) as bar:
         task = bar.add_task("evaluating", total=len(flights) * len(methods))
@@ -64,7 +73,9 @@ def evaluate(
         def tick(desc: str) -> None:
             bar.update(task, description=desc, advance=1)
 
-        results = run(flights, methods, output, with_plots=not no_plots, progress=tick)
+        results = run(flights, methods, output, FilterConfig(acc_noise=acc_noise,
+                      gyr_noise=gyr_noise, meas_scale=meas_scale), with_plots=not no_plots,
+                      progress=tick)
     from aeroio.eval.tables import markdown
 
     typer.echo(markdown(results))

@@ -127,6 +127,8 @@ def drag_baseline(
         pred = Predictor.from_checkpoint(str(model))
         errs = []
         for s in data["test"]:
+            if len(s) < pred.window:  # a held-out part shorter than one window
+                continue
             p = pred.predict(s)
             ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
             errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])

@@ -40,32 +40,38 @@ def record(name: str = DEFAULT) -> dict:
     return json.loads(p.read_text())
 
 
-def ship(run_dir: str | Path, name: str, note: str = "") -> Path:
-    """Copy ``run_dir/best.pt`` into the package as ``name`` — weights, configuration, rotor
-    statistics and history only (no optimiser state) — with a JSON record of how it was
-    trained."""
+def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt") -> Path:
+    """Copy ``run_dir/which`` (default ``best.pt``) into the package as ``name`` — weights,
+    configuration, rotor statistics and history only (no optimiser state) — with a JSON record
+    of how it was trained."""
     import torch
 
     from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
 
     run_dir = Path(run_dir)
-    ck = load_checkpoint(run_dir / "best.pt")
+    ck = load_checkpoint(run_dir / which)
     keep = ("config", "model_state", "epoch", "data_hash", "best_val_rmse", "best_epoch",
             "history", "rotor_stats")
     d = _dir()
     d.mkdir(parents=True, exist_ok=True)
     path = save_checkpoint(d / f"{name}.pt", {k: ck.data[k] for k in keep if k in ck.data})
     cfg = ck.data["config"]
-    rec = {"name": name, "note": note, "run": str(run_dir), "epochs_run": len(ck.data["history"]),
+    last = run_dir / "last.pt"
+    history = load_checkpoint(last).data["history"] if last.exists() else ck.data["history"]
+    rec = {"name": name, "note": note, "run": str(run_dir), "checkpoint": which,
+           "epochs_run": len(history),
            "best_epoch": ck.data.get("best_epoch"), "best_val_rmse": ck.data.get("best_val_rmse"),
            "seed": cfg["seed"], "model": cfg["model"], "data": cfg["data"],
            "data_hash": ck.data["data_hash"], "aeroio_version": ck.data["aeroio_version"],
-           "torch": torch.__version__, "final_epoch": ck.data["history"][-1]}
+           "torch": torch.__version__, "best": ck.data["history"][-1],
+           "final_epoch": history[-1]}
     (d / f"{name}.json").write_text(json.dumps(rec, indent=1))
     return path
 
 
-if __name__ == "__main__":  # python -m aeroio.models.shipped RUN_DIR NAME [NOTE]
+if __name__ == "__main__":  # python -m aeroio.models.shipped RUN_DIR[/FILE.pt] NAME [NOTE]
     import sys
 
-    print(ship(sys.argv[1], sys.argv[2], " ".join(sys.argv[3:])))
+    src = Path(sys.argv[1])
+    run, which = (src.parent, src.name) if src.suffix == ".pt" else (src, "best.pt")
+    print(ship(run, sys.argv[2], " ".join(sys.argv[3:]), which))

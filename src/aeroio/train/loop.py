@@ -136,7 +136,8 @@ def _scheduler(opt: torch.optim.Optimizer, cfg: TrainConfig):
 @torch.no_grad()
 def evaluate(net: torch.nn.Module, windows: WindowSet, cfg: TrainConfig, device: torch.device,
              stride: int = 1, batch: int = 1024) -> tuple[float, float]:
-    """Validation velocity RMSE (m/s, all three axes) and NLL over every ``stride``-th window."""
+    """Validation velocity RMSE, sqrt(mean |v̂ − v|²) over all three axes (m/s, the AVE
+    definition), and the NLL over every ``stride``-th window."""
     net.eval()
     idx = np.arange(0, len(windows), stride)
     se, nll, n = 0.0, 0.0, 0
@@ -148,7 +149,7 @@ def evaluate(net: torch.nn.Module, windows: WindowSet, cfg: TrainConfig, device:
         se += float((((pred - tgt) / scale) ** 2).sum())
         nll += float(gaussian_nll(pred, logsig, tgt)) * pred.shape[0]
         n += tgt.numel() // 3
-    return math.sqrt(se / (3 * n)), nll / max(n, 1)
+    return math.sqrt(se / max(n, 1)), nll / max(n, 1)
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
@@ -252,6 +253,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                "train_loss": total / max(n_steps, 1), "val_rmse": rmse, "val_nll": nll,
                "lr": lr, "windows": int(order.size)}
         history.append(row)
+        # the best checkpoint is chosen on validation velocity RMSE, among the epochs whose σ
+        # head has been trained (the filter needs it) once the NLL phase has begun
+        if use_nll and best_epoch < cfg.nll_from_epoch:
+            best = math.inf
         improved = rmse < best
         if improved:
             best, best_epoch = rmse, epoch
