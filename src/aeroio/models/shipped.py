@@ -65,8 +65,28 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
            "data_hash": ck.data["data_hash"], "aeroio_version": ck.data["aeroio_version"],
            "torch": torch.__version__, "best": ck.data["history"][-1],
            "final_epoch": history[-1]}
+    rec["val_velocity_rmse"] = _validation_rmse(ck)
     (d / f"{name}.json").write_text(json.dumps(rec, indent=1))
     return path
+
+
+def _validation_rmse(ck) -> float | None:  # noqa: ANN001 - Checkpoint
+    """sqrt(mean |v̂ − v|²) (m/s, 3-D; for displacement models the velocity equivalent) of the
+    checkpoint on its own validation split, recomputed at shipping time (None when the data is
+    not at hand)."""
+    import torch
+
+    from aeroio.data.windows import WindowConfig, WindowSet
+    from aeroio.train.loop import evaluate, prepare_data
+
+    cfg = ck.config
+    try:
+        data = prepare_data(cfg)
+    except AeroioError:
+        return None
+    ws = WindowSet(data["val"] or data["train"], WindowConfig(
+        rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode))
+    return evaluate(ck.model(), ws, cfg, torch.device("cpu"), stride=1)[0]
 
 
 if __name__ == "__main__":  # python -m aeroio.models.shipped RUN_DIR[/FILE.pt] NAME [NOTE]
