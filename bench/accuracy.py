@@ -19,7 +19,7 @@ def run() -> dict:
     import numpy as np
 
     from aeroio.data.windows import WindowConfig, WindowSet
-    from aeroio.eval.dragmodel import LinearDragModel
+    from aeroio.eval.dragmodel import LinearDragModel, network_horizontal_rmse
     from aeroio.eval.methods import Method, evaluate_method
     from aeroio.eval.metrics import compute
     from aeroio.models.inference import Predictor
@@ -32,9 +32,25 @@ def run() -> dict:
         print("accuracy: needs ../shared/data and the shipped aiio-blackbird / aiio-dido models")
         return {}
     out = {}
-    log = read_log(SHARED / "blackbird/clover/yawForward/maxSpeed5p0/test")
     ck = str(shipped_checkpoint("aiio-blackbird"))
-    e = evaluate_method(log, Method("AI-IO EKF", "ekf", ck))
+    from aeroio.data.sequence import from_log
+
+    bb = Predictor.from_checkpoint(ck)
+    for split in ("train", "val", "test"):
+        seq = from_log(read_log(SHARED / f"blackbird/clover/yawForward/maxSpeed5p0/{split}"))
+        p = bb.predict(seq)
+        ws = WindowSet([seq], WindowConfig(rate=bb.rate, length=bb.window))
+        e = p.mean - seq.v_b[ws.ends]
+        z = (e / p.sigma).std(axis=0)
+        print(f"Blackbird {split:<5} network body-velocity RMSE "
+              f"{np.sqrt(np.mean(np.sum(e**2, axis=1))):.3f} m/s; normalised error std per axis "
+              f"{np.round(z, 2).tolist()} (1 = calibrated σ)")
+    log = read_log(SHARED / "blackbird/clover/yawForward/maxSpeed5p0/test")
+    from aeroio.filter.ekf import FilterConfig
+
+    # filter noise chosen on the val split (docs/results.md)
+    e = evaluate_method(log, Method("AI-IO EKF", "ekf", ck),
+                        FilterConfig(acc_noise=1.0, gyr_noise=0.01))
     m = compute(e.t, e.p, e.v, log.gt, e.q).as_dict()
     out["blackbird"] = m
     beats = all(m[k] < IMO[k] for k in IMO) and all(m[k] < REF[k] for k in REF)
@@ -46,15 +62,8 @@ def run() -> dict:
     root = Path(__file__).resolve().parents[1]
     data = prepare_data(TrainConfig.load(root / "configs" / "finetune-dido.toml"))
     drag = LinearDragModel.fit(data["train"])
-    pred = Predictor.from_checkpoint(str(shipped_checkpoint("aiio-dido")))
-    errs = []
-    for s in data["test"]:
-        if len(s) < pred.window:  # a held-out part shorter than one window
-            continue
-        p = pred.predict(s)
-        ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
-        errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])
-    net = float(np.sqrt(np.mean(np.sum(np.concatenate(errs) ** 2, axis=1))))
+    net = network_horizontal_rmse(Predictor.from_checkpoint(str(shipped_checkpoint("aiio-dido"))),
+                                  data["test"])
     lin = drag.rmse(data["test"])
     out["dido"] = {"network": net, "linear_drag": lin}
     print(f"DIDO held-out parts, horizontal body velocity RMSE: network {net:.3f} m/s vs linear "

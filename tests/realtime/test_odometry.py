@@ -100,16 +100,8 @@ def test_missing_rotor_telemetry_holds_then_skips_and_keeps_propagating(clean_lo
     long_ = (log.rotors.t > 7.0) & (log.rotors.t < 7.6)  # 600 ms: stale, updates skipped
     drop = set(log.rotors.t[short | long_].tolist())
     ev = [e for e in ev if not (e[0] == "rotor" and e[1] in drop)]
-    held_seen = False
-    states = []
-    for kind, t, a, b in ev:
-        if kind == "rotor":
-            odo.add_rotor(t, a)
-        else:
-            s = odo.add_imu(t, a, b)
-            if s is not None:
-                states.append(s)
-                held_seen |= s.health.rotor_held
+    states = _feed(odo, ev)
+    held_seen = any(s.health.rotor_held for s in states)
     h = odo.state().health
     assert held_seen and h.skipped >= 10
     assert len(states) == np.sum(log.imu.t >= log.t0 - 1e-9)

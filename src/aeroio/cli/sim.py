@@ -110,10 +110,7 @@ def drag_baseline(
     """Fit the two-coefficient linear rotor-drag model (eq. 2) on the config's training split
     and report horizontal body-velocity RMSE on its test split (and the network's, with
     --model)."""
-    import numpy as np
-
-    from aeroio.data.windows import WindowConfig, WindowSet
-    from aeroio.eval.dragmodel import LinearDragModel
+    from aeroio.eval.dragmodel import LinearDragModel, network_horizontal_rmse
     from aeroio.models.inference import Predictor
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
@@ -124,14 +121,5 @@ def drag_baseline(
     typer.echo(f"  test horizontal body-velocity RMSE {drag.rmse(data['test']):.3f} m/s "
                f"({len(data['test'])} held-out parts)")
     if model is not None:
-        pred = Predictor.from_checkpoint(str(model))
-        errs = []
-        for s in data["test"]:
-            if len(s) < pred.window:  # a held-out part shorter than one window
-                continue
-            p = pred.predict(s)
-            ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
-            errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])
-        e = np.concatenate(errs)
-        typer.echo(f"  network {model}: {np.sqrt(np.mean(np.sum(e**2, axis=1))):.3f} m/s on the "
-                   "same windows")
+        rmse = network_horizontal_rmse(Predictor.from_checkpoint(str(model)), data["test"])
+        typer.echo(f"  network {model}: {rmse:.3f} m/s on the same windows")

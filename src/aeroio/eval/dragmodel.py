@@ -50,3 +50,19 @@ class LinearDragModel:
         first ``skip`` samples of each (the network's first full window ends there)."""
         err = np.concatenate([(self.predict(s) - s.v_b[:, :2])[skip:] for s in seqs])
         return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+
+def network_horizontal_rmse(predictor, seqs: Seq[Sequence]) -> float:
+    """The same figure for a network: horizontal body-velocity RMSE (m/s) at every window end of
+    ``seqs`` (sequences shorter than one window are skipped)."""
+    from aeroio.data.windows import WindowConfig, WindowSet
+
+    errs = []
+    for s in seqs:
+        if len(s) < predictor.window:
+            continue
+        p = predictor.predict(s)
+        ws = WindowSet([s], WindowConfig(rate=predictor.rate, length=predictor.window))
+        errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])
+    e = np.concatenate(errs)
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))

@@ -70,7 +70,7 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
     return path
 
 
-def _validation_rmse(ck) -> float | None:  # noqa: ANN001 - Checkpoint
+def _validation_rmse(ck) -> float | None:
     """sqrt(mean |v̂ − v|²) (m/s, 3-D; for displacement models the velocity equivalent) of the
     checkpoint on its own validation split, recomputed at shipping time (None when the data is
     not at hand)."""
