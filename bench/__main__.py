@@ -8,7 +8,7 @@ import os
 import platform
 import sys
 
-BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy"]
+BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy", "sim2real"]
 
 
 def machine() -> str:

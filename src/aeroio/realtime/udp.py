@@ -19,6 +19,7 @@ import json
 import socket
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -64,8 +65,15 @@ def parse_message(line: str) -> ImuEvent | RotorEvent | None:
         raise AeroioError(f"bad live message {line[:80]!r}: {e}") from None
 
 
+class SensorSource(Protocol):
+    """The input-adapter interface: anything that yields IMU and rotor events in arrival order
+    (a UDP socket, a serial port, a file being written by a flight computer)."""
+
+    def events(self) -> Iterator[ImuEvent | RotorEvent]: ...
+
+
 class UdpJsonSource:
-    """Events from newline-delimited JSON datagrams on ``host:port`` (an input adapter)."""
+    """Events from newline-delimited JSON datagrams on ``host:port`` (a :class:`SensorSource`)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 9870, timeout: float = 5.0,
                  buffer_bytes: int = 4 << 20) -> None:
@@ -111,7 +119,7 @@ class UdpJsonSink:
         self.sock.close()
 
 
-def serve(odo: Odometry, source: UdpJsonSource, sink: UdpJsonSink | None = None,
+def serve(odo: Odometry, source: SensorSource, sink: UdpJsonSink | None = None,
           on_state=None) -> int:
     """Run the odometry on live events; return the number of IMU samples processed."""
     n = 0

@@ -1,0 +1,51 @@
+"""Sim-to-real: test body-velocity RMSE of the networks fine-tuned from the simulated pretraining
+against the same configs trained from scratch, and of the simulation-only model (needs
+../shared/data and the runs of `make models` plus runs/scratch-{dido,blackbird,neurobem})."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {"DIDO": ("finetune-dido.toml", "aiio-dido", "scratch-dido"),
+         "Blackbird": ("finetune-blackbird.toml", "aiio-blackbird", "scratch-blackbird"),
+         "NeuroBEM": ("finetune-neurobem.toml", "aiio-neurobem", "scratch-neurobem")}
+
+
+def _rmse(pred, seqs) -> float:
+    import numpy as np
+
+    from aeroio.data.windows import WindowConfig, WindowSet
+
+    errs = []
+    for s in seqs:
+        if len(s) < pred.window:
+            continue
+        p = pred.predict(s)
+        ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
+        errs.append(p.mean - s.v_b[ws.ends])
+    e = np.concatenate(errs)
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+
+def run() -> dict:
+    from aeroio.models.inference import Predictor
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    runs = ROOT / "runs"
+    out = {}
+    for name, (cfg, tuned, scratch) in CASES.items():
+        paths = {"fine-tuned from sim": runs / tuned / "best.pt",
+                 "from scratch": runs / scratch / "best.pt",
+                 "simulation only": runs / "aiio-sim" / "best.pt"}
+        if not all(p.exists() for p in paths.values()):
+            print(f"sim2real {name}: runs missing ({', '.join(str(p) for p in paths.values())})")
+            continue
+        data = prepare_data(TrainConfig.load(ROOT / "configs" / cfg))
+        row = {k: _rmse(Predictor.from_checkpoint(str(p)), data["test"])
+               for k, p in paths.items()}
+        out[name] = row
+        print(f"sim2real {name:<9} test body-velocity RMSE: "
+              + "  ".join(f"{k} {v:.3f} m/s" for k, v in row.items()))
+    return out
