@@ -1,6 +1,7 @@
-"""Sim-to-real: test body-velocity RMSE of the networks fine-tuned from the simulated pretraining
-against the same configs trained from scratch, and of the simulation-only model (needs
-../shared/data and the runs of `make models` plus runs/scratch-{dido,blackbird,neurobem})."""
+"""Sim-to-real: test body-velocity RMSE of the shipped networks fine-tuned from the simulated
+pretraining, of the same configs trained from scratch (runs/scratch-{dido,blackbird,neurobem}:
+`aeroio train configs/finetune-X.toml -o runs/scratch-X`), and of the simulation-only model
+(needs ../shared/data)."""
 
 from __future__ import annotations
 
@@ -30,15 +31,19 @@ def _rmse(pred, seqs) -> float:
 
 def run() -> dict:
     from aeroio.models.inference import Predictor
+    from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
 
     runs = ROOT / "runs"
     out = {}
     for name, (cfg, tuned, scratch) in CASES.items():
-        paths = {"fine-tuned from sim": runs / tuned / "best.pt",
+        if tuned not in available():
+            print(f"sim2real {name}: shipped model {tuned} missing")
+            continue
+        paths = {"fine-tuned from sim": shipped_checkpoint(tuned),
                  "from scratch": runs / scratch / "best.pt",
-                 "simulation only": runs / "aiio-sim" / "best.pt"}
+                 "simulation only": shipped_checkpoint("aiio-sim")}
         if not all(p.exists() for p in paths.values()):
             print(f"sim2real {name}: runs missing ({', '.join(str(p) for p in paths.values())})")
             continue
