@@ -59,7 +59,16 @@ def trajectories(estimates: dict[str, tuple[np.ndarray, np.ndarray]], gt: Ground
     for i, (name, (_, p)) in enumerate(estimates.items()):
         ax1.plot(p[:, 0], p[:, 1], f"C{i}", lw=1.0, label=name)
         ax2.plot(p[:, 0], p[:, 1], p[:, 2], f"C{i}", lw=1.0)
-    ax1.set_aspect("equal", adjustable="datalim")
+    # frame the ground truth (with a margin): a method that drifts away leaves the picture
+    # instead of shrinking everything else to a dot
+    lo, hi = gt.p.min(axis=0), gt.p.max(axis=0)
+    pad = 0.3 * max(float(np.max(hi - lo)), 1.0)
+    ax1.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax1.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax2.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax2.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax2.set_zlim(lo[2] - pad, hi[2] + pad)
+    ax1.set_aspect("equal", adjustable="box")
     ax1.set_xlabel("x [m]")
     ax1.set_ylabel("y [m]")
     ax1.legend(fontsize=8)
