@@ -13,24 +13,8 @@ CASES = {"DIDO": ("finetune-dido.toml", "aiio-dido", "scratch-dido"),
          "NeuroBEM": ("finetune-neurobem.toml", "aiio-neurobem", "scratch-neurobem")}
 
 
-def _rmse(pred, seqs) -> float:
-    import numpy as np
-
-    from aeroio.data.windows import WindowConfig, WindowSet
-
-    errs = []
-    for s in seqs:
-        if len(s) < pred.window:
-            continue
-        p = pred.predict(s)
-        ws = WindowSet([s], WindowConfig(rate=pred.rate, length=pred.window))
-        errs.append(p.mean - s.v_b[ws.ends])
-    e = np.concatenate(errs)
-    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
-
-
 def run() -> dict:
-    from aeroio.models.inference import Predictor
+    from aeroio.models.inference import Predictor, velocity_rmse
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
@@ -48,7 +32,7 @@ def run() -> dict:
             print(f"sim2real {name}: runs missing ({', '.join(str(p) for p in paths.values())})")
             continue
         data = prepare_data(TrainConfig.load(ROOT / "configs" / cfg))
-        row = {k: _rmse(Predictor.from_checkpoint(str(p)), data["test"])
+        row = {k: velocity_rmse(Predictor.from_checkpoint(str(p)), data["test"])
                for k, p in paths.items()}
         out[name] = row
         print(f"sim2real {name:<9} test body-velocity RMSE: "

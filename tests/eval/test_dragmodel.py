@@ -35,3 +35,39 @@ def test_rmse_counts_both_horizontal_axes():
     shifted = LinearDragModel(m.c, m.b + [0.0, 1e-7 * 1500**2 * 0.5], 5.0)
     assert shifted.rmse([s]) > base + 0.3
     assert base == pytest.approx(0.0, abs=0.02)
+
+
+class _Oracle:
+    """A 'network' that returns the true body velocity plus a known offset."""
+
+    window, rate = 100, 100.0
+
+    def __init__(self, offset):
+        self.offset = np.asarray(offset, float)
+
+    def predict(self, seq):
+        from aeroio.data.windows import WindowConfig, WindowSet
+        from aeroio.models.inference import Predictions
+
+        ends = WindowSet([seq], WindowConfig()).ends
+        m = seq.v_b[ends] + self.offset
+        return Predictions(seq.t[ends], m, np.ones_like(m), "v_b", 0.99)
+
+
+def test_network_velocity_rmse_against_a_known_offset():
+    from aeroio.eval.dragmodel import network_horizontal_rmse
+    from aeroio.models.inference import velocity_rmse
+
+    seqs = [_seq(0), _seq(1).slice(0, 50)]  # the second is shorter than a window: skipped
+    assert velocity_rmse(_Oracle([0.3, 0.4, 1.2]), seqs) == pytest.approx(1.3)
+    assert network_horizontal_rmse(_Oracle([0.3, 0.4, 1.2]), seqs) == pytest.approx(0.5)
+
+
+def test_drag_baseline_cli(tmp_path, sim_files, checkpoints, capsys):
+    from aeroio.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[[data.sources]]\npath = "{sim_files}/*.h5"\n')
+    assert main(["drag-baseline", str(cfg), "-m", str(checkpoints["aiio"])]) == 0
+    out = capsys.readouterr().out
+    assert "linear drag model: c =" in out and "on the same windows" in out

@@ -55,14 +55,6 @@ class LinearDragModel:
 def network_horizontal_rmse(predictor, seqs: Seq[Sequence]) -> float:
     """The same figure for a network: horizontal body-velocity RMSE (m/s) at every window end of
     ``seqs`` (sequences shorter than one window are skipped)."""
-    from aeroio.data.windows import WindowConfig, WindowSet
+    from aeroio.models.inference import velocity_rmse
 
-    errs = []
-    for s in seqs:
-        if len(s) < predictor.window:
-            continue
-        p = predictor.predict(s)
-        ws = WindowSet([s], WindowConfig(rate=predictor.rate, length=predictor.window))
-        errs.append(p.mean[:, :2] - s.v_b[ws.ends, :2])
-    e = np.concatenate(errs)
-    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+    return velocity_rmse(predictor, seqs, axes=(0, 1))

@@ -71,3 +71,19 @@ class Predictor:
         return Predictions(t, np.concatenate(means).astype(np.float64),
                            np.exp(np.concatenate(logs)).astype(np.float64), self.cfg.target,
                            (self.window - 1) / self.rate)
+
+
+def velocity_rmse(predictor: Predictor, seqs, axes=(0, 1, 2)) -> float:
+    """sqrt(mean |v̂ − v|²) of a body-velocity network over the given body ``axes`` (m/s) at every
+    window end of ``seqs`` (sequences shorter than one window are skipped)."""
+    errs = []
+    for s in seqs:
+        if len(s) < predictor.window:
+            continue
+        p = predictor.predict(s)
+        ws = WindowSet([s], WindowConfig(rate=predictor.rate, length=predictor.window))
+        errs.append((p.mean - s.v_b[ws.ends])[:, list(axes)])
+    if not errs:
+        raise AeroioError("no sequence is as long as the network's window")
+    e = np.concatenate(errs)
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
