@@ -13,7 +13,8 @@ from aeroio.cli.app import app
 @app.command("run")
 def run_cmd(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path | None, typer.Option("--model", "-m", help="Checkpoint (.pt).")] = None,
+    model: Annotated[Path | None, typer.Option(
+        "--model", "-m", help="Checkpoint (.pt); default: the shipped aiio-sim.")] = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
     fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
@@ -39,7 +40,11 @@ def run_cmd(
     cfg = FilterConfig(update_rate=update_rate, meas_scale=meas_scale, gate_prob=gate_prob,
                        acc_noise=acc_noise, gyr_noise=gyr_noise)
     opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed)
-    predictor = Predictor.from_checkpoint(str(model)) if model is not None else None
+    predictor = None
+    if velocity_source == "network":
+        from aeroio.models.shipped import shipped_checkpoint
+
+        predictor = Predictor.from_checkpoint(str(model or shipped_checkpoint()))
     res, meas = run_odometry(flight, opts, cfg, predictor)
     files = res.write(output, flight.name)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "

@@ -53,7 +53,8 @@ def train(
 @app.command()
 def predict(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path, typer.Option("--model", "-m", help="Checkpoint (.pt).")],
+    model: Annotated[Path | None, typer.Option(
+        "--model", "-m", help="Checkpoint (.pt); default: the shipped aiio-sim.")] = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/predict"),
     fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
@@ -65,7 +66,9 @@ def predict(
     from aeroio.models.inference import Predictor
     from aeroio.readers import read_log
 
-    pred = Predictor.from_checkpoint(str(model))
+    from aeroio.models.shipped import shipped_checkpoint
+
+    pred = Predictor.from_checkpoint(str(model or shipped_checkpoint()))
     flight = read_log(log, fmt)
     seq = from_log(flight, pred.rate, require_gt=False)
     p = pred.predict(seq)

@@ -1,0 +1,38 @@
+import numpy as np
+
+from aeroio.cli import main
+
+
+def test_run_writes_trajectory_and_reports_metrics(tmp_path, sim_files, checkpoints, capsys):
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "--velocity-source", "gt-noisy", "-o", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "ATE" in out and "AVE" in out
+    tum = next((tmp_path / "a").glob("*.tum"))
+    rows = np.loadtxt(tum)
+    assert rows.shape[1] == 8
+    np.testing.assert_allclose(np.linalg.norm(rows[:, 4:8], axis=1), 1.0, atol=1e-9)
+    for ext in ("velocity.csv", "biases.csv", "cov_diag.csv", "updates.csv", "filter.json"):
+        assert list((tmp_path / "a").glob(f"*.{ext}")), ext
+    assert main(["run", str(log), "-m", str(checkpoints["aiio"]), "-o", str(tmp_path / "b")]) == 0
+    assert "(network)" in capsys.readouterr().out
+
+
+def test_run_with_the_shipped_default_model_and_static_start(tmp_path, capsys):
+    from aeroio.log.native import write_native
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"),
+                                duration=8, seed=3))
+    path = write_native(log, tmp_path / "f.h5")
+    assert main(["run", str(path), "--init", "static", "-o", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "yaw + translation alignment" in out and "(network)" in out
+
+
+def test_run_bad_inputs(tmp_path, sim_files, capsys):
+    assert main(["run", str(sim_files / "f0.h5"), "--init", "sideways"]) == 2
+    assert "unknown init mode" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.h5")]) == 2
+    assert "file not found" in capsys.readouterr().err
