@@ -64,9 +64,8 @@ def predict(
 
     from aeroio.data.sequence import from_log
     from aeroio.models.inference import Predictor
-    from aeroio.readers import read_log
-
     from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.readers import read_log
 
     pred = Predictor.from_checkpoint(str(model or shipped_checkpoint()))
     flight = read_log(log, fmt)
