@@ -36,11 +36,13 @@ models: install
 	$(BIN)/aeroio train configs/pretrain-sim-imo.toml -o runs/imo-sim
 	$(BIN)/aeroio train configs/finetune-dido.toml -o runs/aiio-dido --init-from runs/aiio-sim/best.pt
 	$(BIN)/aeroio train configs/finetune-blackbird.toml -o runs/aiio-blackbird --init-from runs/aiio-sim/best.pt
+	$(BIN)/aeroio train configs/finetune-neurobem.toml -o runs/aiio-neurobem --init-from runs/aiio-sim/best.pt
 	$(BIN)/python -m aeroio.models.shipped runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
 	$(BIN)/python -m aeroio.models.shipped runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.models.shipped runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.models.shipped runs/aiio-dido aiio-dido "AI-IO fine-tuned on DIDO v_* (70/15/15)"
 	$(BIN)/python -m aeroio.models.shipped runs/aiio-blackbird aiio-blackbird "AI-IO fine-tuned on Blackbird clover train"
+	$(BIN)/python -m aeroio.models.shipped runs/aiio-neurobem aiio-neurobem "AI-IO fine-tuned on the slower NeuroBEM segments"
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info
