@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 import typer
 
 app = typer.Typer(
@@ -9,11 +11,7 @@ app = typer.Typer(
     help="Learned aerodynamics-inspired inertial odometry for quadrotors.",
 )
 
-# Importing the modules registers their commands on `app`; they import heavy code lazily.
-from aeroio.cli import demo as _demo  # noqa: E402,F401
-from aeroio.cli import evaluate as _evaluate  # noqa: E402,F401
-from aeroio.cli import live as _live  # noqa: E402,F401
-from aeroio.cli import logs as _logs  # noqa: E402,F401
-from aeroio.cli import run as _run  # noqa: E402,F401
-from aeroio.cli import sim as _sim  # noqa: E402,F401
-from aeroio.cli import train as _train  # noqa: E402,F401
+# Importing the modules registers their commands on `app`, in data-flow order (the order of
+# `aeroio --help`); they import heavy code lazily.
+for _module in ("logs", "sim", "train", "run", "evaluate", "live", "demo"):
+    importlib.import_module(f"aeroio.cli.{_module}")

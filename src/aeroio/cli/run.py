@@ -28,8 +28,9 @@ def run_cmd(
     acc_noise: Annotated[float, typer.Option(help="m/s²/√Hz.")] = 0.03,
     gyr_noise: Annotated[float, typer.Option(help="rad/s/√Hz.")] = 2e-3,
 ) -> None:
-    """Write the trajectory (TUM: t x y z qx qy qz qw), velocities, biases, covariance diagonals
-    and update records; print ATE/AVE when the log has ground truth."""
+    """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
+    biases, covariance diagonals and update records; prints ATE/AVE when the log has ground
+    truth."""
     from aeroio.eval.metrics import compute
     from aeroio.filter.ekf import FilterConfig
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
