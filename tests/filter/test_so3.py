@@ -42,3 +42,14 @@ def test_left_jacobian_numeric(phi):
 def test_skew_is_cross_product():
     a, b = RNG.normal(size=3), RNG.normal(size=3)
     np.testing.assert_allclose(skew(a) @ b, np.cross(a, b), atol=1e-15)
+
+
+@pytest.mark.parametrize("phi", CASES)
+def test_matrix_to_quat_matches_scipy_up_to_sign(phi):
+    from aeroio.filter.so3 import matrix_to_quat
+
+    R = Rotation.from_rotvec(phi).as_matrix()
+    q = matrix_to_quat(R)
+    ref = Rotation.from_matrix(R).as_quat()
+    assert q[3] >= 0
+    assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12

@@ -59,3 +59,38 @@ def left_jacobian(phi):
         return np.eye(3) + 0.5 * K + (K @ K) / 6.0
     return (np.eye(3) + (1 - np.cos(th)) / th**2 * K
             + (th - np.sin(th)) / th**3 * (K @ K))
+
+
+@njit(cache=True)
+def matrix_to_quat(R):
+    """Rotation matrix → unit quaternion (x, y, z, w) with w ≥ 0 (Shepperd's method: the
+    largest of the four candidates is computed first, so it is stable everywhere)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    q = np.empty(4)
+    if tr > max(R[0, 0], R[1, 1], R[2, 2]):
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q[3] = 0.25 * s
+        q[0] = (R[2, 1] - R[1, 2]) / s
+        q[1] = (R[0, 2] - R[2, 0]) / s
+        q[2] = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q[3] = (R[2, 1] - R[1, 2]) / s
+        q[0] = 0.25 * s
+        q[1] = (R[0, 1] + R[1, 0]) / s
+        q[2] = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q[3] = (R[0, 2] - R[2, 0]) / s
+        q[0] = (R[0, 1] + R[1, 0]) / s
+        q[1] = 0.25 * s
+        q[2] = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q[3] = (R[1, 0] - R[0, 1]) / s
+        q[0] = (R[0, 2] + R[2, 0]) / s
+        q[1] = (R[1, 2] + R[2, 1]) / s
+        q[2] = 0.25 * s
+    if q[3] < 0:
+        q = -q
+    return q / np.sqrt(np.sum(q * q))

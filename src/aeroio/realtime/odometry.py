@@ -37,6 +37,7 @@ from aeroio.errors import AeroioError
 from aeroio.filter import kernel
 from aeroio.filter.ekf import FilterConfig, InitialState
 from aeroio.filter.init import static_start
+from aeroio.filter.so3 import matrix_to_quat
 from aeroio.log.types import FlightLog, Imu
 from aeroio.realtime.backends import Backend
 
@@ -151,7 +152,6 @@ class Odometry:
         self._snaps: deque[_Snap] = deque()
         self._x: tuple | None = None
         self._t: float | None = None
-        self._q_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=4 * self.window)
         self._final = False
         self._flags = {"rotor_held": False, "network_skipped": False, "rejected_last": False}
         self._counts = {"late": 0, "updates": 0, "rejected": 0, "skipped": 0}
@@ -193,8 +193,6 @@ class Odometry:
             self._t = t
             self._snaps.append(_Snap(t, acc, gyr, self._copy()))
             self._trim()
-        if self._x is not None:
-            self._q_hist.append((t, self._x[0].copy()))
         self._advance_grid()
         return self.state() if self._x is not None else None
 
@@ -214,7 +212,7 @@ class Odometry:
         h = Health(True, self._flags["rotor_held"], self._flags["network_skipped"],
                    self._flags["rejected_last"], c["late"], c["updates"], c["rejected"],
                    c["skipped"])
-        return State(self._t, Rotation.from_matrix(R).as_quat(), v.copy(), p.copy(), ba.copy(),
+        return State(self._t, matrix_to_quat(R), v.copy(), p.copy(), ba.copy(),
                      bg.copy(), P.copy(), h)
 
     # -------------------------------------------------------------------------------- internals
@@ -346,7 +344,7 @@ class Odometry:
         acc = np.stack(g.window("acc", k, L))[None]
         gyr = np.stack(g.window("gyr", k, L))[None]
         rot = np.stack(g.window("rotor", k, L))[None]
-        q = np.tile(Rotation.from_matrix(self._x[0]).as_quat().astype(np.float32), (1, L, 1))
+        q = np.tile(matrix_to_quat(self._x[0]).astype(np.float32), (1, L, 1))
         mean, sigma = self.backend.predict(acc, gyr, rot, q)
         Sigma = np.diag(sigma[0] ** 2) * self.cfg.meas_scale
         self._apply_at(tau, mean[0], Sigma)
