@@ -27,7 +27,7 @@ def run() -> dict:
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.realtime.backends import OnnxBackend, TorchBackend
     from aeroio.realtime.export import export_onnx
-    from aeroio.realtime.odometry import Odometry
+    from aeroio.realtime.odometry import Odometry, log_events
     from aeroio.sim.simulate import SimConfig, simulate
 
     torch.set_num_threads(1)
@@ -81,14 +81,13 @@ def run() -> dict:
                      ("onnxruntime", OnnxBackend(onnx_path, threads=1))):
         odo = Odometry(be, FilterConfig(), init=from_ground_truth(log, log.t0))
         steps, with_net = [], []
-        ri = 0
-        for i, t in enumerate(log.imu.t):
-            while ri < log.rotors.t.size and log.rotors.t[ri] <= t:
-                odo.add_rotor(float(log.rotors.t[ri]), log.rotors.speed[ri])
-                ri += 1
+        for t, kind, i in log_events(log):
+            if kind == 0:
+                odo.add_rotor(t, log.rotors.speed[i])
+                continue
             n0 = len(odo.measurements)
             t0 = time.perf_counter()
-            odo.add_imu(float(t), log.imu.acc[i], log.imu.gyr[i])
+            odo.add_imu(t, log.imu.acc[i], log.imu.gyr[i])
             dt = time.perf_counter() - t0
             (with_net if len(odo.measurements) > n0 else steps).append(dt)
         print(f"Odometry.add_imu, {name:<11}: without network {_pct(steps[200:])}; "

@@ -8,9 +8,10 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt
 
 
-def parse_labelled(items: list[str], what: str) -> list[tuple[str | None, str]]:
+def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
     """``[LABEL=]PATH`` items → (label or None, path)."""
     out = []
     for it in items:
@@ -28,7 +29,7 @@ def evaluate(
         "for body-velocity models).")] = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/evaluate"),
-    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    fmt: FormatOpt = None,
     no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
     acc_noise: Annotated[float, typer.Option(help="EKF accelerometer noise, m/s²/√Hz.")] = 0.03,
@@ -50,7 +51,7 @@ def evaluate(
     from aeroio.readers import read_log
 
     ckpts = {}
-    for label, path in parse_labelled(model or [], "model"):
+    for label, path in parse_labelled(model or []):
         if label is None:
             label = Path(path).parent.name or Path(path).stem
         ckpts[label] = path
@@ -58,7 +59,7 @@ def evaluate(
     if no_preintegration:
         methods = methods[1:]
     flights = []
-    for row, path in parse_labelled(logs, "log"):
+    for row, path in parse_labelled(logs):
         flight = read_log(path, fmt)
         if part is not None:
             a, b = part

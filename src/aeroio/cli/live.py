@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt
 
 
 def default_model() -> Path:
@@ -60,7 +61,7 @@ def replay(
     realtime: Annotated[bool, typer.Option(help="Play at wall-clock speed.")] = False,
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
-    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    fmt: FormatOpt = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
 ) -> None:
@@ -72,23 +73,19 @@ def replay(
     from aeroio.filter.init import from_ground_truth
     from aeroio.readers import read_log
     from aeroio.realtime.backends import load_backend
-    from aeroio.realtime.odometry import Odometry
+    from aeroio.realtime.odometry import Odometry, log_events
 
     flight = read_log(log, fmt)
     backend = load_backend(model or default_model())
     start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
     odo = Odometry(backend, FilterConfig(), init=start)
-    ns = lambda t: round(float(t) * 1e9)  # noqa: E731
-    events = [(ns(t), 0, i) for i, t in enumerate(flight.rotors.t)] if flight.rotors else []
-    events += [(ns(t), 1, i) for i, t in enumerate(flight.imu.t)]
-    events.sort()
+    events = log_events(flight)
     lat = _Latency()
     rows = []
     t_wall0 = time.perf_counter()
-    t_log0 = events[0][0] * 1e-9
+    t_log0 = events[0][0]
     with Live(refresh_per_second=8, transient=False) as live:
-        for n, (_, kind, i) in enumerate(events):
-            t_log = events[n][0] * 1e-9
+        for t_log, kind, i in events:
             if realtime:
                 wait = (t_log - t_log0) / speed - (time.perf_counter() - t_wall0)
                 if wait > 0:

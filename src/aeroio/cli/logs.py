@@ -8,9 +8,8 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt
 
-FormatOpt = Annotated[str | None, typer.Option("--format", "-f",
-                      help="Reader to use (default: detected from the file).")]
 MappingOpt = Annotated[Path | None, typer.Option("--mapping",
                        help="TOML column mapping for the generic CSV reader.")]
 MaxGapOpt = Annotated[float, typer.Option("--max-imu-gap", help="Longest allowed IMU gap, s.")]

@@ -8,16 +8,16 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt, ShippedModelOpt
 
 
 @app.command("run")
 def run_cmd(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path | None, typer.Option(
-        "--model", "-m", help="Checkpoint (.pt); default: the shipped aiio-sim.")] = None,
+    model: ShippedModelOpt = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
-    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    fmt: FormatOpt = None,
     velocity_source: Annotated[str, typer.Option(help="network or gt-noisy.")] = "network",
     init: Annotated[str, typer.Option(help="gt, static or given.")] = "gt",
     gt_sigma: Annotated[float, typer.Option(help="gt-noisy noise, m/s.")] = 0.1,

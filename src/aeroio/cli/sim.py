@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt
 
 
 @app.command()
@@ -74,7 +75,7 @@ def simulate_dataset(
 @app.command("fit-aero")
 def fit_aero(
     logs: Annotated[list[Path], typer.Argument(help="Logs with rotor speeds and ground truth.")],
-    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    fmt: FormatOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="Write JSON.")] = None,
 ) -> None:
     """Least-squares fit of the paper's equation (2) coefficients (λ, k₁…k₆, α), with R² per

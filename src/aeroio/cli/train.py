@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt, ShippedModelOpt
 
 
 @app.command()
@@ -53,11 +54,10 @@ def train(
 @app.command()
 def predict(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path | None, typer.Option(
-        "--model", "-m", help="Checkpoint (.pt); default: the shipped aiio-sim.")] = None,
+    model: ShippedModelOpt = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/predict"),
-    fmt: Annotated[str | None, typer.Option("--format", "-f", help="Reader to use.")] = None,
+    fmt: FormatOpt = None,
 ) -> None:
     """Write the network's per-sample body velocity and σ (online windows, stride 1) as CSV."""
     import numpy as np

@@ -378,16 +378,21 @@ class Odometry:
         self._snaps = deque(snaps)
 
 
-def replay_log(odo: Odometry, log: FlightLog, on_state=None) -> list[State]:
-    """Feed every IMU sample and rotor packet of ``log`` in timestamp order (to the nanosecond;
-    rotor first on a tie) and collect the states returned after each IMU sample."""
-    ns = lambda t: round(float(t) * 1e9)  # noqa: E731 - stamps equal to the nanosecond tie
-    events = ([(ns(t), 0, i) for i, t in enumerate(log.rotors.t)]
+def log_events(log: FlightLog) -> list[tuple[float, int, int]]:
+    """(t s, kind, index) of every rotor packet (kind 0) and IMU sample (kind 1) of ``log`` in
+    feeding order: by timestamp to the nanosecond, a rotor packet first on a tie."""
+    events = ([(round(float(t) * 1e9), 0, i) for i, t in enumerate(log.rotors.t)]
               if log.rotors is not None else [])
-    events += [(ns(t), 1, i) for i, t in enumerate(log.imu.t)]
+    events += [(round(float(t) * 1e9), 1, i) for i, t in enumerate(log.imu.t)]
     events.sort()
+    return [(ns * 1e-9, kind, i) for ns, kind, i in events]
+
+
+def replay_log(odo: Odometry, log: FlightLog, on_state=None) -> list[State]:
+    """Feed ``log`` to ``odo`` in :func:`log_events` order and collect the states returned after
+    each IMU sample."""
     states = []
-    for _, kind, i in events:
+    for _, kind, i in log_events(log):
         if kind == 0:
             odo.add_rotor(float(log.rotors.t[i]), log.rotors.speed[i])
         else:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +106,3 @@ def simulate_dataset(cfg: DatasetConfig, out: str | Path, workers: int = 1,
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
     return manifest
 
-
-def with_overrides(cfg: DatasetConfig, **kw: object) -> DatasetConfig:
-    return replace(cfg, **{k: v for k, v in kw.items() if v is not None})

@@ -172,8 +172,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     seqs = data if data is not None else prepare_data(cfg)
     wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
     train_w = WindowSet(seqs["train"], wcfg)
-    val_w = WindowSet(seqs["val"] or seqs["train"], WindowConfig(
-        rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode))
+    val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
     if cfg.model.n_motors != train_w.n_motors:
         raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
                           f"{train_w.n_motors}")
