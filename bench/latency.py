@@ -72,7 +72,8 @@ def run() -> dict:
         prop.append(time.perf_counter() - t0)
         if k % 20 == 0:
             t0 = time.perf_counter()
-            kernel.velocity_update(R, v, p, ba, bg, P, np.zeros(3), np.eye(3) * 0.01, 16.0)
+            kernel.velocity_update(R, v, p, ba, bg, P, np.zeros(3), np.eye(3) * 0.01, 16.0,
+                                   np.ones(15))
             upd.append(time.perf_counter() - t0)
     print(f"EKF propagation step     : {_pct(prop[100:])}")
     print(f"EKF velocity update      : {_pct(upd[5:])}")

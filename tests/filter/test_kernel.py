@@ -91,7 +91,7 @@ def test_update_is_exact_for_linear_gaussian_velocity():
     Sigma = np.eye(3) * 0.01
     z = R.T @ v + np.array([0.1, -0.2, 0.05])
     st = [R.copy(), v.copy(), np.zeros(3), np.zeros(3), np.zeros(3)]
-    ok, nis, r = kernel.velocity_update(*st, P, z, Sigma, 0.0)
+    ok, nis, r = kernel.velocity_update(*st, P, z, Sigma, 0.0, np.ones(15))
     Pv = np.diag([0.04, 0.09, 0.01])
     Hv = R.T
     S = Hv @ Pv @ Hv.T + Sigma
@@ -111,7 +111,7 @@ def test_covariance_stays_symmetric_positive_definite():
                          rng.normal(0, 0.5, 3), 0.0025, noise)
         if k % 20 == 0:
             z = st[0].T @ st[1] + rng.normal(0, 0.1, 3)
-            kernel.velocity_update(*st, P, z, np.eye(3) * 1e-4, 0.0)
+            kernel.velocity_update(*st, P, z, np.eye(3) * 1e-4, 0.0, np.ones(15))
     assert np.array_equal(P, P.T)
     assert np.linalg.eigvalsh(P).min() > 0
 
@@ -120,7 +120,8 @@ def test_chi2_gate_rejects_and_leaves_state_untouched():
     st = [np.eye(3), np.array([1.0, 0, 0]), np.zeros(3), np.zeros(3), np.zeros(3)]
     P = np.eye(15) * 0.01
     before = [x.copy() for x in st], P.copy()
-    ok, nis, _ = kernel.velocity_update(*st, P, np.array([6.0, 0, 0]), np.eye(3) * 0.01, 16.27)
+    ok, nis, _ = kernel.velocity_update(*st, P, np.array([6.0, 0, 0]), np.eye(3) * 0.01, 16.27,
+                                      np.ones(15))
     assert not ok and nis > 16.27
     assert all(np.array_equal(a, b) for a, b in zip(before[0], st, strict=True))
     assert np.array_equal(before[1], P)

@@ -50,8 +50,9 @@ def test_normalisation_statistics_are_the_training_sets(tmp_path, data):
     np.testing.assert_allclose(state["rotor_norm.std"].numpy(), w2.std(axis=0), rtol=1e-4)
 
 
-def test_resume_equals_straight_run_and_seed_reproduces(tmp_path, data):
-    cfg = replace(SMALL, augment_acc_noise=0.05, augment_gyr_bias=0.01)
+@pytest.mark.parametrize("ema", [0.0, 0.9])
+def test_resume_equals_straight_run_and_seed_reproduces(tmp_path, data, ema):
+    cfg = replace(SMALL, augment_acc_noise=0.05, augment_gyr_bias=0.01, ema_decay=ema)
     train(cfg, tmp_path / "a", data=data)
     train(cfg, tmp_path / "b", data=data, max_epochs=2)
     assert load_checkpoint(tmp_path / "b" / "last.pt").data["epoch"] == 2
@@ -160,3 +161,19 @@ def test_every_method_trains_two_steps_through_the_cli(tmp_path, sim_files, name
     csv = next((tmp_path / "pred").glob("*.csv"))
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert rows.shape[1] == 7 and np.all(rows[:, 4:] > 0)
+
+
+def test_ema_weights_are_the_exponential_average_of_the_steps(tmp_path, data):
+    """With EMA on, the saved model is the average of the raw weights over the steps: after one
+    epoch of n steps with decay d it equals Σ of the per-step weights with EMA coefficients.
+    Checked independently: lr 0 keeps the raw weights at their init, whose EMA is themselves,
+    and the saved raw weights differ from the averaged ones once lr > 0."""
+    cfg = replace(SMALL, epochs=1, nll_from_epoch=2, ema_decay=0.5)
+    train(replace(cfg, lr=0.0), tmp_path / "zero", data=data)
+    ck = load_checkpoint(tmp_path / "zero" / "last.pt").data
+    assert all(torch.equal(ck["model_state"][k], ck["raw_state"][k]) for k in ck["raw_state"])
+    train(cfg, tmp_path / "lr", data=data)
+    ck = load_checkpoint(tmp_path / "lr" / "last.pt").data
+    assert ck["ema_n"] == 96 // 32
+    k = "head_v.weight"
+    assert not torch.equal(ck["model_state"][k], ck["raw_state"][k])

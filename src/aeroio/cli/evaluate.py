@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt
+from aeroio.cli.options import FilterOpts, FormatOpt, filter_overrides
 
 
 def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
@@ -32,9 +32,10 @@ def evaluate(
     fmt: FormatOpt = None,
     no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
-    acc_noise: Annotated[float, typer.Option(help="EKF accelerometer noise, m/s²/√Hz.")] = 0.03,
-    gyr_noise: Annotated[float, typer.Option(help="EKF gyroscope noise, rad/s/√Hz.")] = 2e-3,
-    meas_scale: Annotated[float, typer.Option(help="Scale of the network's Σ.")] = 1.0,
+    filter_config: FilterOpts.config = None,
+    acc_noise: FilterOpts.acc_noise = None,
+    gyr_noise: FilterOpts.gyr_noise = None,
+    meas_scale: FilterOpts.meas_scale = None,
     min_duration: Annotated[float, typer.Option(
         help="Skip (and say so) logs shorter than this after --part, s.")] = 2.0,
     part: Annotated[tuple[float, float] | None, typer.Option(
@@ -42,20 +43,27 @@ def evaluate(
         "70/15/15 split).")] = None,
 ) -> None:
     """Compare methods over sequences: a table in the layout of the paper's Tables I/II
-    (Markdown, CSV, JSON), plots and report.md / report.html."""
+    (Markdown, CSV, JSON), plots and report.md / report.html. Each EKF uses its model's tuned
+    settings (``aeroio tune``); filter options override them."""
     from rich.progress import Progress
 
     from aeroio.eval.methods import methods_for
     from aeroio.eval.report import evaluate as run
-    from aeroio.filter.ekf import FilterConfig
+    from aeroio.models.shipped import resolve
     from aeroio.readers import read_log
 
     ckpts = {}
     for label, path in parse_labelled(model or []):
+        ck = resolve(path)
         if label is None:
-            label = Path(path).parent.name or Path(path).stem
-        ckpts[label] = path
-    methods = methods_for(ckpts)
+            label = path if ck.parent.name == "weights" else (ck.parent.name or ck.stem)
+        ckpts[label] = str(ck)
+
+    def settings(ck: str):
+        return filter_overrides(ck, filter_config, acc_noise=acc_noise, gyr_noise=gyr_noise,
+                                meas_scale=meas_scale)
+
+    methods = methods_for(ckpts, settings)
     if no_preintegration:
         methods = methods[1:]
     flights = []
@@ -74,9 +82,7 @@ def evaluate(
         def tick(desc: str) -> None:
             bar.update(task, description=desc, advance=1)
 
-        results = run(flights, methods, output, FilterConfig(acc_noise=acc_noise,
-                      gyr_noise=gyr_noise, meas_scale=meas_scale), with_plots=not no_plots,
-                      progress=tick)
+        results = run(flights, methods, output, with_plots=not no_plots, progress=tick)
     from aeroio.eval.tables import markdown
 
     typer.echo(markdown(results))

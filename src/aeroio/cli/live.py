@@ -19,6 +19,17 @@ def default_model() -> Path:
     return shipped_checkpoint()
 
 
+def _backend_and_filter(model: str | None):
+    """The backend for a shipped name, checkpoint or .onnx file, and its tuned filter settings
+    (``X.json`` beside ``X.pt`` or ``X.onnx``)."""
+    from aeroio.filter.settings import filter_config
+    from aeroio.models.shipped import resolve
+    from aeroio.realtime.backends import load_backend
+
+    path = resolve(model)
+    return load_backend(path), filter_config(path)
+
+
 @app.command()
 def export(
     checkpoint: Annotated[Path | None, typer.Argument(
@@ -28,10 +39,14 @@ def export(
 ) -> None:
     """Export a checkpoint to ONNX with the rotor normalisation baked in and a dynamic batch
     axis; checks that onnxruntime agrees with torch."""
+    from aeroio.filter.settings import load_settings, save_settings
     from aeroio.realtime.export import export_onnx, input_dims, max_abs_difference
 
     ck = checkpoint or default_model()
     path = export_onnx(ck, output)
+    tuned = load_settings(ck)
+    if tuned is not None:  # the model's filter settings travel with the exported graph
+        save_settings(path, tuned, {"from": str(ck)})
     diff = max_abs_difference(ck, path)
     dims = input_dims(path)
     typer.echo(f"wrote {path}: inputs {dims}; max |torch − onnxruntime| = {diff:.2e}")
@@ -56,8 +71,8 @@ class _Latency:
 @app.command()
 def replay(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: Annotated[Path | None, typer.Option(
-        "--model", "-m", help="Checkpoint or .onnx; default shipped.")] = None,
+    model: Annotated[str | None, typer.Option(
+        "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
     realtime: Annotated[bool, typer.Option(help="Play at wall-clock speed.")] = False,
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
@@ -69,16 +84,14 @@ def replay(
     import numpy as np
     from rich.live import Live
 
-    from aeroio.filter.ekf import FilterConfig
     from aeroio.filter.init import from_ground_truth
     from aeroio.readers import read_log
-    from aeroio.realtime.backends import load_backend
     from aeroio.realtime.odometry import Odometry, log_events
 
     flight = read_log(log, fmt)
-    backend = load_backend(model or default_model())
+    backend, fcfg = _backend_and_filter(model)
     start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
-    odo = Odometry(backend, FilterConfig(), init=start)
+    odo = Odometry(backend, fcfg, init=start)
     events = log_events(flight)
     lat = _Latency()
     rows = []
@@ -128,15 +141,13 @@ def live(
     listen: Annotated[str, typer.Option(help="HOST:PORT to receive JSON lines on.")] =
     "127.0.0.1:9870",
     reply: Annotated[str | None, typer.Option(help="HOST:PORT to send states to.")] = None,
-    model: Annotated[Path | None, typer.Option(
-        "--model", "-m", help="Checkpoint or .onnx; default shipped.")] = None,
+    model: Annotated[str | None, typer.Option(
+        "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
     timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
     newline-delimited JSON over UDP (see aeroio.realtime.udp). Starts with a static alignment
     on the first still second."""
-    from aeroio.filter.ekf import FilterConfig
-    from aeroio.realtime.backends import load_backend
     from aeroio.realtime.odometry import Odometry
     from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, serve
 
@@ -146,7 +157,8 @@ def live(
     if reply:
         rh, _, rp = reply.rpartition(":")
         sink = UdpJsonSink(rh, int(rp))
-    odo = Odometry(load_backend(model or default_model()), FilterConfig(), init="static")
+    backend, fcfg = _backend_and_filter(model)
+    odo = Odometry(backend, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
     try:
         n = serve(odo, src, sink)

@@ -1,4 +1,4 @@
-"""``aeroio run``: EKF odometry over a log with a learned (or ground-truth-noisy) velocity."""
+"""``aeroio run`` (EKF odometry over a log) and ``aeroio tune`` (the model's filter settings)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,10 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, ShippedModelOpt
+from aeroio.cli.options import FilterOpts, FormatOpt, ShippedModelOpt, filter_overrides
+
+GATED_WARN = 0.05
+"""`aeroio run` warns when more than this fraction of the updates was gated."""
 
 
 @app.command("run")
@@ -22,34 +25,46 @@ def run_cmd(
     init: Annotated[str, typer.Option(help="gt, static or given.")] = "gt",
     gt_sigma: Annotated[float, typer.Option(help="gt-noisy noise, m/s.")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of the gt-noisy noise.")] = 0,
-    update_rate: Annotated[float, typer.Option(help="Velocity updates per second.")] = 20.0,
-    meas_scale: Annotated[float, typer.Option(help="Scale of the network's Σ.")] = 1.0,
-    gate_prob: Annotated[float, typer.Option(help="χ² gate quantile (0: off).")] = 0.999,
-    acc_noise: Annotated[float, typer.Option(help="m/s²/√Hz.")] = 0.03,
-    gyr_noise: Annotated[float, typer.Option(help="rad/s/√Hz.")] = 2e-3,
+    filter_config: FilterOpts.config = None,
+    update_rate: FilterOpts.update_rate = None,
+    meas_scale: FilterOpts.meas_scale = None,
+    gate_prob: FilterOpts.gate_prob = None,
+    acc_noise: FilterOpts.acc_noise = None,
+    gyr_noise: FilterOpts.gyr_noise = None,
 ) -> None:
     """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
     biases, covariance diagonals and update records; prints ATE/AVE when the log has ground
-    truth."""
+    truth. The filter uses the model's tuned settings (``aeroio tune``); options override them."""
+    from aeroio.filter.pipeline import INIT_MODES, SOURCES
+    from aeroio.models.shipped import resolve
+
+    if velocity_source not in SOURCES:
+        raise typer.BadParameter(f"{velocity_source!r} is not one of {', '.join(SOURCES)}",
+                                 param_hint="--velocity-source")
+    if init not in INIT_MODES:
+        raise typer.BadParameter(f"{init!r} is not one of {', '.join(INIT_MODES)}",
+                                 param_hint="--init")
+    ckpt = resolve(model) if velocity_source == "network" else None
+    cfg = filter_overrides(ckpt, filter_config, update_rate=update_rate, meas_scale=meas_scale,
+                           gate_prob=gate_prob, acc_noise=acc_noise, gyr_noise=gyr_noise)
     from aeroio.eval.metrics import compute
-    from aeroio.filter.ekf import FilterConfig
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
     from aeroio.models.inference import Predictor
     from aeroio.readers import read_log
 
     flight = read_log(log, fmt)
-    cfg = FilterConfig(update_rate=update_rate, meas_scale=meas_scale, gate_prob=gate_prob,
-                       acc_noise=acc_noise, gyr_noise=gyr_noise)
     opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed)
-    predictor = None
-    if velocity_source == "network":
-        from aeroio.models.shipped import shipped_checkpoint
-
-        predictor = Predictor.from_checkpoint(str(model or shipped_checkpoint()))
+    predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
     res, meas = run_odometry(flight, opts, cfg, predictor)
     files = res.write(output, flight.name)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "
-               f"({meas.source}), {res.n_rejected} rejected by the χ² gate")
+               f"({meas.source}), {res.n_rejected} rejected by the χ² gate, "
+               f"{res.n_recovered} gate recoveries")
+    if res.gated_fraction > GATED_WARN:
+        typer.echo(f"  warning: {100 * res.gated_fraction:.0f} % of the updates were rejected "
+                   "by the χ² gate: the network disagrees with the filter (a model trained on "
+                   "another platform or speed range?); `aeroio models` lists the shipped models",
+                   err=True)
     if flight.gt is not None:
         align = "none" if init == "gt" else "yaw"  # heading is unobservable without GT
         m = compute(res.t, res.p, res.v, flight.gt, res.q, align=align)
@@ -59,3 +74,44 @@ def run_cmd(
         typer.echo(f"  ATE {m.ate:.3f} m  RTE {m.rte:.3f} m  AVE {m.ave:.3f} m/s  "
                    f"RVE {m.rve:.3f} m/s  attitude {m.att_deg:.2f}°")
     typer.echo(f"  wrote {files['trajectory']} and {len(files) - 1} more files in {output}")
+
+
+@app.command()
+def tune(
+    model: ShippedModelOpt = None,
+    sweeps: Annotated[int, typer.Option(help="Coordinate-descent passes.")] = 2,
+    split: Annotated[str, typer.Option(help="Split to choose on: val (or train).")] = "val",
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="Print the choice without storing it.")] = False,
+) -> None:
+    """Choose the model's filter settings on its validation split — σ calibration, IMU bias
+    prior, noise model — and store them beside the checkpoint (``X.json`` for ``X.pt``), where
+    ``aeroio run`` and ``aeroio evaluate`` find them. Needs the model's training data."""
+    from aeroio.eval.tune import TuneConfig
+    from aeroio.models.shipped import resolve
+
+    tcfg = TuneConfig(sweeps=sweeps, split=split)
+    ckpt = resolve(model)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from aeroio.eval.tune import tune as run
+    from aeroio.filter.settings import save_settings
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  transient=True) as bar:
+        task = bar.add_task("predicting", total=None)
+        cfg, report = run(ckpt, tcfg, lambda d, i, n: bar.update(task, description=d,
+                                                                 completed=i, total=n))
+    mean = report["mean"]
+    typer.echo(f"{ckpt.name} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
+               f"m/s ATE {mean['ate']:.3f} m; network with ground-truth attitude AVE "
+               f"{mean['ave_net']:.3f} ATE {mean['ate_net']:.3f}; objective "
+               f"{report['objective']:.3f} (< 1: the filter adds to the network)")
+    s = report["sigma_scale"]
+    typer.echo(f"  σ calibration (actual/predicted error, body x y z): {s[0]:.2f} {s[1]:.2f} "
+               f"{s[2]:.2f}; IMU bias prior {'used' if report['imu_prior_used'] else 'not used'}")
+    typer.echo(f"  acc_noise {cfg.acc_noise:g} m/s²/√Hz, gyr_noise {cfg.gyr_noise:g} rad/s/√Hz, "
+               f"meas_scale {cfg.meas_scale:g}, acc_bias_rw {cfg.acc_bias_rw:g}, gyr_bias_rw "
+               f"{cfg.gyr_bias_rw:g}, sigma_bg0 {cfg.sigma_bg0:g}")
+    if not dry_run:
+        typer.echo(f"  stored in {save_settings(ckpt, cfg, report)}")

@@ -52,6 +52,21 @@ def train(
 
 
 @app.command()
+def ensemble(
+    checkpoints: Annotated[list[Path], typer.Argument(
+        help="Member checkpoints: one configuration and data set, different seeds.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Ensemble checkpoint.")] =
+    Path("runs/ensemble.pt"),
+) -> None:
+    """Combine trained networks into a deep ensemble: mean of the members' velocities, variance
+    = members' predicted variance + their spread. Every command that takes a checkpoint takes
+    it."""
+    from aeroio.models.ensemble import combine
+
+    typer.echo(f"wrote {combine(checkpoints, output)} ({len(checkpoints)} members)")
+
+
+@app.command()
 def predict(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
     model: ShippedModelOpt = None,
@@ -62,12 +77,14 @@ def predict(
     """Write the network's per-sample body velocity and σ (online windows, stride 1) as CSV."""
     import numpy as np
 
+    from aeroio.models.shipped import resolve
+
+    ckpt = resolve(model)
     from aeroio.data.sequence import from_log
     from aeroio.models.inference import Predictor
-    from aeroio.models.shipped import shipped_checkpoint
     from aeroio.readers import read_log
 
-    pred = Predictor.from_checkpoint(str(model or shipped_checkpoint()))
+    pred = Predictor.from_checkpoint(str(ckpt))
     flight = read_log(log, fmt)
     seq = from_log(flight, pred.rate, require_gt=False)
     p = pred.predict(seq)
@@ -79,3 +96,32 @@ def predict(
     np.savetxt(path, np.column_stack([p.t, p.mean, p.sigma]), delimiter=",", header=header,
                comments="", fmt="%.9g")
     typer.echo(f"wrote {path} ({p.t.size} predictions)")
+
+
+@app.command("models")
+def models_cmd() -> None:
+    """The shipped models: what each was trained on, its validation figures and whether its
+    filter settings are tuned. Any command taking ``-m`` accepts these names."""
+    from aeroio.models.shipped import DEFAULT, available, record
+
+    for name in available():
+        try:
+            r = record(name)
+        except Exception:  # a model without a record is still listed
+            r = {}
+        m = r.get("model", {})
+        rmse = r.get("val_velocity_rmse")
+        tuned = r.get("tune", {}).get("mean")
+        line = (f"{name}{' (default)' if name == DEFAULT else ''}: {m.get('kind', '?')}, rotor "
+                f"input {m.get('rotor_input', '?')}"
+                + (f", physics {m['physics']}" if m.get("physics", "none") != "none" else ""))
+        typer.echo(line)
+        if r.get("note"):
+            typer.echo(f"    {r['note']}")
+        figs = []
+        if rmse is not None:
+            figs.append(f"val network RMSE {rmse:.3f} m/s")
+        if tuned:
+            figs.append(f"val EKF AVE {tuned['ave']:.3f} m/s ATE {tuned['ate']:.3f} m")
+        figs.append("filter tuned" if "filter" in r else "default filter settings")
+        typer.echo("    " + "; ".join(figs))

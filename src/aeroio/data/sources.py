@@ -34,6 +34,34 @@ def expand(source: Source, root: Path | None = None) -> list[Path]:
     return [p for p in paths if not p.name.endswith((".json", ".toml", ".txt"))]
 
 
+def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float], rate: float,
+               split: str, root: Path | None = None) -> list:
+    """The flight logs (``FlightLog``) of one split, as training cuts them: whole logs of the
+    sources assigned to ``split``, and of the other sources the time part that
+    :func:`~aeroio.data.splits.split_by_fraction` gives ``split`` on the ``rate`` Hz grid."""
+    from aeroio.data.splits import SPLITS
+    from aeroio.readers import read_log
+
+    if split not in SPLITS:
+        raise AeroioError(f"unknown split {split!r} ({', '.join(SPLITS)})")
+    k = SPLITS.index(split)
+    out = []
+    for src in sources:
+        for p in expand(src, root):
+            if src.split is not None:
+                if src.split == split:
+                    out.append(read_log(p, src.format))
+                continue
+            log = read_log(p, src.format)
+            t = from_log(log, rate, require_gt=False).t
+            edges = [0, round(fractions[0] * t.size),
+                     round((fractions[0] + fractions[1]) * t.size), t.size]
+            i, j = edges[k], edges[k + 1]
+            if j - i > 1:
+                out.append(log.crop(t[i], t[j - 1]).replace(name=f"{log.name}[{split}]"))
+    return out
+
+
 def load(source: Source, rate: float, root: Path | None = None) -> list[Sequence]:
     """Read and resample every log of ``source``."""
     from aeroio.readers import read_log

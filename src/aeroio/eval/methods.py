@@ -9,7 +9,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -40,11 +40,13 @@ class Estimate:
 
 @dataclass(frozen=True)
 class Method:
-    """A named method: kind ``preintegration``, ``net`` or ``ekf``; checkpoint for learned ones."""
+    """A named method: kind ``preintegration``, ``net`` or ``ekf``; checkpoint for learned ones;
+    the EKF's settings (None: those given to :func:`evaluate_method`)."""
 
     name: str
     kind: str
     checkpoint: str | None = None
+    filter: FilterConfig | None = None
 
 
 def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
@@ -93,21 +95,25 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
         return network_only(log, pred, method.name)
     if method.kind == "ekf":
         res, _ = run_odometry(log, OdometryOptions(init="gt", source="network"),
-                              replace(filter_cfg), pred)
+                              method.filter or filter_cfg, pred)
         return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]),
                         res)
     raise AeroioError(f"unknown method kind {method.kind!r} (preintegration, net, ekf)")
 
 
-def methods_for(checkpoints: dict[str, str]) -> list[Method]:
+def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
     """The standard method list: IMU preintegration, then for each labelled checkpoint its Net
-    column and (for body-velocity models) its EKF column."""
+    column and (for body-velocity models) its EKF column, whose settings are
+    ``filter_for(checkpoint)`` (default: the checkpoint's tuned settings, see
+    :mod:`aeroio.filter.settings`)."""
+    from aeroio.filter.settings import filter_config
     from aeroio.train.checkpoint import load_checkpoint
 
+    filter_for = filter_for or filter_config
     out = [Method("IMU preintegration", "preintegration")]
     for label, path in checkpoints.items():
         cfg = load_checkpoint(path).config.model
         out.append(Method(f"{label} Net", "net", path))
         if cfg.target == "v_b":
-            out.append(Method(f"{label} EKF", "ekf", path))
+            out.append(Method(f"{label} EKF", "ekf", path, filter_for(path)))
     return out

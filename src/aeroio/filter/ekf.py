@@ -4,7 +4,7 @@ The mathematics lives in :mod:`aeroio.filter.kernel`."""
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +13,9 @@ from scipy.stats import chi2
 
 from aeroio.errors import AeroioError
 from aeroio.filter import kernel
-from aeroio.log.types import FlightLog
+from aeroio.log.types import TIME_TOL, FlightLog
+
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -44,10 +46,72 @@ class FilterConfig:
     """Multiplies the measurement covariance (the network's predicted Σ)."""
     gate_prob: float = 0.999
     """χ² gate: reject updates whose NIS exceeds this quantile of χ²(3) (0: no gating)."""
+    recover_after: int = 10
+    """Consecutive gated updates after which the filter re-anchors its velocity (inflates its
+    velocity covariance by the innovation and applies the update; 0: never)."""
+    update_heading: bool = True
+    """Let velocity updates correct heading (world-z attitude error). Heading is unobservable
+    from body velocity; off, it is a consider state that only the gyroscope moves."""
+    update_gyr_bias: bool = True
+    """Let velocity updates correct the gyroscope bias (off: consider states)."""
+    sigma_scale: Vec3 = (1.0, 1.0, 1.0)
+    """Per-axis factors on the measurement σ (body x, y, z): the calibration of the network's
+    predicted σ found by ``aeroio tune``."""
+    acc_bias0: Vec3 = (0.0, 0.0, 0.0)
+    """Prior accelerometer bias, m/s² body (used when the start does not estimate it)."""
+    gyr_bias0: Vec3 = (0.0, 0.0, 0.0)
+    """Prior gyroscope bias, rad/s body (used when the start does not estimate it; ``aeroio
+    tune`` fits it on the platform's training flights)."""
+
+    def __post_init__(self) -> None:
+        positive = ("acc_noise", "gyr_noise", "acc_bias_rw", "gyr_bias_rw", "sigma_att0",
+                    "sigma_vel0", "sigma_pos0", "sigma_ba0", "sigma_bg0", "update_rate",
+                    "meas_scale")
+        for name in positive:
+            x = getattr(self, name)
+            if not (isinstance(x, int | float) and np.isfinite(x) and x > 0):
+                raise AeroioError(f"filter option {name} must be a positive number, got {x!r}")
+        if not (0 <= self.gate_prob < 1):
+            raise AeroioError(f"filter option gate_prob must be in [0, 1), got {self.gate_prob}")
+        if not isinstance(self.recover_after, int) or self.recover_after < 0:
+            raise AeroioError("filter option recover_after must be an integer ≥ 0, got "
+                              f"{self.recover_after!r}")
+        for name in ("sigma_scale", "acc_bias0", "gyr_bias0"):
+            x = np.asarray(getattr(self, name), dtype=float)
+            if x.shape != (3,) or not np.all(np.isfinite(x)):
+                raise AeroioError(f"filter option {name} must be three finite numbers")
+            object.__setattr__(self, name, tuple(float(a) for a in x))
+        if min(self.sigma_scale) <= 0:
+            raise AeroioError("filter option sigma_scale must be positive")
+
+    @staticmethod
+    def from_dict(d: dict) -> FilterConfig:
+        """From a plain dictionary (a model record, a TOML file); unknown keys are an error."""
+        known = {f.name for f in fields(FilterConfig)}
+        unknown = set(d) - known
+        if unknown:
+            raise AeroioError(f"unknown filter option(s): {', '.join(sorted(unknown))}")
+        return FilterConfig(**d)
+
+    def measurement_cov(self, Sigma: np.ndarray) -> np.ndarray:
+        """(…, 3, 3) measurement covariance from the source's Σ: meas_scale · D Σ D with
+        D = diag(sigma_scale)."""
+        d = np.asarray(self.sigma_scale)
+        return Sigma * (self.meas_scale * d[:, None] * d[None, :])
 
     @property
     def gate(self) -> float:
         return float(chi2.ppf(self.gate_prob, 3)) if self.gate_prob > 0 else 0.0
+
+    @property
+    def update_mask(self) -> np.ndarray:
+        """(15,) 1 where velocity updates may correct the error state, 0 for consider states."""
+        m = np.ones(15)
+        if not self.update_heading:
+            m[2] = 0.0
+        if not self.update_gyr_bias:
+            m[12:15] = 0.0
+        return m
 
     @property
     def noise(self) -> np.ndarray:
@@ -68,9 +132,18 @@ class InitialState:
     q: np.ndarray
     v: np.ndarray
     p: np.ndarray
-    ba: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    bg: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ba: np.ndarray | None = None
+    """None: the filter's prior (``FilterConfig.acc_bias0``)."""
+    bg: np.ndarray | None = None
+    """None: the filter's prior (``FilterConfig.gyr_bias0``)."""
     how: str = "given"
+
+    def biases(self, cfg: FilterConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(b_a, b_g) to start from: the estimated ones, else ``cfg``'s priors, else zero."""
+        ba0 = np.zeros(3) if cfg is None else np.array(cfg.acc_bias0)
+        bg0 = np.zeros(3) if cfg is None else np.array(cfg.gyr_bias0)
+        return (ba0 if self.ba is None else np.array(self.ba, float),
+                bg0 if self.bg is None else np.array(self.bg, float))
 
 
 @dataclass(frozen=True)
@@ -96,8 +169,8 @@ class FilterResult:
     bg: np.ndarray
     P_diag: np.ndarray
     updates: np.ndarray
-    """(M, 6): status (1 accepted, 0 rejected by the gate, −1 outside the run), NIS, innovation
-    (3) m/s, time s."""
+    """(M, 6): status (1 accepted, 0 rejected by the gate, 2 accepted after gate recovery, −1
+    outside the run), NIS, innovation (3) m/s, time s."""
     config: FilterConfig
     init: InitialState
     P_final: np.ndarray
@@ -110,7 +183,19 @@ class FilterResult:
 
     @property
     def n_accepted(self) -> int:
-        return int(np.sum(self.updates[:, 0] == 1))
+        """Updates applied (recoveries included)."""
+        return int(np.sum(self.updates[:, 0] >= 1))
+
+    @property
+    def n_recovered(self) -> int:
+        """Gate recoveries (the filter re-anchored its velocity)."""
+        return int(np.sum(self.updates[:, 0] == kernel.STATUS_RECOVERED))
+
+    @property
+    def gated_fraction(self) -> float:
+        """Fraction of the updates inside the run that the gate rejected."""
+        inside = int(np.sum(self.updates[:, 0] >= 0))
+        return self.n_rejected / inside if inside else 0.0
 
     def v_body(self) -> np.ndarray:
         """(K, 3) m/s velocity in the body frame."""
@@ -132,20 +217,25 @@ class FilterResult:
         np.savetxt(files["trajectory"], np.column_stack([self.t, self.p, self.q]),
                    fmt="%.9f", header="t x y z qx qy qz qw")
         vb = self.v_body()
-        np.savetxt(files["velocity"], np.column_stack([self.t, self.v, vb]), delimiter=",",
-                   fmt="%.9g", header="t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b", comments="")
-        np.savetxt(files["biases"], np.column_stack([self.t, self.ba, self.bg]), delimiter=",",
-                   fmt="%.9g", header="t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z", comments="")
+
+        def table(path: Path, cols: np.ndarray, header: str) -> None:
+            # time at full float64 precision (Unix-epoch stamps), the rest round-trips exactly
+            fmt = ["%.9f"] + ["%.17g"] * (cols.shape[1] - 1)
+            np.savetxt(path, cols, delimiter=",", fmt=fmt, header=header, comments="")
+
+        table(files["velocity"], np.column_stack([self.t, self.v, vb]),
+              "t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b")
+        table(files["biases"], np.column_stack([self.t, self.ba, self.bg]),
+              "t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z")
         names = [f"{b}_{a}" for b in ("th", "v", "p", "ba", "bg") for a in "xyz"]
-        np.savetxt(files["covariance"], np.column_stack([self.t, self.P_diag]), delimiter=",",
-                   fmt="%.6g", header="t," + ",".join(names), comments="")
-        np.savetxt(files["updates"], self.updates[:, [5, 0, 1, 2, 3, 4]], delimiter=",",
-                   fmt="%.9g", header="t,status,nis,r_x,r_y,r_z", comments="")
+        table(files["covariance"], np.column_stack([self.t, self.P_diag]), "t," + ",".join(names))
+        table(files["updates"], self.updates[:, [5, 0, 1, 2, 3, 4]], "t,status,nis,r_x,r_y,r_z")
         init = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                 for k, v in asdict(self.init).items()}
         files["config"].write_text(json.dumps({"filter": asdict(self.config), "init": init,
                                                "accepted": self.n_accepted,
-                                               "rejected": self.n_rejected}, indent=1))
+                                               "rejected": self.n_rejected,
+                                               "recovered": self.n_recovered}, indent=1))
         return files
 
 
@@ -156,21 +246,22 @@ def run_filter(log: FlightLog, meas: Measurements, init: InitialState,
     are recorded at every ``out_every``-th IMU sample (full covariances with ``full_cov``);
     ``P0`` overrides the configured initial covariance."""
     t_imu, acc, gyr = log.imu.t, log.imu.acc, log.imu.gyr
-    i0 = int(np.searchsorted(t_imu, init.t - 1e-9))
+    i0 = int(np.searchsorted(t_imu, init.t - TIME_TOL))
     if i0 >= t_imu.size - 1:
         raise AeroioError(f"{log.origin}: filter start {init.t:.3f} s is after the IMU data")
-    if abs(t_imu[i0] - init.t) > 1e-6:
+    if abs(t_imu[i0] - init.t) > TIME_TOL:
         raise AeroioError(f"{log.origin}: filter start {init.t:.6f} s is not an IMU timestamp")
     R = Rotation.from_quat(init.q).as_matrix()
     v, p = np.array(init.v, float), np.array(init.p, float)
-    ba, bg = np.array(init.ba, float), np.array(init.bg, float)
+    ba, bg = init.biases(cfg)
     P = cfg.P0() if P0 is None else np.array(P0, dtype=np.float64)
     order = np.argsort(meas.t, kind="stable")
     T, X, Pd, upd, Pf = kernel.run_events(
         R, v, p, ba, bg, P, t_imu, acc, gyr, np.ascontiguousarray(meas.t[order]),
         np.ascontiguousarray(meas.z[order]),
-        np.ascontiguousarray(meas.Sigma[order] * cfg.meas_scale), cfg.noise, cfg.gate, i0,
-        out_every, full_cov)
+        np.ascontiguousarray(cfg.measurement_cov(meas.Sigma[order])), cfg.noise, cfg.gate,
+        cfg.update_mask, i0,
+        out_every, full_cov, cfg.recover_after, TIME_TOL)
     back = np.empty_like(order)
     back[order] = np.arange(order.size)
     q = Rotation.from_matrix(X[:, 0:9].reshape(-1, 3, 3)).as_quat()

@@ -16,6 +16,11 @@ densities σ_a (m/s²/√Hz), σ_g (rad/s/√Hz) and bias random walks σ_wa (m/
 Body-velocity update (eqs. 7-9): h(x) = Rᵀ v, H = [Rᵀ[v]×, Rᵀ, 0, 0, 0]; Joseph-form covariance
 update, symmetrised; χ² gate on the normalised innovation squared; error reset with
 G_θθ = I + ½[δθ]× for the left attitude error.
+
+Gate recovery (:func:`gated_update`): a filter whose state has drifted rejects every update that
+would bring it back. After ``recover_after`` consecutive rejections the velocity covariance is
+inflated by the innovation seen in the world frame, P_vv ← P_vv + R (r rᵀ + Σ) Rᵀ, which makes
+the innovation consistent again, and the update is applied (status 2, "recovered").
 """
 
 from __future__ import annotations
@@ -24,8 +29,7 @@ import numpy as np
 from numba import njit
 
 from aeroio.filter.so3 import exp_so3, left_jacobian, skew
-
-GRAVITY = np.array([0.0, 0.0, -9.81])
+from aeroio.log.types import GRAVITY
 
 
 @njit(cache=True)
@@ -67,8 +71,11 @@ def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
 
 
 @njit(cache=True)
-def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate):
-    """Body-velocity update in place. Returns (accepted, NIS, innovation (3,))."""
+def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate, mask):
+    """Body-velocity update in place. ``mask`` (15,) of 1/0 selects the error-state components
+    the update may correct; the others are Schmidt "consider" states (their gain rows are
+    zeroed and the Joseph form keeps the covariance right for that gain). Returns (accepted,
+    NIS, innovation (3,))."""
     H = np.zeros((3, 15))
     RT = R.T.copy()
     H[:, 0:3] = RT @ skew(v)
@@ -79,7 +86,7 @@ def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate):
     nis = r @ Sinv @ r
     if gate > 0 and nis > gate:
         return False, nis, r
-    K = P @ H.T @ Sinv
+    K = (P @ H.T @ Sinv) * mask.reshape(15, 1)
     dx = K @ r
     IKH = np.eye(15) - K @ H
     Pn = IKH @ P @ IKH.T + K @ Sigma @ K.T
@@ -93,6 +100,26 @@ def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate):
     ba += dx[9:12]
     bg += dx[12:15]
     return True, nis, r
+
+
+STATUS_OUTSIDE, STATUS_GATED, STATUS_ACCEPTED, STATUS_RECOVERED = -1.0, 0.0, 1.0, 2.0
+"""Per-update status codes in the update records."""
+
+
+@njit(cache=True)
+def gated_update(R, v, p, ba, bg, P, z, Sigma, gate, mask, n_rejected, recover_after):
+    """Velocity update with the χ² gate and gate recovery (module docstring), in place.
+    ``n_rejected``: consecutive rejections before this one. Returns (status, NIS, innovation,
+    consecutive rejections after this one)."""
+    ok, nis, r = velocity_update(R, v, p, ba, bg, P, z, Sigma, gate, mask)
+    if ok:
+        return STATUS_ACCEPTED, nis, r, 0
+    if recover_after <= 0 or n_rejected + 1 < recover_after:
+        return STATUS_GATED, nis, r, n_rejected + 1
+    rw = R @ r
+    P[3:6, 3:6] += np.outer(rw, rw) + R @ Sigma @ R.T
+    velocity_update(R, v, p, ba, bg, P, z, Sigma, 0.0, mask)
+    return STATUS_RECOVERED, nis, r, 0
 
 
 @njit(cache=True)
@@ -112,16 +139,17 @@ def _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf):
 
 
 @njit(cache=True)
-def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, i0,
-               out_every, full_cov):
+def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, mask, i0,
+               out_every, full_cov, recover_after, tol):
     """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample.
 
     Each measurement is applied exactly at its timestamp: at an IMU timestamp before that
     sample's propagation, between two samples by splitting the interval there (the IMU sample is
     held over its interval). States are recorded (posterior) at every ``out_every``-th IMU
-    timestamp. Returns T (K,), X (K, 21) = R row-major, v, p, b_a, b_g, P diagonal (K, 15) and
-    per-measurement records (M, 6) = status (1 accepted, 0 gated, −1 outside the run), NIS,
-    innovation (3), time; and the full covariance (K, 15, 15) when ``full_cov``."""
+    timestamp. Times closer than ``tol`` s count as equal. Returns T (K,), X (K, 21) = R
+    row-major, v, p, b_a, b_g, P diagonal (K, 15) and per-measurement records (M, 6) = status
+    (``STATUS_*``), NIS, innovation (3), time; and the full covariance (K, 15, 15) when
+    ``full_cov``."""
     n = t_imu.size
     m = t_meas.size
     T = np.empty(n // out_every + 2)
@@ -129,19 +157,21 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
     Pd = np.empty((T.size, 15))
     Pf = np.empty((T.size if full_cov else 0, 15, 15))
     upd = np.full((m, 6), np.nan)
-    upd[:, 0] = -1.0
+    upd[:, 0] = STATUS_OUTSIDE
     upd[:, 5] = t_meas
     j = 0
-    while j < m and t_meas[j] < t_imu[i0] - 1e-9:
+    n_rej = 0
+    while j < m and t_meas[j] < t_imu[i0] - tol:
         j += 1
     k = 0
     for i in range(i0, n):
         t = t_imu[i]
         t_end = t_imu[i + 1] if i + 1 < n else t
         while True:
-            while j < m and t_meas[j] <= t + 1e-9:
-                ok, nis, r = velocity_update(R, v, p, ba, bg, P, z[j], Sig[j], gate)
-                upd[j, 0] = 1.0 if ok else 0.0
+            while j < m and t_meas[j] <= t + tol:
+                status, nis, r, n_rej = gated_update(R, v, p, ba, bg, P, z[j], Sig[j], gate,
+                                                     mask, n_rej, recover_after)
+                upd[j, 0] = status
                 upd[j, 1] = nis
                 upd[j, 2:5] = r
                 j += 1
@@ -151,7 +181,7 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
             if t >= t_end:
                 break
             stop = t_end
-            if j < m and t_meas[j] < t_end - 1e-9:
+            if j < m and t_meas[j] < t_end - tol:
                 stop = t_meas[j]
             propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
             t = stop if stop < t_end else t_end

@@ -54,11 +54,12 @@ def preintegration(log: FlightLog, init: InitialState, segment_s: float = 1.0
     t = log.imu.t
     i0 = int(np.searchsorted(t, init.t - 1e-9))
     rate = 1.0 / np.median(np.diff(t))
+    ba, bg = init.biases()
     seg = max(1, round(segment_s * rate))
     Rs, vs, ps = _preintegrate_chain(t, log.imu.acc, log.imu.gyr,
                                      Rotation.from_quat(init.q).as_matrix(),
                                      np.asarray(init.v, float), np.asarray(init.p, float),
-                                     np.asarray(init.ba, float), np.asarray(init.bg, float),
+                                     ba, bg,
                                      i0, seg)
     sl = slice(i0, None)
     return t[sl], Rotation.from_matrix(Rs[sl]).as_quat(), vs[sl], ps[sl]

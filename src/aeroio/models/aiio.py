@@ -15,6 +15,7 @@ from torch import nn
 
 from aeroio.models.base import WindowNet
 from aeroio.models.config import ModelConfig
+from aeroio.models.physics import DragPrior
 
 
 class RotorNorm(nn.Module):
@@ -41,7 +42,7 @@ class RotorNorm(nn.Module):
 class AIIONet(WindowNet):
     """See module docstring; ``cfg`` selects the paper's ablation variants."""
 
-    def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None) -> None:
+    def __init__(self, cfg: ModelConfig, rotor_mean=None, rotor_std=None, drag=None) -> None:
         c = cfg.branch_channels
         if cfg.rotor_input == "none":
             ins, outs = [3, 3], [c * 3 // 2, c * 3 - c * 3 // 2]  # keep d_model
@@ -53,10 +54,18 @@ class AIIONet(WindowNet):
         if cfg.rotor_input != "none":
             self.rotor_norm = RotorNorm(cfg.n_motors, cfg.rotor_input == "collective",
                                         rotor_mean, rotor_std)
+        self.drag = None
+        if cfg.physics == "drag-residual":
+            c, b = (None, None) if drag is None else drag
+            self.drag = DragPrior(cfg.drag_samples, c, b)
 
     def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,
                 q: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         inputs = [acc, gyr]
         if self.rotor_norm is not None:
             inputs.append(self.rotor_norm(rotor))
-        return self.run(inputs)
+        mean, logsig = self.run(inputs)
+        if self.drag is not None:
+            prior = self.drag(acc, rotor)
+            mean = torch.cat([mean[:, :2] + prior, mean[:, 2:]], dim=1)
+        return mean, logsig

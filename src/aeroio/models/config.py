@@ -10,6 +10,7 @@ KINDS = ("aiio", "airio", "imo")
 BACKBONES = ("transformer", "tcn", "gru")
 EMBEDDINGS = ("cnn", "linear")
 ROTOR_INPUTS = ("per-motor", "collective", "none")
+PHYSICS = ("none", "drag-residual")
 
 
 @dataclass(frozen=True)
@@ -49,13 +50,30 @@ class ModelConfig:
     """Offline mode: predict at every token instead of the last one."""
     logsig_min: float = -4.6
     """Floor of the predicted log σ (σ ≥ 0.01 m/s)."""
+    physics: str = "none"
+    """none, or drag-residual: the network predicts the residual on a fitted linear rotor-drag
+    velocity for body x, y (models.physics), which extrapolates beyond the training speeds."""
+    drag_samples: int = 10
+    """Samples at the window's end averaged by the drag prior."""
+    members: int = 1
+    """Networks in a deep ensemble of this configuration (models.ensemble; 1: one network)."""
 
     def __post_init__(self) -> None:
         for name, allowed in (("kind", KINDS), ("backbone", BACKBONES),
-                              ("embedding", EMBEDDINGS), ("rotor_input", ROTOR_INPUTS)):
+                              ("embedding", EMBEDDINGS), ("rotor_input", ROTOR_INPUTS),
+                              ("physics", PHYSICS)):
             if getattr(self, name) not in allowed:
                 raise AeroioError(f"model {name} {getattr(self, name)!r} is not one of "
                                   f"{', '.join(allowed)}")
+        if self.physics != "none" and (self.kind != "aiio" or self.rotor_input == "none"
+                                       or self.dense):
+            raise AeroioError("model physics 'drag-residual' needs an online AI-IO model with "
+                              "rotor input")
+        if not isinstance(self.members, int) or self.members < 1:
+            raise AeroioError(f"model members must be an integer ≥ 1, got {self.members!r}")
+        if not 1 <= self.drag_samples <= self.window:
+            raise AeroioError(f"model drag_samples must be in 1..{self.window}, got "
+                              f"{self.drag_samples}")
 
     @property
     def target(self) -> str:
@@ -78,6 +96,7 @@ PRESET_MODELS = {
     "aiio-tcn": ModelConfig(backbone="tcn"),
     "aiio-nocnn": ModelConfig(embedding="linear"),
     "aiio-offline": ModelConfig(dense=True),
+    "aiio-drag": ModelConfig(physics="drag-residual"),
     "airio": ModelConfig(kind="airio", backbone="gru", rotor_input="none"),
     "imo": ModelConfig(kind="imo", backbone="tcn", rotor_input="collective", window=51),
 }

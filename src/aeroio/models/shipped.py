@@ -32,6 +32,22 @@ def shipped_checkpoint(name: str = DEFAULT) -> Path:
     return p
 
 
+def resolve(model: str | Path | None) -> Path:
+    """A checkpoint path from what a user typed: a shipped model's name (``aiio-dido``), a
+    checkpoint file, or None for the default shipped model. Checked before torch is imported."""
+    if model is None:
+        return shipped_checkpoint()
+    p = Path(model)
+    if p.is_file():
+        return p
+    if str(model) in available():
+        return shipped_checkpoint(str(model))
+    if p.exists():
+        raise AeroioError(f"{p}: is not a checkpoint file")
+    raise AeroioError(f"{model}: no such checkpoint file or shipped model (shipped: "
+                      f"{', '.join(available()) or 'none'}; `aeroio models` lists them)")
+
+
 def record(name: str = DEFAULT) -> dict:
     """How a shipped checkpoint was trained (data, seed, epochs, validation figures)."""
     p = _dir() / f"{name}.json"

@@ -71,6 +71,8 @@ class Health:
     updates: int
     rejected: int
     skipped: int
+    recovered: int = 0
+    """Gate recoveries: the filter re-anchored its velocity after consecutive rejections."""
 
 
 @dataclass(frozen=True)
@@ -154,9 +156,11 @@ class Odometry:
         self._t: float | None = None
         self._final = False
         self._flags = {"rotor_held": False, "network_skipped": False, "rejected_last": False}
-        self._counts = {"late": 0, "updates": 0, "rejected": 0, "skipped": 0}
+        self._counts = {"late": 0, "updates": 0, "rejected": 0, "skipped": 0, "recovered": 0}
+        self._n_gated = 0  # consecutive gated updates (gate recovery)
         self.measurements: list[tuple[float, np.ndarray, np.ndarray, int]] = []
-        """(t, z, Σ, status) of every network measurement (status 1 accepted, 0 rejected)."""
+        """(t, z, Σ, status) of every network measurement (status 1 accepted, 0 rejected, 2
+        accepted after gate recovery)."""
 
     # ----------------------------------------------------------------------------------- input
     def add_rotor(self, t: float, speed: np.ndarray) -> None:
@@ -211,7 +215,7 @@ class Odometry:
         c = self._counts
         h = Health(True, self._flags["rotor_held"], self._flags["network_skipped"],
                    self._flags["rejected_last"], c["late"], c["updates"], c["rejected"],
-                   c["skipped"])
+                   c["skipped"], c["recovered"])
         return State(self._t, matrix_to_quat(R), v.copy(), p.copy(), ba.copy(),
                      bg.copy(), P.copy(), h)
 
@@ -244,8 +248,8 @@ class Odometry:
         elif t < init.t - 1e-9:
             return
         R = Rotation.from_quat(init.q).as_matrix()
-        self._x = (R, np.array(init.v, float), np.array(init.p, float),
-                   np.array(init.ba, float), np.array(init.bg, float), self.cfg.P0())
+        ba, bg = init.biases(self.cfg)
+        self._x = (R, np.array(init.v, float), np.array(init.p, float), ba, bg, self.cfg.P0())
         self._t = t
         self._snaps.append(_Snap(t, acc, gyr, self._copy()))
 
@@ -346,8 +350,7 @@ class Odometry:
         rot = np.stack(g.window("rotor", k, L))[None]
         q = np.tile(matrix_to_quat(self._x[0]).astype(np.float32), (1, L, 1))
         mean, sigma = self.backend.predict(acc, gyr, rot, q)
-        Sigma = np.diag(sigma[0] ** 2) * self.cfg.meas_scale
-        self._apply_at(tau, mean[0], Sigma)
+        self._apply_at(tau, mean[0], self.cfg.measurement_cov(np.diag(sigma[0] ** 2)))
 
     def _apply_at(self, tau: float, z: np.ndarray, Sigma: np.ndarray) -> None:
         """Roll back to the last snapshot at or before τ, update at τ, replay to now."""
@@ -362,10 +365,14 @@ class Odometry:
             self._propagate(s.acc, s.gyr, tau - t)
             t = tau
         R, v, p, ba, bg, P = self._x
-        ok, _, _ = kernel.velocity_update(R, v, p, ba, bg, P, z, Sigma, self.cfg.gate)
-        self.measurements.append((tau, z.copy(), Sigma.copy(), int(ok)))
+        status, _, _, self._n_gated = kernel.gated_update(
+            R, v, p, ba, bg, P, z, Sigma, self.cfg.gate, self.cfg.update_mask, self._n_gated,
+            self.cfg.recover_after)
+        ok = status >= kernel.STATUS_ACCEPTED
+        self.measurements.append((tau, z.copy(), Sigma.copy(), int(status)))
         self._counts["updates"] += int(ok)
         self._counts["rejected"] += int(not ok)
+        self._counts["recovered"] += int(status == kernel.STATUS_RECOVERED)
         self._flags["rejected_last"] = not ok
         if abs(tau - s.t) <= 1e-9:
             snaps[j].x = self._copy()

@@ -57,6 +57,9 @@ class TrainConfig:
     """none, cosine (to 5 % of lr over the run) or step (×0.5 every step_every epochs)."""
     step_every: int = 20
     grad_clip: float = 10.0
+    ema_decay: float = 0.0
+    """Exponential moving average of the weights, updated every step (0: off; e.g. 0.998).
+    Validation, checkpoint selection and the saved model use the averaged weights."""
     seed: int = 0
     max_windows_per_epoch: int | None = None
     """Random subset of training windows per epoch (None: all)."""

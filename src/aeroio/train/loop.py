@@ -162,6 +162,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     starts from another checkpoint's weights (fine-tuning); ``data`` overrides the configured
     sources (already split); ``max_epochs`` stops early (the schedule still spans
     ``cfg.epochs``)."""
+    if cfg.model.members != 1:
+        raise AeroioError("an ensemble is trained one member at a time (one seed per run), then "
+                          "combined with `aeroio ensemble`")
     rank, world = _dist()
     out = Path(out_dir)
     device = _device(cfg.device)
@@ -179,8 +182,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     if cfg.model.uses_rotors and not train_w.has_rotors:
         raise AeroioError("this model needs rotor speeds but some training logs have none")
     mean, std = train_w.rotor_stats()
+    drag = None
+    if cfg.model.physics == "drag-residual":
+        from aeroio.models.physics import fit_drag
+
+        drag = fit_drag(seqs["train"], cfg.model.drag_samples)
     torch.manual_seed(cfg.seed)
-    net = build_model(cfg.model, mean, std).to(device)
+    net = build_model(cfg.model, mean, std, drag).to(device)
     dhash = data_hash(seqs)
     start_epoch, best, best_epoch, history = 1, math.inf, 0, []
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -188,6 +196,12 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     if init_from is not None and not resume:
         # fine-tuning keeps the pretrained network, including its frozen rotor statistics
         load_weights(net, load_checkpoint(init_from).data["model_state"], str(init_from))
+    ema = None
+    if cfg.ema_decay:
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay),
+                            use_buffers=True)
     if resume:
         ck = load_checkpoint(out / "last.pt")
         if ck.data["config"] != cfg.to_dict():
@@ -195,7 +209,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                               "resume needs the same config")
         if ck.data["data_hash"] != dhash:
             raise AeroioError(f"{out / 'last.pt'}: training data changed since the checkpoint")
-        net.load_state_dict(ck.data["model_state"])
+        net.load_state_dict(ck.data.get("raw_state") or ck.data["model_state"])
+        if ema is not None:
+            ema.module.load_state_dict(ck.data["model_state"])
+            ema.n_averaged.fill_(int(ck.data["ema_n"]))
         opt.load_state_dict(ck.data["optimizer"])
         if sched is not None:
             sched.load_state_dict(ck.data["scheduler"])
@@ -241,13 +258,16 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             if cfg.grad_clip:
                 torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             opt.step()
+            if ema is not None:
+                ema.update_parameters(net)
             total += loss.item()
             if progress and rank == 0:
                 progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps)
         lr = opt.param_groups[0]["lr"]
         if sched is not None:
             sched.step()
-        rmse, nll = evaluate(net, val_w, cfg, device, stride=cfg.val_stride)
+        used = net if ema is None else ema.module  # the weights that are validated and saved
+        rmse, nll = evaluate(used, val_w, cfg, device, stride=cfg.val_stride)
         row = {"epoch": epoch, "loss_kind": "nll" if use_nll else "huber",
                "train_loss": total / max(n_steps, 1), "val_rmse": rmse, "val_nll": nll,
                "lr": lr, "windows": int(order.size)}
@@ -260,13 +280,16 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
         if improved:
             best, best_epoch = rmse, epoch
         if rank == 0:
-            payload = {"config": cfg.to_dict(), "model_state": net.state_dict(),
+            payload = {"config": cfg.to_dict(), "model_state": used.state_dict(),
                        "epoch": epoch, "data_hash": dhash, "best_val_rmse": best,
                        "best_epoch": best_epoch, "history": history,
                        "optimizer": opt.state_dict(),
                        "scheduler": None if sched is None else sched.state_dict(),
                        "torch_rng": torch.get_rng_state(),
                        "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+            if ema is not None:
+                payload["raw_state"] = net.state_dict()
+                payload["ema_n"] = int(ema.n_averaged)
             save_checkpoint(out / "last.pt", payload)
             if improved:
                 save_checkpoint(out / "best.pt", payload)

@@ -1,0 +1,176 @@
+"""``aeroio tune``: choose a model's filter settings on its validation split.
+
+1. **σ calibration.** Per body axis, s_a = sqrt(mean((ẑ_a − v_a)² / σ̂_a²)) over the network's
+   validation predictions at the update rate; ``sigma_scale = s`` makes the normalised errors
+   unit-variance (a calibrated σ has s = 1).
+2. **IMU prior.** The constant IMU biases of the platform, fitted against ground truth on the
+   model's *training* flights (:mod:`aeroio.filter.calibration`), become the filter's bias
+   prior; whether to use it is decided on validation like every other option.
+3. **Noise model.** Coordinate descent over discrete grids of the remaining options (IMU noise
+   densities, bias random walks, measurement inflation, initial gyro-bias σ), minimising
+   J = mean over validation logs of ½ (ATE_EKF / ATE_Net + AVE_EKF / AVE_Net), where "Net" is
+   the network integrated with ground-truth attitude on the same log: J < 1 means the filter
+   adds to the network. Network predictions do not depend on the filter state, so they are
+   computed once per log and every candidate costs one filter run.
+
+The chosen :class:`FilterConfig` and a report (validation figures, calibration, the search
+path) are stored with the checkpoint (:mod:`aeroio.filter.settings`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.data.sources import split_logs
+from aeroio.errors import AeroioError
+from aeroio.eval.methods import network_only
+from aeroio.eval.metrics import compute
+from aeroio.filter.calibration import fit_biases
+from aeroio.filter.ekf import FilterConfig, Measurements, run_filter
+from aeroio.filter.init import from_ground_truth
+from aeroio.filter.sources import network
+from aeroio.log.types import FlightLog
+from aeroio.models.inference import Predictor
+
+GRIDS: dict[str, tuple[float | bool, ...]] = {
+    "acc_noise": (0.03, 0.1, 0.3, 1.0, 3.0),
+    "gyr_noise": (2e-3, 5e-3, 1e-2, 3e-2),
+    "meas_scale": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
+    "acc_bias_rw": (1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3),
+    "sigma_ba0": (0.05, 0.2, 0.5),
+    "gyr_bias_rw": (1e-5, 1e-4, 1e-3),
+    "sigma_bg0": (0.002, 0.005, 0.01, 0.03),
+    "update_heading": (True, False),
+    "update_gyr_bias": (True, False),
+}
+"""Candidate values per option, searched one option at a time."""
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """How ``aeroio tune`` searches."""
+
+    sweeps: int = 2
+    """Coordinate-descent passes over the options."""
+    split: str = "val"
+    """Split to choose on (never the test split)."""
+    min_duration: float = 2.0
+    """Logs of the split shorter than this (s) after the first network window are skipped."""
+
+    def __post_init__(self) -> None:
+        if self.sweeps < 1:
+            raise AeroioError(f"--sweeps must be ≥ 1, got {self.sweeps}")
+        if self.split not in ("train", "val"):
+            raise AeroioError(f"tune chooses on train or val, never on {self.split!r}")
+
+
+@dataclass
+class _Case:
+    log: FlightLog
+    meas: Measurements
+    ate_net: float
+    ave_net: float
+
+
+def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarray:
+    """(3,) per-axis ratio of the network's actual to predicted error (module docstring)."""
+    r2 = []
+    for log, m in zip(logs, meas, strict=True):
+        g = log.gt
+        t = np.clip(m.t, g.t[0], g.t[-1])
+        v_w = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)
+        v_b = Slerp(g.t, Rotation.from_quat(g.q))(t).inv().apply(v_w)
+        var = np.einsum("nii->ni", m.Sigma)
+        r2.append((m.z - v_b) ** 2 / var)
+    return np.sqrt(np.mean(np.concatenate(r2), axis=0))
+
+
+def _objective(cases: list[_Case], cfg: FilterConfig) -> tuple[float, list[dict]]:
+    rows, score = [], []
+    for c in cases:
+        res = run_filter(c.log, c.meas, from_ground_truth(c.log), cfg)
+        m = compute(res.t, res.p, res.v, c.log.gt, res.q)
+        ok = np.isfinite(m.ate) and np.isfinite(m.ave)
+        j = 0.5 * (m.ate / c.ate_net + m.ave / c.ave_net) if ok else np.inf
+        score.append(j)
+        nis = res.updates[res.updates[:, 0] >= 1, 1]
+        rows.append({"log": c.log.name, "ate": m.ate, "ave": m.ave, "att_deg": m.att_deg,
+                     "ate_net": c.ate_net, "ave_net": c.ave_net,
+                     "gated": res.n_rejected, "recovered": res.n_recovered,
+                     "mean_nis": float(np.mean(nis)) if nis.size else float("nan")})
+    return float(np.mean(score)), rows
+
+
+def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
+         progress: Callable[[str, int, int], None] | None = None
+         ) -> tuple[FilterConfig, dict]:
+    """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
+    (module docstring). Returns the settings and the report."""
+    from aeroio.train.checkpoint import load_checkpoint
+
+    ck = load_checkpoint(checkpoint)
+    tc = ck.config
+    if tc.model.target != "v_b":
+        raise AeroioError(f"{checkpoint}: tune needs a body-velocity model (this one predicts "
+                          f"{tc.model.target})")
+    pred = Predictor(ck.model(), tc.model)
+    d = tc.data
+    root = Path(d.root)
+    logs = split_logs(d.sources, d.fractions, d.rate, tcfg.split, root)
+    base = FilterConfig()
+    cases: list[_Case] = []
+    for log in logs:
+        if log.gt is None or log.duration < pred.window / pred.rate + tcfg.min_duration:
+            continue
+        meas = network(log, pred, base.update_rate)
+        net = network_only(log, pred, "net")
+        mn = compute(net.t, net.p, net.v, log.gt, net.q)
+        cases.append(_Case(log, meas, max(mn.ate, 1e-3), max(mn.ave, 1e-3)))
+    if not cases:
+        raise AeroioError(f"{checkpoint}: no {tcfg.split} log with ground truth is long enough "
+                          "to tune on")
+    scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
+    train_logs = [g for g in split_logs(d.sources, d.fractions, d.rate, "train", root)
+                  if g.gt is not None]
+    bias = fit_biases(train_logs, d.rate)
+    cfg = replace(base, sigma_scale=tuple(scale))
+    with_prior = replace(cfg, acc_bias0=tuple(bias["acc_bias"]),
+                         gyr_bias0=tuple(bias["gyr_bias"]))
+    path = []
+    best, best_rows = _objective(cases, cfg)
+    path.append({"option": "start", "value": None, "objective": best})
+    j, rows = _objective(cases, with_prior)
+    use_prior = j < best
+    if use_prior:
+        cfg, best, best_rows = with_prior, j, rows
+    path.append({"option": "imu_prior", "value": use_prior, "objective": j})
+    total = tcfg.sweeps * sum(len(v) for v in GRIDS.values())
+    done = 0
+    for _ in range(tcfg.sweeps):
+        for name, values in GRIDS.items():
+            for x in values:
+                done += 1
+                if progress:
+                    progress(f"tuning {name}", done, total)
+                if x == getattr(cfg, name):
+                    continue
+                cand = replace(cfg, **{name: x})
+                j, rows = _objective(cases, cand)
+                if j < best - 1e-6:
+                    cfg, best, best_rows = cand, j, rows
+                    path.append({"option": name, "value": x, "objective": j})
+    report = {
+        "split": tcfg.split, "objective": best,
+        "objective_definition": "mean over logs of (ATE_EKF/ATE_Net + AVE_EKF/AVE_Net)/2",
+        "logs": best_rows,
+        "mean": {k: float(np.mean([r[k] for r in best_rows])) for k in
+                 ("ate", "ave", "ate_net", "ave_net", "att_deg")},
+        "sigma_scale": scale.tolist(), "imu_prior_used": use_prior,
+        "imu_prior": {k: np.asarray(v).tolist() for k, v in bias.items()},
+        "path": path, "tune_config": asdict(tcfg),
+    }
+    return cfg, report
