@@ -33,6 +33,7 @@ def test_run_with_the_shipped_default_model_and_static_start(tmp_path, capsys):
 
 def test_run_bad_inputs(tmp_path, sim_files, capsys):
     assert main(["run", str(sim_files / "f0.h5"), "--init", "sideways"]) == 2
-    assert "unknown init mode" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--init" in err and "sideways" in err
     assert main(["run", str(tmp_path / "missing.h5")]) == 2
     assert "file not found" in capsys.readouterr().err

@@ -1,0 +1,108 @@
+"""``aeroio tune``: the model's filter settings chosen on its validation split, stored beside the
+checkpoint and used by ``aeroio run``."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation, Slerp
+
+from aeroio.cli import main
+from aeroio.data.sequence import from_log
+from aeroio.data.sources import Source, split_logs
+from aeroio.data.splits import split_by_fraction
+from aeroio.errors import AeroioError
+from aeroio.eval.tune import TuneConfig, tune
+from aeroio.filter.ekf import FilterConfig
+from aeroio.filter.settings import load_settings
+from aeroio.filter.sources import network
+from aeroio.models.inference import Predictor
+from aeroio.readers import read_log
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, sim_files):
+    """A tiny AI-IO model trained from a config whose sources are files (as users do)."""
+    root = tmp_path_factory.mktemp("tune")
+    cfg = root / "train.toml"
+    cfg.write_text('epochs = 2\nnll_from_epoch = 2\nbatch_size = 32\nmax_windows_per_epoch = 64'
+                   f'\nthreads = 1\n[data]\nfractions = [0.5, 0.5, 0.0]\n[[data.sources]]\n'
+                   f'path = "{sim_files}/*.h5"\n')
+    assert main(["train", str(cfg), "-o", str(root / "run")]) == 0
+    return root / "run" / "best.pt"
+
+
+def test_split_logs_cut_where_training_cuts(sim_files):
+    src = (Source(path=str(sim_files / "*.h5")),)
+    logs = split_logs(src, (0.6, 0.25, 0.15), 100.0, "val")
+    seqs = [from_log(read_log(p), 100.0) for p in sorted(sim_files.glob("*.h5"))]
+    want = split_by_fraction(seqs, (0.6, 0.25, 0.15))["val"]
+    assert len(logs) == len(want) == 2
+    for log, s in zip(logs, want, strict=True):
+        assert log.imu.t[0] == pytest.approx(s.t[0], abs=0.01)
+        assert log.imu.t[-1] == pytest.approx(s.t[-1], abs=0.01)
+    with pytest.raises(AeroioError, match="unknown split"):
+        split_logs(src, (0.6, 0.25, 0.15), 100.0, "holdout")
+
+
+def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
+    cfg, rep = tune(tiny_run, TuneConfig(sweeps=1))
+    # σ calibration recomputed independently from the network's validation predictions
+    from aeroio.train.checkpoint import load_checkpoint
+
+    ck = load_checkpoint(tiny_run)
+    pred = Predictor(ck.model(), ck.config.model)
+    d = ck.config.data
+    r2 = []
+    for log in split_logs(d.sources, d.fractions, d.rate, "val", Path(d.root)):
+        m = network(log, pred, 20.0)
+        g = log.gt
+        v_w = np.stack([np.interp(m.t, g.t, g.v[:, j]) for j in range(3)], axis=1)
+        v_b = Slerp(g.t, Rotation.from_quat(g.q))(m.t).inv().apply(v_w)
+        sig2 = np.stack([np.diag(S) for S in m.Sigma])
+        r2.append((m.z - v_b) ** 2 / sig2)
+    np.testing.assert_allclose(cfg.sigma_scale, np.sqrt(np.mean(np.concatenate(r2), 0)),
+                               rtol=1e-9)
+    path = rep["path"]
+    assert path[0]["option"] == "start"
+    objectives = [p["objective"] for p in path if p["option"] != "imu_prior"]
+    assert all(np.diff(objectives) < 0)  # every accepted step improves
+    assert rep["objective"] <= path[0]["objective"]
+    assert len(rep["logs"]) == 2 and rep["split"] == "val"
+
+
+def test_tune_never_chooses_on_the_test_split():
+    with pytest.raises(AeroioError, match="never on 'test'"):
+        TuneConfig(split="test")
+    with pytest.raises(AeroioError, match="sweeps"):
+        TuneConfig(sweeps=0)
+
+
+def test_tune_cli_stores_settings_that_run_uses(tiny_run, sim_files, tmp_path, capsys):
+    assert main(["tune", "-m", str(tiny_run), "--sweeps", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "σ calibration" in out and "stored in" in out
+    rec = json.loads(tiny_run.with_suffix(".json").read_text())
+    assert set(rec) >= {"filter", "tune"}
+    tuned = load_settings(tiny_run)
+    assert tuned != FilterConfig()
+    assert main(["run", str(sim_files / "f0.h5"), "-m", str(tiny_run), "-o",
+                 str(tmp_path / "r")]) == 0
+    used = json.loads(next((tmp_path / "r").glob("*.filter.json")).read_text())["filter"]
+    assert FilterConfig.from_dict(used) == tuned
+    # a command-line option overrides one field and leaves the rest tuned
+    assert main(["run", str(sim_files / "f0.h5"), "-m", str(tiny_run), "--acc-noise", "0.5",
+                 "-o", str(tmp_path / "s")]) == 0
+    used = json.loads(next((tmp_path / "s").glob("*.filter.json")).read_text())["filter"]
+    assert used["acc_noise"] == 0.5 and used["meas_scale"] == tuned.meas_scale
+    toml = tmp_path / "f.toml"
+    toml.write_text("gate_prob = 0.99\n")
+    assert main(["run", str(sim_files / "f0.h5"), "-m", str(tiny_run), "--filter-config",
+                 str(toml), "-o", str(tmp_path / "t")]) == 0
+    used = json.loads(next((tmp_path / "t").glob("*.filter.json")).read_text())["filter"]
+    assert used["gate_prob"] == 0.99 and used["acc_noise"] == tuned.acc_noise
+    toml.write_text("gate_prob = 2\n")
+    assert main(["run", str(sim_files / "f0.h5"), "-m", str(tiny_run), "--filter-config",
+                 str(toml)]) == 2
+    assert "gate_prob" in capsys.readouterr().err
