@@ -177,3 +177,33 @@ def test_ema_weights_are_the_exponential_average_of_the_steps(tmp_path, data):
     assert ck["ema_n"] == 96 // 32
     k = "head_v.weight"
     assert not torch.equal(ck["model_state"][k], ck["raw_state"][k])
+
+
+@pytest.mark.parametrize("bad", [dict(epochs="ten"), dict(batch_size=0), dict(epochs=-3),
+                                 dict(lr_schedule="warp"), dict(nll_mode="y"),
+                                 dict(ema_decay=1.0), dict(lr=float("nan")),
+                                 dict(max_windows_per_epoch=0), dict(augment_acc_bias=-1),
+                                 dict(data={"rate": 50.0}),
+                                 dict(data={"fractions": [0.5, 0.6, 0.1]})])
+def test_config_values_are_validated_with_the_option_named(bad):
+    with pytest.raises(AeroioError, match=next(iter(bad)) if "data" not in bad else "data|rate"):
+        TrainConfig.from_dict(bad)
+
+
+def test_detached_nll_keeps_training_the_mean_with_huber(tmp_path, data):
+    """In the detached NLL phase the loss is Huber(mean) + NLL(detached mean, σ): the mean's
+    gradient is the Huber gradient alone, and a run in that mode trains."""
+    import torch.nn.functional as F
+
+    from aeroio.train.losses import gaussian_nll
+
+    pred = torch.tensor([[0.5, -0.2, 0.1]], requires_grad=True)
+    logsig = torch.tensor([[-1.0, -1.0, -1.0]], requires_grad=True)
+    tgt = torch.zeros(1, 3)
+    loss = F.huber_loss(pred, tgt, delta=0.1) + gaussian_nll(pred.detach(), logsig, tgt)
+    loss.backward()
+    # the mean's gradient is the Huber one alone: δ·sign(e)/n outside δ, e/n inside
+    np.testing.assert_allclose(pred.grad.numpy(), [[0.1 / 3, -0.1 / 3, 0.1 / 3]], rtol=1e-6)
+    res = train(replace(SMALL, nll_mode="detached"), tmp_path, data=data)
+    assert [r["loss_kind"] for r in res.history] == ["huber", "huber", "nll", "nll"]
+    assert all(np.isfinite(r["train_loss"]) for r in res.history)

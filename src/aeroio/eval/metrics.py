@@ -106,3 +106,31 @@ def compute(t: np.ndarray, p: np.ndarray, v: np.ndarray, gt: GroundTruth,
         att = float(np.degrees(np.sqrt(np.mean(ang**2))))
     return Metrics(rmse(p - pg), relative_rmse(t, p, pg, delta), rmse(v - vg),
                    relative_rmse(t, v, vg, delta), att)
+
+
+def heading_error_deg(t: np.ndarray, q: np.ndarray, gt: GroundTruth) -> np.ndarray:
+    """(K,) heading error of an attitude estimate, degrees: the world-z component of the
+    rotation vector of R̂_k R_kᵀ (the part velocity updates cannot observe), unwrapped."""
+    _, qg, _ = gt_at(gt, t)
+    d = Rotation.from_quat(q) * Rotation.from_quat(qg).inv()
+    yaw = d.as_euler("ZYX")[:, 0]
+    return np.degrees(np.unwrap(yaw))
+
+
+def heading_drift_deg_per_min(t: np.ndarray, q: np.ndarray, gt: GroundTruth) -> float:
+    """Least-squares slope of the heading error over time, °/min."""
+    e = heading_error_deg(t, q, gt)
+    if t.size < 2:
+        return float("nan")
+    return float(np.polyfit(t - t[0], e, 1)[0] * 60.0)
+
+
+def nav_nees(t: np.ndarray, q: np.ndarray, v: np.ndarray, p: np.ndarray, P: np.ndarray,
+             gt: GroundTruth) -> np.ndarray:
+    """(K,) normalised estimation error squared of the navigation states (left attitude error
+    δθ = Log(R R̂ᵀ), δv, δp: 9 degrees of freedom, ideal mean 9) with the filter's (K, 15, 15)
+    covariances ``P`` in δθ, δv, δp, δb_a, δb_g order."""
+    pg, qg, vg = gt_at(gt, t)
+    e = np.column_stack([(Rotation.from_quat(qg) * Rotation.from_quat(q).inv()).as_rotvec(),
+                         vg - v, pg - p])
+    return np.einsum("ki,kij,kj->k", e, np.linalg.inv(P[:, :9, :9]), e)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,11 @@ from pathlib import Path
 from aeroio.data.sources import Source
 from aeroio.errors import AeroioError
 from aeroio.models.config import PRESET_MODELS, ModelConfig
+
+
+LR_SCHEDULES = ("none", "cosine", "step")
+NLL_MODES = ("joint", "detached")
+DEVICES = ("auto", "cpu", "cuda")
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,16 @@ class DataConfig:
     root: str = "."
     """Folder that relative source paths start from (the config file's folder)."""
 
+    def __post_init__(self) -> None:
+        f = self.fractions
+        if (len(f) != 3 or not all(isinstance(x, int | float) for x in f)
+                or min(f) < 0 or abs(sum(f) - 1) > 1e-9):
+            raise AeroioError(f"data fractions must be three numbers ≥ 0 summing to 1, got {f}")
+        if not (isinstance(self.rate, int | float) and self.rate > 0):
+            raise AeroioError(f"data rate must be a positive number (Hz), got {self.rate!r}")
+        if self.mode not in ("online", "offline"):
+            raise AeroioError(f"data mode must be online or offline, got {self.mode!r}")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -50,6 +66,10 @@ class TrainConfig:
     """First epoch (1-based) trained with the Gaussian NLL; earlier ones use the Huber loss."""
     huber_delta: float = 0.1
     """m/s."""
+    nll_mode: str = "joint"
+    """joint (the reference: the NLL trains mean and σ) or detached (the Huber loss keeps
+    training the mean; the NLL sees the mean detached and trains only σ, so that the mean does
+    not trade accuracy for confidence on the training set)."""
     lr: float = 3e-4
     batch_size: int = 128
     weight_decay: float = 0.0
@@ -77,6 +97,45 @@ class TrainConfig:
     """auto (CUDA when present), cpu or cuda."""
     threads: int = 0
     """torch intra-op threads (0: leave torch's default)."""
+
+    def __post_init__(self) -> None:
+        def need(ok: bool, name: str, what: str) -> None:
+            if not ok:
+                raise AeroioError(f"training option {name} must be {what}, got "
+                                  f"{getattr(self, name)!r}")
+
+        def is_int(x) -> bool:
+            return isinstance(x, int) and not isinstance(x, bool)
+
+        def is_num(x) -> bool:
+            return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+        need(is_int(self.epochs) and self.epochs >= 1, "epochs", "an integer ≥ 1")
+        need(is_int(self.nll_from_epoch) and self.nll_from_epoch >= 1, "nll_from_epoch",
+             "an integer ≥ 1")
+        need(is_int(self.batch_size) and self.batch_size >= 1, "batch_size", "an integer ≥ 1")
+        need(is_int(self.val_stride) and self.val_stride >= 1, "val_stride", "an integer ≥ 1")
+        need(is_int(self.step_every) and self.step_every >= 1, "step_every", "an integer ≥ 1")
+        need(is_int(self.seed), "seed", "an integer")
+        need(is_int(self.threads) and self.threads >= 0, "threads", "an integer ≥ 0")
+        need(self.max_windows_per_epoch is None or (is_int(self.max_windows_per_epoch)
+             and self.max_windows_per_epoch >= 1), "max_windows_per_epoch",
+             "an integer ≥ 1 (or absent: all windows)")
+        need(is_num(self.lr) and self.lr >= 0, "lr", "a number ≥ 0")
+        need(is_num(self.huber_delta) and self.huber_delta > 0, "huber_delta", "a number > 0")
+        need(is_num(self.weight_decay) and self.weight_decay >= 0, "weight_decay",
+             "a number ≥ 0")
+        need(is_num(self.grad_clip) and self.grad_clip >= 0, "grad_clip", "a number ≥ 0")
+        need(is_num(self.ema_decay) and 0 <= self.ema_decay < 1, "ema_decay", "in [0, 1)")
+        for name in ("augment_acc_bias", "augment_gyr_bias", "augment_acc_noise",
+                     "augment_gyr_noise"):
+            need(is_num(getattr(self, name)) and getattr(self, name) >= 0, name, "a number ≥ 0")
+        need(self.lr_schedule in LR_SCHEDULES, "lr_schedule", " or ".join(LR_SCHEDULES))
+        need(self.nll_mode in NLL_MODES, "nll_mode", " or ".join(NLL_MODES))
+        need(self.device in DEVICES, "device", " or ".join(DEVICES))
+        if abs(self.data.rate - self.model.rate) > 1e-9:
+            raise AeroioError(f"data rate {self.data.rate} Hz differs from the model rate "
+                              f"{self.model.rate} Hz")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

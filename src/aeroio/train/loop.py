@@ -249,7 +249,10 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             b = _to_tensors(b_np, device)
             pred, logsig = _forward(model, b)
             tgt = _target(b, cfg, offset)
-            if use_nll:
+            if use_nll and cfg.nll_mode == "detached":
+                loss = huber(pred, tgt, cfg.huber_delta) + gaussian_nll(pred.detach(), logsig,
+                                                                        tgt)
+            elif use_nll:
                 loss = gaussian_nll(pred, logsig, tgt)
             else:  # the σ head joins with zero weight so that DDP sees every parameter used
                 loss = huber(pred, tgt, cfg.huber_delta) + 0.0 * logsig.sum()
