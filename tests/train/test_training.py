@@ -207,3 +207,17 @@ def test_detached_nll_keeps_training_the_mean_with_huber(tmp_path, data):
     res = train(replace(SMALL, nll_mode="detached"), tmp_path, data=data)
     assert [r["loss_kind"] for r in res.history] == ["huber", "huber", "nll", "nll"]
     assert all(np.isfinite(r["train_loss"]) for r in res.history)
+
+
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
+    import os
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'pwned'}",))
+
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "aeroio-checkpoint", "x": Payload()}, path, pickle_protocol=2)
+    with pytest.raises(AeroioError, match="refused"):
+        load_checkpoint(path)
+    assert not (tmp_path / "pwned").exists()

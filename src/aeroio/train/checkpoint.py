@@ -5,6 +5,7 @@ the package version, a hash of the data manifest, and the optimiser / scheduler 
 from __future__ import annotations
 
 import io
+import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,7 +78,13 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raise AeroioError(f"{path}: checkpoint not found")
     try:
         raw = path.read_bytes()
-        data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=False)
+        # weights_only: tensors and plain containers only, so that a checkpoint from an
+        # untrusted source cannot run code while it is read (aeroio stores nothing else)
+        data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        first = str(e).splitlines()[0] if str(e) else ""
+        raise AeroioError(f"{path}: refused: the checkpoint holds objects other than tensors "
+                          f"and plain data (an untrusted file could run code): {first}") from None
     except Exception as e:  # torch raises many types for corrupt files
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise AeroioError(f"{path}: not a readable checkpoint (corrupt or truncated): "

@@ -24,7 +24,6 @@ from aeroio.data.sources import Source
 from aeroio.errors import AeroioError
 from aeroio.models.config import PRESET_MODELS, ModelConfig
 
-
 LR_SCHEDULES = ("none", "cosine", "step")
 NLL_MODES = ("joint", "detached")
 DEVICES = ("auto", "cpu", "cuda")
