@@ -164,3 +164,25 @@ def test_settings_round_trip_and_overrides(tmp_path):
     (tmp_path / "m.json").write_text("{not json")
     with pytest.raises(AeroioError, match="unreadable"):
         load_settings(ck)
+
+
+def test_written_results_read_back_exactly_with_epoch_timestamps(flight, tmp_path):
+    """Unix-epoch times (1.6e9 s) keep one distinct time per row and every value round-trips."""
+    from aeroio.log.types import GroundTruth, Imu, Rotors
+
+    log, _ = flight
+    T0 = 1_640_000_000.0
+    shifted = log.replace(
+        imu=Imu(log.imu.t + T0, log.imu.acc, log.imu.gyr),
+        rotors=Rotors(log.rotors.t + T0, log.rotors.speed),
+        gt=GroundTruth(log.gt.t + T0, log.gt.p, log.gt.q, log.gt.v))
+    res = run_filter(shifted, gt_noisy(shifted, 20, 0.1, seed=1), from_ground_truth(shifted))
+    files = res.write(tmp_path, "epoch")
+    for key, cols in (("velocity", np.column_stack([res.t, res.v, res.v_body()])),
+                      ("biases", np.column_stack([res.t, res.ba, res.bg])),
+                      ("covariance", np.column_stack([res.t, res.P_diag])),
+                      ("updates", res.updates[:, [5, 0, 1, 2, 3, 4]])):
+        back = np.loadtxt(files[key], delimiter=",", skiprows=1)
+        assert np.unique(back[:, 0]).size == back.shape[0], key
+        np.testing.assert_allclose(back[:, 0], cols[:, 0], rtol=0, atol=1e-8)
+        np.testing.assert_array_equal(back[:, 1:], cols[:, 1:])

@@ -22,6 +22,8 @@ def train(
     epochs: Annotated[int | None, typer.Option(help="Override the number of epochs.")] = None,
     max_windows: Annotated[int | None, typer.Option(
         help="Training windows per epoch (random subset).")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Override the seed (ensemble members differ only by it).")] = None,
 ) -> None:
     """Train a velocity network. Under ``torchrun --nproc_per_node N -m aeroio train ...`` it
     trains with DistributedDataParallel."""
@@ -34,7 +36,8 @@ def train(
 
     cfg = TrainConfig.load(config)
     changes = {k: v for k, v in (("device", device), ("epochs", epochs),
-                                 ("max_windows_per_epoch", max_windows)) if v is not None}
+                                 ("max_windows_per_epoch", max_windows), ("seed", seed))
+               if v is not None}
     cfg = replace(cfg, **changes)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:
@@ -83,6 +86,7 @@ def predict(
     from aeroio.data.sequence import from_log
     from aeroio.models.inference import Predictor
     from aeroio.readers import read_log
+    from aeroio.tables import write_csv
 
     pred = Predictor.from_checkpoint(str(ckpt))
     flight = read_log(log, fmt)
@@ -93,8 +97,7 @@ def predict(
     path = output / f"{flight.name}.{name}.csv"
     header = ("t," + ",".join(f"{name}_{a}" for a in "xyz") + ","
               + ",".join(f"sigma_{a}" for a in "xyz"))
-    np.savetxt(path, np.column_stack([p.t, p.mean, p.sigma]), delimiter=",", header=header,
-               comments="", fmt="%.9g")
+    write_csv(path, np.column_stack([p.t, p.mean, p.sigma]), header)
     typer.echo(f"wrote {path} ({p.t.size} predictions)")
 
 

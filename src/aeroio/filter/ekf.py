@@ -14,6 +14,7 @@ from scipy.stats import chi2
 from aeroio.errors import AeroioError
 from aeroio.filter import kernel
 from aeroio.log.types import TIME_TOL, FlightLog
+from aeroio.tables import write_csv
 
 Vec3 = tuple[float, float, float]
 
@@ -217,19 +218,15 @@ class FilterResult:
         np.savetxt(files["trajectory"], np.column_stack([self.t, self.p, self.q]),
                    fmt="%.9f", header="t x y z qx qy qz qw")
         vb = self.v_body()
-
-        def table(path: Path, cols: np.ndarray, header: str) -> None:
-            # time at full float64 precision (Unix-epoch stamps), the rest round-trips exactly
-            fmt = ["%.9f"] + ["%.17g"] * (cols.shape[1] - 1)
-            np.savetxt(path, cols, delimiter=",", fmt=fmt, header=header, comments="")
-
-        table(files["velocity"], np.column_stack([self.t, self.v, vb]),
+        write_csv(files["velocity"], np.column_stack([self.t, self.v, vb]),
               "t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b")
-        table(files["biases"], np.column_stack([self.t, self.ba, self.bg]),
+        write_csv(files["biases"], np.column_stack([self.t, self.ba, self.bg]),
               "t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z")
         names = [f"{b}_{a}" for b in ("th", "v", "p", "ba", "bg") for a in "xyz"]
-        table(files["covariance"], np.column_stack([self.t, self.P_diag]), "t," + ",".join(names))
-        table(files["updates"], self.updates[:, [5, 0, 1, 2, 3, 4]], "t,status,nis,r_x,r_y,r_z")
+        write_csv(files["covariance"], np.column_stack([self.t, self.P_diag]),
+                  "t," + ",".join(names))
+        write_csv(files["updates"], self.updates[:, [5, 0, 1, 2, 3, 4]],
+                  "t,status,nis,r_x,r_y,r_z")
         init = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                 for k, v in asdict(self.init).items()}
         files["config"].write_text(json.dumps({"filter": asdict(self.config), "init": init,

@@ -81,15 +81,23 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
            "data_hash": ck.data["data_hash"], "aeroio_version": ck.data["aeroio_version"],
            "torch": torch.__version__, "best": ck.data["history"][-1],
            "final_epoch": history[-1]}
-    rec["val_velocity_rmse"] = _validation_rmse(ck)
+    recipe = ("epochs", "nll_from_epoch", "nll_mode", "lr", "lr_schedule", "batch_size",
+              "max_windows_per_epoch", "ema_decay", "weight_decay", "augment_acc_bias",
+              "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise")
+    rec["recipe"] = {k: cfg.get(k) for k in recipe}
+    if "ensemble" in ck.data:
+        rec["ensemble"] = ck.data["ensemble"]
+    rmse = _split_rmse(ck)
+    rec["val_velocity_rmse"] = rmse.get("val")
+    rec["test_velocity_rmse"] = rmse.get("test")
     (d / f"{name}.json").write_text(json.dumps(rec, indent=1))
     return path
 
 
-def _validation_rmse(ck) -> float | None:
+def _split_rmse(ck) -> dict[str, float]:
     """sqrt(mean |v̂ − v|²) (m/s, 3-D; for displacement models the velocity equivalent) of the
-    checkpoint on its own validation split, recomputed at shipping time (None when the data is
-    not at hand)."""
+    checkpoint on its own validation and test splits, recomputed at shipping time (empty when
+    the data is not at hand). The test figure is reported, never used to choose."""
     import torch
 
     from aeroio.data.windows import WindowConfig, WindowSet
@@ -99,10 +107,16 @@ def _validation_rmse(ck) -> float | None:
     try:
         data = prepare_data(cfg)
     except AeroioError:
-        return None
-    ws = WindowSet(data["val"] or data["train"], WindowConfig(
-        rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode))
-    return evaluate(ck.model(), ws, cfg, torch.device("cpu"), stride=1)[0]
+        return {}
+    out = {}
+    net = ck.model()
+    for split in ("val", "test"):
+        if not data[split]:
+            continue
+        ws = WindowSet(data[split], WindowConfig(rate=cfg.data.rate, length=cfg.model.window,
+                                                 mode=cfg.data.mode))
+        out[split] = evaluate(net, ws, cfg, torch.device("cpu"), stride=1)[0]
+    return out
 
 
 if __name__ == "__main__":  # python -m aeroio.models.shipped RUN_DIR[/FILE.pt] NAME [NOTE]
