@@ -53,3 +53,28 @@ def test_not_hdf5_and_foreign_and_wrong_version(tmp_path, circle_log):
 def test_write_never_leaves_partial_file(tmp_path, circle_log):
     path = write_native(circle_log, tmp_path / "f.h5")
     assert not (tmp_path / "f.h5.tmp").exists() and path.stat().st_size > 0
+
+
+def test_native_files_obey_the_gap_policy(tmp_path, circle_log, capsys):
+    """A native file with 2 s cut out of every stream is refused like any other reader's input,
+    by `aeroio inspect` too (exit 2), and a looser policy lets it through."""
+    from aeroio.cli import main
+    from aeroio.log.clean import GapPolicy
+    from aeroio.log.types import GroundTruth, Imu
+    from aeroio.readers import read_log
+
+    log = circle_log
+
+    def cut(t):
+        return (t < 5.0) | (t > 7.0)
+
+    k, g = cut(log.imu.t), cut(log.gt.t)
+    holed = log.replace(imu=Imu(log.imu.t[k], log.imu.acc[k], log.imu.gyr[k]),
+                        gt=GroundTruth(log.gt.t[g], log.gt.p[g], log.gt.q[g], log.gt.v[g]))
+    path = write_native(holed, tmp_path / "holed.h5")
+    with pytest.raises(LogError, match=r"imu\.t\[\d+\]: gap of 20\d\d\.\d ms"):
+        read_log(path)
+    assert main(["inspect", str(path)]) == 2
+    assert "exceeds" in capsys.readouterr().err
+    loose = read_log(path, policy=GapPolicy(imu=3.0, gt=3.0))
+    assert loose.imu.t.size == k.sum()

@@ -67,9 +67,7 @@ def detect_format(path: str | Path) -> str:
 
 def _reader(fmt: str) -> Callable[..., FlightLog]:
     if fmt == "native":
-        from aeroio.log.native import read_native
-
-        return lambda p, policy=None: read_native(p)
+        return _read_native_checked
     if fmt == "dido":
         from aeroio.readers.dido import read_dido as r
     elif fmt == "blackbird":
@@ -83,6 +81,19 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
     else:
         raise LogError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
     return r
+
+
+def _read_native_checked(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
+    """A native file, held to the same gap policy as every other reader (a file written by
+    another tool, or edited, may have holes that no reader ever checked)."""
+    from aeroio.log.clean import check_gaps
+    from aeroio.log.native import read_native
+
+    log = read_native(path)
+    policy = policy or GapPolicy()
+    for stream, s in log.streams().items():
+        check_gaps(stream, s.t, log.origin, policy)
+    return log
 
 
 def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | None = None,
