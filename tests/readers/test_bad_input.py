@@ -101,3 +101,23 @@ def test_original_file_untouched_by_reading(tmp_path):
     before = path.read_bytes()
     read_dido(path)
     assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize("where", ["start", "end", "zero"])
+def test_idling_motors_are_a_held_signal_not_a_gap(tmp_path, where):
+    """Motors idling for 2 s before take-off (or after landing, or stopped) hold one value: that
+    is a constant signal, not a 2 s telemetry gap; the same stretch in flight is a gap."""
+    n = 2000
+    t = 1.6e9 + np.arange(n) * 0.0025
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1))
+    rpm = (1.45 + 0.001 * np.arange(n))[:, None] * np.ones((1, 4))
+    idle = {"start": slice(0, 800), "end": slice(n - 800, n), "zero": slice(600, 1400)}[where]
+    rpm[idle] = 0.0 if where == "zero" else (0.3 if where == "start" else 0.2)
+    log = read_dido(_dido_file(tmp_path / "data.hdf5", t, acc, rpm))
+    assert np.diff(log.rotors.t).max() <= 0.0025 + 1e-6
+    assert not any("bridged" in r for r in log.repairs)
+    np.testing.assert_allclose(log.rotors.speed[0], rpm[0] * 1e4 * 2 * np.pi / 60)
+    inflight = (1.45 + 0.001 * np.arange(n))[:, None] * np.ones((1, 4))
+    inflight[600:1400] = inflight[599]
+    with pytest.raises(LogError, match=r"rotors\.t.*gap of 200\d"):
+        read_dido(_dido_file(tmp_path / "data.hdf5", t, acc, inflight))

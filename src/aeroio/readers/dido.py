@@ -3,8 +3,9 @@
 Publisher conventions → aeroio: ``gt_q`` is **w,x,y,z** (reordered to x,y,z,w); ``meas_rpm`` is
 RPM / 1e4 (×1e4 × 2π/60 → rad/s), sampled at ~100 Hz and held at the IMU rate, sometimes with a
 leading timestamp column (the last four columns are the motors). Rotor packets are recovered as the
-IMU samples at which a motor value changes. ``acc``/``gyr`` are already body FLU specific force and
-rate; ``gt_p``/``gt_v`` are world z-up.
+IMU samples at which a motor value changes, and every row where motors idle before take-off,
+after landing or stand still (a constant signal, not a telemetry gap). ``acc``/``gyr`` are
+already body FLU specific force and rate; ``gt_p``/``gt_v`` are world z-up.
 """
 
 from __future__ import annotations
@@ -22,10 +23,27 @@ PLATFORM = Platform(name="DIDO quadrotor", mass=None, n_motors=4)
 KEYS = ("ts", "acc", "gyr", "gt_p", "gt_q", "gt_v", "meas_rpm")
 
 
-def rotor_packets(rpm: np.ndarray) -> np.ndarray:
-    """Indices of the rows of a held (N, 4) signal where a new packet arrived (row 0 included)."""
+HELD_MIN = 0.1
+"""s: an unchanged stretch shorter than this is one packet's hold interval (telemetry ≥ 10 Hz)."""
+
+
+def rotor_packets(rpm: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Indices of the rows of a held (N, 4) signal where a new packet arrived (row 0 included).
+
+    Stretches of one unchanged value longer than :data:`HELD_MIN` that are a constant signal
+    rather than missing telemetry — motors idling before take-off (the stretch starts the log),
+    after landing (it ends the log), or stopped (all zero) — keep every row (``t`` (N,) s): the
+    value is known at each. An unchanged value in flight is a telemetry dropout (bridged or
+    refused by the gap policy)."""
     changed = np.any(np.diff(rpm, axis=0) != 0, axis=1)
-    return np.concatenate([[0], np.flatnonzero(changed) + 1])
+    idx = np.concatenate([[0], np.flatnonzero(changed) + 1])
+    last = rpm.shape[0] - 1
+    ends = np.append(idx[1:], last)
+    extra = [np.arange(a, b + 1) for a, b in zip(idx, ends, strict=True)
+             if t[b] - t[a] > HELD_MIN and (a == 0 or b == last or not np.any(rpm[a]))]
+    if extra:
+        idx = np.unique(np.concatenate([idx, *extra, [rpm.shape[0] - 1]]))
+    return idx
 
 
 def read_dido(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
@@ -43,7 +61,8 @@ def read_dido(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
         p = column_block(data["gt_p"], 3, file=file, stream="gt_p", n=n)
         q_wxyz = column_block(data["gt_q"], 4, file=file, stream="gt_q", n=n)
         v = column_block(data["gt_v"], 3, file=file, stream="gt_v", n=n)
-    idx = rotor_packets(rpm) if np.all(np.isfinite(rpm)) else np.arange(n)
+    finite = np.all(np.isfinite(rpm)) and np.all(np.isfinite(t))
+    idx = rotor_packets(rpm, np.asarray(t, float)) if finite else np.arange(n)
     conversions = [
         "gt_q reordered from w,x,y,z to x,y,z,w",
         "meas_rpm (RPM/1e4) ×1e4 ×2π/60 → rad/s; last four columns taken",
