@@ -75,3 +75,20 @@ def test_plots_are_valid_pngs_with_content(tmp_path):
              plots.calibration(t, v - gt.v[::5], sig, tmp_path / "d.png", "x")]
     for f in files:
         _check_png(f)
+
+
+def test_terminal_table_has_methods_as_rows_and_fits_80_columns():
+    from aeroio.eval.metrics import Metrics
+    from aeroio.eval.tables import terminal
+
+    nan = float("nan")
+    res = {"seq-a": {"IMU preintegration": Metrics(15.6, 8.6, 1.96, 0.96, 3.0),
+                     "AI-IO Net": Metrics(0.52, 0.3, 0.243, 0.2, nan),
+                     "AI-IO EKF": Metrics(0.35, 0.31, 0.282, 0.25, 3.4)},
+           "short": {"AI-IO Net": Metrics(0.1, nan, 0.2, nan, nan)}}
+    text = terminal(res)
+    lines = text.splitlines()
+    assert max(len(x) for x in lines) <= 80
+    ekf = next(x for x in lines if x.startswith("AI-IO EKF"))
+    assert ekf.split() == ["AI-IO", "EKF", "0.282", "0.250", "0.350*", "0.310"]
+    assert "Average" in text and "shorter than the 5 s" in text

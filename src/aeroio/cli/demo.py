@@ -29,7 +29,7 @@ def demo(
 
     from aeroio.eval.methods import methods_for
     from aeroio.eval.report import evaluate
-    from aeroio.eval.tables import markdown
+    from aeroio.eval.tables import terminal
     from aeroio.log.native import write_native
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.sim.simulate import SimConfig, simulate
@@ -51,5 +51,5 @@ def demo(
                            progress=lambda d: bar.update(task, description=d, advance=1))
     typer.echo(f"held-out flight: {log.name}, {log.duration:.0f} s, top speed "
                f"{max(float((log.gt.v ** 2).sum(axis=1).max()) ** 0.5, 0):.1f} m/s ({path})")
-    typer.echo(markdown(results))
+    typer.echo(terminal(results))
     typer.echo(f"report: {output / 'report.html'} (and report.md, results.csv, plots)")

@@ -83,9 +83,9 @@ def evaluate(
             bar.update(task, description=desc, advance=1)
 
         results = run(flights, methods, output, with_plots=not no_plots, progress=tick)
-    from aeroio.eval.tables import markdown
+    from aeroio.eval.tables import terminal
 
-    typer.echo(markdown(results))
+    typer.echo(terminal(results))
     typer.echo(f"wrote {output}/results.md, results.csv, results.json, report.md, report.html")
 
 

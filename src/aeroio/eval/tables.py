@@ -63,6 +63,34 @@ def markdown(results: dict[str, dict[str, Metrics]], digits: int = 3) -> str:
     return "\n".join(lines) + f"\n\n{note}\n"
 
 
+def terminal(results: dict[str, dict[str, Metrics]], digits: int = 3) -> str:
+    """A block per sequence with the methods as rows (method | AVE | RVE | ATE | RTE): fits an
+    80-column terminal however many methods there are. Best value per column marked ``*``."""
+    rows = with_average(results)
+    width = max([len(m) for ms in rows.values() for m in ms] + [6])
+    units = {c: " m/s" if c in ("ave", "rve") else " m" for c in COLUMNS}
+    head = f"{'method':<{width}}" + "".join(f"{LABELS[c] + units[c]:>12}" for c in COLUMNS)
+    out, short = [], False
+    for r, ms in rows.items():
+        if r == "Average" and len(rows) == 2:
+            continue  # one sequence: its average is itself
+        rk = ranks(ms)
+        out += [r, head]
+        for m, v in ms.items():
+            cells = []
+            for c in COLUMNS:
+                x = v[c]
+                short |= math.isnan(x) and c in ("rte", "rve")
+                cell = "–" if math.isnan(x) else f"{x:.{digits}f}"
+                cells.append(f"{cell + ('*' if rk.get((m, c)) == 1 else ' '):>12}")
+            out.append(f"{m:<{width}}" + "".join(cells))
+        out.append("")
+    out.append("* best in its column; RTE/RVE over 5 s intervals.")
+    if short:
+        out.append("– : the sequence is shorter than the 5 s RTE/RVE interval.")
+    return "\n".join(out)
+
+
 def to_csv(results: dict[str, dict[str, Metrics]]) -> str:
     rows = with_average(results)
     buf = io.StringIO()
