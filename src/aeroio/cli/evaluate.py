@@ -30,7 +30,7 @@ def evaluate(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/evaluate"),
     fmt: FormatOpt = None,
-    no_plots: Annotated[bool, typer.Option(help="Skip the figures.")] = False,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures.")] = True,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
     filter_config: FilterOpts.config = None,
     acc_noise: FilterOpts.acc_noise = None,
@@ -82,7 +82,7 @@ def evaluate(
         def tick(desc: str) -> None:
             bar.update(task, description=desc, advance=1)
 
-        results = run(flights, methods, output, with_plots=not no_plots, progress=tick)
+        results = run(flights, methods, output, with_plots=plots, progress=tick)
     from aeroio.eval.tables import terminal
 
     typer.echo(terminal(results))

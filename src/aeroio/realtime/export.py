@@ -34,14 +34,28 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
     batch = torch.export.Dim("batch", min=1, max=4096)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
+    import contextlib
+    import io
+    import logging
+    import warnings
+
+    onnx_log = logging.getLogger("torch.onnx")
+    level = onnx_log.level
+    onnx_log.setLevel(logging.ERROR)  # e.g. "torchvision is not installed. Skipping ..."
     try:
-        prog = torch.onnx.export(
-            net, example, dynamo=True, opset_version=OPSET, verbose=False,
-            input_names=["acc", "gyr", "rotor", "q"], output_names=["velocity", "log_sigma"],
-            dynamic_shapes=({0: batch}, {0: batch}, {0: batch}, {0: batch}))
-        prog.save(str(output))
+        # the exporter's progress lines and its FutureWarning/UserWarning chatter are not the
+        # user's business; a failure still raises below
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            prog = torch.onnx.export(
+                net, example, dynamo=True, opset_version=OPSET, verbose=False,
+                input_names=["acc", "gyr", "rotor", "q"], output_names=["velocity", "log_sigma"],
+                dynamic_shapes=({0: batch}, {0: batch}, {0: batch}, {0: batch}))
+            prog.save(str(output))
     except Exception as e:  # the exporter raises many types
         raise AeroioError(f"ONNX export of {checkpoint} failed: {e}") from None
+    finally:
+        onnx_log.setLevel(level)
     model = onnx.load(str(output))
     meta = model.metadata_props.add()
     meta.key, meta.value = "aeroio_model_config", json.dumps(asdict(cfg))
