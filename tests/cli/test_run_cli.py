@@ -37,3 +37,26 @@ def test_run_bad_inputs(tmp_path, sim_files, capsys):
     assert "--init" in err and "sideways" in err
     assert main(["run", str(tmp_path / "missing.h5")]) == 2
     assert "file not found" in capsys.readouterr().err
+
+
+def test_run_warns_when_a_per_motor_model_gets_collective_rotor_data(tmp_path, capsys):
+    from aeroio.log.native import write_native
+    from aeroio.log.types import Rotors
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="circle"), duration=6, seed=4))
+    w = np.sqrt(np.mean(log.rotors.speed**2, axis=1, keepdims=True)) * np.ones((1, 4))
+    coll = log.replace(rotors=Rotors(log.rotors.t, w, collective=True))
+    path = write_native(coll, tmp_path / "coll.h5")
+    assert main(["run", str(path), "-m", "aiio-sim", "-o", str(tmp_path / "o")]) == 0
+    assert "only a collective" in capsys.readouterr().err
+    assert main(["run", str(path), "-m", "aiio-sim", "--velocity-source", "gt-noisy", "-o",
+                 str(tmp_path / "p")]) == 0
+    assert "collective" not in capsys.readouterr().err
+
+
+def test_run_names_an_unknown_model(tmp_path, sim_files, capsys):
+    assert main(["run", str(sim_files / "f0.h5"), "-m", "aiio-nowhere"]) == 2
+    err = capsys.readouterr().err
+    assert "aiio-nowhere" in err and "aiio-sim" in err and err.count("\n") == 1

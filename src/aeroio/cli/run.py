@@ -55,6 +55,11 @@ def run_cmd(
     flight = read_log(log, fmt)
     opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed)
     predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
+    if (predictor is not None and predictor.cfg.uses_rotors and flight.rotors is not None
+            and flight.rotors.collective and predictor.trained_collective is False):
+        typer.echo("  warning: this model was trained on per-motor rotor speeds and the log has "
+                   "only a collective one (equal columns): expect poor velocity; a model "
+                   "trained on collective data fits better (`aeroio models`)", err=True)
     res, meas = run_odometry(flight, opts, cfg, predictor)
     files = res.write(output, flight.name)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "

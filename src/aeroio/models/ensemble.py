@@ -66,6 +66,7 @@ def combine(checkpoints: list[str | Path], out: str | Path, note: str = "") -> P
     payload = {"config": cfg.to_dict(), "model_state": state, "epoch": cks[0].data["epoch"],
                "data_hash": cks[0].data["data_hash"], "history": cks[0].data.get("history", []),
                "best_val_rmse": None, "best_epoch": None,
+               "rotor_collective": cks[0].data.get("rotor_collective"),
                "ensemble": [{"checkpoint": str(c.path), "seed": c.config.seed,
                              "epoch": c.data["epoch"],
                              "best_val_rmse": c.data.get("best_val_rmse")} for c in cks],

@@ -28,17 +28,26 @@ class Predictions:
 class Predictor:
     """A network with the window length and rate taken from its checkpoint, never constants."""
 
-    def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu") -> None:
+    def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu",
+                 trained_collective: bool | None = None) -> None:
         self.net = net.to(device).eval()
         self.cfg = model_cfg
         self.device = torch.device(device)
+        self.trained_collective = trained_collective
+        """Whether the training flights had only collective rotor data (None: unknown)."""
 
     @staticmethod
     def from_checkpoint(path: str, device: str = "cpu") -> Predictor:
         from aeroio.train.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
-        return Predictor(ck.model(device), ck.config.model, device)
+        coll = ck.data.get("rotor_collective")
+        if coll is None and "ensemble" not in ck.data and ck.data.get("rotor_stats"):
+            # checkpoints from before the flag: per-motor statistics that differ between
+            # motors were measured on per-motor data
+            m = ck.data["rotor_stats"]["mean"]
+            coll = None if len(set(round(x, 3) for x in m)) == 1 else False
+        return Predictor(ck.model(device), ck.config.model, device, coll)
 
     @property
     def rate(self) -> float:

@@ -67,7 +67,7 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
     run_dir = Path(run_dir)
     ck = load_checkpoint(run_dir / which)
     keep = ("config", "model_state", "epoch", "data_hash", "best_val_rmse", "best_epoch",
-            "history", "rotor_stats")
+            "history", "rotor_stats", "rotor_collective", "ensemble")
     d = _dir()
     d.mkdir(parents=True, exist_ok=True)
     path = save_checkpoint(d / f"{name}.pt", {k: ck.data[k] for k in keep if k in ck.data})

@@ -289,7 +289,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                        "optimizer": opt.state_dict(),
                        "scheduler": None if sched is None else sched.state_dict(),
                        "torch_rng": torch.get_rng_state(),
-                       "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()}}
+                       "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()},
+                       "rotor_collective": bool(all(s.collective for s in seqs["train"]))}
             if ema is not None:
                 payload["raw_state"] = net.state_dict()
                 payload["ema_n"] = int(ema.n_averaged)
