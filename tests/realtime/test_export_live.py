@@ -101,12 +101,14 @@ def test_live_udp_round_trip_on_loopback(checkpoints):
     odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
     threads[1].start()
     threads[0].start()
-    n = serve(odo, src, sink)
+    stats = serve(odo, src, sink)
+    n = stats.imu
     threads[0].join()
     rx.settimeout(0.5)
     threads[1].join()
     src.close(), sink.close(), rx.close()
     assert n == log.imu.t.size  # nothing lost on loopback with a paced sender
+    assert stats.ended_by == "end message" and stats.malformed == stats.rejected == 0
     assert len(got) == n - 200  # one state per IMU sample after the 1 s static alignment
     assert {"t", "p", "q", "v", "flags"} <= set(got[-1])
     assert np.all(np.isfinite(got[-1]["p"]))
@@ -135,3 +137,55 @@ def test_replay_cli(tmp_path, checkpoints, capsys):
     assert main(["replay", str(short), "-m", str(checkpoints["aiio"]), "--realtime",
                  "--speed", "2"]) == 0
     assert time.perf_counter() - t0 >= 0.45  # 1 s of flight at twice wall-clock speed
+
+
+class _ListSource:
+    """A SensorSource over prepared lines, with the UDP source's parsing and counting."""
+
+    def __init__(self, lines):
+        from aeroio.realtime.udp import LiveStats
+
+        self.lines = lines
+        self.stats = LiveStats()
+
+    def events(self):
+        for line in self.lines:
+            self.stats.messages += 1
+            try:
+                ev = parse_message(line)
+            except AeroioError as e:
+                self.stats.malformed += 1
+                self.stats.note(str(e))
+                continue
+            if ev is None:
+                self.stats.ended_by = "end message"
+                return
+            yield ev
+
+
+def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"),
+                                duration=3, seed=2))
+    imu = [json.dumps({"type": "imu", "t": float(t), "acc": a.tolist(), "gyr": g.tolist()})
+           for t, a, g in zip(log.imu.t, log.imu.acc, log.imu.gyr, strict=True)]
+    rot = [json.dumps({"type": "rotor", "t": float(t), "rad_s": w.tolist()})
+           for t, w in zip(log.rotors.t, log.rotors.speed, strict=True)]
+    lines = sorted(imu + rot, key=lambda x: json.loads(x)["t"])
+    k = len(lines) // 2
+    bad = ["{not json", '{"type": "imu", "t": 1.0, "acc": [1, 2]}',
+           imu[10],  # an old IMU sample, out of order
+           json.dumps({"type": "rotor", "t": float(log.imu.t[400]), "rad_s": [1.0, 2.0, 3.0]}),
+           json.dumps({"type": "rotor", "t": float(log.imu.t[400]), "rad_s": [5e5] * 4})]
+    # a 0.3 s hole in the IMU stream after the static alignment
+    hole = [x for x in lines[k:] if not (json.loads(x)["type"] == "imu"
+                                         and 2.0 < json.loads(x)["t"] < 2.3)]
+    src = _ListSource(lines[:k] + bad + hole + ['{"type": "end"}', imu[-1]])
+    odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
+    stats = serve(odo, src)
+    assert stats.malformed == 2 and stats.rejected == 3 and stats.ended_by == "end message"
+    assert "bad live message" in stats.first_problem
+    h = odo.state().health
+    assert h.imu_gaps == 1 and np.all(np.isfinite(odo.state().p))
+    assert stats.imu == sum(1 for x in lines if json.loads(x)["type"] == "imu") - sum(
+        1 for x in imu if 2.0 < json.loads(x)["t"] < 2.3)
+    assert "refused" in stats.summary()

@@ -120,8 +120,8 @@ def replay(
                             f"sample {lat.text()}")
     h = odo.state().health
     typer.echo(f"{len(rows)} states, {h.updates} network updates ({h.rejected} rejected, "
-               f"{h.skipped} skipped, {h.late_dropped} late rotor packets); per IMU sample "
-               f"{lat.text()}")
+               f"{h.recovered} gate recoveries, {h.skipped} skipped, {h.late_dropped} late rotor "
+               f"packets, {h.imu_gaps} IMU gaps); per IMU sample {lat.text()}")
     if flight.gt is not None and rows:
         from aeroio.eval.metrics import compute
 
@@ -161,9 +161,14 @@ def live(
     odo = Odometry(backend, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
     try:
-        n = serve(odo, src, sink)
+        stats = serve(odo, src, sink)
     finally:
         src.close()
         if sink:
             sink.close()
-    typer.echo(f"processed {n} IMU samples")
+    typer.echo(stats.summary())
+    if odo.initialised:
+        h = odo.state().health
+        typer.echo(f"{h.updates} network updates ({h.rejected} gated, {h.recovered} gate "
+                   f"recoveries, {h.skipped} skipped), {h.imu_gaps} IMU gaps, "
+                   f"{h.late_dropped} late rotor packets")

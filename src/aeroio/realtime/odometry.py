@@ -41,6 +41,11 @@ from aeroio.filter.so3 import matrix_to_quat
 from aeroio.log.types import FlightLog, Imu
 from aeroio.realtime.backends import Backend
 
+MAX_ROTOR_SPEED = 1.0e4
+"""rad/s (≈ 95 000 RPM): faster is not a rotor speed (RPM or eRPM sent as rad/s)."""
+MAX_CLOCK_SKEW = 10.0
+"""s: a rotor packet further than this from the newest IMU time is on another clock."""
+
 
 @dataclass(frozen=True)
 class RotorPolicy:
@@ -73,6 +78,10 @@ class Health:
     skipped: int
     recovered: int = 0
     """Gate recoveries: the filter re-anchored its velocity after consecutive rejections."""
+    imu_gaps: int = 0
+    """IMU intervals longer than ``Odometry.imu_gap`` (propagated across, covariance grown)."""
+    imu_gap_last: bool = False
+    """The last IMU sample came after such a gap."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +137,8 @@ class Odometry:
 
     def __init__(self, backend: Backend, filter_cfg: FilterConfig = FilterConfig(),
                  init: InitialState | str = "static", rotor: RotorPolicy = RotorPolicy(),
-                 grid_origin: float | None = None, static_duration: float = 1.0) -> None:
+                 grid_origin: float | None = None, static_duration: float = 1.0,
+                 imu_gap: float = 0.05) -> None:
         cfg = backend.cfg
         if cfg.target != "v_b":
             raise AeroioError("streaming odometry needs a body-velocity network")
@@ -138,6 +148,10 @@ class Odometry:
                               f"rate {cfg.rate} Hz")
         self.backend = backend
         self.cfg = filter_cfg
+        self.imu_gap = imu_gap
+        """s: an IMU interval longer than this is flagged and counted as a gap (the filter
+        propagates across it with the last sample held; its covariance grows with the
+        interval)."""
         self.policy = rotor
         self.stride = round(stride)
         self.window = cfg.window
@@ -155,19 +169,38 @@ class Odometry:
         self._x: tuple | None = None
         self._t: float | None = None
         self._final = False
-        self._flags = {"rotor_held": False, "network_skipped": False, "rejected_last": False}
-        self._counts = {"late": 0, "updates": 0, "rejected": 0, "skipped": 0, "recovered": 0}
+        self._flags = {"rotor_held": False, "network_skipped": False, "rejected_last": False,
+                       "imu_gap": False}
+        self._counts = {"late": 0, "updates": 0, "rejected": 0, "skipped": 0, "recovered": 0,
+                        "imu_gaps": 0}
         self._n_gated = 0  # consecutive gated updates (gate recovery)
         self.measurements: list[tuple[float, np.ndarray, np.ndarray, int]] = []
         """(t, z, Σ, status) of every network measurement (status 1 accepted, 0 rejected, 2
         accepted after gate recovery)."""
 
     # ----------------------------------------------------------------------------------- input
+    @property
+    def initialised(self) -> bool:
+        """Whether the filter has started (states are returned from then on)."""
+        return self._x is not None
+
     def add_rotor(self, t: float, speed: np.ndarray) -> None:
         """A rotor packet: ``speed`` (n,) rad/s measured at ``t`` (s, IMU clock)."""
         speed = np.asarray(speed, dtype=np.float64)
+        n = self.backend.cfg.n_motors
+        if speed.shape != (n,):
+            raise AeroioError(f"rotor packet at t={t}: {speed.size} speed(s) given, the model "
+                              f"has {n} motors")
+        if not np.isfinite(t):
+            raise AeroioError("rotor packet time is not finite")
         if not np.all(np.isfinite(speed)) or np.any(speed < 0):
             raise AeroioError(f"rotor packet at t={t:.6f} s: speeds must be finite and ≥ 0")
+        if np.any(speed > MAX_ROTOR_SPEED):
+            raise AeroioError(f"rotor packet at t={t:.6f} s: {speed.max():.0f} rad/s is beyond "
+                              f"any rotor ({MAX_ROTOR_SPEED:.0f} rad/s; RPM sent as rad/s?)")
+        if self._imu and abs(t - self._imu[-1][0]) > MAX_CLOCK_SKEW:
+            raise AeroioError(f"rotor packet at t={t:.6f} s is {t - self._imu[-1][0]:+.1f} s "
+                              "from the IMU clock")
         if t <= self._closed_until:
             self._counts["late"] += 1
             return
@@ -183,11 +216,16 @@ class Odometry:
         posterior state at ``t`` once the filter is initialised (None before)."""
         acc = np.asarray(acc, dtype=np.float64)
         gyr = np.asarray(gyr, dtype=np.float64)
-        if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(gyr))):
+        if acc.shape != (3,) or gyr.shape != (3,):
+            raise AeroioError(f"IMU sample at t={t}: acc and gyr need three values each")
+        if not (np.isfinite(t) and np.all(np.isfinite(acc)) and np.all(np.isfinite(gyr))):
             raise AeroioError(f"IMU sample at t={t:.6f} s is not finite")
         if self._imu and t <= self._imu[-1][0]:
             raise AeroioError(f"IMU sample at t={t:.6f} s is not after the previous one "
                               f"({self._imu[-1][0]:.6f} s)")
+        gap = bool(self._imu) and t - self._imu[-1][0] > self.imu_gap
+        self._flags["imu_gap"] = gap
+        self._counts["imu_gaps"] += int(gap)
         self._imu.append((t, acc, gyr))
         if self._x is None:
             self._try_start(t, acc, gyr)
@@ -215,7 +253,7 @@ class Odometry:
         c = self._counts
         h = Health(True, self._flags["rotor_held"], self._flags["network_skipped"],
                    self._flags["rejected_last"], c["late"], c["updates"], c["rejected"],
-                   c["skipped"], c["recovered"])
+                   c["skipped"], c["recovered"], c["imu_gaps"], self._flags["imu_gap"])
         return State(self._t, matrix_to_quat(R), v.copy(), p.copy(), ba.copy(),
                      bg.copy(), P.copy(), h)
 

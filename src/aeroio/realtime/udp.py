@@ -11,6 +11,10 @@ Output (aeroio → the reply address), after every IMU sample once initialised::
     {"t": ..., "p": [x, y, z], "q": [qx, qy, qz, qw], "v": [vx, vy, vz], "flags": {...}}
 
 Only loopback or the addresses a user configures are used; nothing is contacted otherwise.
+
+A stream must keep flying: a malformed datagram, or a sample the odometry refuses (out of order,
+not finite, wrong motor count), is dropped and counted (:class:`LiveStats`), never the end of
+the session; the one-line error contract belongs to files and options.
 """
 
 from __future__ import annotations
@@ -72,17 +76,52 @@ class SensorSource(Protocol):
     def events(self) -> Iterator[ImuEvent | RotorEvent]: ...
 
 
+@dataclass
+class LiveStats:
+    """What a live session received and what became of it."""
+
+    messages: int = 0
+    """Lines received."""
+    malformed: int = 0
+    """Lines that were not a valid message (dropped)."""
+    imu: int = 0
+    """IMU samples processed."""
+    rotor: int = 0
+    """Rotor packets accepted."""
+    rejected: int = 0
+    """Samples the odometry refused (out of order, not finite, wrong shape; dropped)."""
+    ended_by: str = "timeout"
+    """"end message" or "timeout"."""
+    first_problem: str = ""
+    """The first dropped line's problem, for the summary."""
+    buffer_bytes: int = 0
+    """Receive buffer the kernel granted (bursts beyond it are lost before aeroio sees them)."""
+
+    def note(self, problem: str) -> None:
+        if not self.first_problem:
+            self.first_problem = problem
+
+    def summary(self) -> str:
+        s = (f"{self.messages} messages: {self.imu} IMU samples, {self.rotor} rotor packets; "
+             f"{self.malformed} malformed and {self.rejected} refused (dropped); ended by "
+             f"{self.ended_by}")
+        return s + (f"; first problem: {self.first_problem}" if self.first_problem else "")
+
+
 class UdpJsonSource:
-    """Events from newline-delimited JSON datagrams on ``host:port`` (a :class:`SensorSource`)."""
+    """Events from newline-delimited JSON datagrams on ``host:port`` (a :class:`SensorSource`).
+    Malformed lines are dropped and counted in ``stats``."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 9870, timeout: float = 5.0,
-                 buffer_bytes: int = 4 << 20) -> None:
+                 buffer_bytes: int = 8 << 20) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         # a large receive buffer absorbs bursts while a network update runs
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, buffer_bytes)
         self.sock.bind((host, port))
         self.sock.settimeout(timeout)
         self.address = self.sock.getsockname()
+        self.stats = LiveStats(buffer_bytes=self.sock.getsockopt(socket.SOL_SOCKET,
+                                                                 socket.SO_RCVBUF))
 
     def events(self) -> Iterator[ImuEvent | RotorEvent]:
         """Yield events until an "end" message or ``timeout`` s without data."""
@@ -90,12 +129,20 @@ class UdpJsonSource:
             try:
                 data, _ = self.sock.recvfrom(65536)
             except TimeoutError:
+                self.stats.ended_by = "timeout"
                 return
             for line in data.decode("utf-8", errors="replace").splitlines():
                 if not line.strip():
                     continue
-                ev = parse_message(line)
+                self.stats.messages += 1
+                try:
+                    ev = parse_message(line)
+                except AeroioError as e:
+                    self.stats.malformed += 1
+                    self.stats.note(str(e))
+                    continue
                 if ev is None:
+                    self.stats.ended_by = "end message"
                     return
                 yield ev
 
@@ -120,18 +167,25 @@ class UdpJsonSink:
 
 
 def serve(odo: Odometry, source: SensorSource, sink: UdpJsonSink | None = None,
-          on_state=None) -> int:
-    """Run the odometry on live events; return the number of IMU samples processed."""
-    n = 0
+          on_state=None) -> LiveStats:
+    """Run the odometry on live events; samples it refuses are dropped and counted. Returns the
+    source's :class:`LiveStats` (a fresh one for sources without)."""
+    stats = getattr(source, "stats", None) or LiveStats()
     for ev in source.events():
-        if isinstance(ev, RotorEvent):
-            odo.add_rotor(ev.t, ev.speed)
+        try:
+            if isinstance(ev, RotorEvent):
+                odo.add_rotor(ev.t, ev.speed)
+                stats.rotor += 1
+                continue
+            s = odo.add_imu(ev.t, ev.acc, ev.gyr)
+        except AeroioError as e:
+            stats.rejected += 1
+            stats.note(str(e))
             continue
-        s = odo.add_imu(ev.t, ev.acc, ev.gyr)
-        n += 1
+        stats.imu += 1
         if s is not None:
             if sink is not None:
                 sink.send(s)
             if on_state is not None:
                 on_state(s)
-    return n
+    return stats
