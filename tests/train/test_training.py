@@ -190,24 +190,41 @@ def test_config_values_are_validated_with_the_option_named(bad):
         TrainConfig.from_dict(bad)
 
 
-def test_detached_nll_keeps_training_the_mean_with_huber(tmp_path, data):
-    """In the detached NLL phase the loss is Huber(mean) + NLL(detached mean, σ): the mean's
-    gradient is the Huber gradient alone, and a run in that mode trains."""
+def test_detached_nll_trains_sigma_alone_and_leaves_the_features_to_huber(tmp_path, data):
+    """Detached NLL phase: every parameter but the σ head gets exactly the Huber gradient (the
+    NLL cannot reshape the velocity features for confidence); the σ head gets the NLL's."""
     import torch.nn.functional as F
 
-    from aeroio.train.losses import gaussian_nll
+    from aeroio.models import build_model
+    from aeroio.train.loop import training_loss
 
-    pred = torch.tensor([[0.5, -0.2, 0.1]], requires_grad=True)
-    logsig = torch.tensor([[-1.0, -1.0, -1.0]], requires_grad=True)
-    tgt = torch.zeros(1, 3)
-    loss = F.huber_loss(pred, tgt, delta=0.1) + gaussian_nll(pred.detach(), logsig, tgt)
-    loss.backward()
-    # the mean's gradient is the Huber one alone: δ·sign(e)/n outside δ, e/n inside
-    np.testing.assert_allclose(pred.grad.numpy(), [[0.1 / 3, -0.1 / 3, 0.1 / 3]], rtol=1e-6)
-    res = train(replace(SMALL, nll_mode="detached"), tmp_path, data=data)
+    cfg = replace(SMALL, nll_mode="detached")
+    torch.manual_seed(0)
+    net = build_model(cfg.model, torch.full((4,), 2e6), torch.full((4,), 4e5))
+    g = torch.Generator().manual_seed(1)
+    x = (torch.randn(8, 100, 3, generator=g), torch.randn(8, 100, 3, generator=g),
+         1400 + 200 * torch.rand(8, 100, 4, generator=g))
+    tgt = torch.randn(8, 3, generator=g)
+    net.eval()  # no dropout: two passes see the same function
+
+    def grads(loss_fn, stop):
+        net.zero_grad()
+        net.sigma_stop_grad = stop
+        pred, logsig = net(*x)
+        loss_fn(pred, logsig).backward()
+        return {k: (p.grad.clone() if p.grad is not None else torch.zeros_like(p))
+                for k, p in net.named_parameters()}
+
+    full = grads(lambda p, s: training_loss(p, s, tgt, cfg, True), True)
+    hub = grads(lambda p, s: F.huber_loss(p, tgt, delta=cfg.huber_delta), False)
+    for k in full:
+        if k.startswith("head_sigma"):
+            assert full[k].abs().sum() > 0 and hub[k].abs().sum() == 0
+        else:
+            torch.testing.assert_close(full[k], hub[k], rtol=1e-5, atol=1e-7)
+    res = train(cfg, tmp_path, data=data)
     assert [r["loss_kind"] for r in res.history] == ["huber", "huber", "nll", "nll"]
     assert all(np.isfinite(r["train_loss"]) for r in res.history)
-
 
 def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
     import os

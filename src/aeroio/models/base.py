@@ -25,6 +25,10 @@ class WindowNet(nn.Module):
                                       cfg.dropout, cfg.attn_dropout)
         self.head_v = nn.Linear(d, 3)
         self.head_sigma = nn.Linear(d, 3)
+        self.sigma_stop_grad = False
+        """Training switch (like ``train()``/``eval()``, set by the trainer, never inside
+        ``forward``): the σ head reads the features without passing gradients back, so that a
+        σ loss trains the σ head alone. No effect on the outputs."""
 
     @property
     def offset(self) -> int:
@@ -39,4 +43,5 @@ class WindowNet(nn.Module):
         h = self.backbone(h, last_only=not self.cfg.dense)
         if not self.cfg.dense:
             h = h[:, -1]
-        return self.head_v(h), self.head_sigma(h).clamp_min(self.cfg.logsig_min)
+        hs = h.detach() if self.sigma_stop_grad else h
+        return self.head_v(h), self.head_sigma(hs).clamp_min(self.cfg.logsig_min)

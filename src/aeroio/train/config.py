@@ -67,8 +67,8 @@ class TrainConfig:
     """m/s."""
     nll_mode: str = "joint"
     """joint (the reference: the NLL trains mean and σ) or detached (the Huber loss keeps
-    training the mean; the NLL sees the mean detached and trains only σ, so that the mean does
-    not trade accuracy for confidence on the training set)."""
+    training the network; the NLL sees the mean and the features detached and trains the σ head
+    alone, so that the mean does not trade accuracy for confidence on the training set)."""
     lr: float = 3e-4
     batch_size: int = 128
     weight_decay: float = 0.0

@@ -89,6 +89,18 @@ def _augment(b: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generato
         b["gyr"] += rng.normal(0, cfg.augment_gyr_noise, b["gyr"].shape).astype(np.float32)
 
 
+def training_loss(pred: torch.Tensor, logsig: torch.Tensor, tgt: torch.Tensor, cfg: TrainConfig,
+                  use_nll: bool) -> torch.Tensor:
+    """Huber, the Gaussian NLL (joint) or Huber + NLL on the detached mean (detached; the model's
+    ``sigma_stop_grad`` keeps the NLL's gradient out of the features)."""
+    if use_nll and cfg.nll_mode == "detached":
+        return huber(pred, tgt, cfg.huber_delta) + gaussian_nll(pred.detach(), logsig, tgt)
+    if use_nll:
+        return gaussian_nll(pred, logsig, tgt)
+    # the σ head joins with zero weight so that DDP sees every parameter used
+    return huber(pred, tgt, cfg.huber_delta) + 0.0 * logsig.sum()
+
+
 def _forward(net: torch.nn.Module, b: dict[str, torch.Tensor]) -> tuple[torch.Tensor, ...]:
     return net(b["acc"], b["gyr"], b["rotor"], b["q"])
 
@@ -240,6 +252,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
         n_steps = order.size // cfg.batch_size
         per = cfg.batch_size // world
         model.train()
+        # detached NLL: σ is trained by the NLL alone on the velocity features, whose training
+        # stays with the Huber loss (the NLL's gradient would reshape them for confidence)
+        net.sigma_stop_grad = use_nll and cfg.nll_mode == "detached"
         total = 0.0
         for step in range(n_steps):
             glob_idx = order[step * cfg.batch_size:(step + 1) * cfg.batch_size]
@@ -249,13 +264,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             b = _to_tensors(b_np, device)
             pred, logsig = _forward(model, b)
             tgt = _target(b, cfg, offset)
-            if use_nll and cfg.nll_mode == "detached":
-                loss = huber(pred, tgt, cfg.huber_delta) + gaussian_nll(pred.detach(), logsig,
-                                                                        tgt)
-            elif use_nll:
-                loss = gaussian_nll(pred, logsig, tgt)
-            else:  # the σ head joins with zero weight so that DDP sees every parameter used
-                loss = huber(pred, tgt, cfg.huber_delta) + 0.0 * logsig.sum()
+            loss = training_loss(pred, logsig, tgt, cfg, use_nll)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip:
@@ -301,6 +310,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             for k in ("train_loss", "val_rmse", "val_nll", "lr"):
                 tb.add_scalar(k, row[k], epoch)
             tb.flush()
+    net.sigma_stop_grad = False
     if rank == 0:
         tb.close()
         (out / "result.json").write_text(json.dumps(
