@@ -92,3 +92,12 @@ def test_agreement_with_evo():
 def test_relative_rmse_needs_the_interval():
     t = np.arange(0, 3, 0.1)
     assert np.isnan(relative_rmse(t, np.zeros((t.size, 3)), np.zeros((t.size, 3)), 5.0))
+
+
+def test_relative_metrics_default_to_the_papers_5_s_interval():
+    """RTE/RVE without an explicit interval use 5 s (paper Sec. IV-A): a constant velocity bias b
+    gives RTE = |b|·5 s exactly."""
+    gt = _gt()
+    b = np.array([0.0, 0.06, 0.08])
+    m = compute(gt.t, gt.p + np.outer(gt.t, b), gt.v + b, gt)
+    assert m.rte == pytest.approx(0.5, rel=1e-9)

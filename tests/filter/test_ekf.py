@@ -161,3 +161,13 @@ def test_imu_gaps_and_rotor_dropouts_never_produce_nan(sim_flight):
     res = run_filter(gappy, meas, from_ground_truth(gappy))
     for x in (res.p, res.v, res.q, res.P_diag, meas.z, meas.Sigma):
         assert np.all(np.isfinite(x))
+
+
+def test_preintegration_of_an_exact_imu_reproduces_the_analytic_flight(circle_log):
+    """IMU preintegration of the closed-form flight's exact specific force and rate from the
+    true start follows the true trajectory (only discretisation error remains); a wrong gravity
+    sign or frame would be off by metres within seconds."""
+    log = circle_log
+    t, q, v, p = preintegration(log, from_ground_truth(log))
+    m = compute(t, p, v, log.gt, q)
+    assert m.ate < 0.05 and m.ave < 0.02 and m.att_deg < 0.1, m

@@ -125,3 +125,101 @@ def test_chi2_gate_rejects_and_leaves_state_untouched():
     assert not ok and nis > 16.27
     assert all(np.array_equal(a, b) for a, b in zip(before[0], st, strict=True))
     assert np.array_equal(before[1], P)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.5, 3.1])
+def test_velocity_update_uses_the_finite_difference_jacobian(angle):
+    """The kernel's own update (not a rebuilt H) against the Kalman update computed with a
+    finite-difference Jacobian of h(x) = Rᵀv, with attitude uncertain so that its block
+    matters: a sign error in H's attitude block changes the correction."""
+    state = _state(5, angle)
+    R, v = state[0], state[1]
+    eps = 1e-7
+    h0 = R.T @ v
+    H = np.zeros((3, 15))
+    for k in range(15):
+        d = np.zeros(15)
+        d[k] = eps
+        Rp, vp = _perturb(state, d)[:2]
+        H[:, k] = (Rp.T @ vp - h0) / eps
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(15, 15)) * 0.05
+    P = A @ A.T + np.diag([0.05, 0.05, 0.05] + [0.02] * 12)  # 13° attitude σ
+    Sigma = np.diag([0.01, 0.02, 0.03])
+    z = h0 + np.array([0.2, -0.3, 0.1])
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + Sigma)
+    dx = K @ (z - h0)
+    st = [x.copy() for x in state]
+    P1 = P.copy()
+    ok, nis, r = kernel.velocity_update(*st, P1, z, Sigma, 0.0, np.ones(15))
+    assert ok
+    got = _error(tuple(st), state)
+    np.testing.assert_allclose(got, dx, rtol=1e-4, atol=1e-6)
+    assert nis == pytest.approx(r @ np.linalg.inv(H @ P @ H.T + Sigma) @ r, rel=1e-5)
+
+
+def test_process_noise_matches_a_monte_carlo_of_noisy_imu_samples():
+    """Propagating from a certain state with white IMU noise of the configured densities: the
+    sample covariance of the error state after 1 s matches the kernel's P, cross terms included
+    (attitude–velocity, velocity–position)."""
+    rng = np.random.default_rng(0)
+    dt, steps, runs = 0.01, 100, 3000
+    sa, sg = 0.2, 0.02
+    noise = np.array([sa, sg, 0.0, 0.0])
+    R0 = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    acc, gyr = np.array([0.5, -0.3, 9.9]), np.array([0.2, -0.1, 0.4])
+    z = np.zeros(3)
+
+    def run(na, ng):
+        R, v, p, ba, bg = R0.copy(), np.array([1.0, 2.0, 0.0]), z.copy(), z.copy(), z.copy()
+        P = np.zeros((15, 15))
+        for k in range(steps):
+            kernel.propagate(R, v, p, ba, bg, P, acc + na[k], gyr + ng[k], dt, noise)
+        return (R, v, p, ba, bg), P
+
+    ref, P = run(np.zeros((steps, 3)), np.zeros((steps, 3)))
+    errs = []
+    for _ in range(runs):
+        x, _ = run(rng.normal(0, sa / np.sqrt(dt), (steps, 3)),
+                   rng.normal(0, sg / np.sqrt(dt), (steps, 3)))
+        errs.append(_error(x, ref)[:9])
+    C = np.cov(np.array(errs).T)
+    sd = np.sqrt(np.diag(P[:9, :9]))
+    corr_k = P[:9, :9] / np.outer(sd, sd)
+    sd_mc = np.sqrt(np.diag(C))
+    np.testing.assert_allclose(sd_mc, sd, rtol=0.06)
+    corr_mc = C / np.outer(sd_mc, sd_mc)
+    # the strongly correlated pairs (|ρ| > 0.3) agree, and no strong one is missing
+    strong = np.abs(corr_k) > 0.3
+    np.testing.assert_allclose(corr_mc[strong], corr_k[strong], atol=0.06)
+    assert np.all(np.abs(corr_mc[~strong]) < 0.4)
+    assert np.abs(corr_k[3:6, 6:9]).max() > 0.8  # velocity–position: the term that must exist
+
+
+def test_one_step_process_noise_is_the_covariance_of_the_sampled_noise():
+    """From a certain state, one IMU step with white noise n_a ~ N(0, σ_a²/dt) held over dt
+    gives δv = R n_a dt and δp = ½ R n_a dt² (and δθ = −R J_l n_g dt): the Monte-Carlo covariance
+    of the error is P after one step, including the velocity–position cross term (correlation
+    exactly 1 here)."""
+    rng = np.random.default_rng(1)
+    dt, sa, sg, runs = 0.02, 0.3, 0.05, 4000
+    noise = np.array([sa, sg, 0.0, 0.0])
+    R0 = Rotation.from_rotvec([0.4, 0.1, -0.7]).as_matrix()
+    acc, gyr, z = np.array([0.3, 0.2, 9.7]), np.array([0.5, -0.2, 0.3]), np.zeros(3)
+
+    def step(na, ng):
+        x = [R0.copy(), np.array([2.0, -1.0, 0.5]), z.copy(), z.copy(), z.copy()]
+        P = np.zeros((15, 15))
+        kernel.propagate(*x, P, acc + na, gyr + ng, dt, noise)
+        return tuple(x), P
+
+    ref, P = step(z, z)
+    e = np.array([_error(step(rng.normal(0, sa / np.sqrt(dt), 3),
+                              rng.normal(0, sg / np.sqrt(dt), 3))[0], ref)[:9]
+                  for _ in range(runs)])
+    C = np.cov(e.T)
+    for blk in ((slice(3, 6), slice(6, 9)), (slice(3, 6), slice(3, 6)), (slice(6, 9), slice(6, 9)),
+                (slice(0, 3), slice(0, 3))):
+        scale = np.sqrt(np.outer(np.diag(P)[blk[0]], np.diag(P)[blk[1]])).max()
+        np.testing.assert_allclose(C[blk] / scale, P[blk] / scale, atol=0.08)
+    np.testing.assert_allclose(P[3:6, 6:9], sa**2 * dt**2 / 2 * np.eye(3), rtol=1e-9)

@@ -121,3 +121,21 @@ def test_idling_motors_are_a_held_signal_not_a_gap(tmp_path, where):
     inflight[600:1400] = inflight[599]
     with pytest.raises(LogError, match=r"rotors\.t.*gap of 200\d"):
         read_dido(_dido_file(tmp_path / "data.hdf5", t, acc, inflight))
+
+
+def test_dido_quaternion_order_and_units_on_a_synthetic_file(tmp_path):
+    """A synthetic DIDO file with a known attitude stored w,x,y,z and rotor speeds in RPM/1e4:
+    the reader's x,y,z,w quaternion is that attitude (a missing reorder would be a 180° error),
+    and 1.45 RPM/1e4 is 14 500 RPM in rad/s."""
+    from scipy.spatial.transform import Rotation
+
+    t, acc, rpm = _clean()
+    q_xyzw = Rotation.from_euler("ZYX", [0.7, 0.1, -0.2]).as_quat()
+    path = _dido_file(tmp_path / "data.hdf5", t, acc, rpm)
+    with h5py.File(path, "a") as f:
+        del f["gt_q"]
+        f["gt_q"] = np.tile(q_xyzw[[3, 0, 1, 2]], (N, 1))
+    log = read_dido(path)
+    ang = (Rotation.from_quat(log.gt.q[0]) * Rotation.from_quat(q_xyzw).inv()).magnitude()
+    assert ang < 1e-9
+    assert log.rotors.speed[0, 0] == pytest.approx(1.45e4 * 2 * np.pi / 60, rel=1e-9)

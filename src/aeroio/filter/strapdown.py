@@ -10,9 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.so3 import exp_so3
-from aeroio.log.types import FlightLog
-
-GRAV = np.array([0.0, 0.0, -9.81])
+from aeroio.log.types import GRAVITY, FlightLog
 
 
 @njit(cache=True)
@@ -41,8 +39,8 @@ def _preintegrate_chain(t, acc, gyr, R0, v0, p0, ba, bg, i0, segment):
             j += 1
             # states inside the segment, composed from the segment start (eq. 35)
             Rs[j] = R @ dR
-            vs[j] = v + GRAV * T + R @ dv
-            ps[j] = p + v * T + 0.5 * GRAV * T * T + R @ dp
+            vs[j] = v + GRAVITY * T + R @ dv
+            ps[j] = p + v * T + 0.5 * GRAVITY * T * T + R @ dp
         R, v, p = Rs[j].copy(), vs[j].copy(), ps[j].copy()
         i = j
     return Rs, vs, ps

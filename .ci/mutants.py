@@ -1,0 +1,71 @@
+"""Mutation check: plant known-dangerous bugs in the filter, metrics and readers one at a time and
+require the tests that guard each to fail. Prints the score; exits non-zero if a mutant
+survives. Run from the repository root: ``python .ci/mutants.py`` (about 3 minutes)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "aeroio"
+
+# (name, file, original text, mutant text, tests that must catch it)
+MUTANTS = [
+    ("RTE/RVE interval 5 s → 1 s", "eval/metrics.py",
+     "delta: float = 5.0, align", "delta: float = 1.0, align", "tests/eval/test_metrics.py"),
+    ("metrics drop the z axis", "eval/metrics.py",
+     "np.sqrt(np.mean(np.sum(err**2, axis=1)))", "np.sqrt(np.mean(np.sum(err[:, :2]**2, axis=1)))",
+     "tests/eval/test_metrics.py"),
+    ("gravity sign in preintegration", "filter/strapdown.py",
+     "vs[j] = v + GRAVITY * T", "vs[j] = v - GRAVITY * T", "tests/filter/test_ekf.py"),
+    ("velocity–position process-noise cross term removed", "filter/kernel.py",
+     "Q[3:6, 6:9] = qa * np.eye(3) * 0.5 * dt**3", "Q[3:6, 6:9] = 0.0 * np.eye(3)",
+     "tests/filter/test_kernel.py"),
+    ("sign of the measurement Jacobian's attitude block", "filter/kernel.py",
+     "H[:, 0:3] = RT @ skew(v)", "H[:, 0:3] = -RT @ skew(v)", "tests/filter/test_kernel.py"),
+    ("sign of the velocity–attitude transition block", "filter/kernel.py",
+     "A[3:6, 0:3] = -S * dt", "A[3:6, 0:3] = S * dt", "tests/filter/test_kernel.py"),
+    ("χ² gate that never fires", "filter/kernel.py",
+     "if gate > 0 and nis > gate:", "if gate > 0 and nis > 1e12 * gate:",
+     "tests/filter/test_kernel.py tests/filter/test_ekf.py"),
+    ("update one IMU sample late", "filter/kernel.py",
+     "while j < m and t_meas[j] <= t + tol:", "while j < m and t_meas[j] <= t - 1e-3:",
+     "tests/filter/test_ekf.py"),
+    ("DIDO quaternion left in w,x,y,z order", "readers/dido.py",
+     "q_wxyz[:, [1, 2, 3, 0]]", "q_wxyz[:, [0, 1, 2, 3]]", "tests/readers/test_bad_input.py"),
+    ("Blackbird IMU frame not turned to FLU", "readers/blackbird.py",
+     "R_BODY_IMU = np.diag([1.0, -1.0, -1.0])", "R_BODY_IMU = np.diag([1.0, 1.0, 1.0])",
+     "tests/readers"),
+    ("gate recovery never re-anchors", "filter/kernel.py",
+     "if recover_after <= 0 or n_rejected + 1 < recover_after:", "if True:",
+     "tests/filter/test_robust.py"),
+]
+
+
+def main() -> int:
+    killed = 0
+    for name, rel, old, new, tests in MUTANTS:
+        path = SRC / rel
+        text = path.read_text()
+        if text.count(old) != 1:
+            print(f"mutant '{name}': the original text is not found once in {rel}")
+            return 2
+        try:
+            path.write_text(text.replace(old, new))
+            cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+                   *tests.split()]
+            r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        finally:
+            path.write_text(text)
+        caught = r.returncode != 0
+        killed += caught
+        print(f"{'killed  ' if caught else 'SURVIVED'} {name} ({rel})")
+    n = len(MUTANTS)
+    print(f"mutation score: {killed}/{n} killed")
+    return 0 if killed == n else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
