@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install demo test lint bench models clean
+.PHONY: install demo test lint bench models real-model clean
 
 $(BIN)/aeroio: pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -28,21 +28,30 @@ lint: install
 bench: install
 	$(BIN)/python -m bench
 
-# Retrain the shipped models from scratch (CPU: about an hour; see docs/models.md)
+# Retrain the shipped models from scratch (CPU: about four hours on two cores; see docs/models.md).
+# Each real-data model: two seeds of its recipe, combined into a deep ensemble, shipped with its
+# record, then its filter settings tuned on its validation split.
 models: install
 	$(BIN)/aeroio simulate-dataset -o runs/simdata --n-flights 64 --duration 60 --seed 7 --workers 2
 	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
 	$(BIN)/aeroio train configs/pretrain-sim-airio.toml -o runs/airio-sim
 	$(BIN)/aeroio train configs/pretrain-sim-imo.toml -o runs/imo-sim
-	$(BIN)/aeroio train configs/finetune-dido.toml -o runs/aiio-dido --init-from runs/aiio-sim/best.pt
-	$(BIN)/aeroio train configs/finetune-blackbird.toml -o runs/aiio-blackbird --init-from runs/aiio-sim/best.pt
-	$(BIN)/aeroio train configs/finetune-neurobem.toml -o runs/aiio-neurobem --init-from runs/aiio-sim/best.pt
 	$(BIN)/python -m aeroio.models.shipped runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
 	$(BIN)/python -m aeroio.models.shipped runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.models.shipped runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
-	$(BIN)/python -m aeroio.models.shipped runs/aiio-dido aiio-dido "AI-IO fine-tuned on DIDO v_* (70/15/15)"
-	$(BIN)/python -m aeroio.models.shipped runs/aiio-blackbird aiio-blackbird "AI-IO fine-tuned on Blackbird clover train"
-	$(BIN)/python -m aeroio.models.shipped runs/aiio-neurobem aiio-neurobem "AI-IO fine-tuned on the slower NeuroBEM segments"
+	$(MAKE) real-model NAME=aiio-blackbird CONFIG=configs/blackbird.toml \
+	    NOTE="AI-IO on Blackbird clover+egg train (collective rotor input), ensemble of 2 seeds"
+	$(MAKE) real-model NAME=aiio-dido CONFIG=configs/dido.toml \
+	    NOTE="AI-IO on DIDO v_* flights, 70/15/15 in-flight split, ensemble of 2 seeds"
+	$(MAKE) real-model NAME=aiio-neurobem CONFIG=configs/neurobem.toml \
+	    NOTE="AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments, ensemble of 2 seeds"
+
+real-model: install
+	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1
+	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s2 --seed 2
+	$(BIN)/aeroio ensemble runs/$(NAME)-s1/best.pt runs/$(NAME)-s2/best.pt -o runs/$(NAME)/ensemble.pt
+	$(BIN)/python -m aeroio.models.shipped runs/$(NAME)/ensemble.pt $(NAME) "$(NOTE)"
+	$(BIN)/aeroio tune -m $(NAME)
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

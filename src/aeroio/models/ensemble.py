@@ -53,7 +53,9 @@ def combine(checkpoints: list[str | Path], out: str | Path, note: str = "") -> P
     cks = [load_checkpoint(c) for c in checkpoints]
     first = cks[0].config
     for c in cks[1:]:
-        if c.config.model != first.model or c.config.data != first.data:
+        # the data must be the same (hash below); where the config files sat does not matter
+        if c.config.model != first.model or replace(c.config.data, root=".") != replace(
+                first.data, root="."):
             raise AeroioError(f"{c.path}: model or data configuration differs from "
                               f"{cks[0].path}; ensemble members must match")
         if c.data["data_hash"] != cks[0].data["data_hash"]:

@@ -70,8 +70,16 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
             "history", "rotor_stats", "rotor_collective", "ensemble")
     d = _dir()
     d.mkdir(parents=True, exist_ok=True)
-    path = save_checkpoint(d / f"{name}.pt", {k: ck.data[k] for k in keep if k in ck.data})
-    cfg = ck.data["config"]
+    payload = {k: ck.data[k] for k in keep if k in ck.data}
+    # data paths relative to the repository root (where `make models` and `aeroio tune` run),
+    # not to the folder of the machine that trained it
+    cfg = json.loads(json.dumps(ck.data["config"]))
+    root = Path(cfg["data"]["root"])
+    repo = Path(__file__).resolve().parents[3]
+    if root.is_absolute() and root.is_relative_to(repo):
+        cfg["data"]["root"] = str(root.relative_to(repo))
+    payload["config"] = cfg
+    path = save_checkpoint(d / f"{name}.pt", payload)
     last = run_dir / "last.pt"
     history = load_checkpoint(last).data["history"] if last.exists() else ck.data["history"]
     rec = {"name": name, "note": note, "run": str(run_dir), "checkpoint": which,
