@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from aeroio.cli import main
 
@@ -60,3 +61,22 @@ def test_run_names_an_unknown_model(tmp_path, sim_files, capsys):
     assert main(["run", str(sim_files / "f0.h5"), "-m", "aiio-nowhere"]) == 2
     err = capsys.readouterr().err
     assert "aiio-nowhere" in err and "aiio-sim" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("args, hint", [
+    (["run", "{log}", "--update-rate", "0"], "update_rate"),
+    (["run", "{log}", "--gate-prob", "1.5"], "gate_prob"),
+    (["replay", "{log}", "--speed", "0"], "--speed"),
+    (["replay", "{log}", "--init", "foo"], "--init"),
+    (["live", "--listen", "localhost"], "--listen"),
+    (["live", "--listen", "127.0.0.1:99999"], "--listen"),
+    (["evaluate", "{log}", "--part", "0.5", "1.5"], "--part"),
+    (["simulate", "-o", "{tmp}/x.h5", "--imu-rate", "0"], "--imu-rate"),
+    (["simulate", "-o", "{tmp}/x.h5", "--duration", "-1"], "--duration"),
+    (["simulate-dataset", "-o", "{tmp}/d", "--n-flights", "0"], "--n-flights"),
+])
+def test_nonsense_options_are_refused_naming_the_option(args, hint, sim_files, tmp_path, capsys):
+    args = [a.format(log=sim_files / "f0.h5", tmp=tmp_path) for a in args]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert hint in err and "Traceback" not in err

@@ -238,3 +238,14 @@ def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
     with pytest.raises(AeroioError, match="refused"):
         load_checkpoint(path)
     assert not (tmp_path / "pwned").exists()
+
+
+def test_a_checkpoint_with_nan_weights_is_refused(tmp_path, checkpoints):
+    ck = load_checkpoint(checkpoints["aiio"])
+    state = dict(ck.data["model_state"])
+    w = state["head_v.weight"].clone()
+    w[0, 0] = float("nan")
+    state["head_v.weight"] = w
+    path = save_checkpoint(tmp_path / "nan.pt", {**ck.data, "model_state": state})
+    with pytest.raises(AeroioError, match=r"head_v\.weight.*not finite"):
+        load_checkpoint(path)

@@ -50,6 +50,10 @@ def evaluate(
     from aeroio.eval.methods import methods_for
     from aeroio.eval.report import evaluate as run
     from aeroio.models.shipped import resolve
+
+    if part is not None and not (0.0 <= part[0] < part[1] <= 1.0):
+        raise typer.BadParameter(f"{part[0]} {part[1]}: need 0 ≤ start < end ≤ 1",
+                                 param_hint="--part")
     from aeroio.readers import read_log
 
     ckpts = {}

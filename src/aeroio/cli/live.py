@@ -81,6 +81,11 @@ def replay(
         "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
 ) -> None:
     """Play a log through the streaming API, with a live status line and latency statistics."""
+    from aeroio.cli.options import require_positive
+
+    require_positive(speed=speed)
+    if init not in ("gt", "static"):
+        raise typer.BadParameter(f"{init!r} is not one of gt, static", param_hint="--init")
     import numpy as np
     from rich.live import Live
 
@@ -148,15 +153,15 @@ def live(
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
     newline-delimited JSON over UDP (see aeroio.realtime.udp). Starts with a static alignment
     on the first still second."""
+    from aeroio.cli.options import host_port, require_positive
     from aeroio.realtime.odometry import Odometry
     from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, serve
 
-    host, _, port = listen.rpartition(":")
-    src = UdpJsonSource(host, int(port), timeout)
-    sink = None
-    if reply:
-        rh, _, rp = reply.rpartition(":")
-        sink = UdpJsonSink(rh, int(rp))
+    require_positive(timeout=timeout)
+    host, port = host_port(listen, "--listen")
+    dest = host_port(reply, "--reply") if reply else None
+    src = UdpJsonSource(host, port, timeout)
+    sink = UdpJsonSink(*dest) if dest else None
     backend, fcfg = _backend_and_filter(model)
     odo = Odometry(backend, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")

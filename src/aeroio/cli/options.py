@@ -52,3 +52,22 @@ def filter_overrides(checkpoint, config_file: Path | None, **options):
             raise AeroioError(f"{config_file}: {e}") from None
     changes = {k: v for k, v in options.items() if v is not None}
     return replace(cfg, **changes) if changes else cfg
+
+
+def require_positive(**values: float) -> None:
+    """Each ``--name value`` must be a finite number > 0 (a usage error, exit 2, otherwise)."""
+    import math
+
+    for name, v in values.items():
+        if not (math.isfinite(v) and v > 0):
+            raise typer.BadParameter(f"must be > 0, got {v}",
+                                     param_hint=f"--{name.replace('_', '-')}")
+
+
+def host_port(value: str, option: str) -> tuple[str, int]:
+    """``HOST:PORT`` → (host, port), or a usage error naming ``option``."""
+    host, sep, port = value.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise typer.BadParameter(f"{value!r} is not HOST:PORT (e.g. 127.0.0.1:9870)",
+                                 param_hint=option)
+    return host, int(port)

@@ -30,6 +30,10 @@ def simulate(
     """Simulate one flight with the paper's rotor aerodynamics and write it as a flight log."""
     from dataclasses import replace
 
+    from aeroio.cli.options import require_positive
+
+    require_positive(max_speed=max_speed, duration=duration, imu_rate=imu_rate,
+                     rotor_rate=rotor_rate)
     from rich.progress import Progress
 
     from aeroio.log.native import write_native
@@ -52,10 +56,10 @@ def simulate(
 @app.command("simulate-dataset")
 def simulate_dataset(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")],
-    n_flights: Annotated[int, typer.Option(help="Number of flights.")] = 24,
+    n_flights: Annotated[int, typer.Option(help="Number of flights.", min=1)] = 24,
     duration: Annotated[float, typer.Option(help="Length of each flight, s.")] = 60.0,
     seed: Annotated[int, typer.Option(help="Master seed.")] = 0,
-    workers: Annotated[int, typer.Option(help="Parallel processes.")] = 2,
+    workers: Annotated[int, typer.Option(help="Parallel processes.", min=1)] = 2,
 ) -> None:
     """Simulate many flights over all platforms and trajectory kinds with a 70/15/15
     train/val/test split; writes manifest.json with every flight's configuration."""

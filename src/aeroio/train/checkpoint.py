@@ -97,4 +97,13 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     missing = [k for k in REQUIRED if k not in data]
     if missing:
         raise AeroioError(f"{path}: checkpoint is missing {', '.join(missing)}")
+    state = data["model_state"]
+    if not isinstance(state, dict):
+        raise AeroioError(f"{path}: model_state is not a table of tensors")
+    for name, w in state.items():
+        if not isinstance(w, torch.Tensor):
+            raise AeroioError(f"{path}: model_state[{name!r}] is not a tensor")
+        if w.is_floating_point() and not bool(torch.isfinite(w).all()):
+            raise AeroioError(f"{path}: weight {name!r} is not finite (NaN or inf): the "
+                              "training diverged or the file is damaged")
     return Checkpoint(data, str(path))
