@@ -78,3 +78,50 @@ def test_native_files_obey_the_gap_policy(tmp_path, circle_log, capsys):
     assert "exceeds" in capsys.readouterr().err
     loose = read_log(path, policy=GapPolicy(imu=3.0, gt=3.0))
     assert loose.imu.t.size == k.sum()
+
+
+_CORRUPT = ["platform_not_json", "platform_list", "drop_rotor_time_offset", "bytes_imu_t",
+            "rotor_3_columns", "drop_gt_q", "nan_lever_arm", "R_body_imu_shape", "drop_name",
+            "repairs_not_list", "string_acc"]
+
+
+@pytest.mark.parametrize("kind", _CORRUPT)
+def test_corrupted_native_metadata_and_datasets_give_one_line(tmp_path, circle_log, kind):
+    """Every corruption of a native file's attributes or datasets is one LogError line naming
+    the file and the attribute or dataset — never another exception."""
+    from aeroio.log.types import Platform
+
+    log = circle_log.replace(platform=Platform("quad", 1.0, 4))
+    path = write_native(log, tmp_path / "f.h5")
+    with h5py.File(path, "a") as f:
+        a = f.attrs
+        if kind == "platform_not_json":
+            a["platform"] = "{mass: heavy"
+        elif kind == "platform_list":
+            a["platform"] = "[1, 2]"
+        elif kind == "drop_rotor_time_offset":
+            del a["rotor_time_offset"]
+        elif kind == "bytes_imu_t":
+            del f["imu/t"]
+            f["imu/t"] = np.array([b"t%d" % i for i in range(log.imu.t.size)])
+        elif kind == "rotor_3_columns":
+            speed = f["rotors/speed"][()]
+            del f["rotors/speed"]
+            f["rotors/speed"] = speed[:, :3]
+        elif kind == "drop_gt_q":
+            del f["gt/q"]
+        elif kind == "nan_lever_arm":
+            a["lever_arm"] = np.array([0.0, np.nan, 0.0])
+        elif kind == "R_body_imu_shape":
+            a["R_body_imu"] = np.eye(2)
+        elif kind == "drop_name":
+            del a["name"]
+        elif kind == "repairs_not_list":
+            a["repairs"] = '"fixed"'
+        elif kind == "string_acc":
+            del f["imu/acc"]
+            f["imu/acc"] = np.array([[b"a", b"b", b"c"]] * log.imu.t.size)
+    with pytest.raises(LogError) as e:
+        read_native(path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(str(path)), msg

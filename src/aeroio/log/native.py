@@ -92,20 +92,62 @@ def read_native(path: str | Path) -> FlightLog:
             missing = [k for k in keys if k not in g]
             if missing:
                 raise LogError(f"missing dataset {missing[0]!r}", file=file, stream=name)
-            try:
-                arrays = {k: np.asarray(g[k][()]) for k in keys}
-            except OSError as e:
-                raise LogError(f"unreadable data (truncated file?): {e}", file=file,
-                               stream=name) from None
+            arrays = {}
+            for k in keys:
+                try:
+                    raw = g[k][()]
+                except OSError as e:
+                    raise LogError(f"unreadable data (truncated file?): {e}", file=file,
+                                   stream=f"{name}/{k}") from None
+                arr = np.asarray(raw)
+                if arr.dtype.kind not in "fiu":
+                    raise LogError(f"dataset holds {arr.dtype} values, not numbers", file=file,
+                                   stream=f"{name}/{k}")
+                arrays[k] = arr.astype(np.float64)
             if name == "rotors":
                 arrays["collective"] = bool(g.attrs.get("collective", False))
             streams[name] = cls(**arrays)
-        a = f.attrs
-        platform = json.loads(a["platform"])
-        return FlightLog(
-            name=str(a["name"]), source=str(a["source"]), origin=file,
-            platform=Platform(**platform), rotor_time_offset=float(a["rotor_time_offset"]),
-            R_body_imu=np.asarray(a["R_body_imu"]), lever_arm=np.asarray(a["lever_arm"]),
-            conversions=tuple(json.loads(a["conversions"])),
-            repairs=tuple(json.loads(a["repairs"])), **streams,
-        )
+        meta = _metadata(f.attrs, file)
+        return FlightLog(origin=file, **meta, **streams)
+
+
+def _metadata(a, file: str) -> dict:
+    """The file's attributes as FlightLog fields; a missing or malformed one is a LogError."""
+    def attr(key: str):
+        if key not in a:
+            raise LogError("missing attribute", file=file, stream=f"attrs/{key}")
+        return a[key]
+
+    def text(key: str) -> str:
+        v = attr(key)
+        return v.decode() if isinstance(v, bytes) else str(v)
+
+    def parsed(key: str, kind: type):
+        try:
+            v = json.loads(text(key))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise LogError("not valid JSON", file=file, stream=f"attrs/{key}") from None
+        if not isinstance(v, kind):
+            raise LogError(f"expected a JSON {kind.__name__}", file=file, stream=f"attrs/{key}")
+        return v
+
+    def numbers(key: str, shape: tuple[int, ...]) -> np.ndarray:
+        try:
+            v = np.asarray(attr(key), dtype=np.float64)
+        except (TypeError, ValueError):
+            raise LogError("not numeric", file=file, stream=f"attrs/{key}") from None
+        if v.shape != shape or not np.all(np.isfinite(v)):
+            raise LogError(f"expected finite numbers of shape {shape}, got {v.shape}",
+                           file=file, stream=f"attrs/{key}")
+        return v
+
+    platform = parsed("platform", dict)
+    try:
+        plat = Platform(**platform)
+    except TypeError as e:
+        raise LogError(f"bad platform fields: {e}", file=file, stream="attrs/platform") from None
+    return {"name": text("name"), "source": text("source"), "platform": plat,
+            "rotor_time_offset": float(numbers("rotor_time_offset", ())),
+            "R_body_imu": numbers("R_body_imu", (3, 3)), "lever_arm": numbers("lever_arm", (3,)),
+            "conversions": tuple(str(x) for x in parsed("conversions", list)),
+            "repairs": tuple(str(x) for x in parsed("repairs", list))}

@@ -193,6 +193,10 @@ class FlightLog:
                 q[off] /= norm[off, None]
                 object.__setattr__(self.gt, "q", q)
         if self.rotors is not None:
+            n = self.platform.n_motors
+            if n is not None and self.rotors.speed.shape[1] != n:
+                raise LogError(f"{self.rotors.speed.shape[1]} rotor columns for a platform with "
+                               f"{n} motors", file=self.origin, stream="rotors.speed")
             neg = np.flatnonzero(np.any(self.rotors.speed < 0, axis=1))
             if neg.size:
                 raise LogError("negative rotor speed (expected rad/s magnitudes)",

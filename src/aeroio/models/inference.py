@@ -65,6 +65,9 @@ class Predictor:
                               f"{self.rate} Hz")
         if self.cfg.uses_rotors and not seq.has_rotors:
             raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
+        if self.cfg.uses_rotors and seq.rotor.shape[1] != self.cfg.n_motors:
+            raise AeroioError(f"{seq.name}: the log has {seq.rotor.shape[1]} rotors, the model "
+                              f"was trained for {self.cfg.n_motors}")
         ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))
         means, logs = [], []
         for i in range(0, len(ws), batch):
