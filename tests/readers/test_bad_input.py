@@ -139,3 +139,33 @@ def test_dido_quaternion_order_and_units_on_a_synthetic_file(tmp_path):
     ang = (Rotation.from_quat(log.gt.q[0]) * Rotation.from_quat(q_xyzw).inv()).magnitude()
     assert ang < 1e-9
     assert log.rotors.speed[0, 0] == pytest.approx(1.45e4 * 2 * np.pi / 60, rel=1e-9)
+
+
+@pytest.mark.parametrize("bad", ["zero", "nan"])
+def test_zero_or_nan_quaternions_are_one_line_errors(tmp_path, shared_data, bad):
+    """NeuroBEM .mat and Blackbird ground truth with one zero-norm or NaN quaternion row."""
+    import shutil
+
+    import scipy.io
+
+    src = shared_data / "neurobem" / "bemnn20210223104803seg2.mat"
+    m = scipy.io.loadmat(src)
+    key = next(k for k in m if not k.startswith("__"))
+    a = m[key].copy()
+    a[100, 7:11] = 0.0 if bad == "zero" else np.nan
+    scipy.io.savemat(tmp_path / f"{key}.mat", {key: a})
+    with pytest.raises(LogError, match=r"gt\.q\[100\]") as e:
+        read_log(tmp_path / f"{key}.mat")
+    assert "\n" not in str(e.value)
+    bb = shared_data / "blackbird/clover/yawForward/maxSpeed5p0/val"
+    dst = tmp_path / "bb"
+    dst.mkdir()
+    shutil.copy(bb / "data.hdf5", dst / "data.hdf5")
+    lines = (bb / "stamped_groundtruth_imu.txt").read_text().splitlines()
+    rows = [i for i, x in enumerate(lines) if x.strip() and not x.startswith("#")]
+    parts = lines[rows[50]].split()
+    parts[4:8] = ["0"] * 4 if bad == "zero" else ["nan"] * 4
+    lines[rows[50]] = " ".join(parts)
+    (dst / "stamped_groundtruth_imu.txt").write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match=r"stamped_groundtruth_imu\.txt: gt\.q\[50\]"):
+        read_log(dst)

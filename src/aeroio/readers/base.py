@@ -63,6 +63,21 @@ def require(cond: bool, problem: str, *, file: str, stream: str | None = None) -
         raise LogError(problem, file=file, stream=stream)
 
 
+def unit_quaternions(q: np.ndarray, *, file: str, stream: str) -> np.ndarray:
+    """``q`` (N, 4) checked before any rotation is built from it: every row finite and of
+    non-zero norm (a zero or NaN row is a LogError naming its index, not scipy's exception)."""
+    q = np.asarray(q, dtype=np.float64)
+    bad = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
+    if bad.size:
+        raise LogError("non-finite quaternion", file=file, stream=stream, index=int(bad[0]))
+    norm = np.linalg.norm(q, axis=1)
+    bad = np.flatnonzero(norm < 0.5)
+    if bad.size:
+        raise LogError(f"quaternion of norm {norm[bad[0]]:.3g} is not a rotation", file=file,
+                       stream=stream, index=int(bad[0]))
+    return q
+
+
 def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | None = None,
                  last: bool = False) -> np.ndarray:
     """Check that ``x`` is (n, ≥width) and return its first (or ``last``) ``width`` columns."""

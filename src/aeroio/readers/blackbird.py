@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, column_block, require
+from aeroio.readers.base import RPM_TO_RAD_S, build_log, column_block, require, unit_quaternions
 from aeroio.readers.hdf5 import open_hdf5
 
 C_T = 2.03e-8
@@ -69,7 +69,8 @@ def read_blackbird(path: str | Path, policy: GapPolicy | None = None) -> FlightL
         gyr = column_block(d["gyro_calib"], 3, file=file, stream="gyro_calib", n=n)
         thrust = column_block(d["thrust"], 3, file=file, stream="thrust", n=n)
     g = read_groundtruth_txt(folder / GT_FILE)
-    q_body = (Rotation.from_quat(g[:, 4:8]) * Rotation.from_matrix(R_BODY_IMU.T)).as_quat()
+    q_imu = unit_quaternions(g[:, 4:8], file=str(folder / GT_FILE), stream="gt.q")
+    q_body = (Rotation.from_quat(q_imu) * Rotation.from_matrix(R_BODY_IMU.T)).as_quat()
     conversions = [
         "IMU forward-right-down → body FLU: acc and gyro multiplied by diag(1, -1, -1)",
         "GT attitude of the IMU frame → body: R_wb = R_wi · diag(1, -1, -1)",

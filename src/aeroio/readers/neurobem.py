@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import build_log, read_csv_frame, require
+from aeroio.readers.base import build_log, read_csv_frame, require, unit_quaternions
 
 PLATFORM = Platform(name="NeuroBEM racer", mass=0.772, n_motors=4)
 CSV_COLUMNS = (
@@ -33,9 +33,7 @@ def _from_table(x: np.ndarray, file: str, name: str, policy: GapPolicy | None) -
     """``x`` (N, 21) in CSV_COLUMNS order → FlightLog."""
     t, gyr, q, acc, v_body, p, mot = (x[:, 0], x[:, 1:4], x[:, 4:8], x[:, 8:11], x[:, 11:14],
                                      x[:, 14:17], x[:, 17:21])
-    bad = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
-    if bad.size:
-        raise LogError("non-finite value", file=file, stream="gt.q", index=int(bad[0]))
+    q = unit_quaternions(q, file=file, stream="gt.q")
     v_world = Rotation.from_quat(q).apply(v_body)
     return build_log(
         file=file, name=name, source="neurobem", imu=(t, acc, gyr), rotors=(t, mot),

@@ -28,7 +28,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, require
+from aeroio.readers.base import RPM_TO_RAD_S, build_log, require, unit_quaternions
 from aeroio.readers.blackbird import PLATFORM as BLACKBIRD
 from aeroio.readers.blackbird import R_BODY_IMU
 
@@ -117,7 +117,7 @@ def _twist_frame(t: np.ndarray, p: np.ndarray, q: np.ndarray, twist: np.ndarray
     """World velocity from an odometry twist, choosing body or world reading by agreement with
     the finite-difference velocity of the pose."""
     v_fd = np.gradient(p, t, axis=0)
-    as_body = Rotation.from_quat(q).apply(twist)
+    as_body = Rotation.from_quat(q).apply(twist)  # q checked by the caller
     err_body = np.sqrt(np.mean((as_body - v_fd) ** 2))
     err_world = np.sqrt(np.mean((twist - v_fd) ** 2))
     if err_world < err_body:
@@ -151,7 +151,8 @@ def _read_aiio(path: Path, msgs: dict[str, list], policy: GapPolicy | None) -> F
         t = np.array([_stamp(m.header.stamp) for m in odom])
         p = np.array([_vec(m.pose.pose.position) for m in odom])
         o = [m.pose.pose.orientation for m in odom]
-        q = np.array([[a.x, a.y, a.z, a.w] for a in o])
+        q = unit_quaternions(np.array([[a.x, a.y, a.z, a.w] for a in o]), file=file,
+                             stream=AIIO_TOPICS["odom"])
         twist = np.array([_vec(m.twist.twist.linear) for m in odom])
         v, note = _twist_frame(t, p, q, twist)
         conversions.append(note)
@@ -183,6 +184,7 @@ def _read_blackbird_bag(path: Path, msgs: dict[str, list], policy: GapPolicy | N
         p = np.array([_vec(m.pose.position) for m in state])
         q_imu = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
                            m.pose.orientation.w] for m in state])
+        q_imu = unit_quaternions(q_imu, file=file, stream=BLACKBIRD_TOPICS["state"])
         q = (Rotation.from_quat(q_imu) * Rotation.from_matrix(R_BODY_IMU.T)).as_quat()
         gt = (tg, p, q, np.gradient(p, tg, axis=0))
         conversions.append("/blackbird/state pose of the IMU frame → body attitude; velocity "
