@@ -92,3 +92,42 @@ def test_neurobem_csv_layout(tmp_path):
     log = read_log(tmp_path / "seg.csv")
     assert log.source == "neurobem"
     np.testing.assert_allclose(log.gt.v, src.gt.v, atol=1e-9)
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda m: m.replace("[gt]\n", "[gt]\nv_frame = 1\n").replace('p = ["px", "py", "pz"]\n', ""),
+     r"\[gt\]: missing key 'p'"),
+    (lambda m: m.replace("[time]\ncolumn", "[clock]\ncolumn"), r"unknown section"),
+    (lambda m: m.replace('speed = ["m1", "m2", "m3", "m4"]', 'speed = "m1"'),
+     r"\[rotors\]: speed must be a list"),
+    (lambda m: m.replace("scale = 1e-9", 'scale = "nano"'), r"\[time\]: scale must be a number"),
+    (lambda m: m.replace("mass = 0.8", 'mass = "heavy"'), r"\[platform\]: mass must be a number"),
+    (lambda m: m.replace('[imu]\nacc = ["ax", "ay", "az"]\n', "[imu]\n"),
+     r"\[imu\]: missing key 'acc'"),
+    (lambda m: "time = 3\n[imu]" + m.split("[imu]")[1], r"\[time\]: must be a table"),
+])
+def test_mapping_problems_are_one_line_naming_section_and_key(tmp_path, change, match):
+    src = analytic_log(duration=2.0)
+    csv, mapping = _write(tmp_path, src)
+    mapping.write_text(change(MAPPING))
+    with pytest.raises(LogError, match=match) as e:
+        read_log(csv, mapping=mapping)
+    assert "\n" not in str(e.value)
+
+
+def test_non_numeric_cells_are_one_line_errors(tmp_path):
+    src = analytic_log(duration=2.0)
+    csv, mapping = _write(tmp_path, src)
+    df = pd.read_csv(csv)
+    df["ax"] = df["ax"].astype(object)
+    df.loc[5, "ax"] = "oops"
+    df.to_csv(csv, index=False)
+    with pytest.raises(LogError, match=r"non-numeric value in imu\.acc"):
+        read_log(csv, mapping=mapping)
+    csv, mapping = _write(tmp_path, src)
+    df = pd.read_csv(csv)
+    df["stamp_ns"] = df["stamp_ns"].astype(object)
+    df.loc[3, "stamp_ns"] = "noon"
+    df.to_csv(csv, index=False)
+    with pytest.raises(LogError, match="non-numeric time"):
+        read_log(csv, mapping=mapping)

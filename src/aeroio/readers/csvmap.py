@@ -62,11 +62,50 @@ def load_mapping(path: str | Path) -> dict:
         raise LogError("mapping file not found", file=file) from None
     except tomllib.TOMLDecodeError as e:
         raise LogError(f"malformed TOML: {e}", file=file) from None
-    for section, keys in (("time", ("column",)), ("imu", ("acc", "gyr"))):
-        for k in keys:
-            if k not in m.get(section, {}):
-                raise LogError(f"missing key {k!r}", file=file, stream=f"[{section}]")
+    check_mapping(m, file)
     return m
+
+
+_REQUIRED = {"time": ("column",), "imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q"),
+             "platform": ()}
+_COLUMNS = {"imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q", "v")}
+_NUMBERS = {"time": ("scale",), "rotors": ("time_offset",), "platform": ("mass",)}
+
+
+def check_mapping(m: dict, file: str) -> None:
+    """Every section a table with its required keys; column lists are lists of names; numeric
+    options are numbers. Each problem is one LogError naming the section and key."""
+    if not isinstance(m, dict):
+        raise LogError("mapping must be a TOML table", file=file)
+    unknown = set(m) - set(_REQUIRED)
+    if unknown:
+        raise LogError(f"unknown section(s) {', '.join(sorted(unknown))} (allowed: "
+                       f"{', '.join(_REQUIRED)})", file=file)
+    for section in ("time", "imu"):
+        if section not in m:
+            raise LogError("missing section", file=file, stream=f"[{section}]")
+    for section, keys in _REQUIRED.items():
+        if section not in m:
+            continue
+        table = m[section]
+        if not isinstance(table, dict):
+            raise LogError("must be a table", file=file, stream=f"[{section}]")
+        for k in keys:
+            if k not in table:
+                raise LogError(f"missing key {k!r}", file=file, stream=f"[{section}]")
+        for k in _COLUMNS.get(section, ()):
+            if k in table and not (isinstance(table[k], list) and table[k]
+                                   and all(isinstance(c, str) for c in table[k])):
+                raise LogError(f"{k} must be a list of column names", file=file,
+                               stream=f"[{section}]")
+        for k in _NUMBERS.get(section, ()):
+            x = table.get(k)
+            if x is not None and (isinstance(x, bool) or not isinstance(x, int | float)
+                                  or not np.isfinite(x)):
+                raise LogError(f"{k} must be a number, got {x!r}", file=file,
+                               stream=f"[{section}]")
+    if not isinstance(m["time"]["column"], str):
+        raise LogError("column must be a column name", file=file, stream="[time]")
 
 
 def _choose(table: dict, key: str, options: dict, default: str, file: str, section: str):
@@ -85,6 +124,8 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     file = str(path)
     mfile = str(mapping) if not isinstance(mapping, dict) else "<mapping>"
     m = mapping if isinstance(mapping, dict) else load_mapping(mapping)
+    if isinstance(mapping, dict):
+        check_mapping(m, mfile)
     df = read_csv_frame(path)
 
     def block(section: str, key: str, width: int) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +139,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
                            file=file)
         try:
             x = df[cols].to_numpy(dtype=np.float64)
-        except ValueError as e:
+        except (ValueError, TypeError) as e:
             raise LogError(f"non-numeric value in {section}.{key}: {e}", file=file) from None
         filled = ~np.isnan(x)
         partial = np.flatnonzero(filled.any(axis=1) & ~filled.all(axis=1))
@@ -110,7 +151,10 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     tcol = m["time"]["column"]
     if tcol not in df.columns:
         raise LogError(f"missing time column {tcol!r}", file=file)
-    t_all = df[tcol].to_numpy(dtype=np.float64) * float(m["time"].get("scale", 1.0))
+    try:
+        t_all = df[tcol].to_numpy(dtype=np.float64) * float(m["time"].get("scale", 1.0))
+    except ValueError as e:
+        raise LogError(f"non-numeric time: {e}", file=file, stream=tcol) from None
     imu_m = m["imu"]
     R = _choose(imu_m, "frame", FRAMES, "flu", mfile, "imu")
     acc, rows_a = block("imu", "acc", 3)
