@@ -8,7 +8,8 @@ import os
 import platform
 import sys
 
-BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy", "sim2real"]
+BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy", "sim2real",
+           "fuzz"]
 
 
 def machine() -> str:

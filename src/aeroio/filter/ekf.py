@@ -65,22 +65,33 @@ class FilterConfig:
     tune`` fits it on the platform's training flights)."""
 
     def __post_init__(self) -> None:
+        def number(x) -> bool:
+            return isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x)
+
         positive = ("acc_noise", "gyr_noise", "acc_bias_rw", "gyr_bias_rw", "sigma_att0",
                     "sigma_vel0", "sigma_pos0", "sigma_ba0", "sigma_bg0", "update_rate",
                     "meas_scale")
         for name in positive:
             x = getattr(self, name)
-            if not (isinstance(x, int | float) and np.isfinite(x) and x > 0):
+            if not (number(x) and x > 0):
                 raise AeroioError(f"filter option {name} must be a positive number, got {x!r}")
-        if not (0 <= self.gate_prob < 1):
-            raise AeroioError(f"filter option gate_prob must be in [0, 1), got {self.gate_prob}")
-        if not isinstance(self.recover_after, int) or self.recover_after < 0:
+        if not (number(self.gate_prob) and 0 <= self.gate_prob < 1):
+            raise AeroioError(f"filter option gate_prob must be in [0, 1), got {self.gate_prob!r}")
+        if not isinstance(self.recover_after, int) or isinstance(self.recover_after, bool) \
+                or self.recover_after < 0:
             raise AeroioError("filter option recover_after must be an integer ≥ 0, got "
                               f"{self.recover_after!r}")
+        for name in ("update_heading", "update_gyr_bias"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise AeroioError(f"filter option {name} must be true or false, got "
+                                  f"{getattr(self, name)!r}")
         for name in ("sigma_scale", "acc_bias0", "gyr_bias0"):
-            x = np.asarray(getattr(self, name), dtype=float)
-            if x.shape != (3,) or not np.all(np.isfinite(x)):
-                raise AeroioError(f"filter option {name} must be three finite numbers")
+            x = getattr(self, name)
+            ok = isinstance(x, list | tuple | np.ndarray) and len(x) == 3 and all(
+                number(a) for a in np.asarray(x, dtype=object).tolist())
+            if not ok:
+                raise AeroioError(f"filter option {name} must be three finite numbers, got "
+                                  f"{x!r}")
             object.__setattr__(self, name, tuple(float(a) for a in x))
         if min(self.sigma_scale) <= 0:
             raise AeroioError("filter option sigma_scale must be positive")

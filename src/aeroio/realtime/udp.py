@@ -54,16 +54,24 @@ def parse_message(line: str) -> ImuEvent | RotorEvent | None:
         kind = m["type"]
         if kind == "end":
             return None
+        if isinstance(m["t"], bool):
+            raise ValueError("t must be a number")
         t = float(m["t"])
+        if not np.isfinite(t):
+            raise ValueError("t is not finite")
         if kind == "imu":
             acc, gyr = np.asarray(m["acc"], float), np.asarray(m["gyr"], float)
             if acc.shape != (3,) or gyr.shape != (3,):
                 raise ValueError("acc and gyr need 3 values")
+            if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(gyr))):
+                raise ValueError("acc or gyr not finite")
             return ImuEvent(t, acc, gyr)
         if kind == "rotor":
-            if "rad_s" in m:
-                return RotorEvent(t, np.asarray(m["rad_s"], float))
-            return RotorEvent(t, np.asarray(m["rpm"], float) * RPM_TO_RAD_S)
+            w = (np.asarray(m["rad_s"], float) if "rad_s" in m
+                 else np.asarray(m["rpm"], float) * RPM_TO_RAD_S)
+            if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)):
+                raise ValueError("rotor speeds must be a non-empty list of finite numbers")
+            return RotorEvent(t, w)
         raise ValueError(f"unknown type {kind!r}")
     except (ValueError, KeyError, TypeError, json.JSONDecodeError) as e:
         raise AeroioError(f"bad live message {line[:80]!r}: {e}") from None
