@@ -189,3 +189,28 @@ def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
     assert stats.imu == sum(1 for x in lines if json.loads(x)["type"] == "imu") - sum(
         1 for x in imu if 2.0 < json.loads(x)["t"] < 2.3)
     assert "refused" in stats.summary()
+
+
+def test_a_burst_larger_than_the_socket_buffer_is_not_lost(checkpoints):
+    """12 000 IMU datagrams sent as fast as possible, then "end": the receiver thread drains
+    the socket while the odometry works, so every sample and the end message arrive."""
+    src = UdpJsonSource("127.0.0.1", 0, timeout=5.0)
+    n = 12_000
+    lines = [json.dumps({"type": "imu", "t": 0.005 * i, "acc": [0.0, 0.0, 9.81],
+                         "gyr": [0.0, 0.0, 0.0]}) for i in range(n)]
+
+    def send():
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for x in lines:
+            tx.sendto((x + "\n").encode(), src.address)
+        tx.sendto(b'{"type": "end"}\n', src.address)
+        tx.close()
+
+    sender = threading.Thread(target=send)
+    odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
+    sender.start()
+    stats = serve(odo, src)
+    sender.join()
+    src.close()
+    assert stats.ended_by == "end message"
+    assert stats.imu == n, stats.summary()

@@ -32,7 +32,7 @@ from aeroio.filter.so3 import exp_so3, left_jacobian, skew
 from aeroio.log.types import GRAVITY
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
     """One IMU step in place. noise = (σ_a, σ_g, σ_wa, σ_wg) continuous-time densities."""
     a_hat = acc - ba
@@ -70,7 +70,7 @@ def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
     R[:, :] = U @ Vt
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate, mask):
     """Body-velocity update in place. ``mask`` (15,) of 1/0 selects the error-state components
     the update may correct; the others are Schmidt "consider" states (their gain rows are
@@ -106,7 +106,7 @@ STATUS_OUTSIDE, STATUS_GATED, STATUS_ACCEPTED, STATUS_RECOVERED = -1.0, 0.0, 1.0
 """Per-update status codes in the update records."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def gated_update(R, v, p, ba, bg, P, z, Sigma, gate, mask, n_rejected, recover_after):
     """Velocity update with the χ² gate and gate recovery (module docstring), in place.
     ``n_rejected``: consecutive rejections before this one. Returns (status, NIS, innovation,
@@ -122,7 +122,7 @@ def gated_update(R, v, p, ba, bg, P, z, Sigma, gate, mask, n_rejected, recover_a
     return STATUS_RECOVERED, nis, r, 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf):
     T[k] = t
     for a in range(3):
@@ -138,7 +138,7 @@ def _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf):
         Pf[k] = P
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, mask, i0,
                out_every, full_cov, recover_after, tol):
     """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample.

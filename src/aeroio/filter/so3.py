@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def skew(v):
     """[v]×: (3,) → (3, 3) with [v]× w = v × w."""
     S = np.zeros((3, 3))
@@ -19,7 +19,7 @@ def skew(v):
     return S
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def exp_so3(phi):
     """Exp: rotation vector (3,) → rotation matrix (3, 3)."""
     th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
@@ -29,7 +29,7 @@ def exp_so3(phi):
     return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def log_so3(R):
     """Log: rotation matrix → rotation vector (3,), |φ| ≤ π."""
     c = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2, -1.0), 1.0)
@@ -50,7 +50,7 @@ def log_so3(R):
     return th / (2 * np.sin(th)) * w
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def left_jacobian(phi):
     """J_l(φ) (3, 3)."""
     th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
@@ -61,7 +61,7 @@ def left_jacobian(phi):
             + (th - np.sin(th)) / th**3 * (K @ K))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def matrix_to_quat(R):
     """Rotation matrix → unit quaternion (x, y, z, w) with w ≥ 0 (Shepperd's method: the
     largest of the four candidates is computed first, so it is stable everywhere)."""

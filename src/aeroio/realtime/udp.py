@@ -132,27 +132,51 @@ class UdpJsonSource:
                                                                  socket.SO_RCVBUF))
 
     def events(self) -> Iterator[ImuEvent | RotorEvent]:
-        """Yield events until an "end" message or ``timeout`` s without data."""
-        while True:
-            try:
-                data, _ = self.sock.recvfrom(65536)
-            except TimeoutError:
-                self.stats.ended_by = "timeout"
-                return
-            for line in data.decode("utf-8", errors="replace").splitlines():
-                if not line.strip():
-                    continue
-                self.stats.messages += 1
+        """Yield events until an "end" message or ``timeout`` s without data. A receiver thread
+        drains the socket into memory while the odometry works, so that a burst larger than
+        the kernel's buffer is not lost while a network update runs."""
+        import queue
+        import threading
+
+        q: queue.Queue = queue.Queue()
+        stop = threading.Event()
+
+        def receive() -> None:
+            while not stop.is_set():
                 try:
-                    ev = parse_message(line)
-                except AeroioError as e:
-                    self.stats.malformed += 1
-                    self.stats.note(str(e))
-                    continue
-                if ev is None:
-                    self.stats.ended_by = "end message"
+                    data, _ = self.sock.recvfrom(65536)
+                except TimeoutError:
+                    q.put(None)
                     return
-                yield ev
+                except OSError:  # socket closed
+                    q.put(None)
+                    return
+                q.put(data)
+
+        rx = threading.Thread(target=receive, daemon=True)
+        rx.start()
+        try:
+            while True:
+                data = q.get()
+                if data is None:
+                    self.stats.ended_by = "timeout"
+                    return
+                for line in data.decode("utf-8", errors="replace").splitlines():
+                    if not line.strip():
+                        continue
+                    self.stats.messages += 1
+                    try:
+                        ev = parse_message(line)
+                    except AeroioError as e:
+                        self.stats.malformed += 1
+                        self.stats.note(str(e))
+                        continue
+                    if ev is None:
+                        self.stats.ended_by = "end message"
+                        return
+                    yield ev
+        finally:
+            stop.set()
 
     def close(self) -> None:
         self.sock.close()
