@@ -13,7 +13,7 @@ from aeroio.filter.init import from_ground_truth
 from aeroio.realtime.backends import OnnxBackend, TorchBackend, load_backend
 from aeroio.realtime.export import export_onnx, input_dims
 from aeroio.realtime.odometry import Odometry, replay_log
-from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, parse_message, serve
+from aeroio.realtime.udp import LineSource, UdpJsonSink, UdpJsonSource, parse_message, serve
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 
@@ -139,30 +139,6 @@ def test_replay_cli(tmp_path, checkpoints, capsys):
     assert time.perf_counter() - t0 >= 0.45  # 1 s of flight at twice wall-clock speed
 
 
-class _ListSource:
-    """A SensorSource over prepared lines, with the UDP source's parsing and counting."""
-
-    def __init__(self, lines):
-        from aeroio.realtime.udp import LiveStats
-
-        self.lines = lines
-        self.stats = LiveStats()
-
-    def events(self):
-        for line in self.lines:
-            self.stats.messages += 1
-            try:
-                ev = parse_message(line)
-            except AeroioError as e:
-                self.stats.malformed += 1
-                self.stats.note(str(e))
-                continue
-            if ev is None:
-                self.stats.ended_by = "end message"
-                return
-            yield ev
-
-
 def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
     log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"),
                                 duration=3, seed=2))
@@ -179,7 +155,7 @@ def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
     # a 0.3 s hole in the IMU stream after the static alignment
     hole = [x for x in lines[k:] if not (json.loads(x)["type"] == "imu"
                                          and 2.0 < json.loads(x)["t"] < 2.3)]
-    src = _ListSource(lines[:k] + bad + hole + ['{"type": "end"}', imu[-1]])
+    src = LineSource(lines[:k] + bad + hole + ['{"type": "end"}', imu[-1]])
     odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
     stats = serve(odo, src)
     assert stats.malformed == 2 and stats.rejected == 3 and stats.ended_by == "end message"
@@ -192,25 +168,25 @@ def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
 
 
 def test_a_burst_larger_than_the_socket_buffer_is_not_lost(checkpoints):
-    """12 000 IMU datagrams sent as fast as possible, then "end": the receiver thread drains
-    the socket while the odometry works, so every sample and the end message arrive."""
-    src = UdpJsonSource("127.0.0.1", 0, timeout=5.0)
-    n = 12_000
-    lines = [json.dumps({"type": "imu", "t": 0.005 * i, "acc": [0.0, 0.0, 9.81],
-                         "gyr": [0.0, 0.0, 0.0]}) for i in range(n)]
+    """12 000 IMU datagrams sent as fast as possible by another process (as a flight computer
+    would), then "end": the receiver thread drains the socket while the odometry works, so
+    every sample and the end message arrive."""
+    import subprocess
+    import sys
 
-    def send():
-        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        for x in lines:
-            tx.sendto((x + "\n").encode(), src.address)
-        tx.sendto(b'{"type": "end"}\n', src.address)
-        tx.close()
-
-    sender = threading.Thread(target=send)
     odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
-    sender.start()
+    src = UdpJsonSource("127.0.0.1", 0, timeout=10.0)
+    n = 12_000
+    sender = subprocess.Popen([sys.executable, "-c", f"""
+import json, socket
+tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+for i in range({n}):
+    m = {{"type": "imu", "t": 0.005 * i, "acc": [0.0, 0.0, 9.81], "gyr": [0.0, 0.0, 0.0]}}
+    tx.sendto((json.dumps(m) + "\\n").encode(), {tuple(src.address)!r})
+tx.sendto(b'{{"type": "end"}}\\n', {tuple(src.address)!r})
+"""])
     stats = serve(odo, src)
-    sender.join()
+    sender.wait(timeout=30)
     src.close()
     assert stats.ended_by == "end message"
     assert stats.imu == n, stats.summary()

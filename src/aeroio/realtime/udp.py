@@ -99,7 +99,7 @@ class LiveStats:
     rejected: int = 0
     """Samples the odometry refused (out of order, not finite, wrong shape; dropped)."""
     ended_by: str = "timeout"
-    """"end message" or "timeout"."""
+    """"end message", "timeout" or "end of input"."""
     first_problem: str = ""
     """The first dropped line's problem, for the summary."""
     buffer_bytes: int = 0
@@ -114,6 +114,40 @@ class LiveStats:
              f"{self.malformed} malformed and {self.rejected} refused (dropped); ended by "
              f"{self.ended_by}")
         return s + (f"; first problem: {self.first_problem}" if self.first_problem else "")
+
+
+def parse_lines(lines, stats: LiveStats) -> Iterator[ImuEvent | RotorEvent | None]:
+    """Events of JSON ``lines``; malformed ones are dropped and counted in ``stats``; None (and
+    stop) at an "end" message."""
+    for line in lines:
+        if not line.strip():
+            continue
+        stats.messages += 1
+        try:
+            ev = parse_message(line)
+        except AeroioError as e:
+            stats.malformed += 1
+            stats.note(str(e))
+            continue
+        if ev is None:
+            stats.ended_by = "end message"
+            yield None
+            return
+        yield ev
+
+
+class LineSource:
+    """A :class:`SensorSource` over JSON lines already at hand (a file, a list, a pipe)."""
+
+    def __init__(self, lines) -> None:
+        self.lines = lines
+        self.stats = LiveStats(ended_by="end of input")
+
+    def events(self) -> Iterator[ImuEvent | RotorEvent]:
+        for ev in parse_lines(self.lines, self.stats):
+            if ev is None:
+                return
+            yield ev
 
 
 class UdpJsonSource:
@@ -161,18 +195,9 @@ class UdpJsonSource:
                 if data is None:
                     self.stats.ended_by = "timeout"
                     return
-                for line in data.decode("utf-8", errors="replace").splitlines():
-                    if not line.strip():
-                        continue
-                    self.stats.messages += 1
-                    try:
-                        ev = parse_message(line)
-                    except AeroioError as e:
-                        self.stats.malformed += 1
-                        self.stats.note(str(e))
-                        continue
+                for ev in parse_lines(data.decode("utf-8", errors="replace").splitlines(),
+                                      self.stats):
                     if ev is None:
-                        self.stats.ended_by = "end message"
                         return
                     yield ev
         finally:
