@@ -38,3 +38,19 @@ def test_bad_input_exits_2_with_one_line_no_traceback(tmp_path):
 
 def test_unknown_option_is_usage_error(capsys):
     assert main(["inspect", "--bogus"]) == 2
+
+
+def test_inspect_exits_1_when_a_convention_check_fails(tmp_path, capsys):
+    """A log whose accelerometer was flipped (z down) passes reading but fails the checks:
+    inspect says FAIL and exits 1, so scripts notice."""
+    from aeroio.log.native import write_native
+    from aeroio.log.types import Imu
+    from tests.conftest import analytic_log
+
+    log = analytic_log(duration=6.0)
+    flipped = log.replace(imu=Imu(log.imu.t, -log.imu.acc, log.imu.gyr))
+    path = write_native(flipped, tmp_path / "flip.h5")
+    assert main(["inspect", str(path)]) == 1
+    assert "FAIL" in capsys.readouterr().out
+    good = write_native(log, tmp_path / "good.h5")
+    assert main(["inspect", str(good)]) == 0

@@ -67,8 +67,11 @@ def inspect(
     max_rotor_gap: RotorGapOpt = 0.25,
 ) -> None:
     """Print duration, rates, speed and rotor-speed ranges, the convention checks, gaps and
-    repairs of a flight log."""
-    typer.echo("\n".join(summary(load(log, fmt, mapping, max_imu_gap, max_rotor_gap))))
+    repairs of a flight log. Exits 1 when a convention check fails."""
+    lines = summary(load(log, fmt, mapping, max_imu_gap, max_rotor_gap))
+    typer.echo("\n".join(lines))
+    if "  checks          FAIL" in lines:
+        raise typer.Exit(1)
 
 
 @app.command()
