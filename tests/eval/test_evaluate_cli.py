@@ -54,3 +54,13 @@ def test_evaluate_needs_ground_truth(tmp_path, sim_files, capsys):
     path = write_native(replace(log, gt=None), tmp_path / "nogt.h5")
     assert main(["evaluate", str(path), "-o", str(tmp_path / "ev")]) == 2
     assert "needs ground truth" in capsys.readouterr().err
+
+
+def test_report_explains_its_metrics_methods_and_figures(tmp_path, sim_files, checkpoints):
+    assert main(["evaluate", str(sim_files / "f0.h5"), "-m", f"aiio={checkpoints['aiio']}",
+                 "-o", str(tmp_path / "ev"), "--no-plots"]) == 0
+    html = (tmp_path / "ev" / "report.html").read_text()
+    md = (tmp_path / "ev" / "report.md").read_text()
+    for text in (html, md):
+        assert "RMSE of the 3-D position error" in text and "ground-truth attitude" in text
+        assert "NEES" in text and "mean is 3" in text

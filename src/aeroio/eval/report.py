@@ -6,6 +6,7 @@ import json
 import platform
 from collections.abc import Callable
 from dataclasses import asdict
+from html import escape as html_escape
 from pathlib import Path
 
 import numpy as np
@@ -102,8 +103,33 @@ def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str 
     return results
 
 
+GUIDE = [
+    ("Metrics", "ATE: RMSE of the 3-D position error over all timestamps (m). AVE: the same on "
+     "velocity (m/s). RTE / RVE: RMSE of the change of position / velocity over every 5 s "
+     "interval against the ground truth's change (m, m/s); \u2013 when a sequence is shorter "
+     "than 5 s. No alignment: every method starts from the ground-truth state."),
+    ("Methods", "IMU preintegration: dead reckoning with the IMU alone (the model-free "
+     "baseline). \u201cNet\u201d: a network's velocity integrated with ground-truth attitude "
+     "(the paper's Net columns: the network's accuracy with perfect attitude). \u201cEKF\u201d: "
+     "aeroio's filter fusing the network's body velocity with the IMU, estimating attitude "
+     "itself, with the model's tuned settings (aeroio tune). IMO-style networks predict "
+     "displacement and have no EKF column."),
+    ("Figures", "trajectory: top view and height of each method against the ground truth. "
+     "velocity: per-axis velocity with the \u00b12\u03c3 band the method reports. calibration: "
+     "left, the histogram of error/\u03c3 per axis against the standard normal (the black curve "
+     "is the ideal: a narrower histogram means \u03c3 is too large, a wider one too small); "
+     "right, NEES = e\u1d40\u03a3\u207b\u00b9e over time, whose mean is 3 for a calibrated "
+     "3-D velocity (the green band holds 95 % of a calibrated NEES): a mean of 30 says the "
+     "errors are about \u221a10 \u2248 3\u00d7 larger than the predicted \u03c3."),
+]
+"""What a reader of report.md / report.html needs to know, written once for both."""
+
+
 def _report(out: Path, table: str, figures: list[Path], meta: dict) -> None:
-    md = ["# aeroio evaluation", "", table, "", "## Figures", ""]
+    md = ["# aeroio evaluation", "", table, ""]
+    for title, text in GUIDE:
+        md += [f"**{title}.** {text}", ""]
+    md += ["## Figures", ""]
     md += [f"![{f.stem}]({f.name})" for f in figures]
     md += ["", "## Configuration", "", "```json", json.dumps(meta, indent=1, default=str), "```"]
     (out / "report.md").write_text("\n".join(md) + "\n")
@@ -129,5 +155,7 @@ def _report(out: Path, table: str, figures: list[Path], meta: dict) -> None:
             "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}</style>"
             f"<h1>aeroio evaluation</h1><table>{''.join(rows)}</table>"
             "<p>AVE, RVE in m/s; ATE, RTE in m (5 s). Best in bold, second underlined.</p>"
+            + "".join(f"<p><b>{html_escape(t)}.</b> {html_escape(x)}</p>" for t, x in GUIDE)
+            +
             f"{imgs}<h2>Configuration</h2><pre>{json.dumps(meta, indent=1, default=str)}</pre>")
     (out / "report.html").write_text(html)
