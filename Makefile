@@ -28,9 +28,10 @@ lint: install
 bench: install
 	$(BIN)/python -m bench
 
-# Retrain the shipped models from scratch (CPU: about four hours on two cores; see docs/models.md).
-# Each real-data model: two seeds of its recipe, combined into a deep ensemble, shipped with its
-# record, then its filter settings tuned on its validation split.
+# Retrain the shipped models from scratch (CPU: about four hours on one core; see docs/models.md).
+# Blackbird and DIDO: two seeds of the recipe combined into a deep ensemble; NeuroBEM: one network
+# (a second seed did not pay on its validation split). Each is shipped with its record, then its
+# filter settings are tuned on its validation split.
 models: install
 	$(BIN)/aeroio simulate-dataset -o runs/simdata --n-flights 64 --duration 60 --seed 7 --workers 2
 	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
@@ -43,8 +44,10 @@ models: install
 	    NOTE="AI-IO on Blackbird clover+egg train (collective rotor input), ensemble of 2 seeds"
 	$(MAKE) real-model NAME=aiio-dido CONFIG=configs/dido.toml \
 	    NOTE="AI-IO on DIDO v_* flights, 70/15/15 in-flight split, ensemble of 2 seeds"
-	$(MAKE) real-model NAME=aiio-neurobem CONFIG=configs/neurobem.toml \
-	    NOTE="AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments, ensemble of 2 seeds"
+	$(BIN)/aeroio train configs/neurobem.toml -o runs/aiio-neurobem
+	$(BIN)/python -m aeroio.models.shipped runs/aiio-neurobem aiio-neurobem \
+	    "AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments"
+	$(BIN)/aeroio tune -m aiio-neurobem
 
 real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1
