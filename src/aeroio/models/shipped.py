@@ -92,7 +92,8 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
     recipe = ("epochs", "nll_from_epoch", "nll_mode", "lr", "lr_schedule", "batch_size",
               "max_windows_per_epoch", "ema_decay", "weight_decay", "augment_acc_bias",
               "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise")
-    rec["recipe"] = {k: cfg.get(k) for k in recipe}
+    full = ck.config.to_dict()  # defaults filled in for options newer than the run
+    rec["recipe"] = {k: full[k] for k in recipe}
     if "ensemble" in ck.data:
         rec["ensemble"] = ck.data["ensemble"]
     rmse = _split_rmse(ck)
