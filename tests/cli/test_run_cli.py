@@ -80,3 +80,13 @@ def test_nonsense_options_are_refused_naming_the_option(args, hint, sim_files, t
     assert main(args) == 2
     err = capsys.readouterr().err
     assert hint in err and "Traceback" not in err
+
+
+def test_models_lists_every_shipped_model_with_its_figures(capsys):
+    from aeroio.models.shipped import available
+
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    for name in available():
+        assert name in out
+    assert "(default)" in out and "val network RMSE" in out and "filter tuned" in out

@@ -117,13 +117,16 @@ def models_cmd() -> None:
         tuned = r.get("tune", {}).get("mean")
         line = (f"{name}{' (default)' if name == DEFAULT else ''}: {m.get('kind', '?')}, rotor "
                 f"input {m.get('rotor_input', '?')}"
-                + (f", physics {m['physics']}" if m.get("physics", "none") != "none" else ""))
+                + (f", physics {m['physics']}" if m.get("physics", "none") != "none" else "")
+                + (f", ensemble of {m['members']}" if m.get("members", 1) > 1 else ""))
         typer.echo(line)
         if r.get("note"):
             typer.echo(f"    {r['note']}")
         figs = []
         if rmse is not None:
             figs.append(f"val network RMSE {rmse:.3f} m/s")
+        if r.get("test_velocity_rmse") is not None:
+            figs.append(f"test {r['test_velocity_rmse']:.3f} m/s")
         if tuned:
             figs.append(f"val EKF AVE {tuned['ave']:.3f} m/s ATE {tuned['ate']:.3f} m")
         figs.append("filter tuned" if "filter" in r else "default filter settings")
