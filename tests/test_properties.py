@@ -68,3 +68,15 @@ def test_any_live_message(msg):
                 assert np.all(np.isfinite(getattr(ev, name)))
         if hasattr(ev, "speed"):
             assert ev.speed.ndim == 1 and np.all(np.isfinite(ev.speed))
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(["window", "rate", "kernel", "n_heads", "branch_channels", "dropout",
+                            "n_motors", "members", "kind", "physics", "drag_samples"]),
+       value=VALUES)
+def test_any_model_table_value(key, value):
+    cfg = _one_line_or_valid(lambda: TrainConfig.from_dict({"model": {key: value}}))
+    if cfg is not None:
+        from aeroio.models import build_model
+
+        build_model(cfg.model)  # what is accepted builds

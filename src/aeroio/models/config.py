@@ -59,6 +59,24 @@ class ModelConfig:
     """Networks in a deep ensemble of this configuration (models.ensemble; 1: one network)."""
 
     def __post_init__(self) -> None:
+        for name in ("n_motors", "window", "branch_channels", "kernel", "n_layers", "n_heads",
+                     "ff", "drag_samples", "members"):
+            x = getattr(self, name)
+            if not isinstance(x, int) or isinstance(x, bool) or x < 1:
+                raise AeroioError(f"model {name} must be an integer ≥ 1, got {x!r}")
+        for name in ("rate", "dropout", "attn_dropout", "logsig_min"):
+            x = getattr(self, name)
+            if not isinstance(x, int | float) or isinstance(x, bool) or x != x or abs(x) == float(
+                    "inf"):
+                raise AeroioError(f"model {name} must be a finite number, got {x!r}")
+        if self.rate <= 0 or not (0 <= self.dropout < 1) or not (0 <= self.attn_dropout < 1):
+            raise AeroioError("model rate must be > 0 and dropouts in [0, 1)")
+        if self.window <= self.kernel:
+            raise AeroioError(f"model window ({self.window}) must be longer than the kernel "
+                              f"({self.kernel})")
+        if self.branch_channels * 3 % self.n_heads:
+            raise AeroioError(f"model width 3·branch_channels = {3 * self.branch_channels} must "
+                              f"be divisible by n_heads = {self.n_heads}")
         for name, allowed in (("kind", KINDS), ("backbone", BACKBONES),
                               ("embedding", EMBEDDINGS), ("rotor_input", ROTOR_INPUTS),
                               ("physics", PHYSICS)):
@@ -69,8 +87,6 @@ class ModelConfig:
                                        or self.dense):
             raise AeroioError("model physics 'drag-residual' needs an online AI-IO model with "
                               "rotor input")
-        if not isinstance(self.members, int) or self.members < 1:
-            raise AeroioError(f"model members must be an integer ≥ 1, got {self.members!r}")
         if not 1 <= self.drag_samples <= self.window:
             raise AeroioError(f"model drag_samples must be in 1..{self.window}, got "
                               f"{self.drag_samples}")

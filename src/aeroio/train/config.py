@@ -150,8 +150,10 @@ class TrainConfig:
             if m not in PRESET_MODELS:
                 raise AeroioError(f"unknown model preset {m!r} ({', '.join(PRESET_MODELS)})")
             d["model"] = PRESET_MODELS[m]
-        else:
+        elif isinstance(m, dict):
             d["model"] = ModelConfig(**m)
+        else:
+            raise AeroioError(f"model must be a preset name or a [model] table, got {m!r}")
         data = dict(d.get("data", {}))
         data["sources"] = tuple(Source(**s) for s in data.get("sources", ()))
         if "fractions" in data:
