@@ -249,3 +249,14 @@ def test_a_checkpoint_with_nan_weights_is_refused(tmp_path, checkpoints):
     path = save_checkpoint(tmp_path / "nan.pt", {**ck.data, "model_state": state})
     with pytest.raises(AeroioError, match=r"head_v\.weight.*not finite"):
         load_checkpoint(path)
+
+
+def test_resume_can_extend_the_number_of_epochs_and_nothing_else(tmp_path, data):
+    cfg = replace(SMALL, epochs=2, nll_from_epoch=2)
+    train(cfg, tmp_path, data=data)
+    res = train(replace(cfg, epochs=3), tmp_path, data=data, resume=True)
+    assert [r["epoch"] for r in res.history] == [1, 2, 3]
+    with pytest.raises(AeroioError, match="only --epochs may grow"):
+        train(replace(cfg, epochs=4, lr=1e-3), tmp_path, data=data, resume=True)
+    with pytest.raises(AeroioError, match="already at epoch 3"):
+        train(replace(cfg, epochs=2), tmp_path, data=data, resume=True)

@@ -15,7 +15,8 @@ from aeroio.cli.options import FormatOpt, ShippedModelOpt
 def train(
     config: Annotated[Path, typer.Argument(help="Training config (TOML or JSON).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Run folder.")] = Path("runs/run"),
-    resume: Annotated[bool, typer.Option(help="Continue from OUTPUT/last.pt.")] = False,
+    resume: Annotated[bool, typer.Option(
+        help="Continue from OUTPUT/last.pt (with --epochs: extend the run).")] = False,
     init_from: Annotated[Path | None, typer.Option(
         help="Start from this checkpoint's weights (fine-tuning).")] = None,
     device: Annotated[str | None, typer.Option(help="auto, cpu or cuda.")] = None,
@@ -29,7 +30,14 @@ def train(
     trains with DistributedDataParallel."""
     from dataclasses import replace
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import train as run
@@ -40,11 +48,16 @@ def train(
                if v is not None}
     cfg = replace(cfg, **changes)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
                   transient=True) as bar:
         task = bar.add_task("loading data", total=None)
+        whole = bar.add_task("run", total=None)
 
         def tick(desc: str, done: int, total: int) -> None:
             bar.update(task, description=desc, completed=done, total=total)
+            epoch = int(desc.split()[1].split("/")[0]) if desc.startswith("epoch") else 1
+            bar.update(whole, description="whole run", completed=(epoch - 1) * total + done,
+                       total=cfg.epochs * total)
 
         res = run(cfg, output, resume=resume, init_from=init_from, progress=tick)
     for row in res.history[-3:]:

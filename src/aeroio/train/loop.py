@@ -216,9 +216,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                             use_buffers=True)
     if resume:
         ck = load_checkpoint(out / "last.pt")
-        if ck.data["config"] != cfg.to_dict():
+        # the number of epochs may grow (extending a finished run); nothing else may change
+        was = {**TrainConfig.from_dict(ck.data["config"]).to_dict(), "epochs": cfg.epochs}
+        if was != cfg.to_dict():
             raise AeroioError(f"{out / 'last.pt'}: configuration differs from the one given; "
-                              "resume needs the same config")
+                              "resume needs the same config (only --epochs may grow)")
+        if cfg.epochs < ck.data["epoch"]:
+            raise AeroioError(f"{out / 'last.pt'}: already at epoch {ck.data['epoch']}, more "
+                              f"than --epochs {cfg.epochs}")
         if ck.data["data_hash"] != dhash:
             raise AeroioError(f"{out / 'last.pt'}: training data changed since the checkpoint")
         net.load_state_dict(ck.data.get("raw_state") or ck.data["model_state"])
@@ -228,6 +233,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
         opt.load_state_dict(ck.data["optimizer"])
         if sched is not None:
             sched.load_state_dict(ck.data["scheduler"])
+            if hasattr(sched, "T_max"):
+                sched.T_max = max(cfg.epochs, 1)  # an extended cosine spans the new length
         torch.set_rng_state(ck.data["torch_rng"])
         start_epoch = ck.data["epoch"] + 1
         best, best_epoch = ck.data["best_val_rmse"], ck.data["best_epoch"]
