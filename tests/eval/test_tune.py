@@ -64,11 +64,17 @@ def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
         r2.append((m.z - v_b) ** 2 / sig2)
     np.testing.assert_allclose(cfg.sigma_scale, np.sqrt(np.mean(np.concatenate(r2), 0)),
                                rtol=1e-9)
-    path = rep["path"]
-    assert path[0]["option"] == "start"
-    objectives = [p["objective"] for p in path if p["option"] != "imu_prior"]
-    assert all(np.diff(objectives) < 0)  # every accepted step improves
-    assert rep["objective"] <= path[0]["objective"]
+    starts = rep["path"]
+    assert len(starts) == 3
+    for run in starts:
+        steps = run["steps"]
+        assert steps[0]["option"] == "start" and steps[1]["option"] == "imu_prior"
+        accepted = [min(steps[0]["objective"], steps[1]["objective"])] + [
+            p["objective"] for p in steps[2:]]
+        assert all(np.diff(accepted) < 0)  # every accepted step improves
+        assert run["objective"] == pytest.approx(accepted[-1])
+    # the chosen settings are those of the best start, and no start did worse than its origin
+    assert rep["objective"] == pytest.approx(min(r["objective"] for r in starts))
     assert len(rep["logs"]) == 2 and rep["split"] == "val"
 
 

@@ -186,3 +186,14 @@ def test_written_results_read_back_exactly_with_epoch_timestamps(flight, tmp_pat
         assert np.unique(back[:, 0]).size == back.shape[0], key
         np.testing.assert_allclose(back[:, 0], cols[:, 0], rtol=0, atol=1e-8)
         np.testing.assert_array_equal(back[:, 1:], cols[:, 1:])
+
+
+def test_platform_prior_keeps_only_biases_the_flights_agree_on():
+    from aeroio.filter.calibration import platform_prior
+
+    fit = {"acc_bias": np.array([0.1, 0.0, -0.3]), "acc_spread": np.array([0.01, 0.2, 0.2]),
+           "gyr_bias": np.array([0.005, 0.01, -0.002]),
+           "gyr_spread": np.array([0.015, 0.001, 0.0])}
+    a, g = platform_prior(fit)
+    np.testing.assert_array_equal(a, [0.1, 0.0, 0.0])
+    np.testing.assert_array_equal(g, [0.0, 0.01, -0.002])

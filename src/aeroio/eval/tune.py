@@ -4,9 +4,11 @@
    validation predictions at the update rate; ``sigma_scale = s`` makes the normalised errors
    unit-variance (a calibrated σ has s = 1).
 2. **IMU prior.** The constant IMU biases of the platform, fitted against ground truth on the
-   model's *training* flights (:mod:`aeroio.filter.calibration`), become the filter's bias
-   prior; whether to use it is decided on validation like every other option.
-3. **Noise model.** Coordinate descent over discrete grids of the remaining options (IMU noise
+   model's *training* flights (:mod:`aeroio.filter.calibration`), on the axes where those
+   flights agree, become the filter's bias prior; whether to use it is decided on validation
+   like every other option.
+3. **Noise model.** Coordinate descent from a few starting points (:data:`STARTS`) over
+   discrete grids of the remaining options (IMU noise
    densities, bias random walks, measurement inflation, initial gyro-bias σ), minimising
    J = mean over validation logs of ½ (ATE_EKF / ATE_Net + AVE_EKF / AVE_Net), where "Net" is
    the network integrated with ground-truth attitude on the same log: J < 1 means the filter
@@ -29,7 +31,7 @@ from aeroio.data.sources import split_logs
 from aeroio.errors import AeroioError
 from aeroio.eval.methods import network_only
 from aeroio.eval.metrics import compute
-from aeroio.filter.calibration import fit_biases
+from aeroio.filter.calibration import fit_biases, platform_prior
 from aeroio.filter.ekf import FilterConfig, Measurements, run_filter
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import network
@@ -48,6 +50,13 @@ GRIDS: dict[str, tuple[float | bool, ...]] = {
     "update_gyr_bias": (True, False),
 }
 """Candidate values per option, searched one option at a time."""
+
+STARTS: tuple[dict, ...] = (
+    {},                                        # the FilterConfig defaults
+    {"acc_noise": 1.0, "meas_scale": 1.0},     # lean on the network
+    {"acc_noise": 0.03, "meas_scale": 16.0},   # lean on the IMU
+)
+"""Starting points of the coordinate descent (the objective has several local minima)."""
 
 
 @dataclass(frozen=True)
@@ -137,32 +146,43 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     train_logs = [g for g in split_logs(d.sources, d.fractions, d.rate, "train", root)
                   if g.gt is not None]
     bias = fit_biases(train_logs, d.rate)
+    prior_a, prior_g = platform_prior(bias)
     cfg = replace(base, sigma_scale=tuple(scale))
-    with_prior = replace(cfg, acc_bias0=tuple(bias["acc_bias"]),
-                         gyr_bias0=tuple(bias["gyr_bias"]))
-    path = []
-    best, best_rows = _objective(cases, cfg)
-    path.append({"option": "start", "value": None, "objective": best})
-    j, rows = _objective(cases, with_prior)
-    use_prior = j < best
-    if use_prior:
-        cfg, best, best_rows = with_prior, j, rows
-    path.append({"option": "imu_prior", "value": use_prior, "objective": j})
-    total = tcfg.sweeps * sum(len(v) for v in GRIDS.values())
+    with_prior = replace(cfg, acc_bias0=tuple(prior_a), gyr_bias0=tuple(prior_g))
+    path: list[dict] = []
+    best, best_rows, use_prior = np.inf, [], False
+    total = len(STARTS) * (1 + tcfg.sweeps * sum(len(v) for v in GRIDS.values()))
     done = 0
-    for _ in range(tcfg.sweeps):
-        for name, values in GRIDS.items():
-            for x in values:
-                done += 1
-                if progress:
-                    progress(f"tuning {name}", done, total)
-                if x == getattr(cfg, name):
-                    continue
-                cand = replace(cfg, **{name: x})
-                j, rows = _objective(cases, cand)
-                if j < best - 1e-6:
-                    cfg, best, best_rows = cand, j, rows
-                    path.append({"option": name, "value": x, "objective": j})
+    for k, start in enumerate(STARTS):
+        # each start: IMU prior on or off, then coordinate descent; the best start wins
+        c0 = replace(cfg, **start)
+        j0, rows0 = _objective(cases, c0)
+        jp, rowsp = _objective(cases, replace(c0, acc_bias0=with_prior.acc_bias0,
+                                              gyr_bias0=with_prior.gyr_bias0))
+        prior = jp < j0
+        cur, cur_j, cur_rows = ((replace(c0, acc_bias0=with_prior.acc_bias0,
+                                         gyr_bias0=with_prior.gyr_bias0), jp, rowsp)
+                                if prior else (c0, j0, rows0))
+        trail = [{"option": "start", "value": start, "objective": j0},
+                 {"option": "imu_prior", "value": prior, "objective": jp}]
+        done += 1
+        for _ in range(tcfg.sweeps):
+            for name, values in GRIDS.items():
+                for x in values:
+                    done += 1
+                    if progress:
+                        progress(f"start {k + 1}/{len(STARTS)}: tuning {name}", done, total)
+                    if x == getattr(cur, name):
+                        continue
+                    cand = replace(cur, **{name: x})
+                    j, rows = _objective(cases, cand)
+                    if j < cur_j - 1e-6:
+                        cur, cur_j, cur_rows = cand, j, rows
+                        trail.append({"option": name, "value": x, "objective": j})
+        path.append({"start": start, "objective": cur_j, "steps": trail})
+        if cur_j < best:
+            cfg_best, best, best_rows, use_prior = cur, cur_j, cur_rows, prior
+    cfg = cfg_best
     report = {
         "split": tcfg.split, "objective": best,
         "objective_definition": "mean over logs of (ATE_EKF/ATE_Net + AVE_EKF/AVE_Net)/2",
@@ -170,7 +190,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         "mean": {k: float(np.mean([r[k] for r in best_rows])) for k in
                  ("ate", "ave", "ate_net", "ave_net", "att_deg")},
         "sigma_scale": scale.tolist(), "imu_prior_used": use_prior,
-        "imu_prior": {k: np.asarray(v).tolist() for k, v in bias.items()},
+        "imu_prior": {**{k: np.asarray(v).tolist() for k, v in bias.items()},
+                      "prior_acc": prior_a.tolist(), "prior_gyr": prior_g.tolist()},
         "path": path, "tune_config": asdict(tcfg),
     }
     return cfg, report

@@ -46,3 +46,15 @@ def fit_biases(logs: list[FlightLog], rate: float = 100.0) -> dict:
     return {"acc_bias": ba.mean(axis=0), "gyr_bias": bg.mean(axis=0),
             "acc_spread": ba.std(axis=0), "gyr_spread": bg.std(axis=0),
             "per_log": {"acc": ba.tolist(), "gyr": bg.tolist()}}
+
+
+def platform_prior(fit: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(b_a, b_g) usable as a prior for *other* flights of the platform: per axis the mean bias
+    where the flights agree on it (spread between flights below half its magnitude), zero where
+    they do not — a bias that changes from flight to flight (turn-on bias) is not the
+    platform's."""
+    def consistent(mean, spread):
+        return np.where(spread < 0.5 * np.abs(mean), mean, 0.0)
+
+    return (consistent(fit["acc_bias"], fit["acc_spread"]),
+            consistent(fit["gyr_bias"], fit["gyr_spread"]))
