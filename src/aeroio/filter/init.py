@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import InitialState
-from aeroio.log.types import FlightLog
+from aeroio.log.types import TIME_TOL, FlightLog
 
 STILL_ACC_STD = 0.6
 """m/s²: accelerometer std below which the first second counts as still (hover vibration
@@ -18,7 +18,7 @@ STILL_GYR_STD = 0.1
 
 
 def _first_imu_time(log: FlightLog, t: float) -> float:
-    i = int(np.searchsorted(log.imu.t, t - 1e-9))
+    i = int(np.searchsorted(log.imu.t, t - TIME_TOL))
     if i >= log.imu.t.size:
         raise AeroioError(f"{log.origin}: start time {t:.3f} s is after the IMU data")
     return float(log.imu.t[i])

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.so3 import exp_so3
-from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.log.types import GRAVITY, TIME_TOL, FlightLog
 
 
 @njit(cache=True)
@@ -50,7 +50,7 @@ def preintegration(log: FlightLog, init: InitialState, segment_s: float = 1.0
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Dead-reckoned (t, q (x,y,z,w), v world, p world) at every IMU sample from ``init``."""
     t = log.imu.t
-    i0 = int(np.searchsorted(t, init.t - 1e-9))
+    i0 = int(np.searchsorted(t, init.t - TIME_TOL))
     rate = 1.0 / np.median(np.diff(t))
     ba, bg = init.biases()
     seg = max(1, round(segment_s * rate))

@@ -38,7 +38,7 @@ from aeroio.filter import kernel
 from aeroio.filter.ekf import FilterConfig, InitialState
 from aeroio.filter.init import static_start
 from aeroio.filter.so3 import matrix_to_quat
-from aeroio.log.types import FlightLog, Imu
+from aeroio.log.types import TIME_TOL, FlightLog, Imu
 from aeroio.realtime.backends import Backend
 
 MAX_ROTOR_SPEED = 1.0e4
@@ -283,7 +283,7 @@ class Odometry:
             log = FlightLog("stream", Imu(ts, np.array([s[1] for s in self._static_buf]),
                                           np.array([s[2] for s in self._static_buf])))
             init = static_start(log, self._static_duration)
-        elif t < init.t - 1e-9:
+        elif t < init.t - TIME_TOL:
             return
         R = Rotation.from_quat(init.q).as_matrix()
         ba, bg = init.biases(self.cfg)
@@ -374,7 +374,7 @@ class Odometry:
             return
         g = self._grid
         tau = g.time(k)
-        if tau < self._snaps[0].t - 1e-9:
+        if tau < self._snaps[0].t - TIME_TOL:
             return  # before the filter started (or beyond the replay history)
         status = g.window("status", k, L)
         if any(s == 3 for s in status):
@@ -393,13 +393,13 @@ class Odometry:
     def _apply_at(self, tau: float, z: np.ndarray, Sigma: np.ndarray) -> None:
         """Roll back to the last snapshot at or before τ, update at τ, replay to now."""
         j = len(self._snaps) - 1
-        while j > 0 and self._snaps[j].t > tau + 1e-9:
+        while j > 0 and self._snaps[j].t > tau + TIME_TOL:
             j -= 1
         snaps = list(self._snaps)
         s = snaps[j]
         self._x = tuple(a.copy() for a in s.x)
         t = s.t
-        if tau > t + 1e-9:
+        if tau > t + TIME_TOL:
             self._propagate(s.acc, s.gyr, tau - t)
             t = tau
         R, v, p, ba, bg, P = self._x
@@ -412,7 +412,7 @@ class Odometry:
         self._counts["rejected"] += int(not ok)
         self._counts["recovered"] += int(status == kernel.STATUS_RECOVERED)
         self._flags["rejected_last"] = not ok
-        if abs(tau - s.t) <= 1e-9:
+        if abs(tau - s.t) <= TIME_TOL:
             snaps[j].x = self._copy()
         cur_acc, cur_gyr = s.acc, s.gyr
         for nxt in snaps[j + 1:]:
