@@ -88,8 +88,9 @@ def run() -> dict:
     out["DIDO test parts network RMSE"] = rmse
     print(f"DIDO test parts: network 3-D body-velocity RMSE {rmse:.3f} m/s (goal ≤ 0.40: "
           f"{'met' if rmse <= 0.40 else 'NOT met'}; before this work 0.614)")
-    parts = [g for g in split_logs(cfg.data.sources, cfg.data.fractions, cfg.data.rate, "test",
-                                   Path(cfg.data.root)) if g.duration >= 2.0 + 1.0]
+    parts = [g for g in split_logs(cfg.data.sources, cfg.data.fractions, cfg.data.rate,
+                                   Path(cfg.data.root), ("test",))["test"]
+             if g.duration >= 2.0 + 1.0]
     rows = [score(g, ck, dido) for g in parts]
     mean = {k: {m: float(np.mean([r[k][m] for r in rows])) for m in ("ave", "ate", "att_deg")}
             for k in ("net", "ekf")}

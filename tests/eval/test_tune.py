@@ -35,7 +35,7 @@ def tiny_run(tmp_path_factory, sim_files):
 
 def test_split_logs_cut_where_training_cuts(sim_files):
     src = (Source(path=str(sim_files / "*.h5")),)
-    logs = split_logs(src, (0.6, 0.25, 0.15), 100.0, "val")
+    logs = split_logs(src, (0.6, 0.25, 0.15), 100.0)["val"]
     seqs = [from_log(read_log(p), 100.0) for p in sorted(sim_files.glob("*.h5"))]
     want = split_by_fraction(seqs, (0.6, 0.25, 0.15))["val"]
     assert len(logs) == len(want) == 2
@@ -43,7 +43,7 @@ def test_split_logs_cut_where_training_cuts(sim_files):
         assert log.imu.t[0] == pytest.approx(s.t[0], abs=0.01)
         assert log.imu.t[-1] == pytest.approx(s.t[-1], abs=0.01)
     with pytest.raises(AeroioError, match="unknown split"):
-        split_logs(src, (0.6, 0.25, 0.15), 100.0, "holdout")
+        split_logs(src, (0.6, 0.25, 0.15), 100.0, splits=("holdout",))
 
 
 def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
@@ -55,7 +55,7 @@ def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
     pred = Predictor(ck.model(), ck.config.model)
     d = ck.config.data
     r2 = []
-    for log in split_logs(d.sources, d.fractions, d.rate, "val", Path(d.root)):
+    for log in split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",))["val"]:
         m = network(log, pred, 20.0)
         g = log.gt
         v_w = np.stack([np.interp(m.t, g.t, g.v[:, j]) for j in range(3)], axis=1)

@@ -12,13 +12,6 @@ from aeroio.cli.app import app
 from aeroio.cli.options import FormatOpt
 
 
-def default_model() -> Path:
-    """The checkpoint shipped with aeroio."""
-    from aeroio.models.shipped import shipped_checkpoint
-
-    return shipped_checkpoint()
-
-
 def _backend_and_filter(model: str | None):
     """The backend for a shipped name, checkpoint or .onnx file, and its tuned filter settings
     (``X.json`` beside ``X.pt`` or ``X.onnx``)."""
@@ -40,9 +33,10 @@ def export(
     """Export a checkpoint to ONNX with the rotor normalisation baked in and a dynamic batch
     axis; checks that onnxruntime agrees with torch."""
     from aeroio.filter.settings import load_settings, save_settings
+    from aeroio.models.shipped import resolve
     from aeroio.realtime.export import export_onnx, input_dims, max_abs_difference
 
-    ck = checkpoint or default_model()
+    ck = resolve(checkpoint)
     path = export_onnx(ck, output)
     tuned = load_settings(ck)
     if tuned is not None:  # the model's filter settings travel with the exported graph

@@ -53,11 +53,9 @@ def train(
         task = bar.add_task("loading data", total=None)
         whole = bar.add_task("run", total=None)
 
-        def tick(desc: str, done: int, total: int) -> None:
+        def tick(desc: str, done: int, total: int, run_done: int, run_total: int) -> None:
             bar.update(task, description=desc, completed=done, total=total)
-            epoch = int(desc.split()[1].split("/")[0]) if desc.startswith("epoch") else 1
-            bar.update(whole, description="whole run", completed=(epoch - 1) * total + done,
-                       total=cfg.epochs * total)
+            bar.update(whole, description="whole run", completed=run_done, total=run_total)
 
         res = run(cfg, output, resume=resume, init_from=init_from, progress=tick)
     for row in res.history[-3:]:

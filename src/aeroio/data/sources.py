@@ -35,30 +35,37 @@ def expand(source: Source, root: Path | None = None) -> list[Path]:
 
 
 def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float], rate: float,
-               split: str, root: Path | None = None) -> list:
-    """The flight logs (``FlightLog``) of one split, as training cuts them: whole logs of the
-    sources assigned to ``split``, and of the other sources the time part that
-    :func:`~aeroio.data.splits.split_by_fraction` gives ``split`` on the ``rate`` Hz grid."""
+               root: Path | None = None, splits: tuple[str, ...] = ("train", "val", "test")
+               ) -> dict[str, list]:
+    """The flight logs (``FlightLog``) of each of ``splits``, as training cuts them: whole logs
+    of the sources assigned to a split, and of the other sources the time part that
+    :func:`~aeroio.data.splits.split_by_fraction` gives that split on the ``rate`` Hz grid.
+    Each file is read once."""
     from aeroio.data.splits import SPLITS
     from aeroio.readers import read_log
 
-    if split not in SPLITS:
-        raise AeroioError(f"unknown split {split!r} ({', '.join(SPLITS)})")
-    k = SPLITS.index(split)
-    out = []
+    splits = tuple(dict.fromkeys(splits))  # each once
+    for split in splits:
+        if split not in SPLITS:
+            raise AeroioError(f"unknown split {split!r} ({', '.join(SPLITS)})")
+    out: dict[str, list] = {split: [] for split in splits}
     for src in sources:
+        if src.split is not None and src.split not in out:
+            continue
         for p in expand(src, root):
-            if src.split is not None:
-                if src.split == split:
-                    out.append(read_log(p, src.format))
-                continue
             log = read_log(p, src.format)
+            if src.split is not None:
+                out[src.split].append(log)
+                continue
             t = from_log(log, rate, require_gt=False).t
             edges = [0, round(fractions[0] * t.size),
                      round((fractions[0] + fractions[1]) * t.size), t.size]
-            i, j = edges[k], edges[k + 1]
-            if j - i > 1:
-                out.append(log.crop(t[i], t[j - 1]).replace(name=f"{log.name}[{split}]"))
+            for split in splits:
+                k = SPLITS.index(split)
+                i, j = edges[k], edges[k + 1]
+                if j - i > 1:
+                    out[split].append(log.crop(t[i], t[j - 1]).replace(
+                        name=f"{log.name}[{split}]"))
     return out
 
 

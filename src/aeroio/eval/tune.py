@@ -32,7 +32,7 @@ from aeroio.errors import AeroioError
 from aeroio.eval.methods import network_only
 from aeroio.eval.metrics import compute
 from aeroio.filter.calibration import fit_biases, platform_prior
-from aeroio.filter.ekf import FilterConfig, Measurements, run_filter
+from aeroio.filter.ekf import FilterConfig, InitialState, Measurements, run_filter
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import network
 from aeroio.log.types import FlightLog
@@ -81,6 +81,7 @@ class TuneConfig:
 class _Case:
     log: FlightLog
     meas: Measurements
+    init: InitialState
     ate_net: float
     ave_net: float
 
@@ -101,7 +102,7 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
 def _objective(cases: list[_Case], cfg: FilterConfig) -> tuple[float, list[dict]]:
     rows, score = [], []
     for c in cases:
-        res = run_filter(c.log, c.meas, from_ground_truth(c.log), cfg)
+        res = run_filter(c.log, c.meas, c.init, cfg)
         m = compute(res.t, res.p, res.v, c.log.gt, res.q)
         ok = np.isfinite(m.ate) and np.isfinite(m.ave)
         j = 0.5 * (m.ate / c.ate_net + m.ave / c.ave_net) if ok else np.inf
@@ -129,7 +130,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     pred = Predictor(ck.model(), tc.model)
     d = tc.data
     root = Path(d.root)
-    logs = split_logs(d.sources, d.fractions, d.rate, tcfg.split, root)
+    split = split_logs(d.sources, d.fractions, d.rate, root, (tcfg.split, "train"))
+    logs = split[tcfg.split]
     base = FilterConfig()
     cases: list[_Case] = []
     for log in logs:
@@ -138,17 +140,17 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         meas = network(log, pred, base.update_rate)
         net = network_only(log, pred, "net")
         mn = compute(net.t, net.p, net.v, log.gt, net.q)
-        cases.append(_Case(log, meas, max(mn.ate, 1e-3), max(mn.ave, 1e-3)))
+        cases.append(_Case(log, meas, from_ground_truth(log), max(mn.ate, 1e-3),
+                           max(mn.ave, 1e-3)))
     if not cases:
         raise AeroioError(f"{checkpoint}: no {tcfg.split} log with ground truth is long enough "
                           "to tune on")
     scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
-    train_logs = [g for g in split_logs(d.sources, d.fractions, d.rate, "train", root)
-                  if g.gt is not None]
+    train_logs = [g for g in split["train"] if g.gt is not None]
     bias = fit_biases(train_logs, d.rate)
     prior_a, prior_g = platform_prior(bias)
     cfg = replace(base, sigma_scale=tuple(scale))
-    with_prior = replace(cfg, acc_bias0=tuple(prior_a), gyr_bias0=tuple(prior_g))
+    prior_bias = {"acc_bias0": tuple(prior_a), "gyr_bias0": tuple(prior_g)}
     path: list[dict] = []
     best, best_rows, use_prior = np.inf, [], False
     total = len(STARTS) * (1 + tcfg.sweeps * sum(len(v) for v in GRIDS.values()))
@@ -156,13 +158,11 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     for k, start in enumerate(STARTS):
         # each start: IMU prior on or off, then coordinate descent; the best start wins
         c0 = replace(cfg, **start)
+        cp = replace(c0, **prior_bias)
         j0, rows0 = _objective(cases, c0)
-        jp, rowsp = _objective(cases, replace(c0, acc_bias0=with_prior.acc_bias0,
-                                              gyr_bias0=with_prior.gyr_bias0))
+        jp, rowsp = _objective(cases, cp)
         prior = jp < j0
-        cur, cur_j, cur_rows = ((replace(c0, acc_bias0=with_prior.acc_bias0,
-                                         gyr_bias0=with_prior.gyr_bias0), jp, rowsp)
-                                if prior else (c0, j0, rows0))
+        cur, cur_j, cur_rows = (cp, jp, rowsp) if prior else (c0, j0, rows0)
         trail = [{"option": "start", "value": start, "objective": j0},
                  {"option": "imu_prior", "value": prior, "objective": jp}]
         done += 1

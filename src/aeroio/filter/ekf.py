@@ -230,9 +230,9 @@ class FilterResult:
                    fmt="%.9f", header="t x y z qx qy qz qw")
         vb = self.v_body()
         write_csv(files["velocity"], np.column_stack([self.t, self.v, vb]),
-              "t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b")
+                  "t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b")
         write_csv(files["biases"], np.column_stack([self.t, self.ba, self.bg]),
-              "t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z")
+                  "t,ba_x,ba_y,ba_z,bg_x,bg_y,bg_z")
         names = [f"{b}_{a}" for b in ("th", "v", "p", "ba", "bg") for a in "xyz"]
         write_csv(files["covariance"], np.column_stack([self.t, self.P_diag]),
                   "t," + ",".join(names))

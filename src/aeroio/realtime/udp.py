@@ -28,9 +28,8 @@ from typing import Protocol
 import numpy as np
 
 from aeroio.errors import AeroioError
+from aeroio.readers.base import RPM_TO_RAD_S
 from aeroio.realtime.odometry import Odometry, State
-
-RPM_TO_RAD_S = 2 * np.pi / 60
 
 
 @dataclass(frozen=True)

@@ -168,12 +168,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
           init_from: str | Path | None = None,
           data: dict[str, list[Sequence]] | None = None,
           max_epochs: int | None = None,
-          progress: Callable[[str, int, int], None] | None = None) -> RunResult:
+          progress: Callable[[str, int, int, int, int], None] | None = None) -> RunResult:
     """Train ``cfg`` into ``out_dir`` (``last.pt``, ``best.pt``, ``config.json``,
     ``metrics.csv``, ``tb/``). ``resume`` continues from ``out_dir/last.pt``; ``init_from``
     starts from another checkpoint's weights (fine-tuning); ``data`` overrides the configured
     sources (already split); ``max_epochs`` stops early (the schedule still spans
-    ``cfg.epochs``)."""
+    ``cfg.epochs``). ``progress(description, step, steps, run_step, run_steps)`` is called after
+    every training step (run_* count over all ``cfg.epochs``)."""
     if cfg.model.members != 1:
         raise AeroioError("an ensemble is trained one member at a time (one seed per run), then "
                           "combined with `aeroio ensemble`")
@@ -281,7 +282,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                 ema.update_parameters(net)
             total += loss.item()
             if progress and rank == 0:
-                progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps)
+                progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps,
+                         (epoch - 1) * n_steps + step + 1, cfg.epochs * n_steps)
         lr = opt.param_groups[0]["lr"]
         if sched is not None:
             sched.step()
