@@ -20,7 +20,10 @@ class Sequence:
     t (N,) s; acc (N, 3) m/s² body specific force; gyr (N, 3) rad/s body; rotor (N, n) rad/s
     (zeros with n = 4 when the log has no rotor telemetry, ``has_rotors`` False); q (N, 4) x,y,z,w
     body→world (identity without ground truth); v_w (N, 3) m/s world; v_b (N, 3) m/s body
-    (R^T v_w); p (N, 3) m world. ``has_gt`` False means q, v, p are placeholders."""
+    (R^T v_w); p (N, 3) m world. ``has_gt`` False means q, v, p are placeholders.
+    ``target_ok`` (N,) bool marks samples whose velocity reference is close enough to a
+    reference sample to be a target, ``target_var`` (N, 3) m²/s² the reference's own variance in
+    the body frame (None: every sample usable, exact reference; :mod:`aeroio.data.reference`)."""
 
     name: str
     rate: float
@@ -35,6 +38,8 @@ class Sequence:
     has_rotors: bool
     collective: bool
     has_gt: bool
+    target_ok: np.ndarray | None = None
+    target_var: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -44,12 +49,18 @@ class Sequence:
         h = hashlib.sha256(self.name.encode())
         for a in (self.t, self.acc, self.gyr, self.rotor, self.v_b):
             h.update(np.ascontiguousarray(a).tobytes())
+        for a in (self.target_ok, self.target_var):  # a conditioned reference only
+            if a is not None:
+                h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
     def slice(self, start: int, stop: int, suffix: str = "") -> Sequence:
         """Samples [start, stop) as a new sequence (views, no copies)."""
         kw = {k: getattr(self, k)[start:stop] for k in ("t", "acc", "gyr", "rotor", "q", "v_w",
                                                           "v_b", "p")}
+        for k in ("target_ok", "target_var"):
+            x = getattr(self, k)
+            kw[k] = None if x is None else x[start:stop]
         return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
                         collective=self.collective, has_gt=self.has_gt, **kw)
 

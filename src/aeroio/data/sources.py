@@ -6,6 +6,8 @@ import glob
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from aeroio.data.sequence import Sequence, from_log
 from aeroio.errors import AeroioError
 
@@ -21,6 +23,11 @@ class Source:
     """Reader (default: detected)."""
     split: str | None = None
     """train, val or test; None: time fractions within each sequence."""
+
+    def __post_init__(self) -> None:
+        if self.split not in (None, "train", "val", "test"):
+            raise AeroioError(f"data source {self.path!r}: unknown split {self.split!r} "
+                              "(train, val or test)")
 
 
 def expand(source: Source, root: Path | None = None) -> list[Path]:
@@ -57,15 +64,30 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
             if src.split is not None:
                 out[src.split].append(log)
                 continue
-            t = from_log(log, rate, require_gt=False).t
-            edges = [0, round(fractions[0] * t.size),
-                     round((fractions[0] + fractions[1]) * t.size), t.size]
-            for split in splits:
-                k = SPLITS.index(split)
-                i, j = edges[k], edges[k + 1]
-                if j - i > 1:
-                    out[split].append(log.crop(t[i], t[j - 1]).replace(
-                        name=f"{log.name}[{split}]"))
+            for split, part in split_in_time(log, fractions, rate, splits).items():
+                out[split].append(part)
+    return out
+
+
+def split_in_time(log, fractions: tuple[float, float, float], rate: float,
+                  splits: tuple[str, ...] = ("train", "val", "test"), like=None) -> dict:
+    """The time parts of ``log`` (a ``FlightLog``) that
+    :func:`~aeroio.data.splits.split_by_fraction` gives each of ``splits`` on its ``rate`` Hz
+    grid, named ``name[split]``; parts in which a stream has fewer than two samples (a slow
+    reference over a fraction of a second) are left out. ``like``: cut at the
+    times this other log's grid gives (the same flight before a change of its reference)."""
+    from aeroio.data.splits import SPLITS
+
+    t = from_log(like if like is not None else log, rate, require_gt=False).t
+    edges = [0, round(fractions[0] * t.size), round((fractions[0] + fractions[1]) * t.size),
+             t.size]
+    out = {}
+    for split in splits:
+        k = SPLITS.index(split)
+        i, j = edges[k], edges[k + 1]
+        if j - i > 1 and all(np.count_nonzero((s.t >= t[i]) & (s.t <= t[j - 1])) >= 2
+                             for s in log.streams().values()):
+            out[split] = log.crop(t[i], t[j - 1]).replace(name=f"{log.name}[{split}]")
     return out
 
 

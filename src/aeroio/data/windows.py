@@ -58,13 +58,25 @@ class WindowSet:
             raise AeroioError(f"sequences disagree on the number of motors: {sorted(n_motors)}")
         self.arrays = {f: np.ascontiguousarray(np.concatenate([getattr(s, f) for s in usable]),
                                                dtype=np.float32) for f in FIELDS}
+        if any(s.target_var is not None for s in usable):
+            # the reference's own variance (body frame), for the NLL
+            self.arrays["ref_var"] = np.ascontiguousarray(np.concatenate([
+                np.zeros((len(s), 3)) if s.target_var is None else s.target_var
+                for s in usable]), dtype=np.float32)
         ends, seq_id, offset = [], [], 0
         for i, s in enumerate(usable):
-            e = np.arange(cfg.length - 1, len(s), cfg.step) + offset
+            e = np.arange(cfg.length - 1, len(s), cfg.step)
+            if s.target_ok is not None:  # targets far from every reference sample are dropped
+                ok = s.target_ok
+                e = e[ok[e] if cfg.mode == "online" else
+                      np.array([ok[j - cfg.length + 1:j + 1].all() for j in e], dtype=bool)]
+            e = e + offset
             ends.append(e)
             seq_id.append(np.full(e.size, i))
             offset += len(s)
         self.ends = np.concatenate(ends)
+        if not self.ends.size:
+            raise AeroioError("no window has a usable velocity reference")
         self.seq_id = np.concatenate(seq_id)
         self.usable = usable
         self.collective = any(s.collective for s in usable)

@@ -9,6 +9,10 @@ A configuration file (TOML or JSON) mirrors the dataclasses::
     fractions = [0.7, 0.15, 0.15]
     [[data.sources]]
     path = "../shared/data/dido/v_*"
+    [data.reference]                     # optional: training without motion capture
+    source = "gps"
+    latency = "auto"
+    noise = "auto"
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from aeroio.data.reference import ReferenceConfig
 from aeroio.data.sources import Source
 from aeroio.errors import AeroioError
 from aeroio.models.config import PRESET_MODELS, ModelConfig
@@ -42,6 +47,8 @@ class DataConfig:
     """online (stride 1, target at the last sample) or offline (dense targets)."""
     root: str = "."
     """Folder that relative source paths start from (the config file's folder)."""
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    """The velocity reference trained against (default: the logs' motion capture as it is)."""
 
     def __post_init__(self) -> None:
         f = self.fractions
@@ -158,6 +165,8 @@ class TrainConfig:
         data["sources"] = tuple(Source(**s) for s in data.get("sources", ()))
         if "fractions" in data:
             data["fractions"] = tuple(data["fractions"])
+        if isinstance(data.get("reference"), dict):
+            data["reference"] = ReferenceConfig(**data["reference"])
         if root is not None and "root" not in data:
             data["root"] = str(root)
         d["data"] = DataConfig(**data)

@@ -37,14 +37,19 @@ def data_hash(seqs: dict[str, list[Sequence]]) -> str:
     return h.hexdigest()
 
 
-def prepare_data(cfg: TrainConfig) -> dict[str, list[Sequence]]:
-    """Read the configured sources and split them."""
+def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, list[Sequence]]:
+    """Read the configured sources and split them. With a velocity reference other than motion
+    capture as it is, each log is cut into its splits first and then conditioned (degraded,
+    latency compensated, noise carried; :mod:`aeroio.data.reference`); what was applied to each
+    is appended to ``fits``."""
     from aeroio.data import sources
 
     root = Path(cfg.data.root)
     out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
     if not cfg.data.sources:
         raise AeroioError("the training config names no data sources")
+    if not cfg.data.reference.is_truth:
+        return _prepare_reference(cfg, [] if fits is None else fits)
     for src in cfg.data.sources:
         seqs = sources.load(src, cfg.data.rate, root)
         if src.split is None:
@@ -57,6 +62,39 @@ def prepare_data(cfg: TrainConfig) -> dict[str, list[Sequence]]:
     return out
 
 
+def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Sequence]]:
+    from aeroio.data import reference, sources
+    from aeroio.data.sequence import from_log
+    from aeroio.readers import read_log
+
+    ref, d = cfg.data.reference, cfg.data
+    logs = [(src, read_log(p, src.format)) for src in d.sources
+            for p in sources.expand(src, Path(d.root))]
+    refs = [reference.degrade(log, ref) for _, log in logs]
+    # whole flights are conditioned (latency and noise estimated) before they are cut
+    est: list = [None] * len(refs)
+    pool = None
+    if "auto" in (ref.latency, ref.noise):
+        for i, r in enumerate(refs):
+            if r.duration >= reference.MIN_SPAN:
+                est[i] = reference.estimate(r)
+        pool = reference.pooled(est, "training data")
+    out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
+    for (src, log), r, fit in zip(logs, refs, est, strict=True):
+        cond, applied = reference.compensate(r, ref, fit or pool)
+        fits.append({"log": log.name, "estimated": fit is not None, **applied})
+        parts = ({src.split: cond} if src.split else
+                 sources.split_in_time(cond, d.fractions, d.rate, like=log))
+        truth = ({src.split: log} if src.split else sources.split_in_time(log, d.fractions, d.rate))
+        for split, part in parts.items():
+            if split == "test" and ref.degrade is not None:  # scored against the truth
+                out[split].append(from_log(truth[split], d.rate))
+                continue
+            out[split].append(reference.mark(from_log(part, d.rate), part, ref,
+                                             np.asarray(applied["noise"])))
+    return out
+
+
 def _target(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int) -> torch.Tensor:
     m = cfg.model
     if m.target == "dp_w":
@@ -64,6 +102,14 @@ def _target(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int) -> to
     if m.dense:
         return batch["v_b"][:, offset:]
     return batch["v_b"][:, -1]
+
+
+def _target_var(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int
+                ) -> torch.Tensor | None:
+    """The reference's own variance at the targets (None: exact reference)."""
+    if "ref_var" not in batch or cfg.model.target == "dp_w":
+        return None
+    return batch["ref_var"][:, offset:] if cfg.model.dense else batch["ref_var"][:, -1]
 
 
 def _velocity_scale(cfg: TrainConfig) -> float:
@@ -90,13 +136,15 @@ def _augment(b: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generato
 
 
 def training_loss(pred: torch.Tensor, logsig: torch.Tensor, tgt: torch.Tensor, cfg: TrainConfig,
-                  use_nll: bool) -> torch.Tensor:
+                  use_nll: bool, tgt_var: torch.Tensor | None = None) -> torch.Tensor:
     """Huber, the Gaussian NLL (joint) or Huber + NLL on the detached mean (detached; the model's
-    ``sigma_stop_grad`` keeps the NLL's gradient out of the features)."""
+    ``sigma_stop_grad`` keeps the NLL's gradient out of the features). ``tgt_var``: the
+    target's own variance, added to σ² in the NLL."""
     if use_nll and cfg.nll_mode == "detached":
-        return huber(pred, tgt, cfg.huber_delta) + gaussian_nll(pred.detach(), logsig, tgt)
+        return huber(pred, tgt, cfg.huber_delta) + gaussian_nll(pred.detach(), logsig, tgt,
+                                                                tgt_var)
     if use_nll:
-        return gaussian_nll(pred, logsig, tgt)
+        return gaussian_nll(pred, logsig, tgt, tgt_var)
     # the σ head joins with zero weight so that DDP sees every parameter used
     return huber(pred, tgt, cfg.huber_delta) + 0.0 * logsig.sum()
 
@@ -157,9 +205,10 @@ def evaluate(net: torch.nn.Module, windows: WindowSet, cfg: TrainConfig, device:
     for i in range(0, idx.size, batch):
         b = _to_tensors(windows.batch(idx[i:i + batch]), device)
         pred, logsig = _forward(net, b)
-        tgt = _target(b, cfg, getattr(net, "offset", 0))
+        offset = getattr(net, "offset", 0)
+        tgt = _target(b, cfg, offset)
         se += float((((pred - tgt) / scale) ** 2).sum())
-        nll += float(gaussian_nll(pred, logsig, tgt)) * pred.shape[0]
+        nll += float(gaussian_nll(pred, logsig, tgt, _target_var(b, cfg, offset))) * pred.shape[0]
         n += tgt.numel() // 3
     return math.sqrt(se / max(n, 1)), nll / max(n, 1)
 
@@ -185,7 +234,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
         torch.set_num_threads(cfg.threads)
     if cfg.batch_size % world:
         raise AeroioError(f"batch_size {cfg.batch_size} is not divisible by {world} processes")
-    seqs = data if data is not None else prepare_data(cfg)
+    fits: list[dict] = []
+    seqs = data if data is not None else prepare_data(cfg, fits)
     wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
     train_w = WindowSet(seqs["train"], wcfg)
     val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
@@ -272,7 +322,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             b = _to_tensors(b_np, device)
             pred, logsig = _forward(model, b)
             tgt = _target(b, cfg, offset)
-            loss = training_loss(pred, logsig, tgt, cfg, use_nll)
+            loss = training_loss(pred, logsig, tgt, cfg, use_nll, _target_var(b, cfg, offset))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip:
@@ -308,7 +358,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                        "scheduler": None if sched is None else sched.state_dict(),
                        "torch_rng": torch.get_rng_state(),
                        "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()},
-                       "rotor_collective": bool(all(s.collective for s in seqs["train"]))}
+                       "rotor_collective": bool(all(s.collective for s in seqs["train"])),
+                       "reference_fits": fits}
             if ema is not None:
                 payload["raw_state"] = net.state_dict()
                 payload["ema_n"] = int(ema.n_averaged)
@@ -324,7 +375,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
         tb.close()
         (out / "result.json").write_text(json.dumps(
             {"best_val_rmse": best, "best_epoch": best_epoch, "data_hash": dhash,
-             "epochs_run": len(history)}, indent=1))
+             "epochs_run": len(history), "reference_fits": fits}, indent=1))
     return RunResult(out, best, best_epoch, history)
 
 

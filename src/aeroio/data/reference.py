@@ -1,0 +1,187 @@
+"""The velocity reference a model is trained against.
+
+Motion capture is the default. Without it a user has the flight controller's velocity estimate
+or GPS: slow (5–10 Hz), delayed (100–300 ms), noisy and sometimes biased. A
+:class:`ReferenceConfig` says which it is; for every log the reference's latency is compensated
+(moving its timestamps earlier), its noise is carried into the NLL (so that σ describes the error
+against the truth, not against the reference), and windows whose target lies far from any
+reference sample are dropped. Latency and noise may be estimated from the log itself by matching
+the reference's velocity increments to the integrated IMU (:func:`estimate`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aeroio.data.sequence import Sequence
+from aeroio.errors import AeroioError
+from aeroio.log.resample import slerp_quaternions
+from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.sim.gps import GpsReference, gps_reference
+
+SOURCES = ("mocap", "flight-controller", "gps")
+MIN_SPAN = 5.0
+"""s: shortest log whose reference latency and noise are estimated (shorter ones take the
+median of the others)."""
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """What the training target (body velocity) is measured by, and how it is conditioned."""
+
+    source: str = "mocap"
+    """mocap, flight-controller or gps (recorded in the model's record)."""
+    latency: float | str = 0.0
+    """Delay of the reference behind its timestamps, s (compensated); "auto": estimated per log."""
+    noise: float | str = 0.0
+    """Velocity noise of the reference, m/s per axis; its variance is added to the predicted
+    one in the NLL; "auto": estimated per log."""
+    max_gap: float = 0.5
+    """Windows whose target time is further than this from every reference sample are dropped, s."""
+    degrade: GpsReference | None = None
+    """Benchmarks: the train and val logs' ground truth is replaced by a GPS-grade reference
+    made from it (the test split keeps the truth it is scored against)."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.degrade, dict):
+            object.__setattr__(self, "degrade", GpsReference(**self.degrade))
+        if self.source not in SOURCES:
+            raise AeroioError(f"reference source must be one of {', '.join(SOURCES)}, got "
+                              f"{self.source!r}")
+        for name in ("latency", "noise"):
+            x = getattr(self, name)
+            ok = x == "auto" or (isinstance(x, int | float) and not isinstance(x, bool)
+                                 and math.isfinite(x) and (x >= 0 or name == "latency"))
+            if not ok:
+                raise AeroioError(f"reference {name} must be a number of "
+                                  f"{'s' if name == 'latency' else 'm/s ≥ 0'} or \"auto\", "
+                                  f"got {x!r}")
+        if not (isinstance(self.max_gap, int | float) and self.max_gap > 0):
+            raise AeroioError(f"reference max_gap must be a number of s > 0, got {self.max_gap!r}")
+
+    @property
+    def is_truth(self) -> bool:
+        """Motion capture used as it is (no compensation, no noise, no degradation)."""
+        return self == ReferenceConfig()
+
+
+@dataclass(frozen=True)
+class ReferenceFit:
+    """What :func:`estimate` finds for one log."""
+
+    latency: float
+    """s, reference behind the IMU."""
+    noise: np.ndarray
+    """(3,) m/s per world axis."""
+
+
+def _imu_velocity(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
+    """IMU times (M,) s within the reference's span and the world acceleration R·f + g
+    integrated over them (M, 3) m/s (trapezoid, from 0), with the reference's attitude."""
+    gt, imu = log.gt, log.imu
+    keep = (imu.t >= gt.t[0]) & (imu.t <= gt.t[-1])
+    t = imu.t[keep]
+    a_w = Rotation.from_quat(slerp_quaternions(t, gt.t, gt.q)).apply(imu.acc[keep]) + GRAVITY
+    V = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (a_w[1:] + a_w[:-1])
+                                                    * np.diff(t)[:, None], axis=0)])
+    return t, V
+
+
+def _residual(log: FlightLog, t: np.ndarray, V: np.ndarray, lag: float, m: int) -> np.ndarray:
+    """Reference velocity increments over ``m`` samples minus the integrated IMU's over the
+    same interval ``lag`` s earlier, (K, 3) m/s."""
+    gt = log.gt
+    k = np.arange(m, gt.t.size)
+    k = k[(gt.t[k - m] - lag >= t[0]) & (gt.t[k] - lag <= t[-1])]
+    d_imu = np.stack([np.interp(gt.t[k] - lag, t, V[:, j]) - np.interp(gt.t[k - m] - lag, t,
+                                                                        V[:, j])
+                      for j in range(3)], axis=1)
+    return gt.v[k] - gt.v[k - m] - d_imu
+
+
+def estimate(log: FlightLog, lags: np.ndarray | None = None) -> ReferenceFit:
+    """Latency (s) and noise ((3,) m/s) of ``log.gt`` as a velocity reference.
+
+    The latency minimises the mean squared difference between the reference's 0.5 s velocity
+    increments and those of the IMU's world acceleration R·f + g integrated ``lag`` earlier (a
+    parabola through the best grid point refines it); the noise is the robust spread
+    (1.4826·MAD) of that difference over one ≥ 0.2 s step divided by √2 (two independent samples
+    per increment). IMU errors make the noise an upper bound."""
+    if log.gt is None:
+        raise AeroioError(f"{log.origin}: no velocity reference to estimate")
+    if log.duration < MIN_SPAN:
+        raise AeroioError(f"{log.origin}: {log.duration:.1f} s is too short to estimate the "
+                          f"reference's latency and noise (needs {MIN_SPAN:.0f} s)")
+    t, V = _imu_velocity(log)
+    lags = np.arange(-0.1, 0.6001, 0.005) if lags is None else np.asarray(lags)
+    rate = (log.gt.t.size - 1) / (log.gt.t[-1] - log.gt.t[0])
+    m_lag = max(1, round(0.5 * rate))
+    cost = []
+    for lag in lags:
+        r = _residual(log, t, V, float(lag), m_lag)
+        cost.append(np.mean((r - r.mean(axis=0)) ** 2) if r.shape[0] > 10 else np.inf)
+    cost = np.asarray(cost)
+    if not np.isfinite(cost).any():
+        raise AeroioError(f"{log.origin}: too little overlap of IMU and reference to estimate "
+                          "the reference's latency")
+    i = int(np.argmin(cost))
+    lag = float(lags[i])
+    if 0 < i < lags.size - 1 and np.all(np.isfinite(cost[i - 1:i + 2])):
+        c0, c1, c2 = cost[i - 1:i + 2]
+        den = c0 - 2 * c1 + c2
+        if den > 0:
+            lag += 0.5 * (c0 - c2) / den * float(lags[1] - lags[0])
+    r = _residual(log, t, V, lag, max(1, round(0.2 * rate)))
+    mad = np.median(np.abs(r - np.median(r, axis=0)), axis=0)
+    return ReferenceFit(latency=lag, noise=1.4826 * mad / math.sqrt(2))
+
+
+def degrade(log: FlightLog, cfg: ReferenceConfig) -> FlightLog:
+    """``log`` with its ground truth replaced by the GPS-grade reference ``cfg.degrade`` makes of
+    it (unchanged without ``cfg.degrade``); the noise is seeded by the degrade seed and the log's
+    name, so every training run sees the same reference."""
+    if log.gt is None:
+        raise AeroioError(f"{log.origin}: training needs a velocity reference (ground truth, "
+                          "the flight controller's estimate or GPS)")
+    if cfg.degrade is None:
+        return log
+    rng = np.random.default_rng([cfg.degrade.seed, zlib.crc32(log.name.encode())])
+    return log.replace(gt=gps_reference(log.gt, cfg.degrade, rng))
+
+
+def pooled(fits: list[ReferenceFit | None], origin: str) -> ReferenceFit:
+    """The median latency and noise of the logs that could be estimated (for those too short)."""
+    ok = [f for f in fits if f is not None]
+    if not ok:
+        raise AeroioError(f"{origin}: no log is long enough ({MIN_SPAN:.0f} s) to estimate the "
+                          "reference's latency and noise; give them as numbers")
+    return ReferenceFit(float(np.median([f.latency for f in ok])),
+                        np.median([f.noise for f in ok], axis=0))
+
+
+def compensate(log: FlightLog, cfg: ReferenceConfig, fit: ReferenceFit | None
+               ) -> tuple[FlightLog, dict]:
+    """``log`` with the reference's latency compensated (timestamps moved earlier), and what was
+    applied: {"latency": s, "noise": [3] m/s}. ``fit`` resolves "auto" settings."""
+    latency = fit.latency if cfg.latency == "auto" else float(cfg.latency)
+    noise = fit.noise if cfg.noise == "auto" else np.full(3, float(cfg.noise))
+    if latency:
+        log = log.replace(gt=dataclasses.replace(log.gt, t=log.gt.t - latency))
+    return log, {"latency": float(latency), "noise": [float(x) for x in noise]}
+
+
+def mark(seq: Sequence, log: FlightLog, cfg: ReferenceConfig, noise: np.ndarray) -> Sequence:
+    """``seq`` (resampled from the conditioned ``log``) with the reference's variance
+    ((3,) m²/s², world axes; rotated into the body frame per sample: the target is R^T v) and
+    the mask of samples close enough to a reference sample."""
+    j = np.clip(np.searchsorted(log.gt.t, seq.t), 1, log.gt.t.size - 1)
+    near = np.minimum(np.abs(seq.t - log.gt.t[j - 1]), np.abs(log.gt.t[j] - seq.t))
+    R = Rotation.from_quat(seq.q).as_matrix()
+    var_b = np.einsum("nji,j,nji->ni", R, np.asarray(noise) ** 2, R)  # diag(Rᵀ Σ R)
+    return dataclasses.replace(seq, target_ok=near <= cfg.max_gap, target_var=var_b)
