@@ -17,6 +17,10 @@ RotorGapOpt = Annotated[float, typer.Option(
     "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s.")]
 
 
+SLOW_ROTOR_HZ = 20.0
+"""Hz: rotor telemetry slower than this is flagged (the network sees a 1 s window)."""
+
+
 def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float, rotor_gap: float):
     from aeroio.log.clean import GapPolicy
     from aeroio.readers import read_log
@@ -45,6 +49,11 @@ def summary(log) -> list[str]:
         kind = " (collective: equal per-motor equivalent)" if log.rotors.collective else ""
         lines.append(f"  rotor speed     {r.min():.0f} .. {r.max():.0f} rad/s, "
                      f"{log.rotors.n_motors} motors{kind}")
+        rate = 1 / np.median(np.diff(log.rotors.t))
+        if rate < SLOW_ROTOR_HZ:
+            lines.append(f"  warning         rotor telemetry at {rate:.1f} Hz is too slow for the "
+                         f"network's rotor input (≥ {SLOW_ROTOR_HZ:.0f} Hz; log it faster: "
+                         "docs/formats.md)")
     rep = check_conventions(log)
     f = rep.hover_force
     lines.append(f"  hover force     ({f[0]:+.2f}, {f[1]:+.2f}, {f[2]:+.2f}) m/s² body over "

@@ -42,7 +42,9 @@ class ConventionReport:
     accel_offset: np.ndarray | None
     """(3,) m/s², mean of IMU-derived minus GT world acceleration (bias plus any frame error)."""
     rotor_percentiles: tuple[float, float] | None
-    """(1st, 99th) percentile of rotor speed, rad/s; None without rotor telemetry."""
+    """(1st, 99th) percentile of rotor speed while the motors spin (every motor above a quarter
+    of the 99th percentile: stopped motors before arming or after landing, and the ramps from
+    them, say nothing about the unit), rad/s; None without rotor telemetry or spinning."""
 
     def problems(self) -> list[str]:
         """Human-readable failures; empty when every check passes."""
@@ -101,5 +103,9 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         corr = offset = None
     rotor = None
     if u.rotors is not None:
-        rotor = (float(np.percentile(u.rotors.speed, 1)), float(np.percentile(u.rotors.speed, 99)))
+        # spinning: every motor above a quarter of the top speed (ramps from a stop excluded)
+        w = u.rotors.speed
+        spin = w[np.all(w > 0.25 * np.percentile(w, 99), axis=1)]
+        if spin.size:
+            rotor = (float(np.percentile(spin, 1)), float(np.percentile(spin, 99)))
     return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, rotor)

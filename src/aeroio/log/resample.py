@@ -11,9 +11,10 @@ from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
 
 
 def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
-    """Grid ``t0 + k / rate`` for all k with the value ≤ ``t1`` (s)."""
+    """Grid ``t0 + k / rate`` for all k with the value ≤ ``t1`` (s); the last point is clipped to
+    ``t1`` when rounding puts it a hair beyond (interpolation must not extrapolate)."""
     n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
-    return t0 + np.arange(n) / rate
+    return np.minimum(t0 + np.arange(n) / rate, t1)
 
 
 def interp_vectors(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -12,7 +12,8 @@ from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog
 
-FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "csv")
+FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
+           "px4-gps", "ardupilot", "csv")
 
 
 def _hdf5_keys(path: Path) -> set[str] | None:
@@ -44,6 +45,10 @@ def detect_format(path: str | Path) -> str:
         return "rosbag"
     if suffix == ".mat":
         return "neurobem-mat"
+    if suffix == ".ulg":
+        return "px4"
+    if suffix == ".bin":
+        return "ardupilot"
     if suffix == ".csv":
         head = path.open(errors="replace").readline()
         if "mot 1" in head and "quat w" in head:
@@ -78,6 +83,12 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
         from aeroio.readers.neurobem import read_neurobem_csv as r
     elif fmt == "rosbag":
         from aeroio.readers.rosbag import read_rosbag as r
+    elif fmt == "px4":
+        from aeroio.readers.px4 import read_px4 as r
+    elif fmt == "px4-gps":
+        from aeroio.readers.px4 import read_px4_gps as r
+    elif fmt == "ardupilot":
+        from aeroio.readers.ardupilot import read_ardupilot as r
     else:
         raise LogError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
     return r

@@ -14,6 +14,30 @@ from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 """Multiply revolutions per minute by this to get rad/s."""
 
+NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""Rotation of north-east-down coordinates into east-north-up (x, y swapped, z negated)."""
+FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
+"""Rotation of forward-right-down body coordinates into forward-left-up."""
+
+
+def ned_to_enu(x: np.ndarray) -> np.ndarray:
+    """(N, 3) vectors in NED → ENU."""
+    return np.asarray(x, dtype=np.float64) @ NED_TO_ENU.T
+
+
+def frd_to_flu(x: np.ndarray) -> np.ndarray:
+    """(N, 3) body vectors in FRD → FLU."""
+    return np.asarray(x, dtype=np.float64) @ FRD_TO_FLU.T
+
+
+def ned_frd_quat_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
+    """(N, 4) attitude quaternions w,x,y,z of FRD body → NED world (PX4, ArduPilot) → x,y,z,w of
+    FLU body → ENU world: R_ENU←FLU = NED_TO_ENU · R_NED←FRD · FRD_TO_FLUᵀ."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_quat(np.asarray(q_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]]).as_matrix()
+    return Rotation.from_matrix(NED_TO_ENU @ R @ FRD_TO_FLU.T).as_quat()
+
 
 def build_log(
     *,
