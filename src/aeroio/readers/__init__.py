@@ -13,7 +13,7 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog
 
 FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
-           "px4-gps", "ardupilot", "csv")
+           "px4-gps", "ardupilot", "ardupilot-gps", "csv")
 
 
 def _hdf5_keys(path: Path) -> set[str] | None:
@@ -89,6 +89,8 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
         from aeroio.readers.px4 import read_px4_gps as r
     elif fmt == "ardupilot":
         from aeroio.readers.ardupilot import read_ardupilot as r
+    elif fmt == "ardupilot-gps":
+        from aeroio.readers.ardupilot import read_ardupilot_gps as r
     else:
         raise LogError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
     return r

@@ -14,6 +14,9 @@ from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 """Multiply revolutions per minute by this to get rad/s."""
 
+US_TO_S = 1e-6
+"""Multiply µs (flight-controller timestamps) by this to get s."""
+
 NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Rotation of north-east-down coordinates into east-north-up (x, y swapped, z negated)."""
 FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
@@ -30,13 +33,20 @@ def frd_to_flu(x: np.ndarray) -> np.ndarray:
     return np.asarray(x, dtype=np.float64) @ FRD_TO_FLU.T
 
 
-def ned_frd_quat_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
-    """(N, 4) attitude quaternions w,x,y,z of FRD body → NED world (PX4, ArduPilot) → x,y,z,w of
+def ned_frd_to_enu_flu(R_ned_frd: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) attitudes FRD body → NED world (PX4, ArduPilot) → (N, 4) x,y,z,w quaternions
     FLU body → ENU world: R_ENU←FLU = NED_TO_ENU · R_NED←FRD · FRD_TO_FLUᵀ."""
     from scipy.spatial.transform import Rotation
 
-    R = Rotation.from_quat(np.asarray(q_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]]).as_matrix()
-    return Rotation.from_matrix(NED_TO_ENU @ R @ FRD_TO_FLU.T).as_quat()
+    return Rotation.from_matrix(NED_TO_ENU @ R_ned_frd @ FRD_TO_FLU.T).as_quat()
+
+
+def ned_frd_quat_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
+    """:func:`ned_frd_to_enu_flu` of (N, 4) w,x,y,z quaternions (PX4's order)."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]]
+    return ned_frd_to_enu_flu(Rotation.from_quat(q).as_matrix())
 
 
 def build_log(
@@ -79,6 +89,22 @@ def build_log(
     return FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
                      platform=platform or Platform(), conversions=tuple(conversions),
                      repairs=tuple(repairs), **extra)
+
+
+SLOW_PERIODS = 2.5
+"""Flight-controller logs record some streams slowly (ESC telemetry at a few Hz, GPS): gaps up to
+this many nominal periods of such a stream are bridged."""
+
+
+def slow_stream_policy(policy: GapPolicy, stream: str, t: np.ndarray) -> GapPolicy:
+    """``policy`` with ``stream``'s gap limit raised to :data:`SLOW_PERIODS` of its median
+    period ``t`` (s) when that is longer (the log records it slowly, not with holes)."""
+    import dataclasses
+
+    limit = SLOW_PERIODS * float(np.median(np.diff(t)))
+    if limit > policy.limit(stream):
+        return dataclasses.replace(policy, **{stream: limit})
+    return policy
 
 
 def require(cond: bool, problem: str, *, file: str, stream: str | None = None) -> None:

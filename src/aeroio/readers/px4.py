@@ -19,7 +19,6 @@ swapped, z negated); quaternions ``q[0..3]`` are **w,x,y,z** FRD→NED.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -30,17 +29,15 @@ from aeroio.log.resample import interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     RPM_TO_RAD_S,
+    SLOW_PERIODS,
+    US_TO_S,
     build_log,
     frd_to_flu,
     ned_frd_quat_to_enu_flu,
     ned_to_enu,
+    slow_stream_policy,
     unit_quaternions,
 )
-
-US = 1e-6
-"""s per µs (ULog timestamps)."""
-SLOW_ROTOR_PERIODS = 2.5
-"""Rotor-telemetry gaps up to this many nominal periods are bridged (PX4 logs esc_status slowly)."""
 
 
 def _topics(path: Path):
@@ -66,7 +63,7 @@ def _time(topic: dict[str, np.ndarray]) -> np.ndarray:
     t = topic.get("timestamp_sample")
     if t is None or not np.all(t > 0):
         t = topic["timestamp"]
-    return np.asarray(t, dtype=np.float64) * US
+    return np.asarray(t, dtype=np.float64) * US_TO_S
 
 
 def _fields(topic: dict[str, np.ndarray], names) -> np.ndarray:
@@ -83,9 +80,9 @@ def _imu(topics: dict, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, s
     cands = []
     if "sensor_combined" in topics:
         sc = topics["sensor_combined"]
-        t = sc["timestamp"].astype(np.float64) * US
+        t = sc["timestamp"].astype(np.float64) * US_TO_S
         acc = _vec(sc, "accelerometer_m_s2[{}]")
-        t_acc = t + sc["accelerometer_timestamp_relative"].astype(np.float64) * US
+        t_acc = t + sc["accelerometer_timestamp_relative"].astype(np.float64) * US_TO_S
         if np.any(t_acc != t):  # accelerometer samples onto the gyroscope's times
             acc = interp_vectors(t, t_acc, acc)
         cands.append((t, acc, _vec(sc, "gyro_rad[{}]"), "sensor_combined"))
@@ -96,8 +93,8 @@ def _imu(topics: dict, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, s
                       "sensor_accel + sensor_gyro"))
     if "vehicle_imu" in topics:
         v = topics["vehicle_imu"]
-        dt_v = np.asarray(v["delta_velocity_dt"], np.float64)[:, None] * US
-        dt_a = np.asarray(v["delta_angle_dt"], np.float64)[:, None] * US
+        dt_v = np.asarray(v["delta_velocity_dt"], np.float64)[:, None] * US_TO_S
+        dt_a = np.asarray(v["delta_angle_dt"], np.float64)[:, None] * US_TO_S
         if np.all(dt_v > 0) and np.all(dt_a > 0):
             cands.append((_time(v), _vec(v, "delta_velocity[{}]") / dt_v,
                           _vec(v, "delta_angle[{}]") / dt_a, "vehicle_imu"))
@@ -121,7 +118,7 @@ def _rotors(topics: dict, file: str) -> tuple[np.ndarray, np.ndarray, list[int]]
                        "telemetry: enable DShot telemetry or the ESC's feedback)", file=file,
                        stream="esc_status")
     rpm = np.stack([np.abs(esc[f"esc[{i}].esc_rpm"].astype(np.float64)) for i in slots], axis=1)
-    return esc["timestamp"].astype(np.float64) * US, rpm * RPM_TO_RAD_S, slots
+    return esc["timestamp"].astype(np.float64) * US_TO_S, rpm * RPM_TO_RAD_S, slots
 
 
 def _reference(topics: dict, file: str, gps: bool) -> tuple[tuple, str]:
@@ -188,17 +185,16 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
         period = float(np.median(np.diff(t_r)))
         conversions.append(f"rotor speeds from esc_status slots {slots}: |esc_rpm| × 2π/60 → "
                            f"rad/s, logged at {1 / period:.1f} Hz")
-        if SLOW_ROTOR_PERIODS * period > policy.rotors:
-            policy = dataclasses.replace(policy, rotors=SLOW_ROTOR_PERIODS * period)
-            conversions.append(f"rotor gaps up to {policy.rotors * 1e3:.0f} ms bridged "
-                               "(2.5 periods of the slow esc_status log)")
+        slow = slow_stream_policy(policy, "rotors", t_r)
+        if slow != policy:
+            conversions.append(f"rotor gaps up to {slow.rotors * 1e3:.0f} ms bridged "
+                               f"({SLOW_PERIODS} periods of the slow esc_status log)")
+        policy = slow
         rotors = (t_r, speed)
     gt, what = _reference(topics, file, gps)
     conversions.append(what + "; local frame NED → ENU, attitude w,x,y,z FRD→NED → x,y,z,w "
                        "FLU→ENU")
-    period = float(np.median(np.diff(gt[0])))
-    if SLOW_ROTOR_PERIODS * period > policy.gt:
-        policy = dataclasses.replace(policy, gt=SLOW_ROTOR_PERIODS * period)
+    policy = slow_stream_policy(policy, "gt", gt[0])
     name = path.stem
     return build_log(file=file, name=name, source="px4-gps" if gps else "px4",
                      imu=(t, frd_to_flu(acc), frd_to_flu(gyr)), rotors=rotors, gt=gt,

@@ -1,0 +1,160 @@
+"""ArduPilot DataFlash logs (``.bin``) with pymavlink's DFReader.
+
+Publisher conventions → aeroio: ``TimeUS`` µs since boot (→ s); body frame FRD (→ FLU: y, z
+negated); navigation frame NED (→ ENU: x, y swapped, z negated); attitude as Euler angles in
+degrees (yaw-pitch-roll, FRD→NED).
+
+* IMU: ``IMU`` instance 0 (``I`` = 0; GyrX..Z rad/s, AccX..Z m/s²).
+* Rotor speeds: ``ESC`` (``Instance``, ``RPM``; |RPM| × 2π/60 → rad/s), one column per ESC
+  instance, each interpolated onto instance 0's times.
+* Reference (``gt``): the EKF's own estimate ``XKF1`` (EKF3; ``NKF1`` for EKF2) of the lowest
+  core: Roll/Pitch/Yaw, VN/VE/VD, PN/PE/PD; with format ``ardupilot-gps`` the ``GPS`` velocity
+  (Spd, GCrs, VZ positive down) with that attitude and position. Not motion capture.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import LogError
+from aeroio.log.clean import GapPolicy
+from aeroio.log.resample import interp_vectors, slerp_quaternions
+from aeroio.log.types import FlightLog, Platform
+from aeroio.readers.base import (
+    RPM_TO_RAD_S,
+    US_TO_S,
+    build_log,
+    frd_to_flu,
+    ned_frd_to_enu_flu,
+    ned_to_enu,
+    slow_stream_policy,
+)
+
+TYPES = ("IMU", "ESC", "XKF1", "NKF1", "GPS")
+
+
+def _messages(path: Path) -> dict[str, list[dict]]:
+    """The messages of :data:`TYPES` in the file, as dictionaries, by type."""
+    try:
+        from pymavlink import DFReader
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise LogError("reading ArduPilot logs needs pymavlink (pip install pymavlink)",
+                       file=str(path)) from None
+    if not path.exists():
+        raise LogError("file not found", file=str(path))
+    out: dict[str, list[dict]] = {k: [] for k in TYPES}
+    try:
+        log = DFReader.DFReader_binary(str(path))
+        while (m := log.recv_match(type=list(TYPES))) is not None:
+            out[m.get_type()].append(m.to_dict())
+    except Exception as e:  # DFReader raises bare exceptions on corrupt files
+        raise LogError(f"not a readable DataFlash log ({type(e).__name__}: {e})",
+                       file=str(path)) from None
+    return out
+
+
+def _columns(rows: list[dict], names: tuple[str, ...], file: str, msg: str) -> np.ndarray:
+    try:
+        return np.array([[r[k] for k in names] for r in rows], dtype=np.float64)
+    except KeyError as e:
+        raise LogError(f"{msg} message without field {e.args[0]}", file=file, stream=msg) \
+            from None
+
+
+def _first_instance(rows: list[dict], key: str) -> list[dict]:
+    if not rows or key not in rows[0]:
+        return rows
+    lowest = min(r[key] for r in rows)
+    return [r for r in rows if r[key] == lowest]
+
+
+def _imu(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = _first_instance(msgs["IMU"], "I")
+    if len(rows) < 2:
+        raise LogError("no IMU messages (enable the IMU bit of LOG_BITMASK)", file=file,
+                       stream="imu")
+    x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file, "IMU")
+    return x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
+
+
+def _rotors(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray] | None:
+    rows = msgs["ESC"]
+    if not rows:
+        return None
+    series = {}
+    for r in rows:
+        series.setdefault(int(r.get("Instance", 0)), []).append((r["TimeUS"] * US_TO_S,
+                                                               abs(r["RPM"])))
+    motors = sorted(series)
+    t = np.array([s[0] for s in series[motors[0]]])
+    cols = []
+    for m in motors:
+        s = np.array(series[m])
+        if s.shape[0] < 2:
+            raise LogError(f"ESC instance {m} has fewer than two messages", file=file,
+                           stream="rotors")
+        cols.append(np.interp(t, s[:, 0], s[:, 1]))
+    return t, np.stack(cols, axis=1) * RPM_TO_RAD_S
+
+
+def _reference(msgs: dict, file: str, gps: bool) -> tuple[tuple, str]:
+    name = "XKF1" if msgs["XKF1"] else "NKF1"
+    rows = _first_instance(msgs[name], "C")
+    if len(rows) < 2:
+        raise LogError("no EKF estimate (XKF1 or NKF1 messages)", file=file, stream="gt")
+    x = _columns(rows, ("TimeUS", "Roll", "Pitch", "Yaw", "PN", "PE", "PD", "VN", "VE", "VD"),
+                 file, name)
+    t = x[:, 0] * US_TO_S
+    R = Rotation.from_euler("ZYX", x[:, [3, 2, 1]], degrees=True).as_matrix()  # FRD→NED
+    q, p, v = ned_frd_to_enu_flu(R), ned_to_enu(x[:, 4:7]), ned_to_enu(x[:, 7:10])
+    if not gps:
+        return (t, p, q, v), (f"reference: the EKF's estimate ({name}), not motion capture; "
+                              "NED → ENU, Euler FRD→NED → x,y,z,w FLU→ENU")
+    g = _first_instance(msgs["GPS"], "I")
+    g = [r for r in g if r.get("Status", 3) >= 3]  # a 3-D fix
+    if len(g) < 2:
+        raise LogError("fewer than two GPS messages with a 3-D fix", file=file, stream="GPS")
+    y = _columns(g, ("TimeUS", "Spd", "GCrs", "VZ"), file, "GPS")
+    t_g = y[:, 0] * US_TO_S
+    crs = np.radians(y[:, 2])
+    v_ned = np.stack([y[:, 1] * np.cos(crs), y[:, 1] * np.sin(crs), y[:, 3]], axis=1)
+    inside = (t_g >= t[0]) & (t_g <= t[-1])
+    t_g, v_ned = t_g[inside], v_ned[inside]
+    if t_g.size < 2:
+        raise LogError("GPS and EKF messages do not overlap in time", file=file, stream="GPS")
+    return ((t_g, interp_vectors(t_g, t, p), slerp_quaternions(t_g, t, q), ned_to_enu(v_ned)),
+            f"reference: GPS velocity (Spd, GCrs, VZ; NED → ENU) with the attitude and position "
+            f"of {name}: not motion capture")
+
+
+def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = False
+                   ) -> FlightLog:
+    """Read an ArduPilot DataFlash ``.bin`` log (see the module docstring); ``gps``: the GPS
+    velocity is the reference instead of the EKF's."""
+    path = Path(path)
+    file = str(path)
+    msgs = _messages(path)
+    imu = _imu(msgs, file)
+    policy = policy or GapPolicy()
+    conversions = ["IMU instance 0: µs → s; body FRD → FLU (y, z negated)"]
+    rotors = _rotors(msgs, file)
+    if rotors is not None:
+        policy = slow_stream_policy(policy, "rotors", rotors[0])
+        conversions.append(f"rotor speeds from {rotors[1].shape[1]} ESC instances: |RPM| × "
+                           f"2π/60 → rad/s, logged at {1 / np.median(np.diff(rotors[0])):.1f} Hz")
+    gt, what = _reference(msgs, file, gps)
+    policy = slow_stream_policy(policy, "gt", gt[0])
+    conversions.append(what)
+    return build_log(file=file, name=path.stem, source="ardupilot-gps" if gps else "ardupilot",
+                     imu=imu, rotors=rotors, gt=gt,
+                     platform=Platform("ArduPilot", n_motors=None if rotors is None
+                                       else rotors[1].shape[1]),
+                     conversions=conversions, policy=policy)
+
+
+def read_ardupilot_gps(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
+    """:func:`read_ardupilot` with the GPS velocity as the reference (format ``ardupilot-gps``)."""
+    return read_ardupilot(path, policy, gps=True)

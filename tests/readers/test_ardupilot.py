@@ -1,0 +1,133 @@
+"""ArduPilot DataFlash: small logs written here in the documented binary format (FMT messages,
+then 0xA3 0x95 <type> <payload>), read back through pymavlink to the flight they were made
+from."""
+
+import struct
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import LogError
+from aeroio.log.checks import check_conventions
+from aeroio.readers import detect_format, read_log
+from tests.conftest import analytic_log
+
+HEAD = b"\xa3\x95"
+# name: (type id, format, columns) as ArduPilot 4.x logs them
+MESSAGES = {
+    "IMU": (10, "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ"),
+    "ESC": (11, "QBff", "TimeUS,Instance,RPM,RawRPM"),
+    "XKF1": (12, "QBccCffffffff", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX"),
+    "GPS": (13, "QBBIfffLLf", "TimeUS,I,Status,GMS,Spd,GCrs,VZ,Lat,Lng,Alt"),
+}
+STRUCT = {"Q": "Q", "B": "B", "f": "f", "c": "h", "C": "H", "I": "I", "L": "i"}
+SCALE = {"c": 100, "C": 100, "L": 1e7}
+
+
+def _fmt_message(type_id, name, fmt, cols):
+    length = 3 + struct.calcsize("<" + "".join(STRUCT[c] for c in fmt))
+    return HEAD + bytes([128]) + struct.pack("<BB4s16s64s", type_id, length, name.encode(),
+                                             fmt.encode(), cols.encode())
+
+
+def _data_message(name, values):
+    type_id, fmt, _ = MESSAGES[name]
+    packed = [int(round(v * SCALE[c])) if c in SCALE else (int(v) if c in "QBI" else float(v))
+              for c, v in zip(fmt, values, strict=True)]
+    return HEAD + bytes([type_id]) + struct.pack("<" + "".join(STRUCT[c] for c in fmt), *packed)
+
+
+FRD = np.diag([1.0, -1.0, -1.0])
+NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True):
+    """``flight`` (aeroio conventions) as an ArduPilot log: FRD/NED, Euler degrees, µs."""
+    out = bytearray()
+    for name, (tid, fmt, cols) in MESSAGES.items():
+        out += _fmt_message(tid, name, fmt, cols)
+    t_us = np.round(flight.imu.t * 1e6 + 5e6)
+    R = NED_ENU @ Rotation.from_quat(flight.gt.q).as_matrix() @ FRD
+    ypr = Rotation.from_matrix(R).as_euler("ZYX", degrees=True)
+    yaw = np.mod(ypr[:, 0], 360.0)
+    p, v = flight.gt.p @ NED_ENU, flight.gt.v @ NED_ENU
+    acc, gyr = flight.imu.acc @ FRD, flight.imu.gyr @ FRD
+    rpm = flight.rotors.speed * 60 / (2 * np.pi)
+    for k in range(t_us.size):
+        if "IMU" not in skip:
+            out += _data_message("IMU", (t_us[k], 0, *gyr[k], *acc[k]))
+            out += _data_message("IMU", (t_us[k], 1, 0, 0, 0, 0, 0, 0))  # a second IMU, ignored
+        if k % esc_every == 0 and "ESC" not in skip:
+            for m in range(4):
+                out += _data_message("ESC", (t_us[k] + m, m, rpm[k, m], rpm[k, m]))
+        if k % 2 == 0 and "XKF1" not in skip:
+            out += _data_message("XKF1", (t_us[k], 0, ypr[k, 2], ypr[k, 1], yaw[k], *v[k], 0,
+                                          *p[k], 0))
+        if gps and k % 20 == 0:
+            spd = np.hypot(v[k, 0], v[k, 1])
+            crs = np.mod(np.degrees(np.arctan2(v[k, 1], v[k, 0])), 360.0)
+            out += _data_message("GPS", (t_us[k], 0, 3, 0, spd, crs, v[k, 2], 0, 0, 0))
+    path.write_bytes(bytes(out))
+
+
+@pytest.fixture(scope="module")
+def flight():
+    log = analytic_log(duration=10.0, rate=100.0)
+    speed = 1500.0 + 200.0 * np.sin(np.arange(log.rotors.t.size)[:, None] * 0.05 + np.arange(4))
+    return log.replace(rotors=log.rotors.__class__(log.rotors.t, speed))
+
+
+def test_dataflash_log_reads_back_to_the_flight(tmp_path, flight):
+    path = tmp_path / "flight.bin"
+    write_dataflash(flight, path)
+    assert detect_format(path) == "ardupilot"
+    log = read_log(path)
+    np.testing.assert_allclose(log.imu.t - 5.0, flight.imu.t, atol=1e-6)
+    np.testing.assert_allclose(log.imu.acc, flight.imu.acc, atol=1e-5)
+    np.testing.assert_allclose(log.imu.gyr, flight.imu.gyr, atol=1e-5)
+    k = slice(None, None, 2)
+    np.testing.assert_allclose(log.gt.p, flight.gt.p[k], atol=1e-5)
+    np.testing.assert_allclose(log.gt.v, flight.gt.v[k], atol=1e-5)
+    # Euler angles are logged in centidegrees (Roll, Pitch) and C-scaled yaw: 0.01° resolution
+    dq = Rotation.from_quat(log.gt.q).inv() * Rotation.from_quat(flight.gt.q[k])
+    assert np.degrees(dq.magnitude()).max() < 0.02
+    assert log.rotors.n_motors == 4
+    np.testing.assert_allclose(log.rotors.speed, flight.rotors.speed[::4], rtol=2e-3)
+    assert "not motion capture" in " ".join(log.conversions)
+    assert check_conventions(log).passed
+
+
+def test_gps_reference_from_speed_course_and_vertical_speed(tmp_path, flight):
+    path = tmp_path / "flight.bin"
+    write_dataflash(flight, path)
+    log = read_log(path, "ardupilot-gps")
+    assert log.source == "ardupilot-gps"
+    np.testing.assert_allclose(log.gt.v, flight.gt.v[::20][: log.gt.t.size], atol=1e-4)
+
+
+def test_slow_esc_telemetry_is_bridged_and_missing_pieces_are_named(tmp_path, flight):
+    write_dataflash(flight, tmp_path / "slow.bin", esc_every=30)  # 3.3 Hz, gaps of 300 ms
+    assert read_log(tmp_path / "slow.bin").rotors.t.size == 34
+    write_dataflash(flight, tmp_path / "noesc.bin", skip={"ESC"})
+    assert read_log(tmp_path / "noesc.bin").rotors is None
+    write_dataflash(flight, tmp_path / "noimu.bin", skip={"IMU"})
+    with pytest.raises(LogError, match=r"noimu\.bin: imu: no IMU messages"):
+        read_log(tmp_path / "noimu.bin")
+    write_dataflash(flight, tmp_path / "noekf.bin", skip={"XKF1"})
+    with pytest.raises(LogError, match=r"noekf\.bin: gt: no EKF estimate"):
+        read_log(tmp_path / "noekf.bin")
+    write_dataflash(flight, tmp_path / "nogps.bin", gps=False)
+    with pytest.raises(LogError, match=r"nogps\.bin: GPS: fewer than two GPS messages"):
+        read_log(tmp_path / "nogps.bin", "ardupilot-gps")
+
+
+def test_garbage_and_truncated_dataflash(tmp_path, flight):
+    (tmp_path / "junk.bin").write_bytes(b"\x00\x01garbage" * 100)
+    with pytest.raises(LogError, match=r"junk\.bin: "):
+        read_log(tmp_path / "junk.bin")
+    write_dataflash(flight, tmp_path / "f.bin")
+    raw = (tmp_path / "f.bin").read_bytes()
+    (tmp_path / "cut.bin").write_bytes(raw[: len(raw) // 2 + 7])
+    log = read_log(tmp_path / "cut.bin")  # what a cut log holds is read and checked
+    assert 3.0 < log.duration < 6.0 and check_conventions(log).passed
