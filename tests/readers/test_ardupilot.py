@@ -33,7 +33,7 @@ def _fmt_message(type_id, name, fmt, cols):
 
 def _data_message(name, values):
     type_id, fmt, _ = MESSAGES[name]
-    packed = [int(round(v * SCALE[c])) if c in SCALE else (int(v) if c in "QBI" else float(v))
+    packed = [round(float(v) * SCALE[c]) if c in SCALE else (int(v) if c in "QBI" else float(v))
               for c, v in zip(fmt, values, strict=True)]
     return HEAD + bytes([type_id]) + struct.pack("<" + "".join(STRUCT[c] for c in fmt), *packed)
 
@@ -122,10 +122,11 @@ def test_slow_esc_telemetry_is_bridged_and_missing_pieces_are_named(tmp_path, fl
         read_log(tmp_path / "nogps.bin", "ardupilot-gps")
 
 
-def test_garbage_and_truncated_dataflash(tmp_path, flight):
+def test_garbage_and_truncated_dataflash(tmp_path, flight, capsys):
     (tmp_path / "junk.bin").write_bytes(b"\x00\x01garbage" * 100)
-    with pytest.raises(LogError, match=r"junk\.bin: "):
+    with pytest.raises(LogError, match=r"junk\.bin: not a DataFlash log \(no valid message"):
         read_log(tmp_path / "junk.bin")
+    assert capsys.readouterr().out == ""  # DFReader's per-byte complaints are not printed
     write_dataflash(flight, tmp_path / "f.bin")
     raw = (tmp_path / "f.bin").read_bytes()
     (tmp_path / "cut.bin").write_bytes(raw[: len(raw) // 2 + 7])

@@ -14,6 +14,12 @@ degrees (yaw-pitch-roll, FRD→NED).
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import io
+import os
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +42,33 @@ from aeroio.readers.base import (
 TYPES = ("IMU", "ESC", "XKF1", "NKF1", "GPS")
 
 
-def _messages(path: Path) -> dict[str, list[dict]]:
-    """The messages of :data:`TYPES` in the file, as dictionaries, by type."""
+@contextlib.contextmanager
+def _captured_output():
+    """Collect what is written to stdout and stderr, at the file-descriptor level (DFReader's C
+    indexer prints a line per corrupt byte), into the StringIO yielded."""
+    buf = io.StringIO()
+    libc = ctypes.CDLL(None)
+    with tempfile.TemporaryFile(mode="w+") as tmp:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+        os.dup2(tmp.fileno(), 1)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            with contextlib.redirect_stdout(tmp), contextlib.redirect_stderr(tmp):
+                yield buf
+        finally:
+            libc.fflush(None)  # the C library's buffers, before the descriptors are restored
+            for fd, old in zip((1, 2), saved, strict=True):
+                os.dup2(old, fd)
+                os.close(old)
+            tmp.seek(0)
+            buf.write(tmp.read())
+
+
+def _messages(path: Path) -> tuple[dict[str, list[dict]], int]:
+    """The messages of :data:`TYPES` in the file, as dictionaries, by type, and the number of
+    corrupt bytes DFReader skipped."""
     try:
         from pymavlink import DFReader
     except ImportError:  # pragma: no cover - a declared dependency
@@ -47,13 +78,17 @@ def _messages(path: Path) -> dict[str, list[dict]]:
         raise LogError("file not found", file=str(path))
     out: dict[str, list[dict]] = {k: [] for k in TYPES}
     try:
-        log = DFReader.DFReader_binary(str(path))
-        while (m := log.recv_match(type=list(TYPES))) is not None:
-            out[m.get_type()].append(m.to_dict())
+        with _captured_output() as said:
+            log = DFReader.DFReader_binary(str(path))
+            while (m := log.recv_match(type=list(TYPES))) is not None:
+                out[m.get_type()].append(m.to_dict())
     except Exception as e:  # DFReader raises bare exceptions on corrupt files
         raise LogError(f"not a readable DataFlash log ({type(e).__name__}: {e})",
                        file=str(path)) from None
-    return out
+    bad = said.getvalue().count("bad header")
+    if bad and not any(out.values()):
+        raise LogError(f"not a DataFlash log (no valid message in {bad} bytes)", file=str(path))
+    return out, bad
 
 
 def _columns(rows: list[dict], names: tuple[str, ...], file: str, msg: str) -> np.ndarray:
@@ -136,10 +171,12 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     velocity is the reference instead of the EKF's."""
     path = Path(path)
     file = str(path)
-    msgs = _messages(path)
+    msgs, bad = _messages(path)
     imu = _imu(msgs, file)
     policy = policy or GapPolicy()
     conversions = ["IMU instance 0: µs → s; body FRD → FLU (y, z negated)"]
+    if bad:
+        conversions.append(f"skipped {bad} corrupt bytes between messages")
     rotors = _rotors(msgs, file)
     if rotors is not None:
         policy = slow_stream_policy(policy, "rotors", rotors[0])
