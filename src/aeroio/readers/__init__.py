@@ -13,7 +13,7 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog
 
 FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
-           "px4-gps", "ardupilot", "ardupilot-gps", "csv")
+           "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "csv")
 
 
 def _hdf5_keys(path: Path) -> set[str] | None:
@@ -53,6 +53,10 @@ def detect_format(path: str | Path) -> str:
         head = path.open(errors="replace").readline()
         if "mot 1" in head and "quat w" in head:
             return "neurobem-csv"
+        from aeroio.readers.betaflight import is_betaflight_csv
+
+        if is_betaflight_csv(path):
+            return "betaflight"
         return "csv"
     if suffix in (".h5", ".hdf5", ".hdf"):
         keys = _hdf5_keys(path)
@@ -89,6 +93,8 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
         from aeroio.readers.px4 import read_px4_gps as r
     elif fmt == "ardupilot":
         from aeroio.readers.ardupilot import read_ardupilot as r
+    elif fmt == "betaflight":
+        from aeroio.readers.betaflight import read_betaflight as r
     elif fmt == "ardupilot-gps":
         from aeroio.readers.ardupilot import read_ardupilot_gps as r
     else:

@@ -138,16 +138,16 @@ def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | 
     return x[:, -width:] if last else x[:, :width]
 
 
-def read_csv_frame(path: Path):
-    """A CSV file as a DataFrame with stripped column names; one :class:`LogError` line for a
-    missing or malformed file."""
+def read_csv_frame(path: Path, skiprows: int = 0):
+    """A CSV file as a DataFrame with stripped column names (the header after ``skiprows``
+    lines); one :class:`LogError` line for a missing or malformed file."""
     import pandas as pd
 
     file = str(path)
     if not Path(path).exists():
         raise LogError("file not found", file=file)
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
+        df = pd.read_csv(path, skipinitialspace=True, skiprows=skiprows)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise LogError(f"malformed CSV: {e}", file=file) from None
     df.columns = [str(c).strip() for c in df.columns]

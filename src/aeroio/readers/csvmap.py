@@ -9,13 +9,13 @@ Example mapping (every key but ``[time]`` and ``[imu]`` optional)::
     [imu]
     acc = ["ax", "ay", "az"]
     gyr = ["gx", "gy", "gz"]
-    acc_unit = "m/s^2"        # or "g"
+    acc_unit = "m/s^2"        # or "g", or "counts" with acc_1g = counts per g
     gyr_unit = "rad/s"        # or "deg/s"
     frame = "flu"             # or "frd" (x forward, y right, z down)
 
     [rotors]
     speed = ["m1", "m2", "m3", "m4"]
-    unit = "rpm"              # "rad/s", "rpm" or "krpm"
+    unit = "rpm"              # "rad/s", "rpm", "krpm" or "erpm100" (eRPM/100, needs poles)
     collective = false
     time_offset = 0.0         # s, added to put rotor telemetry on the IMU clock
 
@@ -47,9 +47,11 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import RPM_TO_RAD_S, build_log, read_csv_frame, unit_quaternions
 
-ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665}
+ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665, "counts": None}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
-ROTOR_UNITS = {"rad/s": 1.0, "rpm": RPM_TO_RAD_S, "krpm": 1e3 * RPM_TO_RAD_S}
+ROTOR_UNITS = {"rad/s": 1.0, "rpm": RPM_TO_RAD_S, "krpm": 1e3 * RPM_TO_RAD_S, "erpm100": None}
+"""None: the factor comes from another key (acc_1g counts per g; poles: mechanical RPM =
+eRPM / (poles / 2), Betaflight logs eRPM / 100)."""
 FRAMES = {"flu": np.eye(3), "frd": np.diag([1.0, -1.0, -1.0])}
 
 
@@ -69,7 +71,8 @@ def load_mapping(path: str | Path) -> dict:
 _REQUIRED = {"time": ("column",), "imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q"),
              "platform": ()}
 _COLUMNS = {"imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q", "v")}
-_NUMBERS = {"time": ("scale",), "rotors": ("time_offset",), "platform": ("mass",)}
+_NUMBERS = {"time": ("scale",), "imu": ("acc_1g",), "rotors": ("time_offset", "poles"),
+            "platform": ("mass",)}
 
 
 def check_mapping(m: dict, file: str) -> None:
@@ -116,9 +119,26 @@ def _choose(table: dict, key: str, options: dict, default: str, file: str, secti
     return options[value]
 
 
+def _scale(table: dict, key: str, options: dict, default: str, file: str, section: str,
+           per: str, what: str) -> float:
+    """The factor of unit ``table[key]``; units given as None in ``options`` are "per"
+    units whose number is ``table[per]`` (counts per g, motor poles)."""
+    factor = _choose(table, key, options, default, file, section)
+    if factor is not None:
+        return factor
+    n = table.get(per)
+    if not (isinstance(n, int | float) and not isinstance(n, bool) and n > 0):
+        raise LogError(f"{key} {table[key]!r} needs {per} ({what}) > 0", file=file,
+                       stream=f"[{section}]")
+    return {"acc_1g": lambda: 9.80665 / n,
+            "poles": lambda: 100.0 / (n / 2) * RPM_TO_RAD_S}[per]()
+
+
 def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
-                    policy: GapPolicy | None = None) -> FlightLog:
-    """Read a CSV log according to ``mapping`` (a TOML file path or its parsed dict)."""
+                    policy: GapPolicy | None = None, *, skiprows: int = 0,
+                    source: str = "csv") -> FlightLog:
+    """Read a CSV log according to ``mapping`` (a TOML file path or its parsed dict); the
+    header row follows ``skiprows`` lines."""
 
     path = Path(path)
     file = str(path)
@@ -126,7 +146,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     m = mapping if isinstance(mapping, dict) else load_mapping(mapping)
     if isinstance(mapping, dict):
         check_mapping(m, mfile)
-    df = read_csv_frame(path)
+    df = read_csv_frame(path, skiprows)
 
     def block(section: str, key: str, width: int) -> tuple[np.ndarray, np.ndarray]:
         cols = list(m[section][key])
@@ -160,7 +180,8 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     acc, rows_a = block("imu", "acc", 3)
     gyr, rows_g = block("imu", "gyr", 3)
     rows = rows_a & rows_g
-    acc = acc[rows] * _choose(imu_m, "acc_unit", ACC_UNITS, "m/s^2", mfile, "imu") @ R.T
+    acc = acc[rows] * _scale(imu_m, "acc_unit", ACC_UNITS, "m/s^2", mfile, "imu", "acc_1g",
+                             "counts per g") @ R.T
     gyr = gyr[rows] * _choose(imu_m, "gyr_unit", GYR_UNITS, "rad/s", mfile, "imu") @ R.T
     conversions = [f"CSV mapped by {mfile}; IMU frame {imu_m.get('frame', 'flu')} → body FLU"]
     extra: dict[str, object] = {"R_body_imu": R}
@@ -173,7 +194,8 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
         speed, rows_r = block("rotors", "speed", n)
         offset = float(r.get("time_offset", 0.0))
         rotors = (t_all[rows_r] + offset,
-                  speed[rows_r] * _choose(r, "unit", ROTOR_UNITS, "rad/s", mfile, "rotors"))
+                  speed[rows_r] * _scale(r, "unit", ROTOR_UNITS, "rad/s", mfile, "rotors",
+                                         "poles", "motor poles"))
         collective = bool(r.get("collective", False))
         extra["rotor_time_offset"] = offset
         conversions.append(f"rotor speed {r.get('unit', 'rad/s')} → rad/s")
@@ -203,7 +225,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
         gt = (tg, p, q, v)
     plat = m.get("platform", {})
     return build_log(
-        file=file, name=path.stem, source="csv", imu=(t_all[rows], acc, gyr), rotors=rotors,
+        file=file, name=path.stem, source=source, imu=(t_all[rows], acc, gyr), rotors=rotors,
         collective=collective, gt=gt, conversions=conversions, policy=policy,
         platform=Platform(name=str(plat.get("name", "unknown")), mass=plat.get("mass"),
                           n_motors=None if rotors is None else rotors[1].shape[1]),

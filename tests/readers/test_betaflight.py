@@ -1,0 +1,67 @@
+"""Betaflight blackbox CSV exports read through the built-in mapping: counts, deg/s and eRPM/100
+with the header's pole count, written here from an analytic flight."""
+
+import numpy as np
+import pytest
+
+from aeroio.errors import LogError
+from aeroio.readers import detect_format, read_log
+from tests.conftest import analytic_log
+
+
+def _write(path, flight, *, poles=12, acc_1g=4096, header=True, erpm=True):
+    rpm = flight.rotors.speed * 60 / (2 * np.pi)
+    cols = ["loopIteration", "time (us)", *[f"gyroADC[{i}]" for i in range(3)],
+            *[f"accSmooth[{i}]" for i in range(3)], *[f"motor[{i}]" for i in range(4)]]
+    data = [np.arange(flight.imu.t.size), np.round(flight.imu.t * 1e6 + 123),
+            *np.degrees(flight.imu.gyr).T, *(flight.imu.acc / 9.80665 * acc_1g).T,
+            *np.full((4, flight.imu.t.size), 1500)]
+    if erpm:
+        cols += [f"eRPM[{i}]" for i in range(4)]
+        data += [*(rpm * (poles / 2) / 100).T]
+    lines = []
+    if header:  # Blackbox Explorer's export: the log header as "key","value" rows
+        lines += ['"Product","Blackbox flight data recorder by Nicholas Sherlock"',
+                  f'"motor_poles","{poles}"', f'"acc_1G","{acc_1g}"']
+    lines.append(",".join(cols))
+    lines += [",".join(f"{x:.6f}" for x in row) for row in np.array(data).T]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def flight():
+    log = analytic_log(duration=6.0, rate=500.0)
+    speed = 2500.0 + 300.0 * np.sin(np.arange(log.rotors.t.size)[:, None] * 0.01 + np.arange(4))
+    return log.replace(rotors=log.rotors.__class__(log.rotors.t, speed))
+
+
+def test_explorer_export_reads_back_in_si_units(tmp_path, flight):
+    path = tmp_path / "btfl_001.csv"
+    _write(path, flight)
+    assert detect_format(path) == "betaflight"
+    log = read_log(path)
+    np.testing.assert_allclose(log.imu.t, flight.imu.t + 123e-6, atol=1e-9)
+    np.testing.assert_allclose(log.imu.acc, flight.imu.acc, atol=1e-5)
+    np.testing.assert_allclose(log.imu.gyr, flight.imu.gyr, atol=1e-7)
+    np.testing.assert_allclose(log.rotors.speed, flight.rotors.speed, rtol=1e-6)
+    assert log.gt is None and log.source == "betaflight"
+    assert "motor_poles = 12 from the log's header" in log.conversions
+
+
+def test_decoder_export_without_header_uses_stated_defaults(tmp_path, flight):
+    path = tmp_path / "decoded.csv"
+    _write(path, flight, poles=14, acc_1g=2048, header=False)
+    log = read_log(path)
+    np.testing.assert_allclose(log.rotors.speed, flight.rotors.speed, rtol=1e-6)
+    assert "motor_poles not in the log's header: assumed 14" in log.conversions
+
+
+def test_betaflight_without_rpm_or_with_bad_header_is_one_line(tmp_path, flight):
+    _write(tmp_path / "a.csv", flight, erpm=False)
+    with pytest.raises(LogError, match=r"a\.csv: no eRPM columns"):
+        read_log(tmp_path / "a.csv")
+    _write(tmp_path / "b.csv", flight)
+    text = (tmp_path / "b.csv").read_text().replace('"motor_poles","12"', '"motor_poles","x"')
+    (tmp_path / "b.csv").write_text(text)
+    with pytest.raises(LogError, match=r"b\.csv: header value motor_poles = 'x'"):
+        read_log(tmp_path / "b.csv")
