@@ -90,3 +90,47 @@ def test_models_lists_every_shipped_model_with_its_figures(capsys):
     for name in available():
         assert name in out
     assert "(default)" in out and "val network RMSE" in out and "filter tuned" in out
+
+
+def test_run_writes_an_mcap_that_ros_tools_and_aeroio_read_back(tmp_path, sim_files, capsys):
+    from rosbags.highlevel import AnyReader
+
+    from aeroio.readers import read_log
+    from aeroio.readers.rosbag import typestore
+
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "--velocity-source", "gt-noisy", "-o", str(tmp_path),
+                 "--mcap"]) == 0
+    assert "MCAP for Foxglove/RViz" in capsys.readouterr().out
+    bag = next(tmp_path.glob("*-mcap"))  # OUTPUT/NAME-mcap
+    assert list(bag.glob("*.mcap"))
+    tum = np.loadtxt(next(tmp_path.glob("*.tum")))
+    biases = np.loadtxt(next(tmp_path.glob("*.biases.csv")), delimiter=",", skiprows=1)
+    cov = np.loadtxt(next(tmp_path.glob("*.cov_diag.csv")), delimiter=",", skiprows=1)
+    with AnyReader([bag], default_typestore=typestore(ros1=False)) as r:
+        got = {}
+        for conn, t_ns, raw in r.messages():
+            got.setdefault(conn.topic, []).append((t_ns, r.deserialize(raw, conn.msgtype)))
+    odom = got["/aeroio/odometry"]
+    assert len(odom) == tum.shape[0]
+    k = len(odom) // 2
+    t_ns, m = odom[k]
+    assert t_ns == round(tum[k, 0] * 1e9)
+    p = m.pose.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], tum[k, 1:4], atol=1e-9)
+    o = m.pose.pose.orientation
+    np.testing.assert_allclose([o.x, o.y, o.z, o.w], tum[k, 4:8], atol=1e-9)
+    # pose covariance (x y z, rot x y z) from the filter's position and attitude variances
+    np.testing.assert_allclose(np.diag(m.pose.covariance.reshape(6, 6)),
+                               np.r_[cov[k, 7:10], cov[k, 1:4]], rtol=1e-9)
+    b = got["/aeroio/gyr_bias"][k][1].vector
+    np.testing.assert_allclose([b.x, b.y, b.z], biases[k, 4:7], atol=1e-12)
+    assert len(got["/aeroio/nis"]) > 10
+    # the input streams are a flight log aeroio reads again
+    back, src = read_log(bag), read_log(log)
+    np.testing.assert_allclose(back.imu.acc, src.imu.acc, atol=1e-12)
+    np.testing.assert_allclose(back.imu.t, src.imu.t, atol=1e-9)
+    np.testing.assert_allclose(back.rotors.speed, src.rotors.speed, atol=0.06)
+    assert main(["run", str(log), "--velocity-source", "gt-noisy", "-o", str(tmp_path),
+                 "--mcap"]) == 2
+    assert "exists" in capsys.readouterr().err

@@ -25,6 +25,9 @@ def run_cmd(
     init: Annotated[str, typer.Option(help="gt, static or given.")] = "gt",
     gt_sigma: Annotated[float, typer.Option(help="gt-noisy noise, m/s.")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of the gt-noisy noise.")] = 0,
+    mcap: Annotated[bool, typer.Option(
+        "--mcap", help="Also write the estimate and the input streams as a ROS 2 bag (MCAP) "
+        "for Foxglove/RViz: OUTPUT/NAME-mcap/.")] = False,
     filter_config: FilterOpts.config = None,
     update_rate: FilterOpts.update_rate = None,
     meas_scale: FilterOpts.meas_scale = None,
@@ -62,6 +65,10 @@ def run_cmd(
                    "trained on collective data fits better (`aeroio models`)", err=True)
     res, meas = run_odometry(flight, opts, cfg, predictor)
     files = res.write(output, flight.name)
+    if mcap:
+        from aeroio.eval.mcap import write_mcap
+
+        files["mcap"] = write_mcap(output / f"{flight.name}-mcap", flight, res)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "
                f"({meas.source}), {res.n_rejected} rejected by the χ² gate, "
                f"{res.n_recovered} gate recoveries")
@@ -79,6 +86,8 @@ def run_cmd(
         typer.echo(f"  ATE {m.ate:.3f} m  RTE {m.rte:.3f} m  AVE {m.ave:.3f} m/s  "
                    f"RVE {m.rve:.3f} m/s  attitude {m.att_deg:.2f}°")
     typer.echo(f"  wrote {files['trajectory']} and {len(files) - 1} more files in {output}")
+    if mcap:
+        typer.echo(f"  MCAP for Foxglove/RViz: {files['mcap']}")
 
 
 @app.command()
