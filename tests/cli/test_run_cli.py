@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from aeroio.cli import main
 
@@ -134,3 +135,29 @@ def test_run_writes_an_mcap_that_ros_tools_and_aeroio_read_back(tmp_path, sim_fi
     assert main(["run", str(log), "--velocity-source", "gt-noisy", "-o", str(tmp_path),
                  "--mcap"]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_given_start_values_from_the_command_line(tmp_path, sim_files, capsys):
+    import json
+
+    from aeroio.readers import read_log
+
+    log = sim_files / "f0.h5"
+    src = read_log(log)
+    v0, p0 = src.gt.v[0], src.gt.p[0]
+    yaw = np.degrees(np.arctan2(*(Rotation.from_quat(src.gt.q[0]).apply([1, 0, 0])[[1, 0]])))
+    args = ["run", str(log), "--velocity-source", "gt-noisy", "--init", "given", "-o",
+            str(tmp_path), "--start-position", *map(str, p0), "--start-velocity", *map(str, v0),
+            "--start-yaw", str(yaw)]
+    assert main(args) == 0
+    init = json.loads(next(tmp_path.glob("*.filter.json")).read_text())["init"]
+    np.testing.assert_allclose(init["p"], p0)
+    np.testing.assert_allclose(init["v"], v0)
+    # heading as given, roll and pitch from gravity: close to the true start attitude
+    err = Rotation.from_quat(init["q"]).inv() * Rotation.from_quat(src.gt.q[0])
+    assert np.degrees(err.magnitude()) < 3.0
+    capsys.readouterr()
+    assert main(["run", str(log), "--start-yaw", "10"]) == 2
+    assert "--init gt starts from ground truth" in capsys.readouterr().err
+    assert main(["run", str(log), "--init", "static", "--start-velocity", "1", "0", "0"]) == 2
+    assert "--start-velocity needs --init given" in capsys.readouterr().err

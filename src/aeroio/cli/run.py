@@ -23,6 +23,12 @@ def run_cmd(
     fmt: FormatOpt = None,
     velocity_source: Annotated[str, typer.Option(help="network or gt-noisy.")] = "network",
     init: Annotated[str, typer.Option(help="gt, static or given.")] = "gt",
+    start_position: Annotated[tuple[float, float, float] | None, typer.Option(
+        help="Start position X Y Z, m world (--init static/given).")] = None,
+    start_velocity: Annotated[tuple[float, float, float] | None, typer.Option(
+        help="Start velocity X Y Z, m/s world (--init given).")] = None,
+    start_yaw: Annotated[float | None, typer.Option(
+        help="Start heading, degrees about world z (--init static/given).")] = None,
     gt_sigma: Annotated[float, typer.Option(help="gt-noisy noise, m/s.")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of the gt-noisy noise.")] = 0,
     mcap: Annotated[bool, typer.Option(
@@ -55,8 +61,10 @@ def run_cmd(
     from aeroio.models.inference import Predictor
     from aeroio.readers import read_log
 
+    opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed,
+                           start_position=start_position, start_velocity=start_velocity,
+                           start_yaw=start_yaw)
     flight = read_log(log, fmt)
-    opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed)
     predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
     if (predictor is not None and predictor.cfg.uses_rotors and flight.rotors is not None
             and flight.rotors.collective and predictor.trained_collective is False):

@@ -69,11 +69,14 @@ def static_start(log: FlightLog, duration: float = 1.0, yaw: float = 0.0,
 
 
 def given(log: FlightLog, t: float | None = None, q: np.ndarray | None = None,
-          v: np.ndarray | None = None, p: np.ndarray | None = None) -> InitialState:
-    """User-given start; attitude defaults to gravity alignment of the first 50 ms."""
+          v: np.ndarray | None = None, p: np.ndarray | None = None,
+          yaw: float = 0.0) -> InitialState:
+    """User-given start: ``v`` (3,) m/s world, ``p`` (3,) m world (default 0); attitude ``q``
+    (x,y,z,w) or, by default, roll and pitch from gravity over the first 50 ms with heading
+    ``yaw`` rad."""
     t0 = _first_imu_time(log, log.imu.t[0] if t is None else t)
     if q is None:
         sel = (log.imu.t >= t0) & (log.imu.t <= t0 + 0.05)
-        q = gravity_aligned(log.imu.acc[sel].mean(axis=0))
+        q = gravity_aligned(log.imu.acc[sel].mean(axis=0), yaw)
     return InitialState(t0, np.asarray(q, float), np.zeros(3) if v is None else np.asarray(v,
                         float), np.zeros(3) if p is None else np.asarray(p, float), how="given")

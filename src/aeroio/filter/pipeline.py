@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from aeroio.errors import AeroioError
 from aeroio.filter import init as initial
 from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, Measurements, run_filter
@@ -28,15 +30,37 @@ class OdometryOptions:
     """Seed of the gt-noisy noise."""
     warmup: float = 0.0
     """Seconds skipped after the log's start before the filter starts."""
+    start_position: tuple[float, float, float] | None = None
+    """Start position, m world (static and given starts; default 0)."""
+    start_velocity: tuple[float, float, float] | None = None
+    """Start velocity, m/s world (given start; default 0)."""
+    start_yaw: float | None = None
+    """Start heading, degrees about world z (static and given starts; default 0)."""
+
+    def __post_init__(self) -> None:
+        if self.init not in INIT_MODES:
+            raise AeroioError(f"unknown init mode {self.init!r} ({', '.join(INIT_MODES)})")
+        if self.source not in SOURCES:
+            raise AeroioError(f"unknown velocity source {self.source!r} "
+                              f"({', '.join(SOURCES)})")
+        given = {"--start-position": self.start_position, "--start-yaw": self.start_yaw}
+        if self.init == "gt" and any(v is not None for v in given.values()):
+            raise AeroioError("--init gt starts from ground truth; start values need --init "
+                              "static or --init given")
+        if self.start_velocity is not None and self.init != "given":
+            raise AeroioError("--start-velocity needs --init given (a static start is still)")
 
 
-def initial_state(log: FlightLog, mode: str, t: float | None = None) -> InitialState:
+def initial_state(log: FlightLog, mode: str, t: float | None = None,
+                  opts: OdometryOptions | None = None) -> InitialState:
+    o = opts or OdometryOptions(init=mode)
+    yaw = np.radians(o.start_yaw or 0.0)
     if mode == "gt":
         return initial.from_ground_truth(log, t)
     if mode == "static":
-        return initial.static_start(log)
+        return initial.static_start(log, yaw=yaw, p=o.start_position)
     if mode == "given":
-        return initial.given(log, t)
+        return initial.given(log, t, v=o.start_velocity, p=o.start_position, yaw=yaw)
     raise AeroioError(f"unknown init mode {mode!r} ({', '.join(INIT_MODES)})")
 
 
@@ -57,6 +81,6 @@ def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
     """EKF odometry over ``log``. With a network source the filter starts once the first window
     is full (before that there is nothing to fuse: the paper propagates only)."""
     start = log.t0 + opts.warmup
-    init = initial_state(log, opts.init, start)
+    init = initial_state(log, opts.init, start, opts)
     meas = measurements(log, opts, cfg, predictor, init.t)
     return run_filter(log, meas, init, cfg), meas
