@@ -2,6 +2,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from aeroio.cli import main
 from aeroio.log.native import read_native, write_native
@@ -54,3 +55,14 @@ def test_inspect_exits_1_when_a_convention_check_fails(tmp_path, capsys):
     assert "FAIL" in capsys.readouterr().out
     good = write_native(log, tmp_path / "good.h5")
     assert main(["inspect", str(good)]) == 0
+
+
+@pytest.mark.parametrize("name", ["flight.native", "flight"])
+def test_convert_to_any_file_name_reads_back_without_format(tmp_path, sim_files, name):
+    from aeroio.readers import detect_format, read_log
+
+    out = tmp_path / name
+    assert main(["convert", str(sim_files / "f0.h5"), "-o", str(out)]) == 0
+    assert detect_format(out) == "native"
+    a, b = read_log(sim_files / "f0.h5"), read_log(out)
+    np.testing.assert_array_equal(a.imu.acc, b.imu.acc)

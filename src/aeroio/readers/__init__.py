@@ -12,6 +12,9 @@ from aeroio.errors import LogError
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+"""First bytes of every HDF5 file (a native file is one, under any name)."""
+
 FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
            "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "csv")
 
@@ -41,6 +44,9 @@ def detect_format(path: str | Path) -> str:
             raise LogError("folder holds no known flight log (data.hdf5 or a ROS 2 bag)",
                            file=str(path))
     suffix = path.suffix.lower()
+    with path.open("rb") as f:
+        if f.read(8) == HDF5_SIGNATURE:  # whatever the file is called (x.native, x.flight)
+            suffix = ".h5"
     if suffix in (".bag", ".mcap", ".db3"):
         return "rosbag"
     if suffix == ".mat":
