@@ -66,3 +66,12 @@ def test_convert_to_any_file_name_reads_back_without_format(tmp_path, sim_files,
     assert detect_format(out) == "native"
     a, b = read_log(sim_files / "f0.h5"), read_log(out)
     np.testing.assert_array_equal(a.imu.acc, b.imu.acc)
+
+
+def test_fit_aero_prints_units_and_marks_terms_at_their_bound(tmp_path, sim_files, capsys):
+    assert main(["fit-aero", str(sim_files / "f0.h5"), str(sim_files / "f1.h5")]) == 0
+    out = capsys.readouterr().out
+    assert "s/rad²" in out and "m/rad²" in out and "R²" in out
+    rows = [line for line in out.splitlines() if line.strip()[:2] in ("x ", "y ", "z ")]
+    assert len(rows) == 3
+    assert ("0*" in out) == ("held at its bound" in out)

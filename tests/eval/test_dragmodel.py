@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -70,4 +72,6 @@ def test_drag_baseline_cli(tmp_path, sim_files, checkpoints, capsys):
     cfg.write_text(f'[[data.sources]]\npath = "{sim_files}/*.h5"\n')
     assert main(["drag-baseline", str(cfg), "-m", str(checkpoints["aiio"])]) == 0
     out = capsys.readouterr().out
-    assert "linear drag model: c =" in out and "on the same windows" in out
+    assert "linear drag model a = −c·mean(ω²)·v + b" in out and "on the same windows" in out
+    assert "s/rad²" in out and "m/s²" in out  # coefficients with units, 4 digits, not 17
+    assert not re.search(r"\d\.\d{6,}", out)

@@ -92,14 +92,22 @@ def fit_aero(
 
     res = fit([read_log(p, fmt) for p in logs])
     c = res.coeffs
-    typer.echo(f"fitted on {len(logs)} logs, {res.samples} samples at 100 Hz")
-    typer.echo(f"  x: λx {c.lam_x:.4g}  k1 {c.k1:.4g}  k2 {c.k2:.4g}   R² {res.r2[0]:.3f}  "
-               f"RMS {res.rmse[0]:.3f} m/s²")
-    typer.echo(f"  y: λy {c.lam_y:.4g}  k3 {c.k3:.4g}  k4 {c.k4:.4g}   R² {res.r2[1]:.3f}  "
-               f"RMS {res.rmse[1]:.3f} m/s²")
-    typer.echo(f"  z: α  {c.alpha:.4g}  k5 {c.k5:.4g}  k6 {c.k6:.4g}   R² {res.r2[2]:.3f}  "
-               f"RMS {res.rmse[2]:.3f} m/s²")
-    typer.echo(f"  accelerometer offsets {res.bias.round(3).tolist()} m/s²")
+    typer.echo(f"fitted on {len(logs)} logs, {res.samples} samples at 100 Hz; equation (2) per "
+               "body axis, a = −λ·mean(ω²)·v − k·v − k'·v|v| + b (z: + 4α·mean(ω²))")
+    typer.echo(f"  {'axis':<5}{'rotor term':>22}{'k (1/s)':>12}{'k′ (1/m)':>12}{'b (m/s²)':>11}"
+               f"{'R²':>8}{'RMS (m/s²)':>12}")
+    rows = (("x", "λx", c.lam_x, "s/rad²", c.k1, c.k2), ("y", "λy", c.lam_y, "s/rad²", c.k3, c.k4),
+            ("z", "α", c.alpha, "m/rad²", c.k5, c.k6))
+    bound = False
+    for j, (axis, sym, rot, unit, k, kq) in enumerate(rows):
+        cells = [("0*" if b else f"{x:.4g}") for x, b in zip((rot, k, kq), res.at_bound[j],
+                                                             strict=True)]
+        bound |= any(x.endswith("*") for x in cells)
+        typer.echo(f"  {axis:<5}{sym + ' ' + cells[0] + ' ' + unit:>22}{cells[1]:>12}"
+                   f"{cells[2]:>12}{res.bias[j]:>+11.3f}{res.r2[j]:>8.3f}{res.rmse[j]:>12.3f}")
+    if bound:
+        typer.echo("  * 0: held at its bound (coefficients are fitted ≥ 0); these flights do not "
+                   "support that drag term")
     if output:
         output.write_text(json.dumps({"coeffs": dataclasses.asdict(c), "r2": res.r2.tolist(),
                                       "rmse": res.rmse.tolist(), "bias": res.bias.tolist(),
@@ -122,7 +130,9 @@ def drag_baseline(
 
     data = prepare_data(TrainConfig.load(config))
     drag = LinearDragModel.fit(data["train"])
-    typer.echo(f"linear drag model: c = {drag.c.tolist()}, b = {drag.b.tolist()}")
+    typer.echo("linear drag model a = −c·mean(ω²)·v + b per horizontal body axis: "
+               f"c = ({drag.c[0]:.4g}, {drag.c[1]:.4g}) s/rad², b = ({drag.b[0]:+.3f}, "
+               f"{drag.b[1]:+.3f}) m/s²")
     typer.echo(f"  test horizontal body-velocity RMSE {drag.rmse(data['test']):.3f} m/s "
                f"({len(data['test'])} held-out parts)")
     if model is not None:

@@ -29,6 +29,9 @@ class AeroFit:
     rmse: np.ndarray
     """(3,) m/s², residual RMS per body axis."""
     samples: int
+    at_bound: np.ndarray
+    """(3, 3) bool per axis (x, y, z) and term (rotor, linear, quadratic): held at its lower
+    bound 0 by the fit (the data do not support it)."""
 
 
 def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: float = 5.0
@@ -49,7 +52,7 @@ def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: flo
         rows_w.append(np.mean(u.rotors.speed**2, axis=1))
     acc, v, w2 = np.concatenate(rows_a), np.concatenate(rows_v), np.concatenate(rows_w)
     one = np.ones_like(w2)
-    params, bias, r2, rmse = [], [], [], []
+    params, bias, r2, rmse, bound = [], [], [], [], []
     designs = [
         np.stack([-w2 * v[:, 0], -v[:, 0], -v[:, 0] * np.abs(v[:, 0]), one], axis=1),
         np.stack([-w2 * v[:, 1], -v[:, 1], -v[:, 1] * np.abs(v[:, 1]), one], axis=1),
@@ -63,9 +66,10 @@ def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: flo
         ss_res = np.sum((acc[:, j] - pred) ** 2)
         ss_tot = np.sum((acc[:, j] - acc[:, j].mean()) ** 2)
         params.append(x[:3])
+        bound.append(res.active_mask[:3] == -1)
         bias.append(x[3])
         r2.append(1 - ss_res / ss_tot)
         rmse.append(np.sqrt(ss_res / acc.shape[0]))
     (lx, k1, k2), (ly, k3, k4), (alpha, k5, k6) = params
     return AeroFit(AeroCoeffs(lx, ly, k1, k2, k3, k4, k5, k6, alpha), np.array(bias),
-                   np.array(r2), np.array(rmse), int(acc.shape[0]))
+                   np.array(r2), np.array(rmse), int(acc.shape[0]), np.array(bound))
