@@ -23,7 +23,11 @@ def test_evaluate_writes_table_plots_and_report(tmp_path, sim_files, checkpoints
         assert np.isfinite(m["ate"]) and np.isfinite(m["ave"])
     html = (tmp_path / "ev" / "report.html").read_text()
     assert "<table>" in html and "<b>" in html and ".trajectory.png" in html
-    assert len(list((tmp_path / "ev").glob("*.png"))) >= 2 * 2 + 4 * 2
+    assert len(list((tmp_path / "ev").glob("*.png"))) >= 2 * 2 + 5 * 2
+    # every learned method has its figures, the IMO-style displacement network included
+    for tag in ("aiio_Net", "aiio_EKF", "airio_Net", "imo_Net"):
+        assert list((tmp_path / "ev").glob(f"*.{tag}.velocity.png")), tag
+        assert list((tmp_path / "ev").glob(f"*.{tag}.calibration.png")), tag
     assert data["meta"]["torch"] and data["meta"]["methods"][0]["kind"] == "preintegration"
 
 

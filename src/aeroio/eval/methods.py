@@ -27,15 +27,17 @@ from aeroio.models.inference import Predictor
 @dataclass(frozen=True)
 class Estimate:
     """A method's output: t (K,) s, p (K, 3) m world, v (K, 3) m/s world, optional q (K, 4)
-    x,y,z,w, body velocity σ (K, 3) m/s, the filter result, and measurements for plots."""
+    x,y,z,w, velocity σ (K, 3) m/s in ``sigma_frame`` ("body" for body-velocity networks,
+    "world" for the filter and displacement networks), and the filter result."""
 
     method: str
     t: np.ndarray
     p: np.ndarray
     v: np.ndarray
     q: np.ndarray | None = None
-    sigma_b: np.ndarray | None = None
+    sigma: np.ndarray | None = None
     filter: FilterResult | None = None
+    sigma_frame: str = "body"
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,10 @@ def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     v_mid = pred.mean / pred.window_s  # average velocity, centred on each window
     t_mid = t_end - 0.5 * pred.window_s
     v = np.stack([np.interp(t_end, t_mid, v_mid[:, j]) for j in range(3)], axis=1)
-    return Estimate(name, t_end, p, v)
+    # σ of the average velocity: the displacement's σ over the window's length
+    sig = np.stack([np.interp(t_end, t_mid, pred.sigma[:, j] / pred.window_s) for j in range(3)],
+                   axis=1)
+    return Estimate(name, t_end, p, v, sigma=sig, sigma_frame="world")
 
 
 def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = FilterConfig(),
@@ -97,7 +102,7 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
         res, _ = run_odometry(log, OdometryOptions(init="gt", source="network"),
                               method.filter or filter_cfg, pred)
         return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]),
-                        res)
+                        res, sigma_frame="world")
     raise AeroioError(f"unknown method kind {method.kind!r} (preintegration, net, ekf)")
 
 

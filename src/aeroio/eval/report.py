@@ -43,22 +43,22 @@ def sequence_plots(log: FlightLog, ests: list[Estimate], out: Path) -> list[Path
     files = [plots.trajectories(tracks, gt, out / f"{name}.trajectory.png", log.name),
              plots.errors(tracks, gt, out / f"{name}.errors.png", log.name)]
     for e in ests:
-        if e.sigma_b is None:
+        if e.sigma is None:
             continue
         tag = _safe(e.method)
-        if e.filter is None:  # network: body velocity with its predicted σ
+        if e.sigma_frame == "body":  # network: body velocity with its predicted σ
             vb = Rotation.from_quat(e.q).inv().apply(e.v)
-            files.append(plots.velocity(e.t, vb, e.sigma_b, gt,
+            files.append(plots.velocity(e.t, vb, e.sigma, gt,
                                         out / f"{name}.{tag}.velocity.png",
                                         f"{log.name}: {e.method}", body=True))
             _, qg, vg = gt_at(gt, e.t)
             err = vb - Rotation.from_quat(qg).inv().apply(vg)
-        else:  # filter: world velocity with σ from the covariance
-            files.append(plots.velocity(e.t, e.v, e.sigma_b, gt,
+        else:  # filter (σ from its covariance), displacement network: world velocity
+            files.append(plots.velocity(e.t, e.v, e.sigma, gt,
                                         out / f"{name}.{tag}.velocity.png",
                                         f"{log.name}: {e.method}", body=False))
             err = e.v - gt_at(gt, e.t)[2]
-        files.append(plots.calibration(e.t, err, e.sigma_b,
+        files.append(plots.calibration(e.t, err, e.sigma,
                                        out / f"{name}.{tag}.calibration.png", e.method))
     return files
 
