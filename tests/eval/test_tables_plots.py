@@ -30,17 +30,23 @@ def test_average_row_and_ranks():
     assert rk[("C", "ate")] == 1 and rk[("A", "ate")] == 2
 
 
-def test_markdown_marks_best_bold_second_underlined():
+def test_markdown_has_methods_as_rows_best_bold_second_underlined():
     md = markdown(RESULTS)
-    row = next(line for line in md.splitlines() if line.startswith("| circle"))
-    cells = [c.strip() for c in row.strip("|").split("|")][1:]
-    # columns: A AVE RVE ATE RTE, B AVE RVE ATE RTE, C AVE RVE ATE RTE
-    assert cells[0] == "**0.100**" and cells[4] == "<u>0.200</u>" and cells[8] == "0.300"
-    assert cells[2] == "<u>1.000</u>" and cells[10] == "**0.500**" and cells[6] == "2.000"
-    eight = next(line for line in md.splitlines() if line.startswith("| eight"))
-    ec = [c.strip() for c in eight.strip("|").split("|")][1:]
-    assert ec[11] == "**0.200**" and ec[7] == "<u>0.300</u>" and ec[3] == "0.900"
-    assert "| **Average** |" in md
+    lines = [line for line in md.splitlines() if line.startswith("| ")]
+    assert lines[0] == "| Sequence | Method | AVE | RVE | ATE | RTE |"
+    table = {}
+    seq = None
+    for line in lines[1:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        seq = cells[0] or seq
+        table[(seq, cells[1])] = cells[2:]
+    assert len(table) == 3 * 3 and max(len(line) for line in lines) < 100
+    # circle: AVE A 0.1 best, B 0.2 second, C plain; ATE C best, A second, B plain
+    assert table[("circle", "A")][0] == "**0.100**"
+    assert table[("circle", "B")][0] == "<u>0.200</u>" and table[("circle", "C")][0] == "0.300"
+    assert table[("circle", "C")][2] == "**0.500**" and table[("circle", "A")][2] == "<u>1.000</u>"
+    assert table[("eight", "C")][3] == "**0.200**" and table[("eight", "B")][3] == "<u>0.300</u>"
+    assert table[("eight", "A")][3] == "0.900" and ("**Average**", "A") in table
 
 
 def test_csv_and_json(tmp_path):

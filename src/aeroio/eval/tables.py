@@ -1,6 +1,7 @@
-"""Tables in the layout of the paper's Tables I and II: one row per sequence (or group) plus an
-average row; per method the columns AVE, RVE, ATE, RTE; the best value of each metric in a row in
-bold, the second best underlined. Markdown, CSV and JSON."""
+"""Result tables: per sequence (or group) and their average, each method's AVE, RVE, ATE and
+RTE with the methods as rows (the paper's Tables I and II transposed, so that any number of
+methods fits a page or a terminal); the best value of each metric per sequence in bold, the
+second best underlined. Markdown (files and report), terminal text, CSV and JSON."""
 
 from __future__ import annotations
 
@@ -43,23 +44,24 @@ def ranks(row: dict[str, dict]) -> dict[tuple[str, str], int]:
 
 
 def markdown(results: dict[str, dict[str, Metrics]], digits: int = 3) -> str:
+    """One table with the methods as rows (Sequence | Method | AVE | RVE | ATE | RTE), a block
+    of rows per sequence and the Average block last; best value of each metric within a block
+    in bold, the second underlined."""
     rows = with_average(results)
-    methods = list(dict.fromkeys(m for ms in rows.values() for m in ms))
-    head = "| Sequence | " + " | ".join(f"{m} {LABELS[c]}" for m in methods for c in COLUMNS)
-    lines = [head + " |", "|---" * (1 + len(methods) * len(COLUMNS)) + "|"]
+    lines = ["| Sequence | Method | " + " | ".join(LABELS[c] for c in COLUMNS) + " |",
+             "|---|---|" + "---:|" * len(COLUMNS)]
     for r, ms in rows.items():
         rk = ranks(ms)
-        cells = []
-        for m in methods:
+        for i, (m, v) in enumerate(ms.items()):
+            cells = []
             for c in COLUMNS:
-                v = ms.get(m, {}).get(c, float("nan"))
-                s = "–" if math.isnan(v) else f"{v:.{digits}f}"
+                s = "–" if math.isnan(v[c]) else f"{v[c]:.{digits}f}"
                 rank = rk.get((m, c))
                 cells.append(f"**{s}**" if rank == 1 else f"<u>{s}</u>" if rank == 2 else s)
-        name = f"**{r}**" if r == "Average" else r
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    note = ("AVE, RVE in m/s; ATE, RTE in m (RTE/RVE over 5 s). Best in bold, second best "
-            "underlined.")
+            name = "" if i else (f"**{r}**" if r == "Average" else r)
+            lines.append(f"| {name} | {m} | " + " | ".join(cells) + " |")
+    note = ("AVE, RVE in m/s; ATE, RTE in m (RTE/RVE over 5 s; – when a sequence is shorter). "
+            "Best in bold, second best underlined.")
     return "\n".join(lines) + f"\n\n{note}\n"
 
 
