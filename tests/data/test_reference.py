@@ -67,11 +67,20 @@ def test_estimate_of_exact_truth_finds_no_latency(circle):
     assert abs(fit.latency) < 0.005 and np.all(fit.noise < 0.01)
 
 
-def test_compensate_moves_the_reference_earlier_and_auto_needs_a_fit(circle):
+def test_compensate_moves_the_velocity_earlier_and_leaves_the_attitude(circle):
+    # a delayed reference on a yawing flight (the circle turns 60°/s): compensated, its
+    # body-frame velocity is the truth's; moving the attitude too would rotate it by ~15°
+    spec = GpsReference(noise=0.0, bias=0.0, latency=0.25, rate=50.0)
+    ref = circle.replace(gt=gps_reference(circle.gt, spec, np.random.default_rng(0)))
     cfg = ReferenceConfig(source="gps", latency=0.25, noise=0.1)
-    out, applied = compensate(circle, cfg, None)
-    np.testing.assert_allclose(out.gt.t, circle.gt.t - 0.25)
+    out, applied = compensate(ref, cfg, None)
     assert applied == {"latency": 0.25, "noise": [0.1, 0.1, 0.1]}
+    seq, truth = from_log(out, 100.0), from_log(circle, 100.0)
+    i = np.searchsorted(truth.t, seq.t)
+    err = np.abs(seq.v_b - truth.v_b[i]).max()
+    raw = np.abs(from_log(ref, 100.0).v_b - truth.v_b[np.searchsorted(truth.t,
+                                                                       from_log(ref, 100.0).t)])
+    assert err < 0.05 and raw.max() > 0.5  # (grid offsets: the truth is taken 5 ms apart)
     auto = ReferenceConfig(source="gps", latency="auto", noise="auto")
     _, applied = compensate(circle, auto, ReferenceFit(0.1, np.array([0.1, 0.2, 0.3])))
     assert applied == {"latency": 0.1, "noise": [0.1, 0.2, 0.3]}

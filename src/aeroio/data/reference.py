@@ -21,8 +21,8 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.data.sequence import Sequence
 from aeroio.errors import AeroioError
-from aeroio.log.resample import slerp_quaternions
-from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.log.resample import interp_vectors, slerp_quaternions
+from aeroio.log.types import GRAVITY, FlightLog, GroundTruth
 from aeroio.sim.gps import GpsReference, gps_reference
 
 SOURCES = ("mocap", "flight-controller", "gps")
@@ -167,12 +167,24 @@ def pooled(fits: list[ReferenceFit | None], origin: str) -> ReferenceFit:
 
 def compensate(log: FlightLog, cfg: ReferenceConfig, fit: ReferenceFit | None
                ) -> tuple[FlightLog, dict]:
-    """``log`` with the reference's latency compensated (timestamps moved earlier), and what was
-    applied: {"latency": s, "noise": [3] m/s}. ``fit`` resolves "auto" settings."""
+    """``log`` with the reference velocity's (and position's) latency compensated, and what was
+    applied: {"latency": s, "noise": [3] m/s}. ``fit`` resolves "auto" settings.
+
+    The value stamped t reports the state at t − latency, so the compensated reference at t is
+    the reported one at t + latency (interpolated); the attitude, a flight controller's own and
+    not delayed, stays on its stamps (moving it too would rotate the body-frame target by the
+    heading change over the latency)."""
     latency = fit.latency if cfg.latency == "auto" else float(cfg.latency)
     noise = fit.noise if cfg.noise == "auto" else np.full(3, float(cfg.noise))
     if latency:
-        log = log.replace(gt=dataclasses.replace(log.gt, t=log.gt.t - latency))
+        g = log.gt
+        keep = (g.t + latency >= g.t[0]) & (g.t + latency <= g.t[-1])
+        t = g.t[keep]
+        if t.size < 2:
+            raise AeroioError(f"{log.origin}: a reference latency of {latency:.3f} s leaves "
+                              "fewer than two reference samples")
+        log = log.replace(gt=GroundTruth(t, interp_vectors(t + latency, g.t, g.p), g.q[keep],
+                                         interp_vectors(t + latency, g.t, g.v)))
     return log, {"latency": float(latency), "noise": [float(x) for x in noise]}
 
 
