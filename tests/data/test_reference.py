@@ -154,7 +154,7 @@ def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path,
 
     cfg = tmp_path / "cfg.toml"
     cfg.write_text('epochs = 1\nbatch_size = 16\nthreads = 1\nmax_windows_per_epoch = 32\n'
-                   'nll_from_epoch = 1\n[[data.sources]]\n'
+                   'nll_from_epoch = 1\n[data]\nfractions = [0.6, 0.4, 0.0]\n[[data.sources]]\n'
                    f'path = "{sim_files}/*.h5"\n[data.reference]\nsource = "gps"\n'
                    'latency = "auto"\nnoise = "auto"\n[data.reference.degrade]\nlatency = 0.2\n')
     assert main(["train", str(cfg), "-o", str(tmp_path / "run")]) == 0
