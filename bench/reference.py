@@ -19,21 +19,10 @@ CASES = {"DIDO": ("dido", ("dido-gps", "dido-gps-heavy", "dido-gps-uncompensated
          "Blackbird": ("blackbird", ("blackbird-gps",))}
 
 
-def _describe(cfg) -> str:
-    ref = cfg.data.reference
-    if ref.is_truth:
-        return "motion capture"
-    d = ref.degrade
-    what = (f"GPS-grade {d.rate:g} Hz, σ {d.noise:g} m/s, bias {d.bias:g} m/s, "
-            f"{d.latency * 1e3:.0f} ms" if d else ref.source)
-    comp = "estimated" if "auto" in (ref.latency, ref.noise) else (
-        "not compensated" if not (ref.latency or ref.noise) else "given")
-    return f"{what}; latency/noise {comp}"
-
-
 def run() -> dict:
     import numpy as np
 
+    from aeroio.data.reference import describe
     from aeroio.data.windows import WindowConfig, WindowSet
     from aeroio.models.inference import Predictor
     from aeroio.train.checkpoint import load_checkpoint
@@ -68,8 +57,8 @@ def run() -> dict:
             e, sg = np.concatenate(err), np.concatenate(sig)
             rmse = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
             rows[label] = {"rmse": rmse, "calibration": float(np.sqrt(np.mean(np.sum(
-                sg**2, axis=1)))) / rmse, "trained_against": _describe(load_checkpoint(
-                    str(ck)).config)}
+                sg**2, axis=1)))) / rmse, "trained_against": describe(load_checkpoint(
+                    str(ck)).config.data.reference)}
         if "mocap" not in rows:
             continue
         ref = rows["mocap"]["rmse"]

@@ -169,3 +169,18 @@ def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path,
     # the record round-trips through the config's dictionary form
     assert TrainConfig.from_dict(ck.config.to_dict()) == ck.config
     assert replace(ck.config.data.reference, degrade=None).source == "gps"
+
+
+def test_the_record_says_what_a_model_was_trained_against(capsys):
+    from aeroio.cli import main
+    from aeroio.data.reference import describe
+
+    assert describe(ReferenceConfig()).startswith("ground truth")
+    gps = ReferenceConfig(source="gps", latency="auto", noise=0.2, degrade=GpsReference())
+    assert describe(gps) == ("a GPS-grade reference made from ground truth (5 Hz, noise 0.2 "
+                             "m/s, bias 0.1 m/s over 30 s, latency 200 ms); latency estimated "
+                             "per log, noise 0.2 m/s")
+    assert describe(ReferenceConfig(source="flight-controller")) == (
+        "the flight controller's velocity estimate, used as it is")
+    assert main(["models"]) == 0
+    assert capsys.readouterr().out.count("trained against ground truth") >= 4

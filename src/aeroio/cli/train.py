@@ -112,6 +112,15 @@ def predict(
     typer.echo(f"wrote {path} ({p.t.size} predictions)")
 
 
+def _trained_against(record: dict) -> str:
+    from aeroio.data.reference import ReferenceConfig, describe
+
+    if "trained_against" in record:
+        return record["trained_against"]
+    ref = record.get("data", {}).get("reference")  # records older than the field
+    return describe(ReferenceConfig(**ref) if ref else ReferenceConfig())
+
+
 @app.command("models")
 def models_cmd() -> None:
     """The shipped models: what each was trained on, its validation figures and whether its
@@ -133,6 +142,7 @@ def models_cmd() -> None:
         typer.echo(line)
         if r.get("note"):
             typer.echo(f"    {r['note']}")
+        typer.echo(f"    trained against {_trained_against(r)}")
         figs = []
         if rmse is not None:
             figs.append(f"val network RMSE {rmse:.3f} m/s")

@@ -71,6 +71,24 @@ class ReferenceConfig:
         return self == ReferenceConfig()
 
 
+def describe(cfg: ReferenceConfig) -> str:
+    """What a model trained with ``cfg`` was trained against, in words."""
+    if cfg.is_truth:
+        return "ground truth (motion capture or simulator truth)"
+    d = cfg.degrade
+    what = (f"a GPS-grade reference made from ground truth ({d.rate:g} Hz, noise {d.noise:g} m/s, "
+            f"bias {d.bias:g} m/s over {d.bias_tau:g} s, latency {d.latency * 1e3:.0f} ms)"
+            if d else {"gps": "GPS velocity", "flight-controller": "the flight controller's "
+                       "velocity estimate", "mocap": "motion capture"}[cfg.source])
+
+    def given(x, unit):
+        return "estimated per log" if x == "auto" else f"{x:g} {unit}"
+
+    if not (cfg.latency or cfg.noise):
+        return f"{what}, used as it is"
+    return f"{what}; latency {given(cfg.latency, 's')}, noise {given(cfg.noise, 'm/s')}"
+
+
 @dataclass(frozen=True)
 class ReferenceFit:
     """What :func:`estimate` finds for one log."""

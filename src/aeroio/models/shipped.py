@@ -94,6 +94,9 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
               "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise")
     full = ck.config.to_dict()  # defaults filled in for options newer than the run
     rec["recipe"] = {k: full[k] for k in recipe}
+    from aeroio.data.reference import describe
+
+    rec["trained_against"] = describe(ck.config.data.reference)
     if "ensemble" in ck.data:
         rec["ensemble"] = ck.data["ensemble"]
     rmse = _split_rmse(ck)
