@@ -260,3 +260,12 @@ def test_resume_can_extend_the_number_of_epochs_and_nothing_else(tmp_path, data)
         train(replace(cfg, epochs=4, lr=1e-3), tmp_path, data=data, resume=True)
     with pytest.raises(AeroioError, match="already at epoch 3"):
         train(replace(cfg, epochs=2), tmp_path, data=data, resume=True)
+
+
+def test_training_without_tensorboard_still_writes_its_curves(tmp_path, data, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # import fails
+    train(replace(SMALL, epochs=1), tmp_path, data=data)
+    assert (tmp_path / "metrics.csv").read_text().count("\n") == 2
+    assert not (tmp_path / "tb").exists()

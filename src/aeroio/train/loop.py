@@ -1,6 +1,6 @@
 """The training loop: Huber then Gaussian NLL, Adam, an optional learning-rate schedule that is
-stepped every epoch, best checkpoint on validation velocity RMSE, per-epoch CSV and TensorBoard,
-exact resume, DistributedDataParallel under ``torchrun``."""
+stepped every epoch, best checkpoint on validation velocity RMSE, per-epoch CSV (and TensorBoard
+with the optional extra), exact resume, DistributedDataParallel under ``torchrun``."""
 
 from __future__ import annotations
 
@@ -293,12 +293,16 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     model = net
     if world > 1:
         model = torch.nn.parallel.DistributedDataParallel(net)
+    tb = None
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(cfg.to_json())
-        from torch.utils.tensorboard import SummaryWriter
+        try:  # optional extra (aeroio[tensorboard]); metrics.csv holds the same curves
+            from torch.utils.tensorboard import SummaryWriter
 
-        tb = SummaryWriter(str(out / "tb"))
+            tb = SummaryWriter(str(out / "tb"))
+        except ImportError:
+            pass
     offset = getattr(net, "offset", 0)
     last = min(cfg.epochs, max_epochs) if max_epochs else cfg.epochs
     for epoch in range(start_epoch, last + 1):
@@ -367,11 +371,12 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
             if improved:
                 save_checkpoint(out / "best.pt", payload)
             _write_metrics(out / "metrics.csv", history)
-            for k in ("train_loss", "val_rmse", "val_nll", "lr"):
-                tb.add_scalar(k, row[k], epoch)
-            tb.flush()
+            if tb is not None:
+                for k in ("train_loss", "val_rmse", "val_nll", "lr"):
+                    tb.add_scalar(k, row[k], epoch)
+                tb.flush()
     net.sigma_stop_grad = False
-    if rank == 0:
+    if tb is not None:
         tb.close()
         (out / "result.json").write_text(json.dumps(
             {"best_val_rmse": best, "best_epoch": best_epoch, "data_hash": dhash,
