@@ -161,3 +161,41 @@ def test_given_start_values_from_the_command_line(tmp_path, sim_files, capsys):
     assert "--init gt starts from ground truth" in capsys.readouterr().err
     assert main(["run", str(log), "--init", "static", "--start-velocity", "1", "0", "0"]) == 2
     assert "--start-velocity needs --init given" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["run", "evaluate", "replay", "live"])
+def test_every_filter_field_is_an_option_with_its_docstring(command, capsys, monkeypatch):
+    import dataclasses
+
+    from aeroio.cli.options import field_docs
+    from aeroio.filter.config import FilterConfig
+
+    monkeypatch.setenv("COLUMNS", "200")
+    assert main([command, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.replace("│", " ").split())
+    docs = field_docs(FilterConfig)
+    for f in dataclasses.fields(FilterConfig):
+        assert f"--{f.name.replace('_', '-')}" in text, f.name
+        assert " ".join(docs[f.name].split()[:3]) in text, f.name
+    assert "--filter-config" in text
+
+
+def test_filter_options_reach_the_filter(tmp_path, sim_files):
+    import json
+
+    assert main(["run", str(sim_files / "f0.h5"), "--velocity-source", "gt-noisy", "-o",
+                 str(tmp_path), "--update-rate", "10", "--no-update-heading",
+                 "--sigma-scale", "1", "2", "3", "--recover-after", "4"]) == 0
+    cfg = json.loads(next(tmp_path.glob("*.filter.json")).read_text())["filter"]
+    assert cfg["update_rate"] == 10 and cfg["update_heading"] is False
+    assert cfg["sigma_scale"] == [1, 2, 3] and cfg["recover_after"] == 4
+
+
+def test_a_command_option_may_not_shadow_a_filter_field():
+    from aeroio.cli.options import filter_options
+
+    def cmd(acc_noise: float = 1.0, filter_settings=None):
+        return None
+
+    with pytest.raises(TypeError, match="clash"):
+        filter_options(cmd)

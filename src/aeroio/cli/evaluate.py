@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FilterOpts, FormatOpt, filter_overrides
+from aeroio.cli.options import FormatOpt, filter_options
 
 
 def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
@@ -21,6 +21,7 @@ def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
 
 
 @app.command()
+@filter_options
 def evaluate(
     logs: Annotated[list[str], typer.Argument(
         help="Logs with ground truth, each [ROW=]PATH; logs sharing a ROW form one table row.")],
@@ -32,15 +33,12 @@ def evaluate(
     fmt: FormatOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures.")] = True,
     no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
-    filter_config: FilterOpts.config = None,
-    acc_noise: FilterOpts.acc_noise = None,
-    gyr_noise: FilterOpts.gyr_noise = None,
-    meas_scale: FilterOpts.meas_scale = None,
     min_duration: Annotated[float, typer.Option(
         help="Skip (and say so) logs shorter than this after --part, s.")] = 2.0,
     part: Annotated[tuple[float, float] | None, typer.Option(
         help="Evaluate only this fraction of each log, e.g. 0.85 1.0 (the test part of a "
         "70/15/15 split).")] = None,
+    filter_settings=None,
 ) -> None:
     """Compare methods over sequences: a table in the layout of the paper's Tables I/II
     (Markdown, CSV, JSON), plots and report.md / report.html. Each EKF uses its model's tuned
@@ -63,11 +61,7 @@ def evaluate(
             label = path if ck.parent.name == "weights" else (ck.parent.name or ck.stem)
         ckpts[label] = str(ck)
 
-    def settings(ck: str):
-        return filter_overrides(ck, filter_config, acc_noise=acc_noise, gyr_noise=gyr_noise,
-                                meas_scale=meas_scale)
-
-    methods = methods_for(ckpts, settings)
+    methods = methods_for(ckpts, filter_settings)
     if no_preintegration:
         methods = methods[1:]
     flights = []

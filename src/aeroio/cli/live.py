@@ -9,18 +9,17 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt
+from aeroio.cli.options import FormatOpt, filter_options
 
 
-def _backend_and_filter(model: str | None):
-    """The backend for a shipped name, checkpoint or .onnx file, and its tuned filter settings
-    (``X.json`` beside ``X.pt`` or ``X.onnx``)."""
-    from aeroio.filter.settings import filter_config
+def _backend_and_filter(model: str | None, filter_settings):
+    """The backend for a shipped name, checkpoint or .onnx file, and its filter settings: the
+    tuned ones (``X.json`` beside ``X.pt`` or ``X.onnx``) with the command's overrides."""
     from aeroio.models.shipped import resolve
     from aeroio.realtime.backends import load_backend
 
     path = resolve(model)
-    return load_backend(path), filter_config(path)
+    return load_backend(path), filter_settings(path)
 
 
 @app.command()
@@ -63,6 +62,7 @@ class _Latency:
 
 
 @app.command()
+@filter_options
 def replay(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
     model: Annotated[str | None, typer.Option(
@@ -73,6 +73,7 @@ def replay(
     fmt: FormatOpt = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
+    filter_settings=None,
 ) -> None:
     """Play a log through the streaming API, with a live status line and latency statistics."""
     from aeroio.cli.options import require_positive
@@ -88,7 +89,7 @@ def replay(
     from aeroio.realtime.odometry import Odometry, log_events
 
     flight = read_log(log, fmt)
-    backend, fcfg = _backend_and_filter(model)
+    backend, fcfg = _backend_and_filter(model, filter_settings)
     start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
     odo = Odometry(backend, fcfg, init=start)
     events = log_events(flight)
@@ -136,6 +137,7 @@ def replay(
 
 
 @app.command()
+@filter_options
 def live(
     listen: Annotated[str, typer.Option(help="HOST:PORT to receive JSON lines on.")] =
     "127.0.0.1:9870",
@@ -143,6 +145,7 @@ def live(
     model: Annotated[str | None, typer.Option(
         "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
     timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
+    filter_settings=None,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
     newline-delimited JSON over UDP (see aeroio.realtime.udp). Starts with a static alignment
@@ -156,7 +159,7 @@ def live(
     dest = host_port(reply, "--reply") if reply else None
     src = UdpJsonSource(host, port, timeout)
     sink = UdpJsonSink(*dest) if dest else None
-    backend, fcfg = _backend_and_filter(model)
+    backend, fcfg = _backend_and_filter(model, filter_settings)
     odo = Odometry(backend, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
     try:

@@ -14,28 +14,85 @@ ShippedModelOpt = Annotated[str | None, typer.Option(
     "the shipped aiio-sim.")]
 
 
-class FilterOpts:
-    """Filter options shared by ``run`` and ``evaluate``: None leaves the model's tuned setting
-    (or the FilterConfig default)."""
+def field_docs(cls) -> dict[str, str]:
+    """The attribute docstrings of a dataclass (the string after each field), by field name:
+    one definition of every option's meaning, for the CLI's help as for the API's."""
+    import ast
+    import inspect
+    import itertools
+    import textwrap
 
-    config = Annotated[Path | None, typer.Option(
-        "--filter-config", help="TOML file of FilterConfig fields (over the model's settings).")]
-    update_rate = Annotated[float | None, typer.Option(help="Velocity updates per second, Hz.")]
-    meas_scale = Annotated[float | None, typer.Option(help="Scale of the network's Σ.")]
-    gate_prob = Annotated[float | None, typer.Option(help="χ² gate quantile (0: off).")]
-    acc_noise = Annotated[float | None, typer.Option(
-        help="Accelerometer noise density, m/s²/√Hz.")]
-    gyr_noise = Annotated[float | None, typer.Option(help="Gyroscope noise density, rad/s/√Hz.")]
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    out = {}
+    for a, b in itertools.pairwise(body):
+        if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                and isinstance(b.value.value, str)):
+            out[a.target.id] = " ".join(b.value.value.split())
+    return out
 
 
-def filter_overrides(checkpoint, config_file: Path | None, **options):
+FILTER_CONFIG_HELP = "TOML file of FilterConfig fields (over the model's settings)."
+PANEL = "Filter (default: the model's tuned settings, `aeroio tune`; else FilterConfig's)"
+
+
+def filter_options(func):
+    """Give a command one ``--option`` per :class:`~aeroio.filter.config.FilterConfig` field
+    (help from the field's docstring; booleans as ``--x/--no-x``, three-vectors as three
+    numbers) and ``--filter-config FILE.toml``. The command receives them as one keyword
+    argument, ``filter_settings``: a function of a checkpoint (or None) that returns the model's
+    tuned settings, then the file's fields, then the options given."""
+    import dataclasses
+    import functools
+    import inspect
+
+    from aeroio.filter.config import FilterConfig
+
+    docs = field_docs(FilterConfig)
+    kinds = {"float": float, "int": int, "bool": bool, "Vec3": tuple[float, float, float]}
+    new = [inspect.Parameter("filter_config", inspect.Parameter.KEYWORD_ONLY, default=None,
+                             annotation=Annotated[Path | None, typer.Option(
+                                 "--filter-config", help=FILTER_CONFIG_HELP,
+                                 rich_help_panel=PANEL)])]
+    names = []
+    for f in dataclasses.fields(FilterConfig):
+        typ = kinds[str(f.type)]
+        names.append(f.name)
+        flag = f.name.replace("_", "-")
+        opt = (typer.Option(f"--{flag}/--no-{flag}", help=docs[f.name], rich_help_panel=PANEL)
+               if typ is bool else typer.Option(help=docs[f.name], rich_help_panel=PANEL))
+        new.append(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[typ | None, opt]))
+    import typing
+
+    sig = inspect.signature(func)
+    hints = typing.get_type_hints(func, include_extras=True)  # the command module's names
+    own = [p.replace(annotation=hints.get(p.name, p.annotation))
+           for p in sig.parameters.values() if p.name != "filter_settings"]
+    clash = {p.name for p in own} & {p.name for p in new}
+    if clash:
+        raise TypeError(f"{func.__name__}: options {sorted(clash)} clash with FilterConfig")
+
+    @functools.wraps(func)
+    def wrapper(*args, **kw):
+        given = {k: kw.pop(k) for k in names}
+        config_file = kw.pop("filter_config")
+        return func(*args, filter_settings=lambda ck: filter_overrides(ck, config_file, **given),
+                    **kw)
+
+    wrapper.__signature__ = sig.replace(parameters=own + new, return_annotation=None)
+    wrapper.__annotations__ = {p.name: p.annotation for p in own + new}
+    return wrapper
+
+
+def filter_overrides(checkpoint, config_file: Path | None = None, **options):
     """The filter settings of ``checkpoint`` (tuned, else defaults), then the fields of
-    ``config_file``, then the ``options`` that were given."""
+    ``config_file``, then the ``options`` that were given (None: not given)."""
     import tomllib
-    from dataclasses import asdict, replace
+    from dataclasses import asdict
 
     from aeroio.errors import AeroioError
-    from aeroio.filter.ekf import FilterConfig
+    from aeroio.filter.config import FilterConfig
     from aeroio.filter.settings import filter_config
 
     cfg = filter_config(checkpoint)
@@ -51,7 +108,7 @@ def filter_overrides(checkpoint, config_file: Path | None, **options):
         except (AeroioError, TypeError) as e:
             raise AeroioError(f"{config_file}: {e}") from None
     changes = {k: v for k, v in options.items() if v is not None}
-    return replace(cfg, **changes) if changes else cfg
+    return FilterConfig.from_dict({**asdict(cfg), **changes}) if changes else cfg
 
 
 def require_positive(**values: float) -> None:

@@ -8,13 +8,14 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FilterOpts, FormatOpt, ShippedModelOpt, filter_overrides
+from aeroio.cli.options import FormatOpt, ShippedModelOpt, filter_options
 
 GATED_WARN = 0.05
 """`aeroio run` warns when more than this fraction of the updates was gated."""
 
 
 @app.command("run")
+@filter_options
 def run_cmd(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
     model: ShippedModelOpt = None,
@@ -34,12 +35,7 @@ def run_cmd(
     mcap: Annotated[bool, typer.Option(
         "--mcap", help="Also write the estimate and the input streams as a ROS 2 bag (MCAP) "
         "for Foxglove/RViz: OUTPUT/NAME-mcap/.")] = False,
-    filter_config: FilterOpts.config = None,
-    update_rate: FilterOpts.update_rate = None,
-    meas_scale: FilterOpts.meas_scale = None,
-    gate_prob: FilterOpts.gate_prob = None,
-    acc_noise: FilterOpts.acc_noise = None,
-    gyr_noise: FilterOpts.gyr_noise = None,
+    filter_settings=None,
 ) -> None:
     """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
     biases, covariance diagonals and update records; prints ATE/AVE when the log has ground
@@ -54,8 +50,7 @@ def run_cmd(
         raise typer.BadParameter(f"{init!r} is not one of {', '.join(INIT_MODES)}",
                                  param_hint="--init")
     ckpt = resolve(model) if velocity_source == "network" else None
-    cfg = filter_overrides(ckpt, filter_config, update_rate=update_rate, meas_scale=meas_scale,
-                           gate_prob=gate_prob, acc_noise=acc_noise, gyr_noise=gyr_noise)
+    cfg = filter_settings(ckpt)
     from aeroio.eval.metrics import compute
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
     from aeroio.models.inference import Predictor
