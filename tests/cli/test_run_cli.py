@@ -199,3 +199,31 @@ def test_a_command_option_may_not_shadow_a_filter_field():
 
     with pytest.raises(TypeError, match="clash"):
         filter_options(cmd)
+
+
+def test_the_tum_trajectory_is_what_evo_ape_reads(tmp_path, sim_files, capsys):
+    """evo's own command line (GPL-3.0, a test oracle from the dev extra) scores the TUM file
+    `aeroio run` writes as aeroio does: same ATE without alignment."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from aeroio.eval.metrics import compute
+    from aeroio.readers import read_log
+
+    log = read_log(sim_files / "f0.h5")
+    assert main(["run", str(sim_files / "f0.h5"), "--velocity-source", "gt-noisy", "-o",
+                 str(tmp_path)]) == 0
+    capsys.readouterr()
+    est = next(tmp_path.glob("*.tum"))
+    g = log.gt
+    gt = tmp_path / "gt.tum"
+    np.savetxt(gt, np.column_stack([g.t, g.p, g.q]), fmt="%.9f")
+    evo = Path(sys.executable).parent / "evo_ape"
+    out = subprocess.run([str(evo), "tum", str(gt), str(est), "--t_max_diff", "0.003"],
+                         capture_output=True, text=True, check=True).stdout
+    rmse = float(re.search(r"rmse\s+([0-9.]+)", out).group(1))
+    rows = np.loadtxt(est)
+    ours = compute(rows[:, 0], rows[:, 1:4], np.zeros((rows.shape[0], 3)), g, rows[:, 4:8]).ate
+    assert rmse == pytest.approx(ours, rel=2e-3)
