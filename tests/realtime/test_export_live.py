@@ -127,11 +127,21 @@ def test_replay_cli(tmp_path, checkpoints, capsys):
     log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="circle"), duration=3, seed=1))
     path = write_native(log, tmp_path / "f.h5")
     assert main(["replay", str(path), "-m", str(checkpoints["aiio"]), "-o",
-                 str(tmp_path / "s.tum")]) == 0
+                 str(tmp_path / "s.tum"), "--mcap", str(tmp_path / "bag")]) == 0
     out = capsys.readouterr().out
-    assert "network updates" in out and "ATE" in out
+    assert "network updates" in out and "ATE" in out and "MCAP for Foxglove" in out
     rows = np.loadtxt(tmp_path / "s.tum")
     assert rows.shape[1] == 8 and rows.shape[0] > 500
+    # the streamed estimate in the bag is the one in the TUM file
+    from rosbags.highlevel import AnyReader
+
+    from aeroio.readers.rosbag import typestore
+
+    with AnyReader([tmp_path / "bag"], default_typestore=typestore(ros1=False)) as r:
+        conns = [c for c in r.connections if c.topic == "/aeroio/odometry"]
+        poses = [r.deserialize(raw, c.msgtype).pose.pose.position
+                 for c, _, raw in r.messages(connections=conns)]
+    np.testing.assert_allclose([[q.x, q.y, q.z] for q in poses], rows[:, 1:4], atol=1e-9)
     t0 = time.perf_counter()
     short = write_native(log.crop(0, 1.0), tmp_path / "g.h5")
     assert main(["replay", str(short), "-m", str(checkpoints["aiio"]), "--realtime",

@@ -73,6 +73,9 @@ def replay(
     fmt: FormatOpt = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
+    mcap: Annotated[Path | None, typer.Option(
+        "--mcap", help="Also write the streamed estimate and the input streams as a ROS 2 bag "
+        "(MCAP) folder for Foxglove/RViz.")] = None,
     filter_settings=None,
 ) -> None:
     """Play a log through the streaming API, with a live status line and latency statistics."""
@@ -111,7 +114,7 @@ def replay(
             lat.add(time.perf_counter() - t0)
             if s is None:
                 continue
-            rows.append(np.concatenate([[s.t], s.p, s.q, s.v]))
+            rows.append(np.concatenate([[s.t], s.p, s.q, s.v, s.ba, s.bg, np.diag(s.P)]))
             if len(rows) % 50 == 0:
                 h = s.health
                 live.update(f"t {s.t - t_log0:7.2f} s  p ({s.p[0]:+.2f}, {s.p[1]:+.2f}, "
@@ -134,6 +137,15 @@ def replay(
         output.parent.mkdir(parents=True, exist_ok=True)
         np.savetxt(output, np.array(rows)[:, :8], fmt="%.9f", header="t x y z qx qy qz qw")
         typer.echo(f"  wrote {output}")
+    if mcap is not None and rows:
+        from aeroio.eval.mcap import write_mcap
+        from aeroio.filter.ekf import FilterResult, InitialState
+
+        a = np.array(rows)
+        first = InitialState(a[0, 0], a[0, 4:8], a[0, 8:11], a[0, 1:4], how="streaming")
+        res = FilterResult(a[:, 0], a[:, 4:8], a[:, 8:11], a[:, 1:4], a[:, 11:14], a[:, 14:17],
+                           a[:, 17:32], np.zeros((0, 6)), fcfg, first, odo.state().P)
+        typer.echo(f"  MCAP for Foxglove/RViz: {write_mcap(mcap, flight, res)}")
 
 
 @app.command()

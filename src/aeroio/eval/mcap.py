@@ -4,10 +4,10 @@ RViz and ROS tools beside the user's own topics.
 Topics: ``/aeroio/odometry`` (nav_msgs/Odometry: pose in ``world``, twist in ``base_link`` as
 ROS defines it, covariances from the filter's diagonal: position, attitude error, body velocity),
 ``/aeroio/acc_bias`` and ``/aeroio/gyr_bias`` (geometry_msgs/Vector3Stamped, m/s², rad/s),
-``/aeroio/nis`` (geometry_msgs/Vector3Stamped: x NIS, y status 1 accepted / 0 gated / 2 gate
-recovery, z unused), and the input in the AI-IO dataset's layout, which ``aeroio`` reads back as
-a flight log: ``/mavros/imu/data`` (sensor_msgs/Imu, FLU), ``/mavros/esc`` (mavros_msgs/ESCStatus,
-RPM) and ``/odom/global`` (ground truth, when the log has it).
+``/aeroio/nis`` (``aeroio run``; geometry_msgs/Vector3Stamped: x NIS, y status 1 accepted,
+0 gated, 2 gate recovery), and the input in the AI-IO dataset's layout, which ``aeroio`` reads
+back as a flight log: ``/mavros/imu/data`` (sensor_msgs/Imu, FLU), ``/mavros/esc``
+(mavros_msgs/ESCStatus, RPM) and ``/odom/global`` (ground truth, when the log has it).
 """
 
 from __future__ import annotations
