@@ -14,7 +14,9 @@ from aeroio.cli.options import FormatOpt
 @app.command()
 def simulate(
     output: Annotated[Path, typer.Option("-o", "--output", help="Native HDF5 file to write.")],
-    platform: Annotated[str, typer.Option(help="dido, blackbird, neurobem or fpv5.")] = "fpv5",
+    platform: Annotated[str, typer.Option(
+        help="dido, blackbird, neurobem, fpv5 or a platform file (aeroio fit-platform): its "
+        "IMU, rotor and ground-truth models replace --imu-rate/--rotor-rate.")] = "fpv5",
     trajectory: Annotated[str, typer.Option(
         help="circle, eight, updown-circle, updown-eight, random or manual.")] = "random",
     level: Annotated[str | None, typer.Option(
@@ -37,7 +39,7 @@ def simulate(
     from rich.progress import Progress
 
     from aeroio.log.native import write_native
-    from aeroio.sim.simulate import SimConfig
+    from aeroio.sim.simulate import SimConfig, with_platform
     from aeroio.sim.simulate import simulate as run
     from aeroio.sim.trajectories import TrajectoryConfig
 
@@ -46,6 +48,7 @@ def simulate(
         wind=wind)
     cfg = replace(cfg, imu=replace(cfg.imu, rate=imu_rate),
                   rotors=replace(cfg.rotors, rate=rotor_rate))
+    cfg = with_platform(cfg)
     with Progress(transient=True) as bar:
         bar.add_task(f"simulating {duration:.0f} s", total=None)
         log, _ = run(cfg)
@@ -60,6 +63,9 @@ def simulate_dataset(
     duration: Annotated[float, typer.Option(help="Length of each flight, s.")] = 60.0,
     seed: Annotated[int, typer.Option(help="Master seed.")] = 0,
     workers: Annotated[int, typer.Option(help="Parallel processes.", min=1)] = 2,
+    platform: Annotated[list[str] | None, typer.Option(
+        help="Preset or platform file to draw from, repeatable (default: every preset).")] =
+    None,
 ) -> None:
     """Simulate many flights over all platforms and trajectory kinds with a 70/15/15
     train/val/test split; writes manifest.json with every flight's configuration."""
@@ -69,6 +75,14 @@ def simulate_dataset(
     from aeroio.sim.dataset import simulate_dataset as run
 
     cfg = DatasetConfig(n_flights=n_flights, duration=duration, seed=seed)
+    if platform:
+        from dataclasses import replace
+
+        from aeroio.sim.platform import load_platform
+
+        for p in platform:
+            load_platform(p)  # an unknown preset or a broken file before any work
+        cfg = replace(cfg, platforms=tuple(platform))
     with Progress() as bar:
         task = bar.add_task("simulating", total=n_flights)
         m = run(cfg, output, workers=workers, progress=lambda k: bar.advance(task, k))
@@ -138,3 +152,59 @@ def drag_baseline(
     if model is not None:
         rmse = network_horizontal_rmse(Predictor.from_checkpoint(str(model)), data["test"])
         typer.echo(f"  network {model}: {rmse:.3f} m/s on the same windows")
+
+
+@app.command("fit-platform")
+def fit_platform_cmd(
+    logs: Annotated[list[Path], typer.Argument(help="Logs with rotor speeds and ground truth.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Platform file (TOML).")] =
+    Path("platform.toml"),
+    base: Annotated[str, typer.Option(
+        help="Preset for what logs cannot identify (mass, inertia, arm, motor).")] = "fpv5",
+    fmt: FormatOpt = None,
+    check: Annotated[bool, typer.Option(
+        "--check/--no-check", help="Simulate the fitted platform and compare its IMU spectrum "
+        "with the logs' (plot beside the output).")] = True,
+) -> None:
+    """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
+    aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
+    ground-truth rate and noise — and write it as a platform file for `simulate --platform`."""
+    from aeroio.readers import read_log
+    from aeroio.readers.base import RPM_TO_RAD_S
+    from aeroio.sim.identify import fit_platform
+    from aeroio.sim.params import get_preset
+
+    get_preset(base)
+    flights = [read_log(p, fmt) for p in logs]
+    m = fit_platform(flights, base)
+    m.save(output)
+    a, i, r, f = m.aero, m.imu, m.rotors, m.fit
+    typer.echo(f"fitted on {len(flights)} logs (base preset {base}); wrote {output}")
+    typer.echo(f"  aerodynamics  α {a.alpha:.4g} m/rad² (hover {f['hover_speed_rad_s']:.0f} "
+               f"rad/s), R² x {f['aero_r2'][0]:.2f} y {f['aero_r2'][1]:.2f} z "
+               f"{f['aero_r2'][2]:.2f} (fit-aero prints every coefficient)")
+    typer.echo(f"  rotor speed   {m.omega_min:.0f} .. {m.omega_max:.0f} rad/s")
+    typer.echo(f"  IMU           {i.rate:g} Hz; accelerometer {i.acc_noise:.3g} m/s²/√Hz + "
+               f"vibration {i.acc_vibration:.3g} m/s² at hover (R² {f['acc_noise_r2']:.2f}); "
+               f"gyroscope {i.gyr_noise:.3g} rad/s/√Hz + {i.gyr_vibration:.3g} rad/s "
+               f"(R² {f['gyr_noise_r2']:.2f})")
+    typer.echo(f"  IMU biases    turn-on σ accelerometer {i.acc_bias0:.3g} m/s², gyroscope "
+               f"{i.gyr_bias0:.3g} rad/s")
+    step = r.erpm_step / r.pole_pairs * RPM_TO_RAD_S
+    typer.echo(f"  rotor packets {r.rate:g} Hz, step {step:.3g} rad/s, "
+               f"{100 * r.drop_prob:.1f} % dropped")
+    typer.echo(f"  ground truth  {m.gt.rate:g} Hz, position noise {m.gt.pos_noise * 1e3:.2f} mm")
+    typer.echo(f"  not identified: {f['not_identified']}")
+    if check:
+        from aeroio.eval.plots import spectra
+        from aeroio.sim.identify import spectrum_match
+        from aeroio.sim.simulate import SimConfig, simulate, with_platform
+
+        duration = min(120.0, max(10.0, max(g.duration for g in flights)))
+        sim, _ = simulate(with_platform(SimConfig(platform=str(output), duration=duration)))
+        freq, p_real, p_sim, db = spectrum_match(flights, sim)
+        plot = spectra(freq, {"logs": p_real, "fitted platform, simulated": p_sim},
+                       output.with_suffix(".spectrum.png"),
+                       "accelerometer above 5 Hz (noise and vibration)")
+        typer.echo(f"  IMU spectrum  simulated vs logs, mean |difference| over 6–40 Hz "
+                   f"{db:.1f} dB ({plot})")

@@ -133,3 +133,22 @@ def calibration(t: np.ndarray, err: np.ndarray, sigma: np.ndarray, path: Path, t
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def spectra(f: np.ndarray, psds: dict[str, np.ndarray], path: Path, title: str) -> Path:
+    """Power spectral densities ((m/s²)²/Hz) against frequency f (Hz), log scales."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    sel = f > 0
+    for label, p in psds.items():
+        ax.loglog(f[sel], p[sel], lw=1, label=label)
+    ax.axvspan(6.0, 40.0, color="0.9", zorder=0, label="compared band")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD [(m/s²)²/Hz]")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -13,7 +13,7 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.sim.params import PRESETS
-from aeroio.sim.simulate import SimConfig, simulate
+from aeroio.sim.simulate import SimConfig, simulate, with_platform
 from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
 
 
@@ -28,7 +28,7 @@ class DatasetConfig:
     seed: int = 0
     """Master seed."""
     platforms: tuple[str, ...] = tuple(PRESETS)
-    """Presets to draw from (cycled)."""
+    """Presets or platform files (``aeroio fit-platform``) to draw from (cycled)."""
     trajectories: tuple[str, ...] = (*PATTERNS, "random", "manual-low", "manual-medium",
                                      "manual-high")
     """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level."""
@@ -58,8 +58,8 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(1.0, 6.0)),
                                 size=float(rng.uniform(2.0, 6.0)))
         seed = int(seqs[i].generate_state(1)[0])
-        sim = SimConfig(platform=cfg.platforms[i % len(cfg.platforms)], trajectory=traj,
-                        duration=cfg.duration, seed=seed)
+        sim = with_platform(SimConfig(platform=cfg.platforms[i % len(cfg.platforms)],
+                                      trajectory=traj, duration=cfg.duration, seed=seed))
         rank = int(np.flatnonzero(order == i)[0])
         split = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
         out.append((split, sim))

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 from aeroio.sim import dynamics
-from aeroio.sim.params import get_preset
+from aeroio.sim.platform import load_platform
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig, ground_truth, imu, rotor_telemetry
 from aeroio.sim.trajectories import TrajectoryConfig, reference
 
@@ -24,7 +25,8 @@ class SimConfig:
     """Everything that defines a simulated flight; saved beside every simulated log."""
 
     platform: str = "fpv5"
-    """Preset name: dido, blackbird, neurobem, fpv5."""
+    """Preset name (dido, blackbird, neurobem, fpv5) or a platform file from ``aeroio
+    fit-platform`` (:func:`with_platform` takes its IMU, rotor and ground-truth models too)."""
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     duration: float = 60.0
     """Flight length, s."""
@@ -55,6 +57,15 @@ class SimConfig:
         return SimConfig(**d)
 
 
+def with_platform(cfg: SimConfig) -> SimConfig:
+    """``cfg`` with the IMU, rotor-telemetry and ground-truth models of its platform file (a
+    preset name leaves ``cfg`` as it is)."""
+    _, model = load_platform(cfg.platform)
+    if model is None:
+        return cfg
+    return dataclasses.replace(cfg, imu=model.imu, rotors=model.rotors, gt=model.gt)
+
+
 @dataclass(frozen=True)
 class SimTruth:
     """Truth at the integration rate, for tests and estimator evaluation."""
@@ -77,7 +88,7 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise AeroioError(f"sim_rate must be ≥ 1000 Hz, got {cfg.sim_rate}")
     if cfg.duration <= 1.0:
         raise AeroioError(f"duration must exceed 1 s, got {cfg.duration}")
-    quad = get_preset(cfg.platform)
+    quad = load_platform(cfg.platform)[0]
     rng = np.random.default_rng(cfg.seed)
     dt = 1.0 / cfg.sim_rate
     n = round(cfg.duration * cfg.sim_rate)
@@ -106,14 +117,14 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
     """Simulate ``cfg`` and return the flight log (sensor outputs in aeroio's conventions) and
     the truth."""
-    quad = get_preset(cfg.platform)
+    quad = load_platform(cfg.platform)[0]
     t, X, F = simulate_truth(cfg)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     ratio = np.sqrt(np.mean(X[:, 13:17] ** 2, axis=1)) / quad.hover_speed
     t_imu, acc, gyr, bias = imu(t, F, X[:, 10:13], ratio, cfg.imu, rng)
     t_rot, rot = rotor_telemetry(t, X[:, 13:17], cfg.rotors, rng)
     t_gt, p, q, v = ground_truth(t, X[:, 0:3], X[:, 6:10], X[:, 3:6], cfg.gt, rng)
-    name = f"sim-{cfg.platform}-{cfg.trajectory.kind}"
+    name = f"sim-{Path(cfg.platform).stem}-{cfg.trajectory.kind}"
     if cfg.trajectory.level:
         name += f"-{cfg.trajectory.level}"
     log = FlightLog(

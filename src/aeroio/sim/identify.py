@@ -1,0 +1,164 @@
+"""Identify a :class:`~aeroio.sim.platform.PlatformModel` from real logs with ground truth.
+
+* Aerodynamics: equation (2) by :func:`aeroio.sim.fit.fit_aero`.
+* Rotor range: 0.5th / 99.5th percentiles of the spinning rotor speeds, widened by 10 %.
+* IMU noise: the IMU minus its own 5 Hz low-pass (what the ground truth cannot explain lies above
+  it); per bin of the rotor-speed ratio r = ω/ω_hover its variance is fitted as
+  (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
+  std s at hover growing with r²). Turn-on biases: the RMS over logs and axes of the mean
+  difference between the low-passed IMU and the specific force / rate from ground truth.
+* Rotor telemetry: rate, quantisation (smallest step between packets) and dropouts (share of
+  intervals over 1.5 nominal periods).
+* Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
+
+Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
+still recordings) and the rotor telemetry's latency (against the IMU it is swamped by vibration:
+measured on simulated flights, the correlation peak moved by 40–130 ms for a 20 ms latency).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt, welch
+from scipy.spatial.transform import Rotation
+
+from aeroio.errors import AeroioError
+from aeroio.log.resample import resample
+from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.sim.fit import fit_aero
+from aeroio.sim.platform import PlatformModel
+from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+
+CUTOFF = 5.0
+"""Hz: motion below, sensor noise and vibration above (quadrotor body motion)."""
+BINS = 8
+"""Rotor-speed bins of the noise fit."""
+
+
+def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
+    return sosfiltfilt(butter(2, cutoff, fs=rate, output="sos"), x, axis=0)
+
+
+def _rate(t: np.ndarray) -> float:
+    return float(1.0 / np.median(np.diff(t)))
+
+
+def _noise_fit(hf: np.ndarray, ratio: np.ndarray, rate: float) -> tuple[float, float, float]:
+    """(ρ white density /√Hz, s vibration std at hover, R²) from high-passed samples (N, 3)."""
+    edges = np.quantile(ratio, np.linspace(0, 1, BINS + 1))
+    r4, var = [], []
+    for a, b in itertools.pairwise(edges):
+        sel = (ratio >= a) & (ratio <= b)
+        if sel.sum() > 50:
+            r4.append(np.mean(ratio[sel] ** 4))
+            var.append(np.mean(hf[sel] ** 2))  # per axis, mean over the three
+    r4, var = np.array(r4), np.array(var) / (1 - 2 * CUTOFF / rate)
+    A = np.stack([np.full_like(r4, rate), r4], axis=1)
+    from scipy.optimize import nnls
+
+    x, _ = nnls(A, var)
+    pred = A @ x
+    ss = np.sum((var - var.mean()) ** 2)
+    r2 = float(1 - np.sum((var - pred) ** 2) / ss) if ss > 0 else 1.0
+    return float(np.sqrt(x[0])), float(np.sqrt(x[1])), r2
+
+
+def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
+    minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
+    rate = _rate(log.imu.t)
+    hf = log.imu.acc - _lowpass(log.imu.acc, rate, CUTOFF)
+    f, p = welch(hf, fs=rate, axis=0, nperseg=min(1024, hf.shape[0]))
+    return f, p.mean(axis=1)
+
+
+def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel:
+    """The platform model of the vehicle flown in ``logs`` (rotor speeds and ground truth)."""
+    logs = list(logs)
+    if not logs:
+        raise AeroioError("fit-platform needs at least one log")
+    for log in logs:
+        if log.rotors is None or log.gt is None:
+            raise AeroioError(f"{log.origin}: fit-platform needs rotor speeds and ground truth")
+    aero_fit = fit_aero(logs)
+    aero = aero_fit.coeffs
+    w_hover = float(np.sqrt(-GRAVITY[2] / (4 * aero.alpha))) if aero.alpha > 0 else 1.0
+    imu_rate = float(np.median([_rate(g.imu.t) for g in logs]))
+    hf_a, hf_g, ratios, bias_a, bias_g, spin = [], [], [], [], [], []
+    for log in logs:
+        u = resample(log, _rate(log.imu.t))
+        rate = 1.0 / float(u.imu.t[1] - u.imu.t[0])
+        R = Rotation.from_quat(u.gt.q)
+        f_gt = R.inv().apply(np.gradient(u.gt.v, u.imu.t, axis=0) - GRAVITY)
+        w_gt = np.vstack([(R[:-1].inv() * R[1:]).as_rotvec() * rate, np.zeros((1, 3))])
+        lp_a, lp_g = _lowpass(u.imu.acc, rate, CUTOFF), _lowpass(u.imu.gyr, rate, CUTOFF)
+        hf_a.append(u.imu.acc - lp_a)
+        hf_g.append(u.imu.gyr - lp_g)
+        w = np.sqrt(np.mean(u.rotors.speed**2, axis=1))
+        ratios.append(w / w_hover)
+        bias_a.append(np.mean(lp_a - _lowpass(f_gt, rate, CUTOFF), axis=0))
+        bias_g.append(np.mean(lp_g - _lowpass(w_gt, rate, CUTOFF), axis=0))
+        s = log.rotors.speed
+        spin.append(s[np.all(s > 0.25 * np.percentile(s, 99), axis=1)].ravel())
+    ratio = np.concatenate(ratios)
+    acc_rho, acc_vib, r2_a = _noise_fit(np.concatenate(hf_a), ratio, imu_rate)
+    gyr_rho, gyr_vib, r2_g = _noise_fit(np.concatenate(hf_g), ratio, imu_rate)
+    base_imu = ImuConfig()
+    imu = dataclasses.replace(
+        base_imu, rate=round(imu_rate, 1), acc_noise=acc_rho, gyr_noise=gyr_rho,
+        acc_vibration=acc_vib, gyr_vibration=gyr_vib,
+        acc_bias0=float(np.sqrt(np.mean(np.square(bias_a)))),
+        gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
+    t_r = np.concatenate([g.rotors.t for g in logs[:1]])
+    dt = np.diff(t_r)
+    steps = np.abs(np.diff(logs[0].rotors.speed, axis=0))
+    steps = steps[steps > 1e-6]
+    step = float(np.min(steps)) if steps.size else 0.0  # rad/s
+    base_rot = RotorConfig()
+    rotors = dataclasses.replace(
+        base_rot, rate=round(_rate(t_r), 1), drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
+        erpm_step=step * 60 / (2 * np.pi) * base_rot.pole_pairs)
+    pos_noise = []
+    for log in logs:
+        g = log.gt
+        r = _rate(g.t)
+        if r > 25:  # white noise keeps 1 − 2·10/r of its variance above the 10 Hz low-pass
+            pos_noise.append(float(np.std(g.p - _lowpass(g.p, r, 10.0)))
+                             / np.sqrt(1 - 20.0 / r))
+    gt = GtConfig(rate=round(float(np.median([_rate(g.gt.t) for g in logs])), 1),
+                  pos_noise=float(np.median(pos_noise)) if pos_noise else 0.0)
+    spin_all = np.concatenate(spin)
+    fit = {"logs": [g.name for g in logs], "aero_r2": aero_fit.r2.round(3).tolist(),
+           "aero_rmse_m_s2": aero_fit.rmse.round(3).tolist(),
+           "acc_noise_r2": round(r2_a, 3), "gyr_noise_r2": round(r2_g, 3),
+           "hover_speed_rad_s": round(w_hover, 1),
+           "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset); bias random "
+                             "walks; rotor telemetry latency (defaults)"}
+    return PlatformModel(base=base, aero=aero,
+                         omega_min=float(0.9 * np.percentile(spin_all, 0.5)),
+                         omega_max=float(1.1 * np.percentile(spin_all, 99.5)),
+                         imu=imu, rotors=rotors, gt=gt, fit=fit)
+
+
+def spectrum_match(real: Sequence[FlightLog], sim: FlightLog,
+                   band: tuple[float, float] = (6.0, 40.0)
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The accelerometer residual spectra (:func:`residual_spectrum`) of ``real`` (averaged)
+    and ``sim`` on the real logs' frequencies, and their mean absolute difference in dB over
+    ``band`` Hz (clipped below both Nyquist frequencies; the default starts above the 5 Hz
+    split, below which the residual is the low-pass's transition, not the sensor)."""
+    spectra = [residual_spectrum(g) for g in real]
+    f = spectra[0][0]
+    p_real = np.mean([np.interp(f, fi, pi) for fi, pi in spectra], axis=0)
+    fs, ps = residual_spectrum(sim)
+    p_sim = np.interp(f, fs, ps)
+    top = min(band[1], 0.95 * f[-1], 0.95 * fs[-1])
+    sel = (f >= band[0]) & (f <= top)
+    if not sel.any():
+        raise AeroioError(f"no frequencies in {band[0]}–{top:.0f} Hz to compare")
+    db = float(np.mean(np.abs(10 * np.log10(p_sim[sel] / p_real[sel]))))
+    return f, p_real, p_sim, db

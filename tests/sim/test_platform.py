@@ -1,0 +1,112 @@
+"""fit-platform: a platform identified from a simulated log recovers the simulator's
+parameters; the fitted platform's simulated IMU spectrum matches held-out real flights; the
+platform file round-trips and drives `simulate --platform`."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from aeroio.errors import AeroioError
+from aeroio.sim.identify import fit_platform, spectrum_match
+from aeroio.sim.params import get_preset
+from aeroio.sim.platform import PlatformModel, load_platform
+from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+from aeroio.sim.simulate import SimConfig, simulate, with_platform
+
+TRUE = SimConfig(platform="dido", duration=60.0, seed=5,
+                 imu=ImuConfig(rate=400.0, acc_noise=0.02, gyr_noise=2e-3, acc_vibration=0.5,
+                               gyr_vibration=0.03),
+                 rotors=RotorConfig(rate=100.0, drop_prob=0.05, burst_rate=0.0),
+                 gt=GtConfig(rate=100.0, pos_noise=0.002))
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    log, _ = simulate(TRUE)
+    return log, fit_platform([log], base="dido")
+
+
+def _hover_std(rho, vib, rate):
+    return np.sqrt(rho**2 * rate + vib**2)  # white density over the band plus vibration
+
+
+def test_a_platform_fitted_from_a_simulated_log_recovers_the_simulator(fitted):
+    _, m = fitted
+    t = TRUE.imu
+    assert m.imu.rate == 400.0 and m.rotors.rate == 100.0 and m.gt.rate == 100.0
+    # the noise at hover (white plus vibration) within 10 %; its split between the two terms is
+    # poorly conditioned over one flight's narrow rotor-speed range
+    for rho, vib, rho0, vib0 in ((m.imu.acc_noise, m.imu.acc_vibration, t.acc_noise,
+                                  t.acc_vibration),
+                                 (m.imu.gyr_noise, m.imu.gyr_vibration, t.gyr_noise,
+                                  t.gyr_vibration)):
+        assert _hover_std(rho, vib, 400) == pytest.approx(_hover_std(rho0, vib0, 400), rel=0.1)
+    assert m.rotors.erpm_step / m.rotors.pole_pairs == pytest.approx(
+        TRUE.rotors.erpm_step / TRUE.rotors.pole_pairs, rel=1e-3)
+    assert m.rotors.drop_prob == pytest.approx(0.05, abs=0.015)
+    assert m.gt.pos_noise == pytest.approx(0.002, rel=0.2)
+    assert m.aero.alpha == pytest.approx(get_preset("dido").aero.alpha, rel=0.05)
+    assert 0.1 < m.imu.acc_bias0 < 0.3  # three draws of σ 0.1 plus nothing systematic
+    assert "rotor telemetry latency" in m.fit["not_identified"]
+
+
+def test_the_fitted_platform_reproduces_the_imu_spectrum(fitted, tmp_path):
+    log, m = fitted
+    path = m.save(tmp_path / "p.toml")
+    sim, _ = simulate(with_platform(SimConfig(platform=str(path), duration=60.0, seed=11)))
+    _, _, _, db = spectrum_match([log], sim)
+    assert db < 3.0
+    # a platform with ten times the vibration does not
+    loud = dataclasses.replace(m, imu=dataclasses.replace(m.imu, acc_vibration=5.0))
+    sim2, _ = simulate(with_platform(SimConfig(platform=str(loud.save(tmp_path / "q.toml")),
+                                               duration=30.0, seed=11)))
+    assert spectrum_match([log], sim2)[3] > 10.0
+
+
+def test_platform_file_round_trip_and_errors(fitted, tmp_path):
+    _, m = fitted
+    back = PlatformModel.load(m.save(tmp_path / "p.toml"))
+    assert back.imu == m.imu and back.rotors == m.rotors and back.gt == m.gt
+    assert back.aero == m.aero and back.omega_max == m.omega_max
+    quad, model = load_platform(str(tmp_path / "p.toml"))
+    assert quad.c_T == pytest.approx(m.aero.alpha * get_preset("dido").mass)
+    assert model is not None and load_platform("dido")[1] is None
+    (tmp_path / "bad.toml").write_text('base = "dido"\n[imu]\nwobble = 1\n')
+    with pytest.raises(AeroioError, match=r"bad\.toml: .*wobble"):
+        PlatformModel.load(tmp_path / "bad.toml")
+    with pytest.raises(AeroioError, match="platform file not found"):
+        load_platform(str(tmp_path / "none.toml"))
+
+
+def test_fit_platform_and_simulate_through_the_cli(tmp_path, sim_files, capsys):
+    from aeroio.cli import main
+    from aeroio.readers import read_log
+
+    out = tmp_path / "quad.toml"
+    assert main(["fit-platform", str(sim_files / "f0.h5"), str(sim_files / "f1.h5"), "-o",
+                 str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "m/s²/√Hz" in text and "IMU spectrum" in text and "not identified" in text
+    assert out.with_suffix(".spectrum.png").exists()
+    assert main(["simulate", "-o", str(tmp_path / "f.h5"), "--platform", str(out),
+                 "--duration", "5"]) == 0
+    log = read_log(tmp_path / "f.h5")
+    assert 1 / np.median(np.diff(log.imu.t)) == pytest.approx(PlatformModel.load(out).imu.rate,
+                                                             rel=1e-6)
+
+
+@pytest.mark.shared_data
+def test_blackbird_platform_matches_a_held_out_flight(shared_data):
+    """Fitted on clover train, the simulated IMU spectrum is within 3 dB of clover test's."""
+    from aeroio.readers import read_log
+
+    root = shared_data / "blackbird/clover/yawForward/maxSpeed5p0"
+    m = fit_platform([read_log(root / "train")], base="blackbird")
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        path = m.save(Path(d) / "bb.toml")
+        sim, _ = simulate(with_platform(SimConfig(platform=str(path), duration=60.0, seed=3)))
+    assert spectrum_match([read_log(root / "test")], sim)[3] < 3.0
