@@ -110,3 +110,16 @@ def test_blackbird_platform_matches_a_held_out_flight(shared_data):
         path = m.save(Path(d) / "bb.toml")
         sim, _ = simulate(with_platform(SimConfig(platform=str(path), duration=60.0, seed=3)))
     assert spectrum_match([read_log(root / "test")], sim)[3] < 3.0
+
+
+def test_a_collective_platform_simulates_collective_telemetry(fitted, tmp_path):
+    _, m = fitted
+    coll = dataclasses.replace(m, rotors=dataclasses.replace(m.rotors, collective=True))
+    cfg = with_platform(SimConfig(platform=str(coll.save(tmp_path / "c.toml")), duration=5.0))
+    log, truth = simulate(cfg)
+    assert log.rotors.collective
+    w = log.rotors.speed
+    np.testing.assert_allclose(w, w[:, :1].repeat(4, axis=1))
+    # the collective column keeps Σωᵢ²: the truth's mean square speed
+    w_true = np.sqrt(np.mean(truth.state[:, 13:17] ** 2, axis=1))
+    assert np.median(w[:, 0]) == pytest.approx(np.median(w_true), rel=0.01)

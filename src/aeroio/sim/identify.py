@@ -7,8 +7,8 @@
   (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
   std s at hover growing with r²). Turn-on biases: the RMS over logs and axes of the mean
   difference between the low-passed IMU and the specific force / rate from ground truth.
-* Rotor telemetry: rate, quantisation (smallest step between packets) and dropouts (share of
-  intervals over 1.5 nominal periods).
+* Rotor telemetry: rate, quantisation (smallest step between packets), dropouts (share of
+  intervals over 1.5 nominal periods) and whether it is collective only.
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
 
 Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
@@ -29,6 +29,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.log.resample import resample
 from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.readers.base import RPM_TO_RAD_S
 from aeroio.sim.fit import fit_aero
 from aeroio.sim.platform import PlatformModel
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
@@ -120,8 +121,10 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     step = float(np.min(steps)) if steps.size else 0.0  # rad/s
     base_rot = RotorConfig()
     rotors = dataclasses.replace(
-        base_rot, rate=round(_rate(t_r), 1), drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
-        erpm_step=step * 60 / (2 * np.pi) * base_rot.pole_pairs)
+        base_rot, rate=round(_rate(t_r), 1),
+        collective=all(g.rotors.collective for g in logs),
+        drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
+        erpm_step=step / RPM_TO_RAD_S * base_rot.pole_pairs)
     pos_noise = []
     for log in logs:
         g = log.gt

@@ -61,6 +61,9 @@ class RotorConfig:
     """Expected number of longer dropouts per second."""
     burst_length: float = 0.08
     """Mean length of a longer dropout, s."""
+    collective: bool = False
+    """Report only the collective speed sqrt(mean ωᵢ²) in every column (as Blackbird's logs,
+    whose rotor input comes from the total thrust)."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,8 @@ def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.
     speed at t − latency, eRPM-quantised, with random packet loss and burst dropouts."""
     t_pkt = np.arange(t[0] + cfg.latency, t[-1] + 1e-9, 1.0 / cfg.rate)
     meas = _resample(t_pkt - cfg.latency, t, omega)
+    if cfg.collective:
+        meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)
     step = cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60  # rad/s per eRPM step
     meas = np.round(meas / step) * step
     keep = rng.random(t_pkt.size) >= cfg.drop_prob

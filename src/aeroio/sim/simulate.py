@@ -128,7 +128,8 @@ def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
     if cfg.trajectory.level:
         name += f"-{cfg.trajectory.level}"
     log = FlightLog(
-        name=f"{name}-s{cfg.seed}", imu=Imu(t_imu, acc, gyr), rotors=Rotors(t_rot, rot),
+        name=f"{name}-s{cfg.seed}", imu=Imu(t_imu, acc, gyr),
+        rotors=Rotors(t_rot, rot, collective=cfg.rotors.collective),
         gt=GroundTruth(t_gt, p, q, v), source="sim", origin="<simulation>",
         platform=Platform(name=quad.name, mass=quad.mass, n_motors=4),
         rotor_time_offset=0.0, conversions=(f"simulated: {cfg.to_json()}",),
