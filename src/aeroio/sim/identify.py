@@ -1,7 +1,8 @@
 """Identify a :class:`~aeroio.sim.platform.PlatformModel` from real logs with ground truth.
 
 * Aerodynamics: equation (2) by :func:`aeroio.sim.fit.fit_aero`.
-* Rotor range: 0.5th / 99.5th percentiles of the spinning rotor speeds, widened by 10 %.
+* Rotor range: 0.5th / 99.5th percentiles of the spinning rotor speeds, widened by 10 %, or the
+  base preset's limits where wider (flights rarely reach the motors' limits).
 * IMU noise: the IMU minus its own 5 Hz low-pass (what the ground truth cannot explain lies above
   it); per bin of the rotor-speed ratio r = ω/ω_hover its variance is fitted as
   (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
@@ -31,6 +32,7 @@ from aeroio.log.resample import resample
 from aeroio.log.types import GRAVITY, FlightLog
 from aeroio.readers.base import RPM_TO_RAD_S
 from aeroio.sim.fit import fit_aero
+from aeroio.sim.params import get_preset
 from aeroio.sim.platform import PlatformModel
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
 
@@ -141,9 +143,10 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
            "hover_speed_rad_s": round(w_hover, 1),
            "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset); bias random "
                              "walks; rotor telemetry latency (defaults)"}
+    q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
     return PlatformModel(base=base, aero=aero,
-                         omega_min=float(0.9 * np.percentile(spin_all, 0.5)),
-                         omega_max=float(1.1 * np.percentile(spin_all, 99.5)),
+                         omega_min=float(min(0.9 * np.percentile(spin_all, 0.5), q.omega_min)),
+                         omega_max=float(max(1.1 * np.percentile(spin_all, 99.5), q.omega_max)),
                          imu=imu, rotors=rotors, gt=gt, fit=fit)
 
 
