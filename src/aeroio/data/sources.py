@@ -23,11 +23,27 @@ class Source:
     """Reader (default: detected)."""
     split: str | None = None
     """train, val or test; None: time fractions within each sequence."""
+    seconds: float | None = None
+    """Use only the first this many seconds of each log (few-data experiments; None: all)."""
 
     def __post_init__(self) -> None:
         if self.split not in (None, "train", "val", "test"):
             raise AeroioError(f"data source {self.path!r}: unknown split {self.split!r} "
                               "(train, val or test)")
+        if self.seconds is not None and not (isinstance(self.seconds, int | float)
+                                             and not isinstance(self.seconds, bool)
+                                             and self.seconds > 0):
+            raise AeroioError(f"data source {self.path!r}: seconds must be a number > 0, got "
+                              f"{self.seconds!r}")
+
+    def read(self, path: Path):
+        """The ``FlightLog`` at ``path`` (one of :func:`expand`'s), cut to ``seconds``."""
+        from aeroio.readers import read_log
+
+        log = read_log(path, self.format)
+        if self.seconds is not None:
+            log = log.crop(log.t0, log.t0 + self.seconds)
+        return log
 
 
 def expand(source: Source, root: Path | None = None) -> list[Path]:
@@ -49,7 +65,6 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
     :func:`~aeroio.data.splits.split_by_fraction` gives that split on the ``rate`` Hz grid.
     Each file is read once."""
     from aeroio.data.splits import SPLITS
-    from aeroio.readers import read_log
 
     splits = tuple(dict.fromkeys(splits))  # each once
     for split in splits:
@@ -60,7 +75,7 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
         if src.split is not None and src.split not in out:
             continue
         for p in expand(src, root):
-            log = read_log(p, src.format)
+            log = src.read(p)
             if src.split is not None:
                 out[src.split].append(log)
                 continue
@@ -93,6 +108,5 @@ def split_in_time(log, fractions: tuple[float, float, float], rate: float,
 
 def load(source: Source, rate: float, root: Path | None = None) -> list[Sequence]:
     """Read and resample every log of ``source``."""
-    from aeroio.readers import read_log
 
-    return [from_log(read_log(p, source.format), rate) for p in expand(source, root)]
+    return [from_log(source.read(p), rate) for p in expand(source, root)]

@@ -65,10 +65,9 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
 def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Sequence]]:
     from aeroio.data import reference, sources
     from aeroio.data.sequence import from_log
-    from aeroio.readers import read_log
 
     ref, d = cfg.data.reference, cfg.data
-    logs = [(src, read_log(p, src.format)) for src in d.sources
+    logs = [(src, src.read(p)) for src in d.sources
             for p in sources.expand(src, Path(d.root))]
     refs = [reference.degrade(log, ref) for _, log in logs]
     # whole flights are conditioned (latency and noise estimated) before they are cut
