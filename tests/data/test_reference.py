@@ -97,7 +97,7 @@ def test_degrade_is_reproducible_and_keeps_no_reference_error(circle):
     a, b = degrade(circle, cfg), degrade(circle, cfg)
     np.testing.assert_array_equal(a.gt.v, b.gt.v)
     assert a.gt.t.size < circle.gt.t.size / 30  # 5 Hz from 200 Hz
-    with pytest.raises(AeroioError, match="needs a velocity reference"):
+    with pytest.raises(AeroioError, match="training needs ground truth \\(or a velocity reference"):
         degrade(circle.replace(gt=None), cfg)
 
 

@@ -50,6 +50,6 @@ def demo(
         results = evaluate([(log.name, log)], methods, output,
                            progress=lambda d: bar.update(task, description=d, advance=1))
     typer.echo(f"held-out flight: {log.name}, {log.duration:.0f} s, top speed "
-               f"{max(float((log.gt.v ** 2).sum(axis=1).max()) ** 0.5, 0):.1f} m/s ({path})")
+               f"{float((log.require_gt().v ** 2).sum(axis=1).max()) ** 0.5:.1f} m/s ({path})")
     typer.echo(terminal(results))
     typer.echo(f"report: {output / 'report.html'} (and report.md, results.csv, plots)")

@@ -13,7 +13,7 @@ from aeroio.cli.options import FormatOpt, filter_options
 
 def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
     """``[LABEL=]PATH`` items → (label or None, path)."""
-    out = []
+    out: list[tuple[str | None, str]] = []
     for it in items:
         label, sep, path = it.partition("=")
         out.append((label, path) if sep and label and not Path(it).exists() else (None, it))

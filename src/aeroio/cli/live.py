@@ -107,7 +107,8 @@ def replay(
                 if wait > 0:
                     time.sleep(wait)
             if kind == 0:
-                odo.add_rotor(float(flight.rotors.t[i]), flight.rotors.speed[i])
+                rotors = flight.require_rotors("a rotor event")
+                odo.add_rotor(float(rotors.t[i]), rotors.speed[i])
                 continue
             t0 = time.perf_counter()
             s = odo.add_imu(float(flight.imu.t[i]), flight.imu.acc[i], flight.imu.gyr[i])

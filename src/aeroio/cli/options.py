@@ -22,7 +22,9 @@ def field_docs(cls) -> dict[str, str]:
     import itertools
     import textwrap
 
-    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    node = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0]
+    assert isinstance(node, ast.ClassDef)
+    body = node.body
     out = {}
     for a, b in itertools.pairwise(body):
         if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -43,9 +43,9 @@ def train(
     from aeroio.train.loop import train as run
 
     cfg = TrainConfig.load(config)
-    changes = {k: v for k, v in (("device", device), ("epochs", epochs),
-                                 ("max_windows_per_epoch", max_windows), ("seed", seed))
-               if v is not None}
+    changes: dict[str, Any] = {k: v for k, v in (
+        ("device", device), ("epochs", epochs), ("max_windows_per_epoch", max_windows),
+        ("seed", seed)) if v is not None}
     cfg = replace(cfg, **changes)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),

@@ -102,7 +102,7 @@ class ReferenceFit:
 def _imu_velocity(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """IMU times (M,) s within the reference's span and the world acceleration R·f + g
     integrated over them (M, 3) m/s (trapezoid, from 0), with the reference's attitude."""
-    gt, imu = log.gt, log.imu
+    gt, imu = log.require_gt("the reference estimate"), log.imu
     keep = (imu.t >= gt.t[0]) & (imu.t <= gt.t[-1])
     t = imu.t[keep]
     a_w = Rotation.from_quat(slerp_quaternions(t, gt.t, gt.q)).apply(imu.acc[keep]) + GRAVITY
@@ -114,7 +114,7 @@ def _imu_velocity(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
 def _residual(log: FlightLog, t: np.ndarray, V: np.ndarray, lag: float, m: int) -> np.ndarray:
     """Reference velocity increments over ``m`` samples minus the integrated IMU's over the
     same interval ``lag`` s earlier, (K, 3) m/s."""
-    gt = log.gt
+    gt = log.require_gt("the reference estimate")
     k = np.arange(m, gt.t.size)
     k = k[(gt.t[k - m] - lag >= t[0]) & (gt.t[k] - lag <= t[-1])]
     d_imu = np.stack([np.interp(gt.t[k] - lag, t, V[:, j]) - np.interp(gt.t[k - m] - lag, t,
@@ -131,20 +131,19 @@ def estimate(log: FlightLog, lags: np.ndarray | None = None) -> ReferenceFit:
     parabola through the best grid point refines it); the noise is the robust spread
     (1.4826·MAD) of that difference over one ≥ 0.2 s step divided by √2 (two independent samples
     per increment). IMU errors make the noise an upper bound."""
-    if log.gt is None:
-        raise AeroioError(f"{log.origin}: no velocity reference to estimate")
+    gt = log.require_gt("the reference estimate")
     if log.duration < MIN_SPAN:
         raise AeroioError(f"{log.origin}: {log.duration:.1f} s is too short to estimate the "
                           f"reference's latency and noise (needs {MIN_SPAN:.0f} s)")
     t, V = _imu_velocity(log)
     lags = np.arange(-0.1, 0.6001, 0.005) if lags is None else np.asarray(lags)
-    rate = (log.gt.t.size - 1) / (log.gt.t[-1] - log.gt.t[0])
+    rate = (gt.t.size - 1) / (gt.t[-1] - gt.t[0])
     m_lag = max(1, round(0.5 * rate))
-    cost = []
+    costs = []
     for lag in lags:
         r = _residual(log, t, V, float(lag), m_lag)
-        cost.append(np.mean((r - r.mean(axis=0)) ** 2) if r.shape[0] > 10 else np.inf)
-    cost = np.asarray(cost)
+        costs.append(np.mean((r - r.mean(axis=0)) ** 2) if r.shape[0] > 10 else np.inf)
+    cost = np.asarray(costs)
     if not np.isfinite(cost).any():
         raise AeroioError(f"{log.origin}: too little overlap of IMU and reference to estimate "
                           "the reference's latency")
@@ -164,13 +163,11 @@ def degrade(log: FlightLog, cfg: ReferenceConfig) -> FlightLog:
     """``log`` with its ground truth replaced by the GPS-grade reference ``cfg.degrade`` makes of
     it (unchanged without ``cfg.degrade``); the noise is seeded by the degrade seed and the log's
     name, so every training run sees the same reference."""
-    if log.gt is None:
-        raise AeroioError(f"{log.origin}: training needs a velocity reference (ground truth, "
-                          "the flight controller's estimate or GPS)")
+    gt = log.require_gt("training")
     if cfg.degrade is None:
         return log
     rng = np.random.default_rng([cfg.degrade.seed, zlib.crc32(log.name.encode())])
-    return log.replace(gt=gps_reference(log.gt, cfg.degrade, rng))
+    return log.replace(gt=gps_reference(gt, cfg.degrade, rng))
 
 
 def pooled(fits: list[ReferenceFit | None], origin: str) -> ReferenceFit:
@@ -192,10 +189,13 @@ def compensate(log: FlightLog, cfg: ReferenceConfig, fit: ReferenceFit | None
     the reported one at t + latency (interpolated); the attitude, a flight controller's own and
     not delayed, stays on its stamps (moving it too would rotate the body-frame target by the
     heading change over the latency)."""
-    latency = fit.latency if cfg.latency == "auto" else float(cfg.latency)
-    noise = fit.noise if cfg.noise == "auto" else np.full(3, float(cfg.noise))
+    if fit is None and "auto" in (cfg.latency, cfg.noise):
+        raise AeroioError(f"{log.origin}: \"auto\" reference settings need an estimate")
+    latency = fit.latency if fit is not None and cfg.latency == "auto" else float(cfg.latency)
+    noise = (fit.noise if fit is not None and cfg.noise == "auto"
+             else np.full(3, float(cfg.noise)))
     if latency:
-        g = log.gt
+        g = log.require_gt("the latency compensation")
         keep = (g.t + latency >= g.t[0]) & (g.t + latency <= g.t[-1])
         t = g.t[keep]
         if t.size < 2:
@@ -210,8 +210,9 @@ def mark(seq: Sequence, log: FlightLog, cfg: ReferenceConfig, noise: np.ndarray)
     """``seq`` (resampled from the conditioned ``log``) with the reference's variance
     ((3,) m²/s², world axes; rotated into the body frame per sample: the target is R^T v) and
     the mask of samples close enough to a reference sample."""
-    j = np.clip(np.searchsorted(log.gt.t, seq.t), 1, log.gt.t.size - 1)
-    near = np.minimum(np.abs(seq.t - log.gt.t[j - 1]), np.abs(log.gt.t[j] - seq.t))
+    t_ref = log.require_gt("training").t
+    j = np.clip(np.searchsorted(t_ref, seq.t), 1, t_ref.size - 1)
+    near = np.minimum(np.abs(seq.t - t_ref[j - 1]), np.abs(t_ref[j] - seq.t))
     R = Rotation.from_quat(seq.q).as_matrix()
     var_b = np.einsum("nji,j,nji->ni", R, np.asarray(noise) ** 2, R)  # diag(Rᵀ Σ R)
     return dataclasses.replace(seq, target_ok=near <= cfg.max_gap, target_var=var_b)

@@ -49,9 +49,9 @@ class Sequence:
         h = hashlib.sha256(self.name.encode())
         for a in (self.t, self.acc, self.gyr, self.rotor, self.v_b):
             h.update(np.ascontiguousarray(a).tobytes())
-        for a in (self.target_ok, self.target_var):  # a conditioned reference only
-            if a is not None:
-                h.update(np.ascontiguousarray(a).tobytes())
+        for extra in (self.target_ok, self.target_var):  # a conditioned reference only
+            if extra is not None:
+                h.update(np.ascontiguousarray(extra).tobytes())
         return h.hexdigest()
 
     def slice(self, start: int, stop: int, suffix: str = "") -> Sequence:

@@ -10,6 +10,7 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,8 @@ def run_ablation(cfg: AblationConfig, out: str | Path,
             train(tc, run, data=data)
             errors.setdefault(name, []).append(test_rmse(run, tc, data["test"]))
     ref = float(np.mean(errors[cfg.reference]))
-    summary = {"reference": cfg.reference, "seeds": list(cfg.seeds), "variants": {}}
+    summary: dict[str, Any] = {"reference": cfg.reference, "seeds": list(cfg.seeds),
+                               "variants": {}}
     for name, e in errors.items():
         m = float(np.mean(e))
         summary["variants"][name] = {
@@ -126,7 +128,8 @@ def _finetune_curve(cfg: AblationConfig, data: dict, out: Path,
     if cfg.finetune_epochs:
         base = replace(base, epochs=cfg.finetune_epochs,
                        nll_from_epoch=min(base.nll_from_epoch, cfg.finetune_epochs))
-    curve = {"fraction": [], "seconds": [], "scratch": [], "finetuned": []}
+    curve: dict[str, list[float]] = {"fraction": [], "seconds": [], "scratch": [],
+                                     "finetuned": []}
     for f in cfg.fractions:
         part = [s.slice(0, max(round(f * len(s)), base.model.window + 1), f"[:{f}]")
                 for s in data["train"]]

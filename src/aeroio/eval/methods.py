@@ -52,19 +52,21 @@ class Method:
 
 
 def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
-    return Slerp(log.gt.t, Rotation.from_quat(log.gt.q))(t)
+    gt = log.require_gt("the network-only method")
+    return Slerp(gt.t, Rotation.from_quat(gt.q))(t)
 
 
 def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     """Network integrated with ground-truth attitude from the ground-truth start."""
     seq = from_log(log, predictor.rate)
+    gt = log.require_gt("the network-only method")
     if predictor.cfg.target == "v_b":
         pred = predictor.predict(seq)
         t = pred.t
         R = _gt_attitude(log, t)
         v = R.apply(pred.mean)
         dt = np.diff(t, prepend=t[0])
-        p0 = np.array([np.interp(t[0], log.gt.t, log.gt.p[:, j]) for j in range(3)])
+        p0 = np.array([np.interp(t[0], gt.t, gt.p[:, j]) for j in range(3)])
         # trapezoidal integration of the world velocity
         p = p0 + np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt[1:, None],
                                                            axis=0)])
@@ -73,7 +75,7 @@ def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     pred = predictor.predict(seq, stride=w)  # non-overlapping: window k ends where k+1 starts
     t_end = pred.t
     t_start = t_end - pred.window_s
-    p0 = np.array([np.interp(t_start[0], log.gt.t, log.gt.p[:, j]) for j in range(3)])
+    p0 = np.array([np.interp(t_start[0], gt.t, gt.p[:, j]) for j in range(3)])
     p = p0 + np.cumsum(pred.mean, axis=0)
     v_mid = pred.mean / pred.window_s  # average velocity, centred on each window
     t_mid = t_end - 0.5 * pred.window_s
@@ -93,9 +95,12 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     if method.kind == "preintegration":
         t, q, v, p = preintegration(log, from_ground_truth(log))
         return Estimate(method.name, t, p, v, q)
-    if method.checkpoint not in predictors:
-        predictors[method.checkpoint] = Predictor.from_checkpoint(method.checkpoint)
-    pred = predictors[method.checkpoint]
+    ck = method.checkpoint
+    if ck is None:
+        raise AeroioError(f"method {method.name!r} ({method.kind}) needs a checkpoint")
+    if ck not in predictors:
+        predictors[ck] = Predictor.from_checkpoint(ck)
+    pred = predictors[ck]
     if method.kind == "net":
         return network_only(log, pred, method.name)
     if method.kind == "ekf":

@@ -37,7 +37,7 @@ def _safe(name: str) -> str:
 
 def sequence_plots(log: FlightLog, ests: list[Estimate], out: Path) -> list[Path]:
     """Trajectory, error, velocity and calibration plots of one sequence."""
-    gt = log.gt
+    gt = log.require_gt("evaluation")
     name = _safe(log.name)
     tracks = {e.method: (e.t, e.p) for e in ests}
     files = [plots.trajectories(tracks, gt, out / f"{name}.trajectory.png", log.name),
@@ -82,7 +82,7 @@ def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str 
                 progress(f"{log.name}: {m.name}")
             e = evaluate_method(log, m, filter_cfg, predictors)
             ests.append(e)
-            met = compute(e.t, e.p, e.v, log.gt, e.q)
+            met = compute(e.t, e.p, e.v, log.require_gt("evaluation"), e.q)
             per_row.setdefault(label, {}).setdefault(m.name, []).append(met)
         if with_plots:
             figures += sequence_plots(log, ests, out)
@@ -133,7 +133,7 @@ def _report(out: Path, table: str, figures: list[Path], meta: dict) -> None:
     md += [f"![{f.stem}]({f.name})" for f in figures]
     md += ["", "## Configuration", "", "```json", json.dumps(meta, indent=1, default=str), "```"]
     (out / "report.md").write_text("\n".join(md) + "\n")
-    rows = []
+    rows: list[str] = []
     for line in table.splitlines():
         if line.startswith("|---"):
             continue

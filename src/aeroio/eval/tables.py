@@ -22,7 +22,7 @@ def with_average(results: dict[str, dict[str, Metrics]]) -> dict[str, dict[str, 
     skipped)."""
     rows = {r: {m: x.as_dict() for m, x in ms.items()} for r, ms in results.items()}
     methods = list(dict.fromkeys(m for ms in rows.values() for m in ms))
-    avg = {}
+    avg: dict[str, dict[str, float]] = {}
     for m in methods:
         avg[m] = {}
         for c in COLUMNS:

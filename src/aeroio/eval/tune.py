@@ -90,7 +90,7 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
     """(3,) per-axis ratio of the network's actual to predicted error (module docstring)."""
     r2 = []
     for log, m in zip(logs, meas, strict=True):
-        g = log.gt
+        g = log.require_gt("tune")
         t = np.clip(m.t, g.t[0], g.t[-1])
         v_w = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)
         v_b = Slerp(g.t, Rotation.from_quat(g.q))(t).inv().apply(v_w)
@@ -103,7 +103,7 @@ def _objective(cases: list[_Case], cfg: FilterConfig) -> tuple[float, list[dict]
     rows, score = [], []
     for c in cases:
         res = run_filter(c.log, c.meas, c.init, cfg)
-        m = compute(res.t, res.p, res.v, c.log.gt, res.q)
+        m = compute(res.t, res.p, res.v, c.log.require_gt("tune"), res.q)
         ok = np.isfinite(m.ate) and np.isfinite(m.ave)
         j = 0.5 * (m.ate / c.ate_net + m.ave / c.ave_net) if ok else np.inf
         score.append(j)
@@ -157,8 +157,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     done = 0
     for k, start in enumerate(STARTS):
         # each start: IMU prior on or off, then coordinate descent; the best start wins
-        c0 = replace(cfg, **start)
-        cp = replace(c0, **prior_bias)
+        c0 = FilterConfig.from_dict({**asdict(cfg), **start})
+        cp = FilterConfig.from_dict({**asdict(c0), **prior_bias})
         j0, rows0 = _objective(cases, c0)
         jp, rowsp = _objective(cases, cp)
         prior = jp < j0
@@ -174,7 +174,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
                         progress(f"start {k + 1}/{len(STARTS)}: tuning {name}", done, total)
                     if x == getattr(cur, name):
                         continue
-                    cand = replace(cur, **{name: x})
+                    cand = FilterConfig.from_dict({**asdict(cur), name: x})
                     j, rows = _objective(cases, cand)
                     if j < cur_j - 1e-6:
                         cur, cur_j, cur_rows = cand, j, rows

@@ -37,12 +37,12 @@ def fit_biases(logs: list[FlightLog], rate: float = 100.0) -> dict:
     (3,) (std between logs; zeros for one log) and ``per_log`` biases."""
     if not logs:
         raise AeroioError("no flights with ground truth to fit IMU biases on")
-    ba, bg = [], []
+    per_a, per_g = [], []
     for log in logs:
         ra, rg = bias_residuals(log, rate)
-        ba.append(np.median(ra, axis=0))
-        bg.append(np.median(rg, axis=0))
-    ba, bg = np.array(ba), np.array(bg)
+        per_a.append(np.median(ra, axis=0))
+        per_g.append(np.median(rg, axis=0))
+    ba, bg = np.array(per_a), np.array(per_g)
     return {"acc_bias": ba.mean(axis=0), "gyr_bias": bg.mean(axis=0),
             "acc_spread": ba.std(axis=0), "gyr_spread": bg.std(axis=0),
             "per_log": {"acc": ba.tolist(), "gyr": bg.tolist()}}

@@ -54,13 +54,15 @@ class OdometryOptions:
 def initial_state(log: FlightLog, mode: str, t: float | None = None,
                   opts: OdometryOptions | None = None) -> InitialState:
     o = opts or OdometryOptions(init=mode)
-    yaw = np.radians(o.start_yaw or 0.0)
+    yaw = float(np.radians(o.start_yaw or 0.0))
+    p0 = None if o.start_position is None else np.asarray(o.start_position, float)
+    v0 = None if o.start_velocity is None else np.asarray(o.start_velocity, float)
     if mode == "gt":
         return initial.from_ground_truth(log, t)
     if mode == "static":
-        return initial.static_start(log, yaw=yaw, p=o.start_position)
+        return initial.static_start(log, yaw=yaw, p=p0)
     if mode == "given":
-        return initial.given(log, t, v=o.start_velocity, p=o.start_position, yaw=yaw)
+        return initial.given(log, t, v=v0, p=p0, yaw=yaw)
     raise AeroioError(f"unknown init mode {mode!r} ({', '.join(INIT_MODES)})")
 
 

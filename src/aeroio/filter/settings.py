@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import Any
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import FilterConfig
@@ -59,5 +60,5 @@ def filter_config(checkpoint: str | Path | None, **overrides: object) -> FilterC
     """The checkpoint's tuned settings (FilterConfig defaults when it has none) with the
     ``overrides`` that are not None applied."""
     base = load_settings(checkpoint) or FilterConfig()
-    changes = {k: v for k, v in overrides.items() if v is not None}
+    changes: dict[str, Any] = {k: v for k, v in overrides.items() if v is not None}
     return replace(base, **changes) if changes else base

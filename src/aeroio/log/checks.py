@@ -52,7 +52,7 @@ class ConventionReport:
         if abs(self.hover_force[2] - 9.81) > HOVER_TOL:
             out.append(f"near-hover specific force on body z is {self.hover_force[2]:+.2f} m/s², "
                        "expected +9.81 (is the IMU z axis pointing down?)")
-        if self.accel_correlation is not None:
+        if self.accel_correlation is not None and self.accel_offset is not None:
             for axis, c, off in zip("xyz", self.accel_correlation, self.accel_offset,
                                     strict=True):
                 if np.isnan(c):
@@ -100,7 +100,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
     else:
         score = np.linalg.norm(gyr, axis=1) + np.abs(np.linalg.norm(acc, axis=1) - 9.81)
         calm = score <= np.quantile(score, 0.05)
-        corr = offset = None
+        corr = offset = None  # type: ignore[assignment]  # no ground truth: not checked
     rotor = None
     if u.rotors is not None:
         # spinning: every motor above a quarter of the top speed (ramps from a stop excluded)

@@ -50,7 +50,7 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
             g = f.create_group(name)
             for key in _STREAMS[name][1]:
                 g.create_dataset(key, data=getattr(stream, key))
-            if name == "rotors":
+            if isinstance(stream, Rotors):
                 g.attrs["collective"] = bool(stream.collective)
     tmp.replace(path)
     return path
@@ -104,9 +104,9 @@ def read_native(path: str | Path) -> FlightLog:
                     raise LogError(f"dataset holds {arr.dtype} values, not numbers", file=file,
                                    stream=f"{name}/{k}")
                 arrays[k] = arr.astype(np.float64)
-            if name == "rotors":
-                arrays["collective"] = bool(g.attrs.get("collective", False))
-            streams[name] = cls(**arrays)
+            extra = ({"collective": bool(g.attrs.get("collective", False))}
+                     if name == "rotors" else {})
+            streams[name] = cls(**arrays, **extra)
         meta = _metadata(f.attrs, file)
         return FlightLog(origin=file, **meta, **streams)
 

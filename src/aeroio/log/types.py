@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -216,6 +217,20 @@ class FlightLog:
             out["gt"] = self.gt
         return out
 
+    def require_gt(self, what: str = "this step") -> GroundTruth:
+        """The ground truth (or velocity reference); a :class:`LogError` naming ``what`` needs
+        it when the log has none."""
+        if self.gt is None:
+            raise LogError(f"{what} needs ground truth (or a velocity reference)",
+                           file=self.origin, stream="gt")
+        return self.gt
+
+    def require_rotors(self, what: str = "this step") -> Rotors:
+        """The rotor telemetry; a :class:`LogError` naming ``what`` needs it when absent."""
+        if self.rotors is None:
+            raise LogError(f"{what} needs rotor speeds", file=self.origin, stream="rotors")
+        return self.rotors
+
     @property
     def t0(self) -> float:
         """Start of the span covered by every stream, s."""
@@ -231,7 +246,7 @@ class FlightLog:
         """Length of the common span, s."""
         return self.t1 - self.t0
 
-    def replace(self, **changes: object) -> FlightLog:
+    def replace(self, **changes: Any) -> FlightLog:
         """A copy with some attributes changed (validated again)."""
         return dataclasses.replace(self, **changes)
 

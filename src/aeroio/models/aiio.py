@@ -32,6 +32,9 @@ class RotorNorm(nn.Module):
         self.register_buffer("mean", mean.reshape(k).clone())
         self.register_buffer("std", std.reshape(k).clone())
 
+    mean: torch.Tensor  # buffers: the frozen training statistics
+    std: torch.Tensor
+
     def forward(self, rotor: torch.Tensor) -> torch.Tensor:
         w2 = rotor * rotor
         if self.collective:
@@ -50,14 +53,14 @@ class AIIONet(WindowNet):
             coll = cfg.rotor_input == "collective"
             ins, outs = [3, 3, 1 if coll else cfg.n_motors], [c, c, c]
         super().__init__(cfg, ins, outs, positional=True)
-        self.rotor_norm = None
+        self.rotor_norm: RotorNorm | None = None
         if cfg.rotor_input != "none":
             self.rotor_norm = RotorNorm(cfg.n_motors, cfg.rotor_input == "collective",
                                         rotor_mean, rotor_std)
-        self.drag = None
+        self.drag: DragPrior | None = None
         if cfg.physics == "drag-residual":
-            c, b = (None, None) if drag is None else drag
-            self.drag = DragPrior(cfg.drag_samples, c, b)
+            c_drag, b_drag = (None, None) if drag is None else drag
+            self.drag = DragPrior(cfg.drag_samples, c_drag, b_drag)
 
     def forward(self, acc: torch.Tensor, gyr: torch.Tensor, rotor: torch.Tensor,
                 q: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:

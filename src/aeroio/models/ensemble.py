@@ -9,6 +9,7 @@ streaming and ONNX export take it unchanged. ``aeroio ensemble`` builds one from
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -29,7 +30,7 @@ class Ensemble(nn.Module):
 
     @property
     def offset(self) -> int:
-        return self.members[0].offset
+        return int(getattr(self.members[0], "offset", 0))
 
     def forward(self, acc, gyr, rotor, q=None) -> tuple[torch.Tensor, torch.Tensor]:
         outs = [m(acc, gyr, rotor, q) for m in self.members]
@@ -40,7 +41,7 @@ class Ensemble(nn.Module):
         return mean, 0.5 * torch.log(v.clamp_min(1e-12))
 
 
-def combine(checkpoints: list[str | Path], out: str | Path, note: str = "") -> Path:
+def combine(checkpoints: Sequence[str | Path], out: str | Path, note: str = "") -> Path:
     """Write an ensemble checkpoint of ``checkpoints`` (same model configuration and data;
     their seeds may differ). Its config is the first member's with ``model.members`` = K; each
     member's weights sit under ``members.<k>.``; the members' records are kept."""

@@ -20,6 +20,8 @@ class SinusoidalPE(nn.Module):
         pe[:, 1::2] = torch.cos(pos * div[: d_model // 2])
         self.register_buffer("pe", pe, persistent=False)
 
+    pe: torch.Tensor  # buffer
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return x + self.pe[: x.shape[1]]
 

@@ -32,7 +32,8 @@ def _moving_mean(x: np.ndarray, k: int) -> np.ndarray:
 def fit_drag(seqs, k: int) -> tuple[np.ndarray, np.ndarray]:
     """(c (2,), b (2,)) of the module docstring's model over sequences with rotor speeds and
     ground truth (``aeroio.data.sequence.Sequence``): least squares on causal k-sample means."""
-    rows_a, rows_y = [[], []], [[], []]
+    rows_a: list[list[np.ndarray]] = [[], []]
+    rows_y: list[list[np.ndarray]] = [[], []]
     for s in seqs:
         if not s.has_rotors:
             raise AeroioError(f"{s.name}: the drag prior needs rotor speeds")
@@ -62,6 +63,9 @@ class DragPrior(nn.Module):
                              torch.as_tensor(c, dtype=torch.float32).reshape(2).clone())
         self.register_buffer("b", torch.zeros(2) if b is None else
                              torch.as_tensor(b, dtype=torch.float32).reshape(2).clone())
+
+    c: torch.Tensor  # buffers (registered in __init__)
+    b: torch.Tensor
 
     def forward(self, acc: torch.Tensor, rotor: torch.Tensor) -> torch.Tensor:
         a = acc[:, -self.k:, :2].mean(dim=1)

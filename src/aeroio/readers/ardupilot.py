@@ -119,7 +119,7 @@ def _rotors(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray] | None:
     rows = msgs["ESC"]
     if not rows:
         return None
-    series = {}
+    series: dict[int, list[tuple[float, float]]] = {}
     for r in rows:
         series.setdefault(int(r.get("Instance", 0)), []).append((r["TimeUS"] * US_TO_S,
                                                                abs(r["RPM"])))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def build_log(
     platform: Platform | None = None,
     conversions: Sequence[str] = (),
     policy: GapPolicy | None = None,
-    **extra: object,
+    **extra: Any,
 ) -> FlightLog:
     """Apply the standard repairs and gap checks to each stream, then construct and validate the
     log. Arrays must already be in aeroio's units and frames:

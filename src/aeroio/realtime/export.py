@@ -51,6 +51,8 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
                 net, example, dynamo=True, opset_version=OPSET, verbose=False,
                 input_names=["acc", "gyr", "rotor", "q"], output_names=["velocity", "log_sigma"],
                 dynamic_shapes=({0: batch}, {0: batch}, {0: batch}, {0: batch}))
+            if prog is None:
+                raise RuntimeError("torch.onnx.export returned no program")
             prog.save(str(output))
     except Exception as e:  # the exporter raises many types
         raise AeroioError(f"ONNX export of {checkpoint} failed: {e}") from None

@@ -167,7 +167,7 @@ class Odometry:
         self._closed_until = -np.inf  # newest grid time already consumed
         self._snaps: deque[_Snap] = deque()
         self._x: tuple | None = None
-        self._t: float | None = None
+        self._t: float = float("nan")  # time of the state, once started (_x not None)
         self._final = False
         self._flags = {"rotor_held": False, "network_skipped": False, "rejected_last": False,
                        "imu_gap": False}
@@ -259,6 +259,7 @@ class Odometry:
 
     # -------------------------------------------------------------------------------- internals
     def _copy(self) -> tuple:
+        assert self._x is not None
         return tuple(a.copy() for a in self._x)
 
     def _trim(self) -> None:
@@ -267,7 +268,7 @@ class Odometry:
             self._snaps.popleft()
 
     def _propagate(self, acc: np.ndarray, gyr: np.ndarray, dt: float) -> None:
-        if dt > 0:
+        if dt > 0 and self._x is not None:
             R, v, p, ba, bg, P = self._x
             kernel.propagate(R, v, p, ba, bg, P, acc, gyr, dt, self.cfg.noise)
 
@@ -332,6 +333,7 @@ class Odometry:
         if not self._ensure_grid() or not self._imu:
             return
         g = self._grid
+        assert g is not None  # _ensure_grid made it
         t_now = self._imu[-1][0]
         # 1. IMU values at every grid point the IMU has passed (independent of the rotors)
         while True:
@@ -362,6 +364,7 @@ class Odometry:
     def _trim_grid(self) -> None:
         """Drop grid points no future window needs (memory stays bounded)."""
         g = self._grid
+        assert g is not None
         drop = len(g.status) - 2 * self.window
         if drop >= self.window:
             for name in ("acc", "gyr", "rotor", "status"):
@@ -373,6 +376,7 @@ class Odometry:
         if k < L - 1 or (k - (L - 1)) % self.stride or self._x is None:
             return
         g = self._grid
+        assert g is not None
         tau = g.time(k)
         if tau < self._snaps[0].t - TIME_TOL:
             return  # before the filter started (or beyond the replay history)
@@ -439,7 +443,8 @@ def replay_log(odo: Odometry, log: FlightLog, on_state=None) -> list[State]:
     states = []
     for _, kind, i in log_events(log):
         if kind == 0:
-            odo.add_rotor(float(log.rotors.t[i]), log.rotors.speed[i])
+            rotors = log.require_rotors("a rotor event")
+            odo.add_rotor(float(rotors.t[i]), rotors.speed[i])
         else:
             s = odo.add_imu(float(log.imu.t[i]), log.imu.acc[i], log.imu.gyr[i])
             if s is not None:

@@ -11,7 +11,6 @@ from scipy.optimize import lsq_linear
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
-from aeroio.errors import LogError
 from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.aero import AeroCoeffs
@@ -43,13 +42,14 @@ def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: flo
     logs = [logs] if isinstance(logs, FlightLog) else list(logs)
     rows_a, rows_v, rows_w = [], [], []
     for log in logs:
-        if log.rotors is None or log.gt is None:
-            raise LogError("fit-aero needs rotor speeds and ground truth", file=log.origin)
+        log.require_gt("fit-aero")
+        log.require_rotors("fit-aero")
         u = resample(log, rate)
+        gt, rotors = u.require_gt(), u.require_rotors()
         sos = butter(2, cutoff, fs=rate, output="sos")
         rows_a.append(sosfiltfilt(sos, u.imu.acc, axis=0))
-        rows_v.append(Rotation.from_quat(u.gt.q).inv().apply(u.gt.v))
-        rows_w.append(np.mean(u.rotors.speed**2, axis=1))
+        rows_v.append(Rotation.from_quat(gt.q).inv().apply(gt.v))
+        rows_w.append(np.mean(rotors.speed**2, axis=1))
     acc, v, w2 = np.concatenate(rows_a), np.concatenate(rows_v), np.concatenate(rows_w)
     one = np.ones_like(w2)
     params, bias, r2, rmse, bound = [], [], [], [], []

@@ -53,13 +53,13 @@ def _rate(t: np.ndarray) -> float:
 def _noise_fit(hf: np.ndarray, ratio: np.ndarray, rate: float) -> tuple[float, float, float]:
     """(ρ white density /√Hz, s vibration std at hover, R²) from high-passed samples (N, 3)."""
     edges = np.quantile(ratio, np.linspace(0, 1, BINS + 1))
-    r4, var = [], []
+    r4_bins, var_bins = [], []
     for a, b in itertools.pairwise(edges):
         sel = (ratio >= a) & (ratio <= b)
         if sel.sum() > 50:
-            r4.append(np.mean(ratio[sel] ** 4))
-            var.append(np.mean(hf[sel] ** 2))  # per axis, mean over the three
-    r4, var = np.array(r4), np.array(var) / (1 - 2 * CUTOFF / rate)
+            r4_bins.append(np.mean(ratio[sel] ** 4))
+            var_bins.append(np.mean(hf[sel] ** 2))  # per axis, mean over the three
+    r4, var = np.array(r4_bins), np.array(var_bins) / (1 - 2 * CUTOFF / rate)
     A = np.stack([np.full_like(r4, rate), r4], axis=1)
     from scipy.optimize import nnls
 
@@ -85,8 +85,8 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     if not logs:
         raise AeroioError("fit-platform needs at least one log")
     for log in logs:
-        if log.rotors is None or log.gt is None:
-            raise AeroioError(f"{log.origin}: fit-platform needs rotor speeds and ground truth")
+        log.require_gt("fit-platform")
+        log.require_rotors("fit-platform")
     aero_fit = fit_aero(logs)
     aero = aero_fit.coeffs
     w_hover = float(np.sqrt(-GRAVITY[2] / (4 * aero.alpha))) if aero.alpha > 0 else 1.0
@@ -95,17 +95,18 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     for log in logs:
         u = resample(log, _rate(log.imu.t))
         rate = 1.0 / float(u.imu.t[1] - u.imu.t[0])
-        R = Rotation.from_quat(u.gt.q)
-        f_gt = R.inv().apply(np.gradient(u.gt.v, u.imu.t, axis=0) - GRAVITY)
+        ugt = u.require_gt()
+        R = Rotation.from_quat(ugt.q)
+        f_gt = R.inv().apply(np.gradient(ugt.v, u.imu.t, axis=0) - GRAVITY)
         w_gt = np.vstack([(R[:-1].inv() * R[1:]).as_rotvec() * rate, np.zeros((1, 3))])
         lp_a, lp_g = _lowpass(u.imu.acc, rate, CUTOFF), _lowpass(u.imu.gyr, rate, CUTOFF)
         hf_a.append(u.imu.acc - lp_a)
         hf_g.append(u.imu.gyr - lp_g)
-        w = np.sqrt(np.mean(u.rotors.speed**2, axis=1))
+        w = np.sqrt(np.mean(u.require_rotors().speed**2, axis=1))
         ratios.append(w / w_hover)
         bias_a.append(np.mean(lp_a - _lowpass(f_gt, rate, CUTOFF), axis=0))
         bias_g.append(np.mean(lp_g - _lowpass(w_gt, rate, CUTOFF), axis=0))
-        s = log.rotors.speed
+        s = log.require_rotors().speed
         spin.append(s[np.all(s > 0.25 * np.percentile(s, 99), axis=1)].ravel())
     ratio = np.concatenate(ratios)
     acc_rho, acc_vib, r2_a = _noise_fit(np.concatenate(hf_a), ratio, imu_rate)
@@ -116,25 +117,26 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         acc_vibration=acc_vib, gyr_vibration=gyr_vib,
         acc_bias0=float(np.sqrt(np.mean(np.square(bias_a)))),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
-    t_r = np.concatenate([g.rotors.t for g in logs[:1]])
+    rot0 = logs[0].require_rotors()
+    t_r = rot0.t
     dt = np.diff(t_r)
-    steps = np.abs(np.diff(logs[0].rotors.speed, axis=0))
+    steps = np.abs(np.diff(rot0.speed, axis=0))
     steps = steps[steps > 1e-6]
     step = float(np.min(steps)) if steps.size else 0.0  # rad/s
     base_rot = RotorConfig()
     rotors = dataclasses.replace(
         base_rot, rate=round(_rate(t_r), 1),
-        collective=all(g.rotors.collective for g in logs),
+        collective=all(g.require_rotors().collective for g in logs),
         drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
         erpm_step=step / RPM_TO_RAD_S * base_rot.pole_pairs)
     pos_noise = []
     for log in logs:
-        g = log.gt
+        g = log.require_gt()
         r = _rate(g.t)
         if r > 25:  # white noise keeps 1 − 2·10/r of its variance above the 10 Hz low-pass
             pos_noise.append(float(np.std(g.p - _lowpass(g.p, r, 10.0)))
                              / np.sqrt(1 - 20.0 / r))
-    gt = GtConfig(rate=round(float(np.median([_rate(g.gt.t) for g in logs])), 1),
+    gt = GtConfig(rate=round(float(np.median([_rate(g.require_gt().t) for g in logs])), 1),
                   pos_noise=float(np.median(pos_noise)) if pos_noise else 0.0)
     spin_all = np.concatenate(spin)
     fit = {"logs": [g.name for g in logs], "aero_r2": aero_fit.r2.round(3).tolist(),

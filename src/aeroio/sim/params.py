@@ -8,6 +8,7 @@ neither exists the value is an engineering estimate and says so.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class QuadParams:
         return replace(self, aero=aero)
 
 
-def _preset(name: str, mass: float, alpha: float, aero: AeroCoeffs, **kw: object) -> QuadParams:
+def _preset(name: str, mass: float, alpha: float, aero: AeroCoeffs, **kw: Any) -> QuadParams:
     """A preset whose thrust coefficient follows from the fitted α of equation (2): c_T = α·m."""
     return QuadParams(name=name, mass=mass, c_T=alpha * mass, aero=replace(aero, alpha=alpha),
                       **kw)
