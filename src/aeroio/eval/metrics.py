@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.errors import AeroioError
-from aeroio.log.types import GroundTruth
+from aeroio.log.types import TIME_TOL, GroundTruth
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class Metrics:
 
 def gt_at(gt: GroundTruth, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth p, q (x,y,z,w), v interpolated at ``t`` (must lie inside the GT span)."""
-    if t[0] < gt.t[0] - 1e-9 or t[-1] > gt.t[-1] + 1e-9:
+    if t[0] < gt.t[0] - TIME_TOL or t[-1] > gt.t[-1] + TIME_TOL:
         raise AeroioError("estimate timestamps extend beyond the ground truth")
     t = np.clip(t, gt.t[0], gt.t[-1])
     p = np.stack([np.interp(t, gt.t, gt.p[:, j]) for j in range(3)], axis=1)
@@ -57,7 +57,7 @@ def rmse(err: np.ndarray) -> float:
 
 def relative_rmse(t: np.ndarray, est: np.ndarray, ref: np.ndarray, delta: float = 5.0) -> float:
     """RMSE of (est(t+Δ) − est(t)) − (ref(t+Δ) − ref(t)) over every sample t with t+Δ inside."""
-    j = np.searchsorted(t, t + delta - 1e-9)
+    j = np.searchsorted(t, t + delta - TIME_TOL)
     ok = j < t.size
     if not ok.any():
         return float("nan")

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import Measurements
-from aeroio.log.types import FlightLog
+from aeroio.log.types import TIME_TOL, FlightLog
 
 
 def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int = 0,
@@ -19,7 +19,7 @@ def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int =
         raise AeroioError(f"{log.origin}: --velocity-source gt-noisy needs ground truth")
     g = log.gt
     t0 = log.t0 if t_start is None else max(t_start, log.t0)
-    t = np.arange(t0, log.t1 + 1e-9, 1.0 / rate)
+    t = np.arange(t0, log.t1 + TIME_TOL, 1.0 / rate)
     t = t[(t >= g.t[0]) & (t <= g.t[-1])]
     rot = Slerp(g.t, Rotation.from_quat(g.q))(t)
     v = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)

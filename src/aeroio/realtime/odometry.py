@@ -306,7 +306,7 @@ class Odometry:
     def _imu_at(self, tau: float) -> tuple[np.ndarray, np.ndarray] | None:
         pts = list(self._imu)
         for (t0, a0, g0), (t1, a1, g1) in pairwise(pts):
-            if t0 - 1e-9 <= tau <= t1 + 1e-9:  # grid and IMU stamps may differ by rounding
+            if t0 - TIME_TOL <= tau <= t1 + TIME_TOL:  # grid and IMU stamps differ by rounding
                 w = min(max((tau - t0) / (t1 - t0), 0.0), 1.0)
                 return a0 + w * (a1 - a0), g0 + w * (g1 - g0)
         return None
@@ -314,7 +314,7 @@ class Odometry:
     def _rotor_at(self, tau: float, t_now: float) -> tuple[np.ndarray | None, int]:
         """Rotor value at grid time τ and its status (1 measured, 2 held, 3 stale, 0 wait)."""
         i = bisect.bisect_left(self._rot_t, tau)
-        covered = bool(self._rot_t) and self._rot_t[-1] >= tau + self.policy.reorder - 1e-9
+        covered = bool(self._rot_t) and self._rot_t[-1] >= tau + self.policy.reorder - TIME_TOL
         timed_out = self._final or t_now - tau >= self.policy.hold
         if i < len(self._rot_t) and (covered or timed_out):
             t1, w1 = self._rot_t[i], self._rot_w[i]
@@ -339,7 +339,7 @@ class Odometry:
         while True:
             k = g.offset + len(g.acc)
             tau = g.time(k)
-            if tau > t_now + 1e-9:
+            if tau > t_now + TIME_TOL:
                 break
             imu = self._imu_at(tau)
             g.acc.append(None if imu is None else imu[0].astype(np.float32))
