@@ -212,6 +212,213 @@ def evaluate(net: torch.nn.Module, windows: WindowSet, cfg: TrainConfig, device:
     return math.sqrt(se / max(n, 1)), nll / max(n, 1)
 
 
+class Trainer:
+    """One training run, in the order it happens: :meth:`__init__` sets up (data, windows,
+    model, optimiser, schedule, EMA, resume state), :meth:`run` loops :meth:`epoch` (one pass
+    over the training windows), :meth:`validate` and :meth:`checkpoint`. :func:`train` is the
+    function form."""
+
+    def __init__(self, cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
+                 init_from: str | Path | None = None,
+                 data: dict[str, list[Sequence]] | None = None,
+                 progress: Callable[[str, int, int, int, int], None] | None = None) -> None:
+        if cfg.model.members != 1:
+            raise AeroioError("an ensemble is trained one member at a time (one seed per run), "
+                              "then combined with `aeroio ensemble`")
+        self.cfg, self.out, self.progress = cfg, Path(out_dir), progress
+        self.rank, self.world = _dist()
+        self.device = _device(cfg.device)
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        if cfg.batch_size % self.world:
+            raise AeroioError(f"batch_size {cfg.batch_size} is not divisible by {self.world} "
+                              "processes")
+        self.fits: list[dict] = []
+        seqs = data if data is not None else prepare_data(cfg, self.fits)
+        self.seqs = seqs
+        wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
+        self.train_w = WindowSet(seqs["train"], wcfg)
+        self.val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
+        if cfg.model.n_motors != self.train_w.n_motors:
+            raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
+                              f"{self.train_w.n_motors}")
+        if cfg.model.uses_rotors and not self.train_w.has_rotors:
+            raise AeroioError("this model needs rotor speeds but some training logs have none")
+        self.rotor_mean, self.rotor_std = self.train_w.rotor_stats()
+        drag = None
+        if cfg.model.physics == "drag-residual":
+            from aeroio.models.physics import fit_drag
+
+            drag = fit_drag(seqs["train"], cfg.model.drag_samples)
+        torch.manual_seed(cfg.seed)
+        self.net = build_model(cfg.model, self.rotor_mean, self.rotor_std, drag).to(self.device)
+        self.dhash = data_hash(seqs)
+        self.start_epoch, self.best, self.best_epoch = 1, math.inf, 0
+        self.history: list[dict] = []
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr,
+                                    weight_decay=cfg.weight_decay)
+        self.sched = _scheduler(self.opt, cfg)
+        if init_from is not None and not resume:
+            # fine-tuning keeps the pretrained network, including its frozen rotor statistics
+            load_weights(self.net, load_checkpoint(init_from).data["model_state"],
+                         str(init_from))
+        self.ema = None
+        if cfg.ema_decay:
+            from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+            self.ema = AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay),
+                                     use_buffers=True)
+        if resume:
+            self._resume()
+        self.model: torch.nn.Module = self.net
+        if self.world > 1:
+            self.model = torch.nn.parallel.DistributedDataParallel(self.net)
+        self.tb = None
+        if self.rank == 0:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / "config.json").write_text(cfg.to_json())
+            try:  # optional extra (aeroio[tensorboard]); metrics.csv holds the same curves
+                from torch.utils.tensorboard import SummaryWriter
+
+                self.tb = SummaryWriter(str(self.out / "tb"))
+            except ImportError:
+                pass
+
+    def _resume(self) -> None:
+        cfg, last = self.cfg, self.out / "last.pt"
+        ck = load_checkpoint(last)
+        # the number of epochs may grow (extending a finished run); nothing else may change
+        was = {**TrainConfig.from_dict(ck.data["config"]).to_dict(), "epochs": cfg.epochs}
+        if was != cfg.to_dict():
+            raise AeroioError(f"{last}: configuration differs from the one given; resume needs "
+                              "the same config (only --epochs may grow)")
+        if cfg.epochs < ck.data["epoch"]:
+            raise AeroioError(f"{last}: already at epoch {ck.data['epoch']}, more than "
+                              f"--epochs {cfg.epochs}")
+        if ck.data["data_hash"] != self.dhash:
+            raise AeroioError(f"{last}: training data changed since the checkpoint")
+        self.net.load_state_dict(ck.data.get("raw_state") or ck.data["model_state"])
+        if self.ema is not None:
+            self.ema.module.load_state_dict(ck.data["model_state"])
+            self.ema.n_averaged.fill_(int(ck.data["ema_n"]))
+        self.opt.load_state_dict(ck.data["optimizer"])
+        if self.sched is not None:
+            self.sched.load_state_dict(ck.data["scheduler"])
+            if hasattr(self.sched, "T_max"):
+                self.sched.T_max = max(cfg.epochs, 1)  # an extended cosine spans the new length
+        torch.set_rng_state(ck.data["torch_rng"])
+        self.start_epoch = ck.data["epoch"] + 1
+        self.best, self.best_epoch = ck.data["best_val_rmse"], ck.data["best_epoch"]
+        self.history = ck.data["history"]
+
+    @property
+    def used(self) -> torch.nn.Module:
+        """The weights that are validated and saved (the EMA's when on)."""
+        return self.net if self.ema is None else self.ema.module
+
+    def epoch(self, epoch: int) -> tuple[float, int]:
+        """Train one epoch (1-based); returns (mean training loss, windows seen)."""
+        cfg, net = self.cfg, self.net
+        use_nll = epoch >= cfg.nll_from_epoch
+        rng = np.random.default_rng([cfg.seed, epoch])
+        order = rng.permutation(len(self.train_w))
+        if cfg.max_windows_per_epoch:
+            order = order[: cfg.max_windows_per_epoch]
+        n_steps = order.size // cfg.batch_size
+        per = cfg.batch_size // self.world
+        offset = getattr(net, "offset", 0)
+        self.model.train()
+        # detached NLL: σ is trained by the NLL alone on the velocity features, whose training
+        # stays with the Huber loss (the NLL's gradient would reshape them for confidence)
+        net.sigma_stop_grad = use_nll and cfg.nll_mode == "detached"
+        total = 0.0
+        for step in range(n_steps):
+            glob_idx = order[step * cfg.batch_size:(step + 1) * cfg.batch_size]
+            b_np = self.train_w.batch(glob_idx)
+            _augment(b_np, cfg, np.random.default_rng([cfg.seed, epoch, step]))
+            b_np = {k: v[self.rank * per:(self.rank + 1) * per] for k, v in b_np.items()}
+            b = _to_tensors(b_np, self.device)
+            pred, logsig = _forward(self.model, b)
+            loss = training_loss(pred, logsig, _target(b, cfg, offset), cfg, use_nll,
+                                 _target_var(b, cfg, offset))
+            self.opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            self.opt.step()
+            if self.ema is not None:
+                self.ema.update_parameters(net)
+            total += loss.item()
+            if self.progress and self.rank == 0:
+                self.progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps,
+                              (epoch - 1) * n_steps + step + 1, cfg.epochs * n_steps)
+        net.sigma_stop_grad = False
+        return total / max(n_steps, 1), int(order.size)
+
+    def validate(self) -> tuple[float, float]:
+        """Validation velocity RMSE (m/s) and NLL of the weights that are saved."""
+        return evaluate(self.used, self.val_w, self.cfg, self.device,
+                        stride=self.cfg.val_stride)
+
+    def checkpoint(self, epoch: int, row: dict, improved: bool) -> None:
+        """``last.pt`` (and ``best.pt`` when ``improved``), metrics.csv and TensorBoard."""
+        if self.rank != 0:
+            return
+        payload = {"config": self.cfg.to_dict(), "model_state": self.used.state_dict(),
+                   "epoch": epoch, "data_hash": self.dhash, "best_val_rmse": self.best,
+                   "best_epoch": self.best_epoch, "history": self.history,
+                   "optimizer": self.opt.state_dict(),
+                   "scheduler": None if self.sched is None else self.sched.state_dict(),
+                   "torch_rng": torch.get_rng_state(),
+                   "rotor_stats": {"mean": self.rotor_mean.tolist(),
+                                   "std": self.rotor_std.tolist()},
+                   "rotor_collective": bool(all(s.collective for s in self.seqs["train"])),
+                   "reference_fits": self.fits}
+        if self.ema is not None:
+            payload["raw_state"] = self.net.state_dict()
+            payload["ema_n"] = int(self.ema.n_averaged)
+        save_checkpoint(self.out / "last.pt", payload)
+        if improved:
+            save_checkpoint(self.out / "best.pt", payload)
+        _write_metrics(self.out / "metrics.csv", self.history)
+        if self.tb is not None:
+            for k in ("train_loss", "val_rmse", "val_nll", "lr"):
+                self.tb.add_scalar(k, row[k], epoch)
+            self.tb.flush()
+
+    def run(self, max_epochs: int | None = None) -> RunResult:
+        """Train from the start (or resumed) epoch to ``cfg.epochs`` (or ``max_epochs``)."""
+        cfg = self.cfg
+        last = min(cfg.epochs, max_epochs) if max_epochs else cfg.epochs
+        for epoch in range(self.start_epoch, last + 1):
+            use_nll = epoch >= cfg.nll_from_epoch
+            loss, windows = self.epoch(epoch)
+            lr = self.opt.param_groups[0]["lr"]
+            if self.sched is not None:
+                self.sched.step()
+            rmse, nll = self.validate()
+            row = {"epoch": epoch, "loss_kind": "nll" if use_nll else "huber",
+                   "train_loss": loss, "val_rmse": rmse, "val_nll": nll, "lr": lr,
+                   "windows": windows}
+            self.history.append(row)
+            # the best checkpoint is chosen on validation velocity RMSE, among the epochs whose
+            # σ head has been trained (the filter needs it) once the NLL phase has begun
+            if use_nll and self.best_epoch < cfg.nll_from_epoch:
+                self.best = math.inf
+            improved = rmse < self.best
+            if improved:
+                self.best, self.best_epoch = rmse, epoch
+            self.checkpoint(epoch, row, improved)
+        if self.tb is not None:
+            self.tb.close()
+        if self.rank == 0:
+            (self.out / "result.json").write_text(json.dumps(
+                {"best_val_rmse": self.best, "best_epoch": self.best_epoch,
+                 "data_hash": self.dhash, "epochs_run": len(self.history),
+                 "reference_fits": self.fits}, indent=1))
+        return RunResult(self.out, self.best, self.best_epoch, self.history)
+
+
 def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
           init_from: str | Path | None = None,
           data: dict[str, list[Sequence]] | None = None,
@@ -222,165 +429,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     starts from another checkpoint's weights (fine-tuning); ``data`` overrides the configured
     sources (already split); ``max_epochs`` stops early (the schedule still spans
     ``cfg.epochs``). ``progress(description, step, steps, run_step, run_steps)`` is called after
-    every training step (run_* count over all ``cfg.epochs``)."""
-    if cfg.model.members != 1:
-        raise AeroioError("an ensemble is trained one member at a time (one seed per run), then "
-                          "combined with `aeroio ensemble`")
-    rank, world = _dist()
-    out = Path(out_dir)
-    device = _device(cfg.device)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    if cfg.batch_size % world:
-        raise AeroioError(f"batch_size {cfg.batch_size} is not divisible by {world} processes")
-    fits: list[dict] = []
-    seqs = data if data is not None else prepare_data(cfg, fits)
-    wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
-    train_w = WindowSet(seqs["train"], wcfg)
-    val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
-    if cfg.model.n_motors != train_w.n_motors:
-        raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
-                          f"{train_w.n_motors}")
-    if cfg.model.uses_rotors and not train_w.has_rotors:
-        raise AeroioError("this model needs rotor speeds but some training logs have none")
-    mean, std = train_w.rotor_stats()
-    drag = None
-    if cfg.model.physics == "drag-residual":
-        from aeroio.models.physics import fit_drag
-
-        drag = fit_drag(seqs["train"], cfg.model.drag_samples)
-    torch.manual_seed(cfg.seed)
-    net = build_model(cfg.model, mean, std, drag).to(device)
-    dhash = data_hash(seqs)
-    start_epoch, best, best_epoch, history = 1, math.inf, 0, []
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sched = _scheduler(opt, cfg)
-    if init_from is not None and not resume:
-        # fine-tuning keeps the pretrained network, including its frozen rotor statistics
-        load_weights(net, load_checkpoint(init_from).data["model_state"], str(init_from))
-    ema = None
-    if cfg.ema_decay:
-        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
-
-        ema = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay),
-                            use_buffers=True)
-    if resume:
-        ck = load_checkpoint(out / "last.pt")
-        # the number of epochs may grow (extending a finished run); nothing else may change
-        was = {**TrainConfig.from_dict(ck.data["config"]).to_dict(), "epochs": cfg.epochs}
-        if was != cfg.to_dict():
-            raise AeroioError(f"{out / 'last.pt'}: configuration differs from the one given; "
-                              "resume needs the same config (only --epochs may grow)")
-        if cfg.epochs < ck.data["epoch"]:
-            raise AeroioError(f"{out / 'last.pt'}: already at epoch {ck.data['epoch']}, more "
-                              f"than --epochs {cfg.epochs}")
-        if ck.data["data_hash"] != dhash:
-            raise AeroioError(f"{out / 'last.pt'}: training data changed since the checkpoint")
-        net.load_state_dict(ck.data.get("raw_state") or ck.data["model_state"])
-        if ema is not None:
-            ema.module.load_state_dict(ck.data["model_state"])
-            ema.n_averaged.fill_(int(ck.data["ema_n"]))
-        opt.load_state_dict(ck.data["optimizer"])
-        if sched is not None:
-            sched.load_state_dict(ck.data["scheduler"])
-            if hasattr(sched, "T_max"):
-                sched.T_max = max(cfg.epochs, 1)  # an extended cosine spans the new length
-        torch.set_rng_state(ck.data["torch_rng"])
-        start_epoch = ck.data["epoch"] + 1
-        best, best_epoch = ck.data["best_val_rmse"], ck.data["best_epoch"]
-        history = ck.data["history"]
-    model = net
-    if world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(net)
-    tb = None
-    if rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(cfg.to_json())
-        try:  # optional extra (aeroio[tensorboard]); metrics.csv holds the same curves
-            from torch.utils.tensorboard import SummaryWriter
-
-            tb = SummaryWriter(str(out / "tb"))
-        except ImportError:
-            pass
-    offset = getattr(net, "offset", 0)
-    last = min(cfg.epochs, max_epochs) if max_epochs else cfg.epochs
-    for epoch in range(start_epoch, last + 1):
-        use_nll = epoch >= cfg.nll_from_epoch
-        rng = np.random.default_rng([cfg.seed, epoch])
-        order = rng.permutation(len(train_w))
-        if cfg.max_windows_per_epoch:
-            order = order[: cfg.max_windows_per_epoch]
-        n_steps = order.size // cfg.batch_size
-        per = cfg.batch_size // world
-        model.train()
-        # detached NLL: σ is trained by the NLL alone on the velocity features, whose training
-        # stays with the Huber loss (the NLL's gradient would reshape them for confidence)
-        net.sigma_stop_grad = use_nll and cfg.nll_mode == "detached"
-        total = 0.0
-        for step in range(n_steps):
-            glob_idx = order[step * cfg.batch_size:(step + 1) * cfg.batch_size]
-            b_np = train_w.batch(glob_idx)
-            _augment(b_np, cfg, np.random.default_rng([cfg.seed, epoch, step]))
-            b_np = {k: v[rank * per:(rank + 1) * per] for k, v in b_np.items()}
-            b = _to_tensors(b_np, device)
-            pred, logsig = _forward(model, b)
-            tgt = _target(b, cfg, offset)
-            loss = training_loss(pred, logsig, tgt, cfg, use_nll, _target_var(b, cfg, offset))
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
-            opt.step()
-            if ema is not None:
-                ema.update_parameters(net)
-            total += loss.item()
-            if progress and rank == 0:
-                progress(f"epoch {epoch}/{cfg.epochs}", step + 1, n_steps,
-                         (epoch - 1) * n_steps + step + 1, cfg.epochs * n_steps)
-        lr = opt.param_groups[0]["lr"]
-        if sched is not None:
-            sched.step()
-        used = net if ema is None else ema.module  # the weights that are validated and saved
-        rmse, nll = evaluate(used, val_w, cfg, device, stride=cfg.val_stride)
-        row = {"epoch": epoch, "loss_kind": "nll" if use_nll else "huber",
-               "train_loss": total / max(n_steps, 1), "val_rmse": rmse, "val_nll": nll,
-               "lr": lr, "windows": int(order.size)}
-        history.append(row)
-        # the best checkpoint is chosen on validation velocity RMSE, among the epochs whose σ
-        # head has been trained (the filter needs it) once the NLL phase has begun
-        if use_nll and best_epoch < cfg.nll_from_epoch:
-            best = math.inf
-        improved = rmse < best
-        if improved:
-            best, best_epoch = rmse, epoch
-        if rank == 0:
-            payload = {"config": cfg.to_dict(), "model_state": used.state_dict(),
-                       "epoch": epoch, "data_hash": dhash, "best_val_rmse": best,
-                       "best_epoch": best_epoch, "history": history,
-                       "optimizer": opt.state_dict(),
-                       "scheduler": None if sched is None else sched.state_dict(),
-                       "torch_rng": torch.get_rng_state(),
-                       "rotor_stats": {"mean": mean.tolist(), "std": std.tolist()},
-                       "rotor_collective": bool(all(s.collective for s in seqs["train"])),
-                       "reference_fits": fits}
-            if ema is not None:
-                payload["raw_state"] = net.state_dict()
-                payload["ema_n"] = int(ema.n_averaged)
-            save_checkpoint(out / "last.pt", payload)
-            if improved:
-                save_checkpoint(out / "best.pt", payload)
-            _write_metrics(out / "metrics.csv", history)
-            if tb is not None:
-                for k in ("train_loss", "val_rmse", "val_nll", "lr"):
-                    tb.add_scalar(k, row[k], epoch)
-                tb.flush()
-    net.sigma_stop_grad = False
-    if tb is not None:
-        tb.close()
-        (out / "result.json").write_text(json.dumps(
-            {"best_val_rmse": best, "best_epoch": best_epoch, "data_hash": dhash,
-             "epochs_run": len(history), "reference_fits": fits}, indent=1))
-    return RunResult(out, best, best_epoch, history)
+    every training step (run_* count over all ``cfg.epochs``). See :class:`Trainer`."""
+    return Trainer(cfg, out_dir, resume=resume, init_from=init_from, data=data,
+                   progress=progress).run(max_epochs)
 
 
 def _write_metrics(path: Path, history: list[dict]) -> None:
