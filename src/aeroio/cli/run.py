@@ -9,6 +9,7 @@ import typer
 
 from aeroio.cli.app import app
 from aeroio.cli.options import FormatOpt, ShippedModelOpt, filter_options
+from aeroio.filter.config import InitMode, VelocitySource
 
 GATED_WARN = 0.05
 """`aeroio run` warns when more than this fraction of the updates was gated."""
@@ -22,8 +23,9 @@ def run_cmd(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
     fmt: FormatOpt = None,
-    velocity_source: Annotated[str, typer.Option(help="network or gt-noisy.")] = "network",
-    init: Annotated[str, typer.Option(help="gt, static or given.")] = "gt",
+    velocity_source: Annotated[VelocitySource, typer.Option(
+        help="What updates the filter.")] = VelocitySource.network,
+    init: Annotated[InitMode, typer.Option(help="How the filter starts.")] = InitMode.gt,
     start_position: Annotated[tuple[float, float, float] | None, typer.Option(
         help="Start position X Y Z, m world (--init static/given).")] = None,
     start_velocity: Annotated[tuple[float, float, float] | None, typer.Option(
@@ -40,15 +42,8 @@ def run_cmd(
     """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
     biases, covariance diagonals and update records; prints ATE/AVE when the log has ground
     truth. The filter uses the model's tuned settings (``aeroio tune``); options override them."""
-    from aeroio.filter.pipeline import INIT_MODES, SOURCES
     from aeroio.models.shipped import resolve
 
-    if velocity_source not in SOURCES:
-        raise typer.BadParameter(f"{velocity_source!r} is not one of {', '.join(SOURCES)}",
-                                 param_hint="--velocity-source")
-    if init not in INIT_MODES:
-        raise typer.BadParameter(f"{init!r} is not one of {', '.join(INIT_MODES)}",
-                                 param_hint="--init")
     ckpt = resolve(model) if velocity_source == "network" else None
     cfg = filter_settings(ckpt)
     from aeroio.eval.metrics import compute

@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.data.sequence import from_log
 from aeroio.errors import AeroioError
+from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.pipeline import OdometryOptions, run_odometry
@@ -104,7 +105,7 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     if method.kind == "net":
         return network_only(log, pred, method.name)
     if method.kind == "ekf":
-        res, _ = run_odometry(log, OdometryOptions(init="gt", source="network"),
+        res, _ = run_odometry(log, OdometryOptions(init=InitMode.gt, source=VelocitySource.network),
                               method.filter or filter_cfg, pred)
         return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]),
                         res, sigma_frame="world")

@@ -5,12 +5,29 @@ their docstrings (:func:`aeroio.cli.options.filter_options`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from enum import StrEnum
 
 import numpy as np
 
 from aeroio.errors import AeroioError
 
 Vec3 = tuple[float, float, float]
+
+
+class InitMode(StrEnum):
+    """How the filter starts: from ground truth (benchmark parity), from a still first second
+    (roll, pitch and gyro bias from the IMU) or from given values."""
+
+    gt = "gt"
+    static = "static"
+    given = "given"
+
+
+class VelocitySource(StrEnum):
+    """What updates the filter: the network, or ground truth with white noise (tests)."""
+
+    network = "network"
+    gt_noisy = "gt-noisy"
 
 
 @dataclass(frozen=True)

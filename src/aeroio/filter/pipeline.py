@@ -8,21 +8,22 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.filter import init as initial
+from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, Measurements, run_filter
 from aeroio.filter.sources import gt_noisy, network
 from aeroio.log.types import FlightLog
 
-INIT_MODES = ("gt", "static", "given")
-SOURCES = ("network", "gt-noisy")
+INIT_MODES = tuple(m.value for m in InitMode)
+SOURCES = tuple(s.value for s in VelocitySource)
 
 
 @dataclass(frozen=True)
 class OdometryOptions:
     """How ``aeroio run`` runs."""
 
-    init: str = "gt"
+    init: InitMode = InitMode.gt
     """gt (start from ground truth, benchmark parity), static (still first second) or given."""
-    source: str = "network"
+    source: VelocitySource = VelocitySource.network
     """network or gt-noisy."""
     gt_sigma: float = 0.1
     """Noise of the gt-noisy source, m/s."""
@@ -38,11 +39,16 @@ class OdometryOptions:
     """Start heading, degrees about world z (static and given starts; default 0)."""
 
     def __post_init__(self) -> None:
-        if self.init not in INIT_MODES:
-            raise AeroioError(f"unknown init mode {self.init!r} ({', '.join(INIT_MODES)})")
-        if self.source not in SOURCES:
+        try:  # parsed here once: a plain string from a config or caller becomes the Enum
+            object.__setattr__(self, "init", InitMode(self.init))
+        except ValueError:
+            raise AeroioError(f"unknown init mode {self.init!r} ({', '.join(INIT_MODES)})") \
+                from None
+        try:
+            object.__setattr__(self, "source", VelocitySource(self.source))
+        except ValueError:
             raise AeroioError(f"unknown velocity source {self.source!r} "
-                              f"({', '.join(SOURCES)})")
+                              f"({', '.join(SOURCES)})") from None
         given = {"--start-position": self.start_position, "--start-yaw": self.start_yaw}
         if self.init == "gt" and any(v is not None for v in given.values()):
             raise AeroioError("--init gt starts from ground truth; start values need --init "
@@ -51,9 +57,9 @@ class OdometryOptions:
             raise AeroioError("--start-velocity needs --init given (a static start is still)")
 
 
-def initial_state(log: FlightLog, mode: str, t: float | None = None,
+def initial_state(log: FlightLog, mode: InitMode | str, t: float | None = None,
                   opts: OdometryOptions | None = None) -> InitialState:
-    o = opts or OdometryOptions(init=mode)
+    o = opts or OdometryOptions(init=InitMode(mode))
     yaw = float(np.radians(o.start_yaw or 0.0))
     p0 = None if o.start_position is None else np.asarray(o.start_position, float)
     v0 = None if o.start_velocity is None else np.asarray(o.start_velocity, float)
