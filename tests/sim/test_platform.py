@@ -123,3 +123,28 @@ def test_a_collective_platform_simulates_collective_telemetry(fitted, tmp_path):
     # the collective column keeps Σωᵢ²: the truth's mean square speed
     w_true = np.sqrt(np.mean(truth.state[:, 13:17] ** 2, axis=1))
     assert np.median(w[:, 0]) == pytest.approx(np.median(w_true), rel=0.01)
+
+
+def test_the_thrust_acceleration_relation_is_identified_and_simulated(tmp_path):
+    """A platform whose IMU reads 0.5 m/s² high on body z. Over one flight's narrow rotor-speed
+    band the offset and α trade off, but their relation a_z = 4αω² + b is what a network learns:
+    the fit reproduces it, and the platform it writes simulates it."""
+    cfg = dataclasses.replace(TRUE, duration=40.0,
+                              imu=dataclasses.replace(TRUE.imu, acc_offset=(0.0, 0.0, 0.5),
+                                                      acc_bias0=0.0))
+    log, _ = simulate(cfg)
+    w2 = float(np.median(np.mean(log.rotors.speed**2, axis=1)))
+    alpha = get_preset("dido").aero.alpha
+
+    def relation(m):
+        return 4 * m.aero.alpha * w2 + m.imu.acc_offset[2]
+
+    m = fit_platform([log], base="dido")
+    assert relation(m) == pytest.approx(4 * alpha * w2 + 0.5, abs=0.25)  # drag and motion
+    # the same flight without the offset (its turn-on bias zeroed too) fits 0.5 m/s² lower
+    plain = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, acc_offset=(0, 0, 0)))
+    assert relation(m) - relation(fit_platform([simulate(plain)[0]], base="dido")) == \
+        pytest.approx(0.5, abs=0.05)
+    sim, _ = simulate(with_platform(SimConfig(platform=str(m.save(tmp_path / "o.toml")),
+                                              duration=40.0, seed=2)))
+    assert relation(fit_platform([sim], base="dido")) == pytest.approx(relation(m), abs=0.2)

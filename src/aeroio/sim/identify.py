@@ -3,6 +3,9 @@
 * Aerodynamics: equation (2) by :func:`aeroio.sim.fit.fit_aero`.
 * Rotor range: 0.5th / 99.5th percentiles of the spinning rotor speeds, widened by 10 %, or the
   base preset's limits where wider (flights rarely reach the motors' limits).
+* Accelerometer offset: the constant of the equation (2) fit per axis (thrust and drag as the
+  logs relate them to the accelerometer, offset included; without it a network pretrained in
+  simulation reads real body-z velocity metres per second off).
 * IMU noise: the IMU minus its own 5 Hz low-pass (what the ground truth cannot explain lies above
   it); per bin of the rotor-speed ratio r = ω/ω_hover its variance is fitted as
   (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
@@ -116,6 +119,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         base_imu, rate=round(imu_rate, 1), acc_noise=acc_rho, gyr_noise=gyr_rho,
         acc_vibration=acc_vib, gyr_vibration=gyr_vib,
         acc_bias0=float(np.sqrt(np.mean(np.square(bias_a)))),
+        acc_offset=(float(aero_fit.bias[0]), float(aero_fit.bias[1]), float(aero_fit.bias[2])),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
     rot0 = logs[0].require_rotors()
     t_r = rot0.t

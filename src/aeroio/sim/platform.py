@@ -71,7 +71,9 @@ class PlatformModel:
             raise AeroioError(f"{path}: malformed platform file: {e}") from None
         try:
             parts = {"aero": AeroCoeffs, "imu": ImuConfig, "rotors": RotorConfig, "gt": GtConfig}
-            kw = {k: cls(**d.pop(k)) for k, cls in parts.items() if k in d}
+            kw = {k: cls(**{f: tuple(v) if isinstance(v, list) else v
+                            for f, v in d.pop(k).items()})
+                  for k, cls in parts.items() if k in d}
             return PlatformModel(**kw, **d)
         except TypeError as e:
             raise AeroioError(f"{path}: {e}") from None

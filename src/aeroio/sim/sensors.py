@@ -39,6 +39,9 @@ class ImuConfig:
     """Standard deviation of the axis misalignment, rad (0: none)."""
     acc_vibration: float = 0.3
     """Accelerometer vibration noise std at hover rotor speed, m/s²."""
+    acc_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Systematic accelerometer offset, m/s² body, in every flight (a fitted platform's offset
+    against equation (2): what makes its simulated thrust–acceleration relation the logs')."""
     gyr_vibration: float = 0.02
     """Gyroscope vibration noise std at hover rotor speed, rad/s."""
 
@@ -108,15 +111,15 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
     vib = np.interp(t_out, t, rotor_ratio) ** 2
     out = []
     biases = []
-    for x, nd, rw, b0, vibs in ((f_o, cfg.acc_noise, cfg.acc_bias_rw, cfg.acc_bias0,
-                                 cfg.acc_vibration),
-                                (w_o, cfg.gyr_noise, cfg.gyr_bias_rw, cfg.gyr_bias0,
-                                 cfg.gyr_vibration)):
+    for x, nd, rw, b0, vibs, off in ((f_o, cfg.acc_noise, cfg.acc_bias_rw, cfg.acc_bias0,
+                                      cfg.acc_vibration, cfg.acc_offset),
+                                     (w_o, cfg.gyr_noise, cfg.gyr_bias_rw, cfg.gyr_bias0,
+                                      cfg.gyr_vibration, (0.0, 0.0, 0.0))):
         M = np.eye(3) + np.diag(rng.normal(0, cfg.scale, 3))
         if cfg.misalignment:
             a = rng.normal(0, cfg.misalignment, 3)
             M = M + np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-        bias = rng.normal(0, b0, 3) + np.cumsum(
+        bias = np.asarray(off) + rng.normal(0, b0, 3) + np.cumsum(
             rng.normal(0, rw * np.sqrt(1.0 / cfg.rate), (m, 3)), axis=0)
         noise = rng.normal(0, nd * np.sqrt(cfg.rate), (m, 3))
         noise += rng.normal(0, 1.0, (m, 3)) * (vibs * vib)[:, None]
