@@ -4,8 +4,8 @@ RMSE, against the motion-capture truth, of networks trained on the same recipe a
 * the motion capture itself (runs/aiio-X-s1: `aeroio train configs/X.toml -o runs/aiio-X-s1
   --seed 1`), and
 * a GPS-grade velocity made from it (runs/X-gps*-s1: `aeroio train configs/X-gps*.toml -o
-  runs/X-gps*-s1 --seed 1`; 5 Hz, 200 ms latency, noise and a slow bias; latency and noise
-  estimated from the logs, or not compensated in the -uncompensated run),
+  runs/X-gps*-s1 --seed 1`; 5 Hz, 200–300 ms latency, noise and a slow bias; latency and
+  noise estimated from the logs),
 
 with the ratio to the motion-capture model (goal: within 15 %) and the calibration of σ against
 the truth (RMS of the predicted σ over the RMSE; 1 is calibrated). X is dido or blackbird."""
@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = {"DIDO": ("dido", ("dido-gps", "dido-gps-heavy", "dido-gps-uncompensated")),
+CASES = {"DIDO": ("dido", ("dido-gps", "dido-gps-heavy")),
          "Blackbird": ("blackbird", ("blackbird-gps",))}
 
 
