@@ -83,3 +83,14 @@ def test_last_token_shortcut_equals_full_computation():
         full = net.backbone(tokens, last_only=False)[:, -1]
     torch.testing.assert_close(v_fast, net.head_v(full), atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(s_fast, net.head_sigma(full).clamp_min(-4.6), atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("field,value", [("window", 100_000), ("branch_channels", 10**6),
+                                         ("members", 1000), ("ff", 10**7)])
+def test_model_sizes_are_bounded_before_anything_is_allocated(field, value):
+    from aeroio.errors import AeroioError
+    from aeroio.models.config import LIMITS, ModelConfig
+
+    want = rf"model {field} must be an integer in 1\.\.{LIMITS[field]}"
+    with pytest.raises(AeroioError, match=want):
+        ModelConfig(**{field: value})

@@ -13,6 +13,12 @@ ROTOR_INPUTS = ("per-motor", "collective", "none")
 PHYSICS = ("none", "drag-residual")
 
 
+LIMITS = {"n_motors": 16, "window": 2000, "branch_channels": 256, "kernel": 255,
+          "n_layers": 12, "n_heads": 64, "ff": 4096, "drag_samples": 2000, "members": 8}
+"""Largest accepted value of each integer size (a typo such as window = 100000 would otherwise
+allocate gigabytes before any error)."""
+
+
 @dataclass(frozen=True)
 class ModelConfig:
     """Network architecture. Defaults are the AI-IO reference configuration (70 102 parameters).
@@ -59,11 +65,10 @@ class ModelConfig:
     """Networks in a deep ensemble of this configuration (models.ensemble; 1: one network)."""
 
     def __post_init__(self) -> None:
-        for name in ("n_motors", "window", "branch_channels", "kernel", "n_layers", "n_heads",
-                     "ff", "drag_samples", "members"):
+        for name, top in LIMITS.items():
             x = getattr(self, name)
-            if not isinstance(x, int) or isinstance(x, bool) or x < 1:
-                raise AeroioError(f"model {name} must be an integer ≥ 1, got {x!r}")
+            if not isinstance(x, int) or isinstance(x, bool) or not 1 <= x <= top:
+                raise AeroioError(f"model {name} must be an integer in 1..{top}, got {x!r}")
         for name in ("rate", "dropout", "attn_dropout", "logsig_min"):
             x = getattr(self, name)
             if not isinstance(x, int | float) or isinstance(x, bool) or x != x or abs(x) == float(
