@@ -61,3 +61,24 @@ def test_common_span_and_crop(circle_log):
     c = log.crop(2.0, 5.0)
     for s in c.streams().values():
         assert s.t[0] >= 2.0 and s.t[-1] <= 5.0
+
+
+def test_ground_truth_at_interpolates_and_refuses_times_outside():
+    import pytest
+    from scipy.spatial.transform import Rotation
+
+    from aeroio.errors import AeroioError
+    from tests.conftest import analytic_log
+
+    g = analytic_log(duration=4.0, rate=100.0).gt
+    t = np.array([g.t[10], 0.5 * (g.t[20] + g.t[21])])
+    p, q, v = g.at(t)
+    np.testing.assert_allclose(p[0], g.p[10])
+    np.testing.assert_allclose(v[0], g.v[10])
+    np.testing.assert_allclose(p[1], 0.5 * (g.p[20] + g.p[21]), atol=1e-12)
+    half = Rotation.from_quat(g.q[20]) * Rotation.from_rotvec(
+        0.5 * (Rotation.from_quat(g.q[20]).inv() * Rotation.from_quat(g.q[21])).as_rotvec())
+    assert (Rotation.from_quat(q[1]).inv() * half).magnitude() < 1e-9
+    assert g.at(g.t[-1] + 1e-7)[0].shape == (1, 3)  # within TIME_TOL: clipped
+    with pytest.raises(AeroioError, match="extend beyond the ground truth"):
+        g.at(g.t[-1] + 0.01)

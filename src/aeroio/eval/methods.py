@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeroio.data.sequence import from_log
 from aeroio.errors import AeroioError
@@ -53,8 +53,7 @@ class Method:
 
 
 def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
-    gt = log.require_gt("the network-only method")
-    return Slerp(gt.t, Rotation.from_quat(gt.q))(t)
+    return Rotation.from_quat(log.require_gt("the network-only method").at(t)[1])
 
 
 def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.log.types import TIME_TOL, GroundTruth
@@ -43,11 +43,7 @@ def gt_at(gt: GroundTruth, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     """Ground truth p, q (x,y,z,w), v interpolated at ``t`` (must lie inside the GT span)."""
     if t[0] < gt.t[0] - TIME_TOL or t[-1] > gt.t[-1] + TIME_TOL:
         raise AeroioError("estimate timestamps extend beyond the ground truth")
-    t = np.clip(t, gt.t[0], gt.t[-1])
-    p = np.stack([np.interp(t, gt.t, gt.p[:, j]) for j in range(3)], axis=1)
-    v = np.stack([np.interp(t, gt.t, gt.v[:, j]) for j in range(3)], axis=1)
-    q = Slerp(gt.t, Rotation.from_quat(gt.q))(t).as_quat()
-    return p, q, v
+    return gt.at(t)
 
 
 def rmse(err: np.ndarray) -> float:

@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeroio.data.sources import split_logs
 from aeroio.errors import AeroioError
@@ -91,9 +91,8 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
     r2 = []
     for log, m in zip(logs, meas, strict=True):
         g = log.require_gt("tune")
-        t = np.clip(m.t, g.t[0], g.t[-1])
-        v_w = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)
-        v_b = Slerp(g.t, Rotation.from_quat(g.q))(t).inv().apply(v_w)
+        _, q, v_w = g.at(np.clip(m.t, g.t[0], g.t[-1]))
+        v_b = Rotation.from_quat(q).inv().apply(v_w)
         var = np.einsum("nii->ni", m.Sigma)
         r2.append((m.z - v_b) ** 2 / var)
     return np.sqrt(np.mean(np.concatenate(r2), axis=0))

@@ -4,7 +4,7 @@ and gyro bias from the first still second — no ground truth needed), or given 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import InitialState
@@ -30,11 +30,8 @@ def from_ground_truth(log: FlightLog, t: float | None = None) -> InitialState:
     if log.gt is None:
         raise AeroioError(f"{log.origin}: --init gt needs ground truth; use --init static")
     t0 = _first_imu_time(log, log.t0 if t is None else max(t, log.t0))
-    g = log.gt
-    q = Slerp(g.t, Rotation.from_quat(g.q))([t0]).as_quat()[0]
-    v = np.array([np.interp(t0, g.t, g.v[:, j]) for j in range(3)])
-    p = np.array([np.interp(t0, g.t, g.p[:, j]) for j in range(3)])
-    return InitialState(t0, q, v, p, how="ground truth")
+    p, q, v = log.gt.at(t0)
+    return InitialState(t0, q[0], v[0], p[0], how="ground truth")
 
 
 def gravity_aligned(acc_mean: np.ndarray, yaw: float = 0.0) -> np.ndarray:

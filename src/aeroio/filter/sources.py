@@ -4,7 +4,7 @@ and tuning without a network)."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import Measurements
@@ -21,9 +21,9 @@ def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int =
     t0 = log.t0 if t_start is None else max(t_start, log.t0)
     t = np.arange(t0, log.t1 + TIME_TOL, 1.0 / rate)
     t = t[(t >= g.t[0]) & (t <= g.t[-1])]
-    rot = Slerp(g.t, Rotation.from_quat(g.q))(t)
-    v = np.stack([np.interp(t, g.t, g.v[:, j]) for j in range(3)], axis=1)
-    z = rot.inv().apply(v) + np.random.default_rng(seed).normal(0, sigma, (t.size, 3))
+    _, q, v = g.at(t)
+    noise = np.random.default_rng(seed).normal(0, sigma, (t.size, 3))
+    z = Rotation.from_quat(q).inv().apply(v) + noise
     return Measurements(t, z, np.tile(np.eye(3) * sigma**2, (t.size, 1, 1)),
                         source=f"gt-noisy σ={sigma}")
 

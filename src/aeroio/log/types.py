@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from aeroio.errors import LogError
+from aeroio.errors import AeroioError, LogError
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """Gravity in the world frame, m/s² (z up)."""
@@ -101,6 +101,22 @@ class GroundTruth:
 
     def fields(self) -> dict[str, np.ndarray]:
         return {"p": self.p, "q": self.q, "v": self.v}
+
+    def at(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p (K, 3) m, q (K, 4) x,y,z,w, v (K, 3) m/s at the times ``t`` (K,) s: linear
+        interpolation and slerp — the one interpolation of ground truth. Times beyond the span
+        by more than :data:`TIME_TOL` are an error (one line)."""
+        from scipy.spatial.transform import Rotation, Slerp
+
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if t.size and (t.min() < self.t[0] - TIME_TOL or t.max() > self.t[-1] + TIME_TOL):
+            raise AeroioError(f"times {t.min():.3f}..{t.max():.3f} s extend beyond the ground "
+                              f"truth ({self.t[0]:.3f}..{self.t[-1]:.3f} s)")
+        t = np.clip(t, self.t[0], self.t[-1])
+        p = np.stack([np.interp(t, self.t, self.p[:, j]) for j in range(3)], axis=1)
+        v = np.stack([np.interp(t, self.t, self.v[:, j]) for j in range(3)], axis=1)
+        q = Slerp(self.t, Rotation.from_quat(self.q))(t).as_quat()
+        return p, q, v
 
 
 @dataclass(frozen=True)
