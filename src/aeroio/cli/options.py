@@ -90,7 +90,6 @@ def filter_options(func):
 def filter_overrides(checkpoint, config_file: Path | None = None, **options):
     """The filter settings of ``checkpoint`` (tuned, else defaults), then the fields of
     ``config_file``, then the ``options`` that were given (None: not given)."""
-    import tomllib
     from dataclasses import asdict
 
     from aeroio.errors import AeroioError
@@ -99,12 +98,9 @@ def filter_overrides(checkpoint, config_file: Path | None = None, **options):
 
     cfg = filter_config(checkpoint)
     if config_file is not None:
-        try:
-            d = tomllib.loads(Path(config_file).read_text())
-        except FileNotFoundError:
-            raise AeroioError(f"{config_file}: filter config not found") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise AeroioError(f"{config_file}: malformed filter config: {e}") from None
+        from aeroio.files import read_toml
+
+        d = read_toml(config_file, "filter config")
         try:
             cfg = FilterConfig.from_dict({**asdict(cfg), **d})
         except (AeroioError, TypeError) as e:

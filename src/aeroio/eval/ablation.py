@@ -6,7 +6,6 @@ the amount of training data)."""
 from __future__ import annotations
 
 import json
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,13 +39,10 @@ class AblationConfig:
 
     @staticmethod
     def load(path: str | Path) -> AblationConfig:
+        from aeroio.files import read_toml
+
         path = Path(path)
-        try:
-            d = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise AeroioError(f"{path}: config file not found") from None
-        except tomllib.TOMLDecodeError as e:
-            raise AeroioError(f"{path}: malformed config: {e}") from None
+        d = read_toml(path, "ablation config")
         keys = {"variants", "reference", "seeds", "finetune_from", "fractions",
                 "finetune_epochs"}
         own = {k: d.pop(k) for k in list(d) if k in keys}

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from aeroio.errors import AeroioError
+from aeroio.files import read_toml
 from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.params import QuadParams, get_preset
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
@@ -63,12 +63,7 @@ class PlatformModel:
     @staticmethod
     def load(path: str | Path) -> PlatformModel:
         path = Path(path)
-        try:
-            d = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise AeroioError(f"{path}: platform file not found") from None
-        except tomllib.TOMLDecodeError as e:
-            raise AeroioError(f"{path}: malformed platform file: {e}") from None
+        d = read_toml(path, "platform file")
         try:
             parts = {"aero": AeroCoeffs, "imu": ImuConfig, "rotors": RotorConfig, "gt": GtConfig}
             kw = {k: cls(**{f: tuple(v) if isinstance(v, list) else v

@@ -1,0 +1,21 @@
+"""Reading the TOML files users write (filter configs, ablations, platforms): one place for the
+one-line errors of a missing, undecodable or malformed file."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from aeroio.errors import AeroioError
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """The table in the TOML file ``path``; an :class:`AeroioError` naming the file and ``what``
+    it should be ("filter config", "platform file", …) when it is missing or malformed."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise AeroioError(f"{path}: {what} not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise AeroioError(f"{path}: malformed {what}: {e}") from None
