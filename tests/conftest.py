@@ -15,6 +15,14 @@ from aeroio.log.types import GRAVITY, FlightLog, GroundTruth, Imu, Platform, Rot
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
+def varying_rotors(log: FlightLog, mean: float, amplitude: float, step: float) -> FlightLog:
+    """``log`` with rotor speeds (rad/s) that differ per motor and vary in time (readers must
+    keep each motor's column): mean + amplitude · sin(step · k + motor)."""
+    k = np.arange(log.rotors.t.size)[:, None]
+    return log.replace(rotors=Rotors(log.rotors.t, mean + amplitude * np.sin(step * k
+                                                                            + np.arange(4))))
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED.is_dir():

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.checks import check_conventions
 from aeroio.readers import detect_format, read_log
-from tests.conftest import analytic_log
+from tests.conftest import analytic_log, varying_rotors
 
 HEAD = b"\xa3\x95"
 # name: (type id, format, columns) as ArduPilot 4.x logs them
@@ -73,9 +73,7 @@ def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True):
 
 @pytest.fixture(scope="module")
 def flight():
-    log = analytic_log(duration=10.0, rate=100.0)
-    speed = 1500.0 + 200.0 * np.sin(np.arange(log.rotors.t.size)[:, None] * 0.05 + np.arange(4))
-    return log.replace(rotors=log.rotors.__class__(log.rotors.t, speed))
+    return varying_rotors(analytic_log(duration=10.0, rate=100.0), 1500.0, 200.0, 0.05)
 
 
 def test_dataflash_log_reads_back_to_the_flight(tmp_path, flight):

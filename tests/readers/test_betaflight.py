@@ -6,7 +6,7 @@ import pytest
 
 from aeroio.errors import LogError
 from aeroio.readers import detect_format, read_log
-from tests.conftest import analytic_log
+from tests.conftest import analytic_log, varying_rotors
 
 
 def _write(path, flight, *, poles=12, acc_1g=4096, header=True, erpm=True):
@@ -30,9 +30,7 @@ def _write(path, flight, *, poles=12, acc_1g=4096, header=True, erpm=True):
 
 @pytest.fixture(scope="module")
 def flight():
-    log = analytic_log(duration=6.0, rate=500.0)
-    speed = 2500.0 + 300.0 * np.sin(np.arange(log.rotors.t.size)[:, None] * 0.01 + np.arange(4))
-    return log.replace(rotors=log.rotors.__class__(log.rotors.t, speed))
+    return varying_rotors(analytic_log(duration=6.0, rate=500.0), 2500.0, 300.0, 0.01)
 
 
 def test_explorer_export_reads_back_in_si_units(tmp_path, flight):

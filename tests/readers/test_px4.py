@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.log.checks import check_conventions
 from aeroio.readers import detect_format, read_log
-from tests.conftest import analytic_log
+from tests.conftest import analytic_log, varying_rotors
 
 EVENTS = "px4/sample_px4_events.ulg"
 TRUTH = "px4/sample_logging_tagged_and_default_params.ulg"
@@ -102,9 +102,7 @@ def template(shared_data):
 
 @pytest.fixture(scope="module")
 def flight():
-    log = analytic_log(duration=12.0, rate=100.0)
-    speed = 1500.0 + 200.0 * np.sin(np.arange(log.rotors.t.size)[:, None] * 0.05 + np.arange(4))
-    return log.replace(rotors=log.rotors.__class__(log.rotors.t, speed))
+    return varying_rotors(analytic_log(duration=12.0, rate=100.0), 1500.0, 200.0, 0.05)
 
 
 def test_synthetic_ulog_reads_back_to_the_flight_in_aeroio_conventions(tmp_path, template,
