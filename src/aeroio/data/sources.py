@@ -85,15 +85,16 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
 
 
 def split_in_time(log, fractions: tuple[float, float, float], rate: float,
-                  splits: tuple[str, ...] = ("train", "val", "test"), like=None) -> dict:
+                  splits: tuple[str, ...] = ("train", "val", "test"),
+                  grid: np.ndarray | None = None) -> dict:
     """The time parts of ``log`` (a ``FlightLog``) that
     :func:`~aeroio.data.splits.split_by_fraction` gives each of ``splits`` on its ``rate`` Hz
     grid, named ``name[split]``; parts in which a stream has fewer than two samples (a slow
-    reference over a fraction of a second) are left out. ``like``: cut at the
-    times this other log's grid gives (the same flight before a change of its reference)."""
+    reference over a fraction of a second) are left out. ``grid`` (s): cut on these times
+    instead (the grid of the same flight before a change of its reference)."""
     from aeroio.data.splits import SPLITS
 
-    t = from_log(like if like is not None else log, rate, require_gt=False).t
+    t = grid if grid is not None else from_log(log, rate, require_gt=False).t
     edges = [0, round(fractions[0] * t.size), round((fractions[0] + fractions[1]) * t.size),
              t.size]
     out = {}

@@ -82,9 +82,12 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
     for (src, log), r, fit in zip(logs, refs, est, strict=True):
         cond, applied = reference.compensate(r, ref, fit or pool)
         fits.append({"log": log.name, "estimated": fit is not None, **applied})
+        # one grid (the flight's own) cuts both the conditioned reference and the truth
+        grid = None if src.split else from_log(log, d.rate, require_gt=False).t
         parts = ({src.split: cond} if src.split else
-                 sources.split_in_time(cond, d.fractions, d.rate, like=log))
-        truth = ({src.split: log} if src.split else sources.split_in_time(log, d.fractions, d.rate))
+                 sources.split_in_time(cond, d.fractions, d.rate, grid=grid))
+        truth = ({src.split: log} if src.split else
+                 sources.split_in_time(log, d.fractions, d.rate, grid=grid))
         for split, part in parts.items():
             if split == "test" and ref.degrade is not None:  # scored against the truth
                 out[split].append(from_log(truth[split], d.rate))
