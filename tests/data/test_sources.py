@@ -27,3 +27,30 @@ def test_seconds_must_be_positive(bad):
 def test_unknown_split_is_refused():
     with pytest.raises(AeroioError, match="unknown split 'tset'"):
         Source("x", split="tset")
+
+
+def test_parts_keep_only_the_named_time_parts(sim_files):
+    frac = (0.5, 0.25, 0.25)
+    both = split_logs((Source(f"{sim_files}/f0.h5", parts=("train",)),
+                       Source(f"{sim_files}/*.h5", parts=["val", "test"])), frac, 100.0)
+    full = split_logs((Source(f"{sim_files}/*.h5"),), frac, 100.0)
+    assert [g.name for g in both["train"]] == [full["train"][0].name]
+    assert [g.duration for g in both["val"]] == [g.duration for g in full["val"]]
+    assert len(both["test"]) == 2
+
+
+@pytest.mark.parametrize("kw", [{"parts": ["tset"]}, {"parts": []},
+                                {"parts": ["train"], "split": "val"}])
+def test_bad_parts_are_refused(kw):
+    with pytest.raises(AeroioError, match="parts must be a non-empty list"):
+        Source("x", **kw)
+
+
+def test_training_data_keep_only_the_named_parts(sim_files):
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    src = [{"path": f"{sim_files}/f0.h5", "parts": ["train"]},
+           {"path": f"{sim_files}/*.h5", "parts": ["val", "test"]}]
+    seqs = prepare_data(TrainConfig.from_dict({"data": {"sources": src}}))
+    assert len(seqs["train"]) == 1 and len(seqs["val"]) == len(seqs["test"]) == 2

@@ -94,6 +94,12 @@ def test_fit_platform_and_simulate_through_the_cli(tmp_path, sim_files, capsys):
     log = read_log(tmp_path / "f.h5")
     assert 1 / np.median(np.diff(log.imu.t)) == pytest.approx(PlatformModel.load(out).imu.rate,
                                                              rel=1e-6)
+    # --first: the training part of flights split in time, nothing after it
+    whole = sum(read_log(sim_files / f).duration for f in ("f0.h5", "f1.h5"))
+    assert main(["fit-platform", str(sim_files / "f0.h5"), str(sim_files / "f1.h5"), "-o",
+                 str(out), "--first", "0.5", "--no-check"]) == 0
+    assert "the first 50 % of each" in capsys.readouterr().out
+    assert PlatformModel.load(out).fit["seconds"] == pytest.approx(whole / 2, abs=0.05)
 
 
 @pytest.mark.shared_data

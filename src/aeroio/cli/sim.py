@@ -165,6 +165,10 @@ def fit_platform_cmd(
     check: Annotated[bool, typer.Option(
         "--check/--no-check", help="Simulate the fitted platform and compare its IMU spectrum "
         "with the logs' (plot beside the output).")] = True,
+    first: Annotated[float, typer.Option(
+        min=0.01, max=1.0,
+        help="Use only this first fraction of each log (its training part when the data "
+        "are split in time, e.g. 0.7 for DIDO's 70/15/15).")] = 1.0,
 ) -> None:
     """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
     aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
@@ -176,10 +180,14 @@ def fit_platform_cmd(
 
     get_preset(base)
     flights = [read_log(p, fmt) for p in logs]
+    if first < 1.0:
+        flights = [g.crop(g.t0, g.t0 + first * g.duration) for g in flights]
     m = fit_platform(flights, base)
     m.save(output)
     a, i, r, f = m.aero, m.imu, m.rotors, m.fit
-    typer.echo(f"fitted on {len(flights)} logs (base preset {base}); wrote {output}")
+    part = "" if first == 1.0 else f" (the first {100 * first:.0f} % of each)"
+    typer.echo(f"fitted on {len(flights)} logs{part}, {m.fit['seconds']:.0f} s (base preset "
+               f"{base}); wrote {output}")
     typer.echo(f"  aerodynamics  α {a.alpha:.4g} m/rad² (hover {f['hover_speed_rad_s']:.0f} "
                f"rad/s), R² x {f['aero_r2'][0]:.2f} y {f['aero_r2'][1]:.2f} z "
                f"{f['aero_r2'][2]:.2f} (fit-aero prints every coefficient)")

@@ -25,11 +25,20 @@ class Source:
     """train, val or test; None: time fractions within each sequence."""
     seconds: float | None = None
     """Use only the first this many seconds of each log (few-data experiments; None: all)."""
+    parts: tuple[str, ...] | None = None
+    """When split in time (``split`` None): only these parts of each log, e.g. ["train"] for
+    few-data training beside a source giving ["val", "test"] of every flight (None: all)."""
 
     def __post_init__(self) -> None:
         if self.split not in (None, "train", "val", "test"):
             raise AeroioError(f"data source {self.path!r}: unknown split {self.split!r} "
                               "(train, val or test)")
+        if self.parts is not None:
+            object.__setattr__(self, "parts", tuple(self.parts))
+            bad = [p for p in self.parts if p not in ("train", "val", "test")]
+            if bad or not self.parts or self.split is not None:
+                raise AeroioError(f"data source {self.path!r}: parts must be a non-empty list "
+                                  "of train, val and test, and needs split unset")
         if self.seconds is not None and not (isinstance(self.seconds, int | float)
                                              and not isinstance(self.seconds, bool)
                                              and self.seconds > 0):
@@ -44,6 +53,10 @@ class Source:
         if self.seconds is not None:
             log = log.crop(log.t0, log.t0 + self.seconds)
         return log
+
+    def keeps(self, part: str) -> bool:
+        """Whether the time part ``part`` of this source's logs is used."""
+        return self.parts is None or part in self.parts
 
 
 def expand(source: Source, root: Path | None = None) -> list[Path]:
@@ -79,7 +92,8 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
             if src.split is not None:
                 out[src.split].append(log)
                 continue
-            for split, part in split_in_time(log, fractions, rate, splits).items():
+            mine = tuple(s for s in splits if src.keeps(s))
+            for split, part in split_in_time(log, fractions, rate, mine).items():
                 out[split].append(part)
     return out
 

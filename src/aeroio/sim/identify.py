@@ -143,7 +143,9 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     gt = GtConfig(rate=round(float(np.median([_rate(g.require_gt().t) for g in logs])), 1),
                   pos_noise=float(np.median(pos_noise)) if pos_noise else 0.0)
     spin_all = np.concatenate(spin)
-    fit = {"logs": [g.name for g in logs], "aero_r2": aero_fit.r2.round(3).tolist(),
+    fit = {"logs": [g.name for g in logs],
+           "seconds": round(float(sum(g.duration for g in logs)), 2),
+           "aero_r2": aero_fit.r2.round(3).tolist(),
            "aero_rmse_m_s2": aero_fit.rmse.round(3).tolist(),
            "acc_noise_r2": round(r2_a, 3), "gyr_noise_r2": round(r2_g, 3),
            "hover_speed_rad_s": round(w_hover, 1),

@@ -54,7 +54,8 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
         seqs = sources.load(src, cfg.data.rate, root)
         if src.split is None:
             for k, v in split_by_fraction(seqs, cfg.data.fractions).items():
-                out[k] += v
+                if src.keeps(k):
+                    out[k] += v
         elif src.split in out:
             out[src.split] += seqs
         else:
@@ -89,6 +90,8 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
         truth = ({src.split: log} if src.split else
                  sources.split_in_time(log, d.fractions, d.rate, grid=grid))
         for split, part in parts.items():
+            if not src.keeps(split):
+                continue
             if split == "test" and ref.degrade is not None:  # scored against the truth
                 out[split].append(from_log(truth[split], d.rate))
                 continue
