@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aeroio.log.types import GRAVITY, FlightLog, GroundTruth, Imu, Platform, Rotors
+from aeroio.geometry import GRAVITY
+from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aeroio.filter import kernel
-from aeroio.filter.so3 import exp_so3, log_so3
+from aeroio.geometry import exp_so3, log_so3
 
 NOISE0 = np.zeros(4)
 
@@ -68,7 +68,7 @@ def test_measurement_jacobian_matches_finite_differences(angle):
     state = _state(3, angle)
     R, v = state[0], state[1]
     H = np.zeros((3, 15))
-    from aeroio.filter.so3 import skew
+    from aeroio.geometry import skew
 
     H[:, 0:3] = R.T @ skew(v)
     H[:, 3:6] = R.T

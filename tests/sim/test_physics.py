@@ -111,3 +111,19 @@ def test_mixer_inverts_rotor_geometry():
     tau = dx[10:13] * J
     thrust = quad.c_T * np.sum(w**2)
     np.testing.assert_allclose(np.sqrt(Minv @ np.array([thrust, *tau])), w, rtol=1e-9)
+
+
+def test_equation_2_against_its_closed_form_and_linear_in_its_coefficients():
+    from aeroio.sim.aero import AeroCoeffs, regressors, specific_force
+
+    rng = np.random.default_rng(3)
+    c = AeroCoeffs(*rng.uniform(0.01, 0.5, 8), alpha=2e-6)
+    v, w2 = rng.normal(0, 3, (50, 3)), rng.uniform(1e5, 4e6, 50)
+    want = np.stack([-c.lam_x * w2 * v[:, 0] - c.k1 * v[:, 0] - c.k2 * v[:, 0] ** 2
+                     * np.sign(v[:, 0]),
+                     -c.lam_y * w2 * v[:, 1] - c.k3 * v[:, 1] - c.k4 * v[:, 1] ** 2
+                     * np.sign(v[:, 1]),
+                     4 * c.alpha * w2 - c.k5 * v[:, 2] - c.k6 * v[:, 2] ** 2 * np.sign(v[:, 2])],
+                    axis=1)
+    np.testing.assert_allclose(specific_force(c, v, w2), want, rtol=1e-12)
+    np.testing.assert_allclose(regressors(v, w2) @ c.as_array(), want, rtol=1e-12)

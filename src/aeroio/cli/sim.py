@@ -173,8 +173,8 @@ def fit_platform_cmd(
     """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
     aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
     ground-truth rate and noise — and write it as a platform file for `simulate --platform`."""
+    from aeroio.geometry import RPM_TO_RAD_S
     from aeroio.readers import read_log
-    from aeroio.readers.base import RPM_TO_RAD_S
     from aeroio.sim.identify import fit_platform
     from aeroio.sim.params import get_preset
 

@@ -19,7 +19,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.log.types import TIME_TOL, GroundTruth
+from aeroio.geometry import TIME_TOL
+from aeroio.log.types import GroundTruth
 
 
 @dataclass(frozen=True)

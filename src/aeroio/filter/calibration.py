@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.data.sequence import from_log
 from aeroio.errors import AeroioError
-from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.geometry import GRAVITY
+from aeroio.log.types import FlightLog
 
 
 def bias_residuals(log: FlightLog, rate: float = 100.0) -> tuple[np.ndarray, np.ndarray]:

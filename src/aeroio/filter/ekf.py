@@ -13,7 +13,8 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter import kernel
 from aeroio.filter.config import FilterConfig
-from aeroio.log.types import TIME_TOL, FlightLog
+from aeroio.geometry import TIME_TOL
+from aeroio.log.types import FlightLog
 from aeroio.tables import write_csv
 
 

@@ -8,7 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import InitialState
-from aeroio.log.types import TIME_TOL, FlightLog
+from aeroio.geometry import TIME_TOL
+from aeroio.log.types import FlightLog
 
 STILL_ACC_STD = 0.6
 """m/s²: accelerometer std below which the first second counts as still (hover vibration

@@ -28,8 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from aeroio.filter.so3 import exp_so3, left_jacobian, skew
-from aeroio.log.types import GRAVITY
+from aeroio.geometry import GRAVITY, exp_so3, left_jacobian, skew
 
 
 @njit(cache=True, nogil=True)

@@ -8,7 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import Measurements
-from aeroio.log.types import TIME_TOL, FlightLog
+from aeroio.geometry import TIME_TOL
+from aeroio.log.types import FlightLog
 
 
 def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int = 0,

@@ -9,8 +9,8 @@ from numba import njit
 from scipy.spatial.transform import Rotation
 
 from aeroio.filter.ekf import InitialState
-from aeroio.filter.so3 import exp_so3
-from aeroio.log.types import GRAVITY, TIME_TOL, FlightLog
+from aeroio.geometry import GRAVITY, TIME_TOL, exp_so3
+from aeroio.log.types import FlightLog
 
 
 @njit(cache=True)

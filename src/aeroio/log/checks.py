@@ -16,8 +16,9 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
+from aeroio.geometry import G0, GRAVITY
 from aeroio.log.resample import resample
-from aeroio.log.types import GRAVITY, FlightLog
+from aeroio.log.types import FlightLog
 
 HOVER_TOL = 0.5
 """m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
@@ -49,9 +50,9 @@ class ConventionReport:
     def problems(self) -> list[str]:
         """Human-readable failures; empty when every check passes."""
         out = []
-        if abs(self.hover_force[2] - 9.81) > HOVER_TOL:
+        if abs(self.hover_force[2] - G0) > HOVER_TOL:
             out.append(f"near-hover specific force on body z is {self.hover_force[2]:+.2f} m/s², "
-                       "expected +9.81 (is the IMU z axis pointing down?)")
+                       f"expected +{G0} (is the IMU z axis pointing down?)")
         if self.accel_correlation is not None and self.accel_offset is not None:
             for axis, c, off in zip("xyz", self.accel_correlation, self.accel_offset,
                                     strict=True):
@@ -98,7 +99,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
                          if fa[:, j].std() >= MIN_EXCITATION else np.nan for j in range(3)])
         offset = (fb - fa).mean(axis=0)
     else:
-        score = np.linalg.norm(gyr, axis=1) + np.abs(np.linalg.norm(acc, axis=1) - 9.81)
+        score = np.linalg.norm(gyr, axis=1) + np.abs(np.linalg.norm(acc, axis=1) - G0)
         calm = score <= np.quantile(score, 0.05)
         corr = offset = None  # type: ignore[assignment]  # no ground truth: not checked
     rotor = None

@@ -7,13 +7,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.errors import LogError
+from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
 
 
 def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
     """Grid ``t0 + k / rate`` for all k with the value ≤ ``t1`` (s); the last point is clipped to
     ``t1`` when rounding puts it a hair beyond (interpolation must not extrapolate)."""
-    n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
+    n = int(np.floor((t1 - t0 + TIME_TOL) * rate)) + 1
     return np.minimum(t0 + np.arange(n) / rate, t1)
 
 

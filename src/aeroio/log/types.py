@@ -26,16 +26,7 @@ from typing import Any
 import numpy as np
 
 from aeroio.errors import AeroioError, LogError
-
-GRAVITY = np.array([0.0, 0.0, -9.81])
-"""Gravity in the world frame, m/s² (z up)."""
-
-TIME_TOL = 1e-6
-"""s: timestamps closer than this are the same instant (float64 resolves ~2.4e-7 s at Unix-epoch
-times of 1.6e9 s, so a tighter tolerance would compare rounding noise)."""
-
-QUAT_ORDER = "xyzw"
-"""Order of quaternion components everywhere in aeroio (scipy.spatial.transform.Rotation)."""
+from aeroio.geometry import TIME_TOL
 
 _QUAT_NORM_TOL = 1e-2
 """Quaternions further than this from unit norm are rejected; closer ones are normalised."""

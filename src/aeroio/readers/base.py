@@ -9,19 +9,9 @@ from typing import Any
 import numpy as np
 
 from aeroio.errors import LogError
+from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy, prepare
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
-
-RPM_TO_RAD_S = 2.0 * np.pi / 60.0
-"""Multiply revolutions per minute by this to get rad/s."""
-
-US_TO_S = 1e-6
-"""Multiply µs (flight-controller timestamps) by this to get s."""
-
-NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-"""Rotation of north-east-down coordinates into east-north-up (x, y swapped, z negated)."""
-FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
-"""Rotation of forward-right-down body coordinates into forward-left-up."""
 
 
 def ned_to_enu(x: np.ndarray) -> np.ndarray:
@@ -46,8 +36,7 @@ def ned_frd_quat_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
     """:func:`ned_frd_to_enu_flu` of (N, 4) w,x,y,z quaternions (PX4's order)."""
     from scipy.spatial.transform import Rotation
 
-    q = np.asarray(q_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]]
-    return ned_frd_to_enu_flu(Rotation.from_quat(q).as_matrix())
+    return ned_frd_to_enu_flu(Rotation.from_quat(wxyz_to_xyzw(q_wxyz)).as_matrix())
 
 
 def build_log(

@@ -20,9 +20,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
+from aeroio.geometry import RPM_TO_RAD_S
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, column_block, require, unit_quaternions
+from aeroio.readers.base import build_log, column_block, require, unit_quaternions
 from aeroio.readers.hdf5 import open_hdf5
 
 C_T = 2.03e-8

@@ -43,9 +43,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
+from aeroio.geometry import RPM_TO_RAD_S, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, read_csv_frame, unit_quaternions
+from aeroio.readers.base import build_log, read_csv_frame, unit_quaternions
 
 ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665, "counts": None}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
@@ -210,7 +211,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
         if order not in ("xyzw", "wxyz"):
             raise LogError(f"unknown q_order {order!r} (xyzw or wxyz)", file=mfile,
                            stream="[gt]")
-        q = q[rows_gt][:, [1, 2, 3, 0]] if order == "wxyz" else q[rows_gt]
+        q = wxyz_to_xyzw(q[rows_gt]) if order == "wxyz" else q[rows_gt]
         q = unit_quaternions(q, file=file, stream="gt.q")
         tg, p = t_all[rows_gt], p[rows_gt]
         if "v" in g:

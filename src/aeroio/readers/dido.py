@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from aeroio.geometry import RPM_TO_RAD_S, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, column_block
+from aeroio.readers.base import build_log, column_block
 from aeroio.readers.hdf5 import open_hdf5
 
 PLATFORM = Platform(name="DIDO quadrotor", mass=None, n_motors=4)
@@ -71,6 +72,6 @@ def read_dido(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
     return build_log(
         file=file, name=path.parent.name, source="dido",
         imu=(t, acc, gyr), rotors=(t[idx], rpm[idx] * 1e4 * RPM_TO_RAD_S),
-        gt=(t, p, q_wxyz[:, [1, 2, 3, 0]], v), platform=PLATFORM, conversions=conversions,
+        gt=(t, p, wxyz_to_xyzw(q_wxyz), v), platform=PLATFORM, conversions=conversions,
         policy=policy,
     )

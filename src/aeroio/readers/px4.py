@@ -24,13 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from aeroio.errors import LogError
+from aeroio.geometry import RPM_TO_RAD_S, US_TO_S
 from aeroio.log.clean import GapPolicy
 from aeroio.log.resample import interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
-    RPM_TO_RAD_S,
     SLOW_PERIODS,
-    US_TO_S,
     build_log,
     frd_to_flu,
     ned_frd_quat_to_enu_flu,

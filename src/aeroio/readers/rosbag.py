@@ -26,9 +26,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
+from aeroio.geometry import NS_TO_S, RPM_TO_RAD_S
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import RPM_TO_RAD_S, build_log, require, unit_quaternions
+from aeroio.readers.base import build_log, require, unit_quaternions
 from aeroio.readers.blackbird import PLATFORM as BLACKBIRD
 from aeroio.readers.blackbird import R_BODY_IMU
 
@@ -64,7 +65,7 @@ def typestore(ros1: bool):
 
 
 def _stamp(s) -> float:
-    return float(s.sec) + 1e-9 * float(s.nanosec)
+    return float(s.sec) + NS_TO_S * float(s.nanosec)
 
 
 def _vec(v) -> list[float]:

@@ -37,8 +37,8 @@ from aeroio.errors import AeroioError
 from aeroio.filter import kernel
 from aeroio.filter.ekf import FilterConfig, InitialState
 from aeroio.filter.init import static_start
-from aeroio.filter.so3 import matrix_to_quat
-from aeroio.log.types import TIME_TOL, FlightLog, Imu
+from aeroio.geometry import NS_TO_S, TIME_TOL, matrix_to_quat
+from aeroio.log.types import FlightLog, Imu
 from aeroio.realtime.backends import Backend
 
 MAX_ROTOR_SPEED = 1.0e4
@@ -430,11 +430,11 @@ class Odometry:
 def log_events(log: FlightLog) -> list[tuple[float, int, int]]:
     """(t s, kind, index) of every rotor packet (kind 0) and IMU sample (kind 1) of ``log`` in
     feeding order: by timestamp to the nanosecond, a rotor packet first on a tie."""
-    events = ([(round(float(t) * 1e9), 0, i) for i, t in enumerate(log.rotors.t)]
+    events = ([(round(float(t) / NS_TO_S), 0, i) for i, t in enumerate(log.rotors.t)]
               if log.rotors is not None else [])
-    events += [(round(float(t) * 1e9), 1, i) for i, t in enumerate(log.imu.t)]
+    events += [(round(float(t) / NS_TO_S), 1, i) for i, t in enumerate(log.imu.t)]
     events.sort()
-    return [(ns * 1e-9, kind, i) for ns, kind, i in events]
+    return [(ns * NS_TO_S, kind, i) for ns, kind, i in events]
 
 
 def replay_log(odo: Odometry, log: FlightLog, on_state=None) -> list[State]:

@@ -28,7 +28,7 @@ from typing import Protocol
 import numpy as np
 
 from aeroio.errors import AeroioError
-from aeroio.readers.base import RPM_TO_RAD_S
+from aeroio.geometry import RPM_TO_RAD_S
 from aeroio.realtime.odometry import Odometry, State
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -37,14 +38,39 @@ class AeroCoeffs:
                          self.k6, self.alpha])
 
 
-def specific_force(coeffs: AeroCoeffs, v_body: np.ndarray, omega_sq_mean: np.ndarray
-                   ) -> np.ndarray:
-    """Equation (2): body specific force (N, 3) m/s² from body airspeed ``v_body`` (N, 3) m/s and
-    mean squared rotor speed ``omega_sq_mean`` (N,) (rad/s)²."""
-    c = coeffs
-    v = np.atleast_2d(v_body)
-    w2 = np.atleast_1d(omega_sq_mean)
-    ax = -c.lam_x * w2 * v[:, 0] - c.k1 * v[:, 0] - c.k2 * v[:, 0] * np.abs(v[:, 0])
-    ay = -c.lam_y * w2 * v[:, 1] - c.k3 * v[:, 1] - c.k4 * v[:, 1] * np.abs(v[:, 1])
-    az = 4 * c.alpha * w2 - c.k5 * v[:, 2] - c.k6 * v[:, 2] * np.abs(v[:, 2])
-    return np.stack([ax, ay, az], axis=1)
+@njit(cache=True, nogil=True)
+def eq2(c, vb0, vb1, vb2, w2):
+    """Equation (2), the one place it is written: body specific force (f_x, f_y, f_z) m/s² from
+    the coefficients ``c`` (9,) in :meth:`AeroCoeffs.as_array` order, body airspeed (vb0, vb1,
+    vb2) m/s and mean squared rotor speed ``w2`` (rad/s)². Scalar arithmetic (no allocation: the
+    simulator's inner loop calls it)."""
+    return (-c[0] * w2 * vb0 - c[2] * vb0 - c[3] * vb0 * abs(vb0),
+            -c[1] * w2 * vb1 - c[4] * vb1 - c[5] * vb1 * abs(vb1),
+            4.0 * c[8] * w2 - c[6] * vb2 - c[7] * vb2 * abs(vb2))
+
+
+@njit(cache=True)
+def _eq2_rows(c, v, w2):
+    f = np.empty((v.shape[0], 3))
+    for i in range(v.shape[0]):
+        f[i, 0], f[i, 1], f[i, 2] = eq2(c, v[i, 0], v[i, 1], v[i, 2], w2[i])
+    return f
+
+
+def specific_force(coeffs: AeroCoeffs | np.ndarray, v_body: np.ndarray,
+                   omega_sq_mean: np.ndarray) -> np.ndarray:
+    """Equation (2) over samples: body specific force (N, 3) m/s² from body airspeed ``v_body``
+    (N, 3) m/s and mean squared rotor speed ``omega_sq_mean`` (N,) (rad/s)²; ``coeffs`` an
+    :class:`AeroCoeffs` or its (9,) array."""
+    c = coeffs.as_array() if isinstance(coeffs, AeroCoeffs) else np.asarray(coeffs, float)
+    v = np.ascontiguousarray(np.atleast_2d(v_body), dtype=np.float64)
+    w2 = np.ascontiguousarray(np.broadcast_to(np.atleast_1d(omega_sq_mean), (v.shape[0],)),
+                              dtype=np.float64)
+    return _eq2_rows(c, v, w2)
+
+
+def regressors(v_body: np.ndarray, omega_sq_mean: np.ndarray) -> np.ndarray:
+    """(N, 3, 9): d(specific force)/d(coefficients) — equation (2) is linear in its
+    coefficients, so column j is :func:`specific_force` with the j-th unit coefficient vector
+    (what a least-squares fit of the coefficients regresses on)."""
+    return np.stack([specific_force(e, v_body, omega_sq_mean) for e in np.eye(9)], axis=2)

@@ -17,7 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-GRAV = 9.81
+from aeroio.geometry import G0
+from aeroio.sim.aero import eq2
+
+GRAV = G0
 # rotor layout (front-right, rear-left, front-left, rear-right): x, y unit signs and yaw sign
 _RX = np.array([1.0, -1.0, 1.0, -1.0])
 _RY = np.array([-1.0, 1.0, 1.0, -1.0])
@@ -48,11 +51,8 @@ def quat_to_rot(q):
 def body_specific_force(P, R, v, wind, rotors):
     """Equation (2): body specific force (3,) m/s² from the state."""
     vb = R.T @ (v - wind)
-    w2 = np.mean(rotors * rotors)
     f = np.empty(3)
-    f[0] = -P[10] * w2 * vb[0] - P[12] * vb[0] - P[13] * vb[0] * abs(vb[0])
-    f[1] = -P[11] * w2 * vb[1] - P[14] * vb[1] - P[15] * vb[1] * abs(vb[1])
-    f[2] = P[5] * np.sum(rotors * rotors) / P[0] - P[16] * vb[2] - P[17] * vb[2] * abs(vb[2])
+    f[0], f[1], f[2] = eq2(P[10:19], vb[0], vb[1], vb[2], np.mean(rotors * rotors))
     return f
 
 
@@ -74,11 +74,7 @@ def derivative(P, x, cmd, wind, dx):
     vb1 = r01 * ax + r11 * ay + r21 * az
     vb2 = r02 * ax + r12 * ay + r22 * az
     s0, s1, s2, s3 = x[13] * x[13], x[14] * x[14], x[15] * x[15], x[16] * x[16]
-    ssum = s0 + s1 + s2 + s3
-    w2 = 0.25 * ssum
-    f0 = -P[10] * w2 * vb0 - P[12] * vb0 - P[13] * vb0 * abs(vb0)
-    f1 = -P[11] * w2 * vb1 - P[14] * vb1 - P[15] * vb1 * abs(vb1)
-    f2 = P[5] * ssum / P[0] - P[16] * vb2 - P[17] * vb2 * abs(vb2)
+    f0, f1, f2 = eq2(P[10:19], vb0, vb1, vb2, 0.25 * (s0 + s1 + s2 + s3))
     dx[0], dx[1], dx[2] = x[3], x[4], x[5]
     dx[3] = r00 * f0 + r01 * f1 + r02 * f2
     dx[4] = r10 * f0 + r11 * f1 + r12 * f2

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
-from aeroio.sim.aero import AeroCoeffs
+from aeroio.sim.aero import AeroCoeffs, regressors
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,11 @@ class AeroFit:
     at_bound: np.ndarray
     """(3, 3) bool per axis (x, y, z) and term (rotor, linear, quadratic): held at its lower
     bound 0 by the fit (the data do not support it)."""
+
+
+AXIS_TERMS = ([0, 2, 3], [1, 4, 5], [8, 6, 7])
+"""Indices into :meth:`AeroCoeffs.as_array` of each body axis' terms: (λ_x, k₁, k₂),
+(λ_y, k₃, k₄), (α, k₅, k₆)."""
 
 
 def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: float = 5.0
@@ -51,14 +56,11 @@ def fit_aero(logs: FlightLog | list[FlightLog], rate: float = 100.0, cutoff: flo
         rows_v.append(Rotation.from_quat(gt.q).inv().apply(gt.v))
         rows_w.append(np.mean(rotors.speed**2, axis=1))
     acc, v, w2 = np.concatenate(rows_a), np.concatenate(rows_v), np.concatenate(rows_w)
-    one = np.ones_like(w2)
+    reg = regressors(v, w2)
+    one = np.ones((w2.size, 1))
     params, bias, r2, rmse, bound = [], [], [], [], []
-    designs = [
-        np.stack([-w2 * v[:, 0], -v[:, 0], -v[:, 0] * np.abs(v[:, 0]), one], axis=1),
-        np.stack([-w2 * v[:, 1], -v[:, 1], -v[:, 1] * np.abs(v[:, 1]), one], axis=1),
-        np.stack([4 * w2, -v[:, 2], -v[:, 2] * np.abs(v[:, 2]), one], axis=1),
-    ]
-    for j, A in enumerate(designs):
+    for j, cols in enumerate(AXIS_TERMS):  # each axis: its three terms and a constant offset
+        A = np.hstack([reg[:, j, cols], one])
         scale = np.abs(A).max(axis=0) + 1e-12  # conditioning: ω² columns are ~1e6
         res = lsq_linear(A / scale, acc[:, j], bounds=([0, 0, 0, -np.inf], [np.inf] * 4))
         x = res.x / scale

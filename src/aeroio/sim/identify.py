@@ -31,9 +31,9 @@ from scipy.signal import butter, sosfiltfilt, welch
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
+from aeroio.geometry import GRAVITY, RPM_TO_RAD_S
 from aeroio.log.resample import resample
-from aeroio.log.types import GRAVITY, FlightLog
-from aeroio.readers.base import RPM_TO_RAD_S
+from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
 from aeroio.sim.params import get_preset
 from aeroio.sim.platform import PlatformModel

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from aeroio.geometry import G0
 from aeroio.sim.aero import AeroCoeffs
 
 
@@ -45,14 +46,16 @@ class QuadParams:
     @property
     def hover_speed(self) -> float:
         """Rotor speed at hover, rad/s: 4 c_T ω² = m g."""
-        return float(np.sqrt(self.mass * 9.81 / (4 * self.c_T)))
+        return float(np.sqrt(self.mass * G0 / (4 * self.c_T)))
 
     def vector(self) -> np.ndarray:
-        """Flat float64 array read by the compiled dynamics kernel (see :mod:`.dynamics`)."""
+        """Flat float64 array read by the compiled dynamics kernel (see :mod:`.dynamics`);
+        [10:19] are equation (2)'s coefficients in :meth:`AeroCoeffs.as_array` order, with the
+        thrust coefficient α = c_T / m the dynamics fly with."""
         a = self.aero
         return np.array([self.mass, *self.inertia, self.arm, self.c_T, self.c_Q, self.motor_tau,
                          self.omega_min, self.omega_max, a.lam_x, a.lam_y, a.k1, a.k2, a.k3,
-                         a.k4, a.k5, a.k6], dtype=np.float64)
+                         a.k4, a.k5, a.k6, self.c_T / self.mass], dtype=np.float64)
 
     def with_aero(self, aero: AeroCoeffs) -> QuadParams:
         return replace(self, aero=aero)
@@ -101,7 +104,7 @@ PRESETS: dict[str, QuadParams] = {
     # estimates for a 0.65 kg FPV quadrotor: hover ≈1400 rad/s (α = g / (4·1400²)), thrust-to-
     # weight ≈ 6 at 3400 rad/s, enough for the dataset's 14 m/s "high" flights. Drag: NeuroBEM's
     # fitted racer coefficients (the closest measured airframe).
-    "fpv5": _preset("fpv5", 0.65, 9.81 / (4 * 1400.0**2), NEUROBEM_AERO,
+    "fpv5": _preset("fpv5", 0.65, G0 / (4 * 1400.0**2), NEUROBEM_AERO,
                     inertia=(1.6e-3, 1.6e-3, 2.8e-3), arm=0.11, c_Q=1.7e-8, motor_tau=0.02,
                     omega_min=250.0, omega_max=3400.0),
 }

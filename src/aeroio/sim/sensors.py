@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from aeroio.geometry import TIME_TOL
+
 
 @dataclass(frozen=True)
 class ImuConfig:
@@ -105,7 +107,7 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
     fs = 1.0 / float(t[1] - t[0])
     sos = butter(2, min(0.4 * cfg.rate, 0.45 * fs), fs=fs, output="sos")
     f_f, w_f = sosfiltfilt(sos, f_body, axis=0), sosfiltfilt(sos, w_body, axis=0)
-    t_out = np.arange(t[0], t[-1] + 1e-9, 1.0 / cfg.rate)
+    t_out = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.rate)
     m = t_out.size
     f_o, w_o = _resample(t_out, t, f_f), _resample(t_out, t, w_f)
     vib = np.interp(t_out, t, rotor_ratio) ** 2
@@ -132,7 +134,7 @@ def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s: stamped at t, holding the
     speed at t − latency, eRPM-quantised, with random packet loss and burst dropouts."""
-    t_pkt = np.arange(t[0] + cfg.latency, t[-1] + 1e-9, 1.0 / cfg.rate)
+    t_pkt = np.arange(t[0] + cfg.latency, t[-1] + TIME_TOL, 1.0 / cfg.rate)
     meas = _resample(t_pkt - cfg.latency, t, omega)
     if cfg.collective:
         meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)
@@ -153,7 +155,7 @@ def ground_truth(t: np.ndarray, p: np.ndarray, q: np.ndarray, v: np.ndarray, cfg
     """Ground truth at ``cfg.rate`` Hz with optional motion-capture noise."""
     from scipy.spatial.transform import Rotation, Slerp
 
-    t_out = np.arange(t[0], t[-1] + 1e-9, 1.0 / cfg.rate)
+    t_out = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.rate)
     p_o = _resample(t_out, t, p) + rng.normal(0, cfg.pos_noise, (t_out.size, 3))
     step = (t[1] - t[0]) * cfg.rate
     ratio = round(1.0 / step)

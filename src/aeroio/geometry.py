@@ -1,12 +1,48 @@
-"""SO(3) maps used by the filter (numba-compiled, float64). Conventions: rotation vectors in
-rad; Exp(φ) = I + sin|φ|/|φ| [φ]× + (1 − cos|φ|)/|φ|² [φ]×² (Rodrigues); the left Jacobian
-J_l(φ) = I + (1 − cos|φ|)/|φ|² [φ]× + (|φ| − sin|φ|)/|φ|³ [φ]×², with J_l(φ) = Exp(φ) J_r(φ).
-Small angles use the Taylor series (|φ| < 1e-5)."""
+"""Geometry, units and time: the one definition of each (evo's ``core/lie_algebra``, theseus'
+``geometry/so3``). The bottom layer of aeroio: it imports nothing of aeroio.
+
+Frames and orders. World frame z up (ENU), body frame forward-left-up (FLU); quaternions in
+order **(x, y, z, w)** everywhere (scipy.spatial.transform.Rotation), body→world.
+
+SO(3) maps (numba-compiled, float64): rotation vectors in rad; Exp(φ) = I + sin|φ|/|φ| [φ]× +
+(1 − cos|φ|)/|φ|² [φ]×² (Rodrigues); the left Jacobian J_l(φ) = I + (1 − cos|φ|)/|φ|² [φ]× +
+(|φ| − sin|φ|)/|φ|³ [φ]×², with J_l(φ) = Exp(φ) J_r(φ). Small angles use the Taylor series
+(|φ| < 1e-5)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+G0 = 9.81
+"""Standard gravity magnitude, m/s²."""
+GRAVITY = np.array([0.0, 0.0, -G0])
+"""Gravity in the world frame, m/s² (z up)."""
+
+TIME_TOL = 1e-6
+"""s: timestamps closer than this are the same instant (float64 resolves ~2.4e-7 s at Unix-epoch
+times of 1.6e9 s, so a tighter tolerance would compare rounding noise)."""
+
+RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+"""Multiply revolutions per minute by this to get rad/s."""
+US_TO_S = 1e-6
+"""Multiply µs (flight-controller timestamps) by this to get s."""
+NS_TO_S = 1e-9
+"""Multiply ns (ROS stamps) by this to get s."""
+
+QUAT_ORDER = "xyzw"
+"""Order of quaternion components everywhere in aeroio (scipy.spatial.transform.Rotation)."""
+
+NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""Rotation of north-east-down coordinates into east-north-up (x, y swapped, z negated)."""
+FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
+"""Rotation of forward-right-down body coordinates into forward-left-up."""
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions w,x,y,z (Hamilton order of PX4, DIDO, evo) → x,y,z,w."""
+    return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
+
 
 
 @njit(cache=True, nogil=True)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aeroio.filter.so3 import exp_so3, left_jacobian, log_so3, skew
+from aeroio.geometry import exp_so3, left_jacobian, log_so3, skew
 
 RNG = np.random.default_rng(0)
 AXES = RNG.normal(size=(6, 3))
@@ -46,7 +46,7 @@ def test_skew_is_cross_product():
 
 @pytest.mark.parametrize("phi", CASES)
 def test_matrix_to_quat_matches_scipy_up_to_sign(phi):
-    from aeroio.filter.so3 import matrix_to_quat
+    from aeroio.geometry import matrix_to_quat
 
     R = Rotation.from_rotvec(phi).as_matrix()
     q = matrix_to_quat(R)
