@@ -26,8 +26,9 @@ def run() -> dict:
     from aeroio.filter.init import from_ground_truth
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.realtime.backends import OnnxBackend, TorchBackend
+    from aeroio.realtime.events import ImuEvent, feed, log_events
     from aeroio.realtime.export import export_onnx
-    from aeroio.realtime.odometry import Odometry, log_events
+    from aeroio.realtime.odometry import Odometry
     from aeroio.sim.simulate import SimConfig, simulate
 
     torch.set_num_threads(1)
@@ -82,15 +83,15 @@ def run() -> dict:
                      ("onnxruntime", OnnxBackend(onnx_path, threads=1))):
         odo = Odometry(be, FilterConfig(), init=from_ground_truth(log, log.t0))
         steps, with_net = [], []
-        for t, kind, i in log_events(log):
-            if kind == 0:
-                odo.add_rotor(t, log.rotors.speed[i])
-                continue
-            n0 = len(odo.measurements)
-            t0 = time.perf_counter()
-            odo.add_imu(t, log.imu.acc[i], log.imu.gyr[i])
-            dt = time.perf_counter() - t0
-            (with_net if len(odo.measurements) > n0 else steps).append(dt)
+
+        seen = [0]  # measurements before the event
+
+        def took(ev, _, dt, odo=odo, steps=steps, with_net=with_net, seen=seen):
+            if isinstance(ev, ImuEvent):
+                (with_net if len(odo.measurements) > seen[0] else steps).append(dt)
+                seen[0] = len(odo.measurements)
+
+        feed(odo, log_events(log), took, timer=time.perf_counter)
         print(f"Odometry.add_imu, {name:<11}: without network {_pct(steps[200:])}; "
               f"with a network update {_pct(with_net[5:])}")
     return out

@@ -11,8 +11,9 @@ from aeroio.errors import AeroioError
 from aeroio.filter.ekf import FilterConfig
 from aeroio.filter.init import from_ground_truth
 from aeroio.realtime.backends import OnnxBackend, TorchBackend, load_backend
+from aeroio.realtime.events import replay_log
 from aeroio.realtime.export import export_onnx, input_dims
-from aeroio.realtime.odometry import Odometry, replay_log
+from aeroio.realtime.odometry import Odometry
 from aeroio.realtime.udp import LineSource, UdpJsonSink, UdpJsonSource, parse_message, serve
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig

@@ -10,7 +10,9 @@ from aeroio.filter.init import from_ground_truth
 from aeroio.filter.pipeline import OdometryOptions, run_odometry
 from aeroio.models.inference import Predictor
 from aeroio.realtime.backends import TorchBackend
-from aeroio.realtime.odometry import Odometry, RotorPolicy, replay_log
+from aeroio.realtime.events import replay_log
+from aeroio.realtime.grid import RotorPolicy
+from aeroio.realtime.odometry import Odometry
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 

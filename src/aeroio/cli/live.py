@@ -89,32 +89,32 @@ def replay(
 
     from aeroio.filter.init import from_ground_truth
     from aeroio.readers import read_log
-    from aeroio.realtime.odometry import Odometry, log_events
+    from aeroio.realtime.events import ImuEvent, feed, log_events
+    from aeroio.realtime.odometry import Odometry
 
     flight = read_log(log, fmt)
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
     odo = Odometry(backend, fcfg, init=start)
-    events = log_events(flight)
     lat = _Latency()
     rows = []
-    t_wall0 = time.perf_counter()
-    t_log0 = events[0][0]
+    t_log0 = min(flight.imu.t[0], flight.rotors.t[0] if flight.rotors is not None else np.inf)
+
+    def paced(events):
+        t_wall0 = time.perf_counter()
+        for ev in events:
+            wait = (ev.t - t_log0) / speed - (time.perf_counter() - t_wall0)
+            if realtime and wait > 0:
+                time.sleep(wait)
+            yield ev
+
     with Live(refresh_per_second=8, transient=False) as live:
-        for t_log, kind, i in events:
-            if realtime:
-                wait = (t_log - t_log0) / speed - (time.perf_counter() - t_wall0)
-                if wait > 0:
-                    time.sleep(wait)
-            if kind == 0:
-                rotors = flight.require_rotors("a rotor event")
-                odo.add_rotor(float(rotors.t[i]), rotors.speed[i])
-                continue
-            t0 = time.perf_counter()
-            s = odo.add_imu(float(flight.imu.t[i]), flight.imu.acc[i], flight.imu.gyr[i])
-            lat.add(time.perf_counter() - t0)
+        def took(ev, s, seconds: float) -> None:
+            if not isinstance(ev, ImuEvent):
+                return
+            lat.add(seconds)
             if s is None:
-                continue
+                return
             rows.append(np.concatenate([[s.t], s.p, s.q, s.v, s.ba, s.bg, np.diag(s.P)]))
             if len(rows) % 50 == 0:
                 h = s.health
@@ -122,6 +122,8 @@ def replay(
                             f"{s.p[2]:+.2f}) m  |v| {np.linalg.norm(s.v):.2f} m/s  updates "
                             f"{h.updates} rejected {h.rejected} skipped {h.skipped}  per IMU "
                             f"sample {lat.text()}")
+
+        feed(odo, paced(log_events(flight)), took, timer=time.perf_counter)
     h = odo.state().health
     typer.echo(f"{len(rows)} states, {h.updates} network updates ({h.rejected} rejected, "
                f"{h.recovered} gate recoveries, {h.skipped} skipped, {h.late_dropped} late rotor "

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter import kernel
 from aeroio.filter.config import FilterConfig
+from aeroio.filter.state import FilterState
 from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
 from aeroio.tables import write_csv
@@ -39,6 +40,13 @@ class InitialState:
         bg0 = np.zeros(3) if cfg is None else np.array(cfg.gyr_bias0)
         return (ba0 if self.ba is None else np.array(self.ba, float),
                 bg0 if self.bg is None else np.array(self.bg, float))
+
+    def state(self, cfg: FilterConfig, P0: np.ndarray | None = None) -> FilterState:
+        """The filter state to start from: this nominal state with ``cfg``'s initial covariance
+        (or ``P0``)."""
+        ba, bg = self.biases(cfg)
+        return FilterState(Rotation.from_quat(self.q).as_matrix(), self.v, self.p, ba, bg,
+                           cfg.P0() if P0 is None else P0)
 
 
 @dataclass(frozen=True)
@@ -142,19 +150,15 @@ def run_filter(log: FlightLog, meas: Measurements, init: InitialState,
         raise AeroioError(f"{log.origin}: filter start {init.t:.3f} s is after the IMU data")
     if abs(t_imu[i0] - init.t) > TIME_TOL:
         raise AeroioError(f"{log.origin}: filter start {init.t:.6f} s is not an IMU timestamp")
-    R = Rotation.from_quat(init.q).as_matrix()
-    v, p = np.array(init.v, float), np.array(init.p, float)
-    ba, bg = init.biases(cfg)
-    P = cfg.P0() if P0 is None else np.array(P0, dtype=np.float64)
+    x = init.state(cfg, P0)
     order = np.argsort(meas.t, kind="stable")
-    T, X, Pd, upd, Pf = kernel.run_events(
-        R, v, p, ba, bg, P, t_imu, acc, gyr, np.ascontiguousarray(meas.t[order]),
+    T, X, Pd, upd, Pf, _ = kernel.run_events(
+        x.R, x.v, x.p, x.ba, x.bg, x.P, t_imu, acc, gyr, np.ascontiguousarray(meas.t[order]),
         np.ascontiguousarray(meas.z[order]),
         np.ascontiguousarray(cfg.measurement_cov(meas.Sigma[order])), cfg.noise, cfg.gate,
-        cfg.update_mask, i0,
-        out_every, full_cov, cfg.recover_after, TIME_TOL)
+        cfg.update_mask, i0, out_every, full_cov, cfg.recover_after, TIME_TOL, 0)
     back = np.empty_like(order)
     back[order] = np.arange(order.size)
     q = Rotation.from_matrix(X[:, 0:9].reshape(-1, 3, 3)).as_quat()
     return FilterResult(T, q, X[:, 9:12], X[:, 12:15], X[:, 15:18], X[:, 18:21], Pd,
-                        upd[back], cfg, init, P, Pf if full_cov else None)
+                        upd[back], cfg, init, x.P, Pf if full_cov else None)

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import InitialState
 from aeroio.geometry import TIME_TOL
-from aeroio.log.types import FlightLog
+from aeroio.log.types import FlightLog, Imu
 
 STILL_ACC_STD = 0.6
 """m/s²: accelerometer std below which the first second counts as still (hover vibration
@@ -78,3 +78,25 @@ def given(log: FlightLog, t: float | None = None, q: np.ndarray | None = None,
         q = gravity_aligned(log.imu.acc[sel].mean(axis=0), yaw)
     return InitialState(t0, np.asarray(q, float), np.zeros(3) if v is None else np.asarray(v,
                         float), np.zeros(3) if p is None else np.asarray(p, float), how="given")
+
+
+class StaticStartBuffer:
+    """A static start for streams: collects IMU samples until ``duration`` s are in, then gives
+    :func:`static_start` over them (the same rule as offline)."""
+
+    def __init__(self, duration: float = 1.0) -> None:
+        self.duration = duration
+        self._t: list[float] = []
+        self._acc: list[np.ndarray] = []
+        self._gyr: list[np.ndarray] = []
+
+    def add(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> InitialState | None:
+        """The initial state once ``duration`` s are buffered (None before)."""
+        self._t.append(t)
+        self._acc.append(acc)
+        self._gyr.append(gyr)
+        if t - self._t[0] < self.duration:
+            return None
+        log = FlightLog("stream", Imu(np.array(self._t), np.array(self._acc),
+                                      np.array(self._gyr)))
+        return static_start(log, self.duration)

@@ -25,6 +25,8 @@ the innovation consistent again, and the update is applied (status 2, "recovered
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 import numpy as np
 from numba import njit
 
@@ -101,8 +103,20 @@ def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate, mask):
     return True, nis, r
 
 
-STATUS_OUTSIDE, STATUS_GATED, STATUS_ACCEPTED, STATUS_RECOVERED = -1.0, 0.0, 1.0, 2.0
-"""Per-update status codes in the update records."""
+class UpdateStatus(IntEnum):
+    """What became of a measurement (stored as a float in the update records)."""
+
+    OUTSIDE = -1
+    """Outside the filter's run (before its start)."""
+    GATED = 0
+    """Rejected by the χ² gate."""
+    ACCEPTED = 1
+    RECOVERED = 2
+    """Applied by gate recovery after consecutive rejections."""
+
+
+STATUS_OUTSIDE, STATUS_GATED, STATUS_ACCEPTED, STATUS_RECOVERED = (float(s) for s in UpdateStatus)
+"""The codes as the compiled loops write them."""
 
 
 @njit(cache=True, nogil=True)
@@ -139,16 +153,19 @@ def _record(k, t, R, v, p, ba, bg, P, T, X, Pd, Pf):
 
 @njit(cache=True, nogil=True)
 def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate, mask, i0,
-               out_every, full_cov, recover_after, tol):
-    """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample.
+               out_every, full_cov, recover_after, tol, n_rejected):
+    """Filter from IMU sample ``i0`` (the state is at t_imu[i0]) to the last sample — the one
+    loop that applies measurements, for a whole flight offline and for the streaming filter's
+    roll-back-and-replay (:mod:`aeroio.realtime.rollback`).
 
     Each measurement is applied exactly at its timestamp: at an IMU timestamp before that
     sample's propagation, between two samples by splitting the interval there (the IMU sample is
     held over its interval). States are recorded (posterior) at every ``out_every``-th IMU
     timestamp. Times closer than ``tol`` s count as equal. Returns T (K,), X (K, 21) = R
     row-major, v, p, b_a, b_g, P diagonal (K, 15) and per-measurement records (M, 6) = status
-    (``STATUS_*``), NIS, innovation (3), time; and the full covariance (K, 15, 15) when
-    ``full_cov``."""
+    (``STATUS_*``), NIS, innovation (3), time; the full covariance (K, 15, 15) when
+    ``full_cov``; and the consecutive gate rejections at the end (``n_rejected``: before the
+    start, for gate recovery)."""
     n = t_imu.size
     m = t_meas.size
     T = np.empty(n // out_every + 2)
@@ -159,7 +176,7 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
     upd[:, 0] = STATUS_OUTSIDE
     upd[:, 5] = t_meas
     j = 0
-    n_rej = 0
+    n_rej = n_rejected
     while j < m and t_meas[j] < t_imu[i0] - tol:
         j += 1
     k = 0
@@ -184,4 +201,4 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
                 stop = t_meas[j]
             propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
             t = stop if stop < t_end else t_end
-    return T[:k], X[:k], Pd[:k], upd, Pf[:k] if full_cov else Pf
+    return T[:k], X[:k], Pd[:k], upd, Pf[:k] if full_cov else Pf, n_rej

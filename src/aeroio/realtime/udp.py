@@ -29,21 +29,8 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.geometry import RPM_TO_RAD_S
+from aeroio.realtime.events import Event, ImuEvent, RotorEvent, feed
 from aeroio.realtime.odometry import Odometry, State
-
-
-@dataclass(frozen=True)
-class ImuEvent:
-    t: float
-    acc: np.ndarray
-    gyr: np.ndarray
-
-
-@dataclass(frozen=True)
-class RotorEvent:
-    t: float
-    speed: np.ndarray
-    """rad/s."""
 
 
 def parse_message(line: str) -> ImuEvent | RotorEvent | None:
@@ -227,21 +214,21 @@ def serve(odo: Odometry, source: SensorSource, sink: UdpJsonSink | None = None,
     """Run the odometry on live events; samples it refuses are dropped and counted. Returns the
     source's :class:`LiveStats` (a fresh one for sources without)."""
     stats = getattr(source, "stats", None) or LiveStats()
-    for ev in source.events():
-        try:
-            if isinstance(ev, RotorEvent):
-                odo.add_rotor(ev.t, ev.speed)
-                stats.rotor += 1
-                continue
-            s = odo.add_imu(ev.t, ev.acc, ev.gyr)
-        except AeroioError as e:
-            stats.rejected += 1
-            stats.note(str(e))
-            continue
+
+    def refused(_: Event, e: AeroioError) -> None:
+        stats.rejected += 1
+        stats.note(str(e))
+
+    def took(ev: Event, s: State | None, _: float) -> None:
+        if isinstance(ev, RotorEvent):
+            stats.rotor += 1
+            return
         stats.imu += 1
         if s is not None:
             if sink is not None:
                 sink.send(s)
             if on_state is not None:
                 on_state(s)
+
+    feed(odo, source.events(), took, refused)
     return stats

@@ -1,0 +1,50 @@
+"""The filter's state as one named type: nominal state and error covariance (the order and
+conventions of :mod:`aeroio.filter.kernel`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeroio.filter import kernel
+from aeroio.filter.config import FilterConfig
+from aeroio.geometry import matrix_to_quat
+
+
+@dataclass
+class FilterState:
+    """R (3, 3) body→world; v (3,) m/s world; p (3,) m world; ba (3,) m/s² and bg (3,) rad/s
+    IMU biases; P (15, 15) error covariance in δθ, δv, δp, δb_a, δb_g order. Mutable: the kernel
+    updates it in place."""
+
+    R: np.ndarray
+    v: np.ndarray
+    p: np.ndarray
+    ba: np.ndarray
+    bg: np.ndarray
+    P: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("R", "v", "p", "ba", "bg", "P"):
+            setattr(self, name, np.array(getattr(self, name), dtype=np.float64))
+
+    @staticmethod
+    def from_record(x: np.ndarray, P: np.ndarray) -> FilterState:
+        """From a state record of :func:`kernel.run_events` (21,) = R row-major, v, p, b_a, b_g
+        and its covariance (15, 15)."""
+        return FilterState(x[0:9].reshape(3, 3), x[9:12], x[12:15], x[15:18], x[18:21], P)
+
+    def copy(self) -> FilterState:
+        return FilterState(self.R, self.v, self.p, self.ba, self.bg, self.P)
+
+    @property
+    def q(self) -> np.ndarray:
+        """(4,) body→world quaternion x,y,z,w (w ≥ 0)."""
+        return matrix_to_quat(self.R)
+
+    def propagate(self, acc: np.ndarray, gyr: np.ndarray, dt: float, cfg: FilterConfig) -> None:
+        """One IMU step of ``dt`` s with the sample held over it, in place (eqs. 4-6)."""
+        if dt > 0:
+            kernel.propagate(self.R, self.v, self.p, self.ba, self.bg, self.P, acc, gyr, dt,
+                             cfg.noise)

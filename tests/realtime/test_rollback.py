@@ -1,0 +1,67 @@
+"""The streaming parts against offline: the input grid equals the offline resampler, and the
+rollback filter applies late measurements with exactly the arithmetic of `run_filter`."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aeroio.filter.ekf import FilterConfig, run_filter
+from aeroio.filter.init import from_ground_truth
+from aeroio.filter.sources import gt_noisy
+from aeroio.log.resample import resample
+from aeroio.realtime.events import ImuEvent, log_events
+from aeroio.realtime.grid import InputGrid, Point
+from aeroio.realtime.rollback import RollbackFilter
+from aeroio.sim.simulate import SimConfig, simulate
+
+
+@pytest.fixture(scope="module")
+def log():
+    cfg = SimConfig(duration=6, seed=11)
+    return simulate(replace(cfg, rotors=replace(cfg.rotors, drop_prob=0.0, burst_rate=0.0)))[0]
+
+
+def test_input_grid_equals_the_offline_resampler_exactly(log):
+    u = resample(log, 100.0)
+    grid = InputGrid(100.0, 10, origin=float(u.imu.t[0]))
+    seen = {}
+    for ev in log_events(log):
+        if isinstance(ev, ImuEvent):
+            grid.add_imu(ev.t, ev.acc, ev.gyr)
+        else:
+            grid.add_rotor(ev.t, ev.speed)
+        for k in grid.advance():
+            if k >= 9 and (w := grid.window(k)) is not None:
+                seen[k] = w
+    ks = np.array(sorted(k for k in seen if k < u.imu.t.size))
+    assert ks.size > 0.9 * u.imu.t.size
+    last = {name: np.array([seen[k][i][-1] for k in ks]) for i, name in enumerate(("a", "g", "w"))}
+    np.testing.assert_array_equal(last["a"], u.imu.acc[ks].astype(np.float32))
+    np.testing.assert_array_equal(last["g"], u.imu.gyr[ks].astype(np.float32))
+    np.testing.assert_array_equal(last["w"], u.require_rotors().speed[ks].astype(np.float32))
+    assert all(s == Point.MEASURED for k in ks for s in seen[k][3])
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.012, 0.04])
+def test_late_measurements_give_exactly_the_offline_filter(log, delay):
+    cfg = FilterConfig()
+    init = from_ground_truth(log, log.t0)
+    meas = gt_noisy(log, 20.0, 0.1, seed=1, t_start=init.t)
+    res = run_filter(log, meas, init, cfg)
+    t, acc, gyr = log.imu.t, log.imu.acc, log.imu.gyr
+    i0 = int(np.searchsorted(t, init.t))
+    f = RollbackFilter(cfg, init.state(cfg), t[i0], acc[i0], gyr[i0], keep=0.1)
+    Sig = cfg.measurement_cov(meas.Sigma)
+    j, checked = 0, 0
+    for i in range(i0 + 1, t.size):
+        f.add_imu(t[i], acc[i], gyr[i])
+        while j < meas.t.size and meas.t[j] + delay <= t[i]:
+            f.apply_at(meas.t[j], meas.z[j], Sig[j])
+            j += 1
+            k = i - i0  # the current state must be the offline state here, to the bit
+            np.testing.assert_array_equal(f.state.p, res.p[k])
+            np.testing.assert_array_equal(f.state.v, res.v[k])
+            np.testing.assert_array_equal(f.state.bg, res.bg[k])
+            checked += 1
+    assert checked > 100 and res.n_accepted > 100
