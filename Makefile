@@ -38,15 +38,15 @@ models: install
 	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
 	$(BIN)/aeroio train configs/pretrain-sim-airio.toml -o runs/airio-sim
 	$(BIN)/aeroio train configs/pretrain-sim-imo.toml -o runs/imo-sim
-	$(BIN)/python -m aeroio.models.shipped runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
-	$(BIN)/python -m aeroio.models.shipped runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
-	$(BIN)/python -m aeroio.models.shipped runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
+	$(BIN)/python -m aeroio.train.ship runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
+	$(BIN)/python -m aeroio.train.ship runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
+	$(BIN)/python -m aeroio.train.ship runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
 	$(MAKE) real-model NAME=aiio-blackbird CONFIG=configs/blackbird.toml \
 	    NOTE="AI-IO on Blackbird clover+egg train (collective rotor input), ensemble of 2 seeds"
 	$(MAKE) real-model NAME=aiio-dido CONFIG=configs/dido.toml \
 	    NOTE="AI-IO on DIDO v_* flights, 70/15/15 in-flight split, ensemble of 2 seeds"
 	$(BIN)/aeroio train configs/neurobem.toml -o runs/aiio-neurobem
-	$(BIN)/python -m aeroio.models.shipped runs/aiio-neurobem aiio-neurobem \
+	$(BIN)/python -m aeroio.train.ship runs/aiio-neurobem aiio-neurobem \
 	    "AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments"
 	$(BIN)/aeroio tune -m aiio-neurobem
 
@@ -54,7 +54,7 @@ real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s2 --seed 2
 	$(BIN)/aeroio ensemble runs/$(NAME)-s1/best.pt runs/$(NAME)-s2/best.pt -o runs/$(NAME)/ensemble.pt
-	$(BIN)/python -m aeroio.models.shipped runs/$(NAME)/ensemble.pt $(NAME) "$(NOTE)"
+	$(BIN)/python -m aeroio.train.ship runs/$(NAME)/ensemble.pt $(NAME) "$(NOTE)"
 	$(BIN)/aeroio tune -m $(NAME)
 
 clean:

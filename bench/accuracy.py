@@ -58,12 +58,13 @@ def _line(name: str, r: dict) -> str:
 def run() -> dict:
     import numpy as np
 
-    from aeroio.data.sources import split_logs
+    from aeroio.models.checkpoint import load_checkpoint
     from aeroio.models.inference import Predictor, velocity_rmse
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.readers import read_log
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
+    from aeroio.train.sources import split_logs
 
     if not SHARED.is_dir() or not set(NEEDED) <= set(available()):
         print(f"accuracy: needs ../shared/data and the shipped models {', '.join(NEEDED)}")
@@ -82,7 +83,7 @@ def run() -> dict:
 
     ck = str(shipped_checkpoint("aiio-dido"))
     dido = Predictor.from_checkpoint(ck)
-    cfg = load_checkpoint(ck).config
+    cfg = TrainConfig.of(load_checkpoint(ck))
     test = prepare_data(cfg)["test"]
     rmse = velocity_rmse(dido, test)
     out["DIDO test parts network RMSE"] = rmse

@@ -24,8 +24,8 @@ def run() -> dict:
 
     from aeroio.data.reference import describe
     from aeroio.data.windows import WindowConfig, WindowSet
+    from aeroio.models.checkpoint import load_checkpoint
     from aeroio.models.inference import Predictor
-    from aeroio.train.checkpoint import load_checkpoint
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
 
@@ -57,8 +57,8 @@ def run() -> dict:
             e, sg = np.concatenate(err), np.concatenate(sig)
             rmse = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
             rows[label] = {"rmse": rmse, "calibration": float(np.sqrt(np.mean(np.sum(
-                sg**2, axis=1)))) / rmse, "trained_against": describe(load_checkpoint(
-                    str(ck)).config.data.reference)}
+                sg**2, axis=1)))) / rmse, "trained_against": describe(TrainConfig.of(
+                    load_checkpoint(str(ck))).data.reference)}
         if "mocap" not in rows:
             continue
         ref = rows["mocap"]["rmse"]

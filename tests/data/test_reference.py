@@ -150,7 +150,7 @@ def test_reference_options_are_validated(bad, match):
 
 def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path, sim_files):
     from aeroio.cli import main
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
 
     cfg = tmp_path / "cfg.toml"
     cfg.write_text('epochs = 1\nbatch_size = 16\nthreads = 1\nmax_windows_per_epoch = 32\n'
@@ -163,12 +163,12 @@ def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path,
     assert len(fits) == 2 and all(f["estimated"] for f in fits)
     assert all(0.1 < f["latency"] < 0.3 for f in fits)
     ck = load_checkpoint(tmp_path / "run" / "best.pt")
-    assert ck.config.data.reference.source == "gps"
-    assert ck.config.data.reference.degrade == GpsReference(latency=0.2)
+    assert TrainConfig.of(ck).data.reference.source == "gps"
+    assert TrainConfig.of(ck).data.reference.degrade == GpsReference(latency=0.2)
     assert ck.data["reference_fits"] == fits
     # the record round-trips through the config's dictionary form
-    assert TrainConfig.from_dict(ck.config.to_dict()) == ck.config
-    assert replace(ck.config.data.reference, degrade=None).source == "gps"
+    assert TrainConfig.from_dict(TrainConfig.of(ck).to_dict()) == TrainConfig.of(ck)
+    assert replace(TrainConfig.of(ck).data.reference, degrade=None).source == "gps"
 
 
 def test_the_record_says_what_a_model_was_trained_against(capsys):

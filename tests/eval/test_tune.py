@@ -10,7 +10,6 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.cli import main
 from aeroio.data.sequence import from_log
-from aeroio.data.sources import Source, split_logs
 from aeroio.data.splits import split_by_fraction
 from aeroio.errors import AeroioError
 from aeroio.eval.tune import TuneConfig, tune
@@ -19,6 +18,7 @@ from aeroio.filter.settings import load_settings
 from aeroio.filter.sources import network
 from aeroio.models.inference import Predictor
 from aeroio.readers import read_log
+from aeroio.train.sources import Source, split_logs
 
 
 @pytest.fixture(scope="module")
@@ -49,11 +49,12 @@ def test_split_logs_cut_where_training_cuts(sim_files):
 def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
     cfg, rep = tune(tiny_run, TuneConfig(sweeps=1))
     # σ calibration recomputed independently from the network's validation predictions
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.train.config import TrainConfig
 
     ck = load_checkpoint(tiny_run)
-    pred = Predictor(ck.model(), ck.config.model)
-    d = ck.config.data
+    pred = Predictor(ck.model(), ck.model_config)
+    d = TrainConfig.of(ck).data
     r2 = []
     for log in split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",))["val"]:
         m = network(log, pred, 20.0)

@@ -9,10 +9,11 @@ import torch
 from aeroio.data.sequence import Sequence
 from aeroio.errors import AeroioError
 from aeroio.models import build_model
+from aeroio.models.checkpoint import load_checkpoint
 from aeroio.models.config import PRESET_MODELS, ModelConfig
-from aeroio.models.ensemble import Ensemble, combine
+from aeroio.models.ensemble import Ensemble
 from aeroio.models.physics import DragPrior, fit_drag
-from aeroio.train.checkpoint import load_checkpoint
+from aeroio.train.ensemble import combine
 
 C, B = np.array([2.0e-7, 1.5e-7]), np.array([0.05, -0.03])
 
@@ -116,12 +117,12 @@ def test_combined_checkpoint_predicts_the_mixture_of_its_members(tmp_path, check
     ck = load_checkpoint(a)
     state = {k: (w + 0.01 * torch.randn_like(w) if w.is_floating_point() and "rotor" not in k
                  else w) for k, w in ck.data["model_state"].items()}
-    from aeroio.train.checkpoint import save_checkpoint
+    from aeroio.models.checkpoint import save_checkpoint
 
     b = save_checkpoint(tmp_path / "b.pt", {**ck.data, "model_state": state})
     path = combine([a, b], tmp_path / "ens.pt")
     ens = load_checkpoint(path)
-    assert ens.config.model.members == 2
+    assert ens.model_config.members == 2
     net = ens.model()
     m1, m2 = load_checkpoint(a).model(), load_checkpoint(b).model()
     g = torch.Generator().manual_seed(1)

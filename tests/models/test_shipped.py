@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from aeroio.errors import AeroioError
+from aeroio.models.checkpoint import load_checkpoint
 from aeroio.models.shipped import DEFAULT, available, record, shipped_checkpoint
-from aeroio.train.checkpoint import load_checkpoint
 
 
 def test_default_model_is_shipped_with_its_record():
@@ -27,9 +27,10 @@ def test_unknown_shipped_model():
 
 def test_ship_strips_optimiser_state(tmp_path, checkpoints, monkeypatch):
     from aeroio.models import shipped
+    from aeroio.train.ship import ship
 
-    monkeypatch.setattr(shipped, "_dir", lambda: tmp_path / "w")
-    path = shipped.ship(checkpoints["aiio"].parent, "tiny", "test")
+    monkeypatch.setattr(shipped, "weights_dir", lambda: tmp_path / "w")
+    path = ship(checkpoints["aiio"].parent, "tiny", "test")
     data = load_checkpoint(path).data
     assert "optimizer" not in data and "model_state" in data
     assert shipped.record("tiny")["note"] == "test"

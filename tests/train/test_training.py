@@ -8,8 +8,8 @@ import torch
 
 from aeroio.data.splits import split_by_fraction
 from aeroio.errors import AeroioError
+from aeroio.models.checkpoint import load_checkpoint, save_checkpoint
 from aeroio.models.config import PRESET_MODELS, ModelConfig
-from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
 from aeroio.train.config import TrainConfig
 from aeroio.train.loop import train
 
@@ -155,7 +155,7 @@ def test_every_method_trains_two_steps_through_the_cli(tmp_path, sim_files, name
     assert main(["train", str(cfg), "-o", str(tmp_path / "run")]) == 0
     ck = load_checkpoint(tmp_path / "run" / "best.pt")
     assert ck.data["history"][0]["windows"] == (4 if dense else 32)
-    assert ck.config.model == PRESET_MODELS[name]
+    assert ck.model_config == PRESET_MODELS[name]
     assert main(["predict", str(sim_files / "f0.h5"), "-m", str(tmp_path / "run" / "best.pt"),
                  "-o", str(tmp_path / "pred")]) == 0
     csv = next((tmp_path / "pred").glob("*.csv"))

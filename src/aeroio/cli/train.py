@@ -75,7 +75,7 @@ def ensemble(
     """Combine trained networks into a deep ensemble: mean of the members' velocities, variance
     = members' predicted variance + their spread. Every command that takes a checkpoint takes
     it."""
-    from aeroio.models.ensemble import combine
+    from aeroio.train.ensemble import combine
 
     typer.echo(f"wrote {combine(checkpoints, output)} ({len(checkpoints)} members)")
 

@@ -67,7 +67,7 @@ def _variant_config(base: TrainConfig, name: str, seed: int) -> TrainConfig:
 def test_rmse(run_dir: Path, cfg: TrainConfig, test) -> float:
     """Network velocity RMSE (m/s) of ``run_dir``'s best checkpoint on the test sequences, in the
     variant's own inference mode."""
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
     from aeroio.train.loop import evaluate
 
     net = load_checkpoint(run_dir / "best.pt").model()

@@ -117,12 +117,12 @@ def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
     ``filter_for(checkpoint)`` (default: the checkpoint's tuned settings, see
     :mod:`aeroio.filter.settings`)."""
     from aeroio.filter.settings import filter_config
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
 
     filter_for = filter_for or filter_config
     out = [Method("IMU preintegration", "preintegration")]
     for label, path in checkpoints.items():
-        cfg = load_checkpoint(path).config.model
+        cfg = load_checkpoint(path).model_config
         out.append(Method(f"{label} Net", "net", path))
         if cfg.target == "v_b":
             out.append(Method(f"{label} EKF", "ekf", path, filter_for(path)))

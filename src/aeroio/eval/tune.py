@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aeroio.data.sources import split_logs
 from aeroio.errors import AeroioError
 from aeroio.eval.methods import network_only
 from aeroio.eval.metrics import compute
@@ -37,6 +36,7 @@ from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import network
 from aeroio.log.types import FlightLog
 from aeroio.models.inference import Predictor
+from aeroio.train.sources import split_logs
 
 GRIDS: dict[str, tuple[float | bool, ...]] = {
     "acc_noise": (0.03, 0.1, 0.3, 1.0, 3.0),
@@ -119,10 +119,11 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
          ) -> tuple[FilterConfig, dict]:
     """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
     (module docstring). Returns the settings and the report."""
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.train.config import TrainConfig
 
     ck = load_checkpoint(checkpoint)
-    tc = ck.config
+    tc = TrainConfig.of(ck)
     if tc.model.target != "v_b":
         raise AeroioError(f"{checkpoint}: tune needs a body-velocity model (this one predicts "
                           f"{tc.model.target})")

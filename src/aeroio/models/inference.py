@@ -38,7 +38,7 @@ class Predictor:
 
     @staticmethod
     def from_checkpoint(path: str, device: str = "cpu") -> Predictor:
-        from aeroio.train.checkpoint import load_checkpoint
+        from aeroio.models.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
         coll = ck.data.get("rotor_collective")
@@ -47,7 +47,7 @@ class Predictor:
             # motors were measured on per-motor data
             m = ck.data["rotor_stats"]["mean"]
             coll = None if len(set(round(x, 3) for x in m)) == 1 else False
-        return Predictor(ck.model(device), ck.config.model, device, coll)
+        return Predictor(ck.model(device), ck.model_config, device, coll)
 
     @property
     def rate(self) -> float:

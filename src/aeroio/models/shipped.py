@@ -1,5 +1,5 @@
 """Checkpoints shipped inside the package (trained by aeroio; see docs/models.md for how each
-was made and ``models/*.json`` for its record)."""
+was made and ``models/*.json`` for its record; :mod:`aeroio.train.ship` puts them there)."""
 
 from __future__ import annotations
 
@@ -13,19 +13,20 @@ DEFAULT = "aiio-sim"
 """The default shipped model: AI-IO pretrained on simulated flights of every platform preset."""
 
 
-def _dir() -> Path:
+def weights_dir() -> Path:
+    """The folder of the shipped checkpoints and their records."""
     return Path(str(resources.files("aeroio.models") / "weights"))
 
 
 def available() -> list[str]:
     """Names of the shipped checkpoints."""
-    d = _dir()
+    d = weights_dir()
     return sorted(p.stem for p in d.glob("*.pt")) if d.is_dir() else []
 
 
 def shipped_checkpoint(name: str = DEFAULT) -> Path:
     """Path of a shipped checkpoint."""
-    p = _dir() / f"{name}.pt"
+    p = weights_dir() / f"{name}.pt"
     if not p.exists():
         raise AeroioError(f"no shipped model {name!r} (available: "
                           f"{', '.join(available()) or 'none'})")
@@ -50,90 +51,7 @@ def resolve(model: str | Path | None) -> Path:
 
 def record(name: str = DEFAULT) -> dict:
     """How a shipped checkpoint was trained (data, seed, epochs, validation figures)."""
-    p = _dir() / f"{name}.json"
+    p = weights_dir() / f"{name}.json"
     if not p.exists():
         raise AeroioError(f"no training record for shipped model {name!r}")
     return json.loads(p.read_text())
-
-
-def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt") -> Path:
-    """Copy ``run_dir/which`` (default ``best.pt``) into the package as ``name`` — weights,
-    configuration, rotor statistics and history only (no optimiser state) — with a JSON record
-    of how it was trained."""
-    import torch
-
-    from aeroio.train.checkpoint import load_checkpoint, save_checkpoint
-
-    run_dir = Path(run_dir)
-    ck = load_checkpoint(run_dir / which)
-    keep = ("config", "model_state", "epoch", "data_hash", "best_val_rmse", "best_epoch",
-            "history", "rotor_stats", "rotor_collective", "ensemble")
-    d = _dir()
-    d.mkdir(parents=True, exist_ok=True)
-    payload = {k: ck.data[k] for k in keep if k in ck.data}
-    # data paths relative to the repository root (where `make models` and `aeroio tune` run),
-    # not to the folder of the machine that trained it
-    cfg = json.loads(json.dumps(ck.data["config"]))
-    root = Path(cfg["data"]["root"])
-    repo = Path(__file__).resolve().parents[3]
-    if root.is_absolute() and root.is_relative_to(repo):
-        cfg["data"]["root"] = str(root.relative_to(repo))
-    payload["config"] = cfg
-    path = save_checkpoint(d / f"{name}.pt", payload)
-    last = run_dir / "last.pt"
-    history = load_checkpoint(last).data["history"] if last.exists() else ck.data["history"]
-    rec = {"name": name, "note": note, "run": str(run_dir), "checkpoint": which,
-           "epochs_run": len(history),
-           "best_epoch": ck.data.get("best_epoch"), "best_val_rmse": ck.data.get("best_val_rmse"),
-           "seed": cfg["seed"], "model": cfg["model"], "data": cfg["data"],
-           "data_hash": ck.data["data_hash"], "aeroio_version": ck.data["aeroio_version"],
-           "torch": torch.__version__, "best": ck.data["history"][-1],
-           "final_epoch": history[-1]}
-    recipe = ("epochs", "nll_from_epoch", "nll_mode", "lr", "lr_schedule", "batch_size",
-              "max_windows_per_epoch", "ema_decay", "weight_decay", "augment_acc_bias",
-              "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise")
-    full = ck.config.to_dict()  # defaults filled in for options newer than the run
-    rec["recipe"] = {k: full[k] for k in recipe}
-    from aeroio.data.reference import describe
-
-    rec["trained_against"] = describe(ck.config.data.reference)
-    if "ensemble" in ck.data:
-        rec["ensemble"] = ck.data["ensemble"]
-    rmse = _split_rmse(ck)
-    rec["val_velocity_rmse"] = rmse.get("val")
-    rec["test_velocity_rmse"] = rmse.get("test")
-    (d / f"{name}.json").write_text(json.dumps(rec, indent=1))
-    return path
-
-
-def _split_rmse(ck) -> dict[str, float]:
-    """sqrt(mean |v̂ − v|²) (m/s, 3-D; for displacement models the velocity equivalent) of the
-    checkpoint on its own validation and test splits, recomputed at shipping time (empty when
-    the data is not at hand). The test figure is reported, never used to choose."""
-    import torch
-
-    from aeroio.data.windows import WindowConfig, WindowSet
-    from aeroio.train.loop import evaluate, prepare_data
-
-    cfg = ck.config
-    try:
-        data = prepare_data(cfg)
-    except AeroioError:
-        return {}
-    out = {}
-    net = ck.model()
-    for split in ("val", "test"):
-        if not data[split]:
-            continue
-        ws = WindowSet(data[split], WindowConfig(rate=cfg.data.rate, length=cfg.model.window,
-                                                 mode=cfg.data.mode))
-        out[split] = evaluate(net, ws, cfg, torch.device("cpu"), stride=1)[0]
-    return out
-
-
-if __name__ == "__main__":  # python -m aeroio.models.shipped RUN_DIR[/FILE.pt] NAME [NOTE]
-    import sys
-
-    src = Path(sys.argv[1])
-    run, which = (src.parent, src.name) if src.suffix == ".pt" else (src, "best.pt")
-    print(ship(run, sys.argv[2], " ".join(sys.argv[3:]), which))

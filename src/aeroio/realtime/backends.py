@@ -40,10 +40,10 @@ class TorchBackend:
     @staticmethod
     def from_checkpoint(path: str | Path, device: str = "cpu", threads: int | None = 1
                         ) -> TorchBackend:
-        from aeroio.train.checkpoint import load_checkpoint
+        from aeroio.models.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
-        return TorchBackend(ck.model(device), ck.config.model, device, threads)
+        return TorchBackend(ck.model(device), ck.model_config, device, threads)
 
     def predict(self, acc: np.ndarray, gyr: np.ndarray, rotor: np.ndarray, q: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:

@@ -21,10 +21,10 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
     import onnx
     import torch
 
-    from aeroio.train.checkpoint import load_checkpoint
+    from aeroio.models.checkpoint import load_checkpoint
 
     ck = load_checkpoint(checkpoint)
-    cfg = ck.config.model
+    cfg = ck.model_config
     net = ck.model()
     L, n = cfg.window, cfg.n_motors
     g = torch.Generator().manual_seed(0)

@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aeroio.data.reference import ReferenceConfig
-from aeroio.data.sources import Source
 from aeroio.errors import AeroioError
+from aeroio.models.checkpoint import Checkpoint
 from aeroio.models.config import PRESET_MODELS, ModelConfig
+from aeroio.train.sources import Source
 
 LR_SCHEDULES = ("none", "cosine", "step")
 NLL_MODES = ("joint", "detached")
@@ -175,6 +176,11 @@ class TrainConfig:
         if unknown:
             raise AeroioError(f"unknown training option(s): {', '.join(sorted(unknown))}")
         return TrainConfig(**d)
+
+    @staticmethod
+    def of(checkpoint: Checkpoint) -> TrainConfig:
+        """The full configuration a checkpoint was trained with."""
+        return TrainConfig.from_dict(checkpoint.data["config"])
 
     @staticmethod
     def load(path: str | Path) -> TrainConfig:

@@ -21,7 +21,7 @@ from aeroio.data.splits import split_by_fraction
 from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
 from aeroio.models import build_model
-from aeroio.train.checkpoint import load_checkpoint, load_weights, save_checkpoint
+from aeroio.models.checkpoint import load_checkpoint, load_weights, save_checkpoint
 from aeroio.train.config import TrainConfig
 from aeroio.train.losses import gaussian_nll, huber
 
@@ -42,7 +42,7 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
     capture as it is, each log is cut into its splits first and then conditioned (degraded,
     latency compensated, noise carried; :mod:`aeroio.data.reference`); what was applied to each
     is appended to ``fits``."""
-    from aeroio.data import sources
+    from aeroio.train import sources
 
     root = Path(cfg.data.root)
     out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
@@ -64,8 +64,10 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
 
 
 def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Sequence]]:
-    from aeroio.data import reference, sources
+    from aeroio.data import reference
     from aeroio.data.sequence import from_log
+    from aeroio.data.splits import split_in_time
+    from aeroio.train import sources
 
     ref, d = cfg.data.reference, cfg.data
     logs = [(src, src.read(p)) for src in d.sources
@@ -86,9 +88,9 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
         # one grid (the flight's own) cuts both the conditioned reference and the truth
         grid = None if src.split else from_log(log, d.rate, require_gt=False).t
         parts = ({src.split: cond} if src.split else
-                 sources.split_in_time(cond, d.fractions, d.rate, grid=grid))
+                 split_in_time(cond, d.fractions, d.rate, grid=grid))
         truth = ({src.split: log} if src.split else
-                 sources.split_in_time(log, d.fractions, d.rate, grid=grid))
+                 split_in_time(log, d.fractions, d.rate, grid=grid))
         for split, part in parts.items():
             if not src.keeps(split):
                 continue

@@ -1,9 +1,9 @@
-"""Data sources: globs, splits, and the first-N-seconds cut of few-data experiments."""
+"""Training data sources: globs, splits, and the first-N-seconds cut of few-data experiments."""
 
 import pytest
 
-from aeroio.data.sources import Source, load, split_logs
 from aeroio.errors import AeroioError
+from aeroio.train.sources import Source, load, split_logs
 
 
 def test_seconds_keeps_the_first_part_of_each_log(sim_files):

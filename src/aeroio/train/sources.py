@@ -1,4 +1,5 @@
-"""Data sources named in a training configuration: files, folders or globs of flight logs."""
+"""Data sources named in a training configuration: files, folders or globs of flight logs, read
+and split as training cuts them (the reading is here, above the data layer, which does no I/O)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,8 @@ import glob
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from aeroio.data.sequence import Sequence, from_log
+from aeroio.data.splits import SPLITS, split_in_time
 from aeroio.errors import AeroioError
 
 
@@ -77,8 +77,6 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
     of the sources assigned to a split, and of the other sources the time part that
     :func:`~aeroio.data.splits.split_by_fraction` gives that split on the ``rate`` Hz grid.
     Each file is read once."""
-    from aeroio.data.splits import SPLITS
-
     splits = tuple(dict.fromkeys(splits))  # each once
     for split in splits:
         if split not in SPLITS:
@@ -95,29 +93,6 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
             mine = tuple(s for s in splits if src.keeps(s))
             for split, part in split_in_time(log, fractions, rate, mine).items():
                 out[split].append(part)
-    return out
-
-
-def split_in_time(log, fractions: tuple[float, float, float], rate: float,
-                  splits: tuple[str, ...] = ("train", "val", "test"),
-                  grid: np.ndarray | None = None) -> dict:
-    """The time parts of ``log`` (a ``FlightLog``) that
-    :func:`~aeroio.data.splits.split_by_fraction` gives each of ``splits`` on its ``rate`` Hz
-    grid, named ``name[split]``; parts in which a stream has fewer than two samples (a slow
-    reference over a fraction of a second) are left out. ``grid`` (s): cut on these times
-    instead (the grid of the same flight before a change of its reference)."""
-    from aeroio.data.splits import SPLITS
-
-    t = grid if grid is not None else from_log(log, rate, require_gt=False).t
-    edges = [0, round(fractions[0] * t.size), round((fractions[0] + fractions[1]) * t.size),
-             t.size]
-    out = {}
-    for split in splits:
-        k = SPLITS.index(split)
-        i, j = edges[k], edges[k + 1]
-        if j - i > 1 and all(np.count_nonzero((s.t >= t[i]) & (s.t <= t[j - 1])) >= 2
-                             for s in log.streams().values()):
-            out[split] = log.crop(t[i], t[j - 1]).replace(name=f"{log.name}[{split}]")
     return out
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 
 from aeroio.errors import AeroioError
+from aeroio.models.config import PRESET_MODELS, ModelConfig
 
 FORMAT = "aeroio-checkpoint"
 FORMAT_VERSION = 1
@@ -27,16 +28,21 @@ class Checkpoint:
     path: str
 
     @property
-    def config(self):
-        from aeroio.train.config import TrainConfig
-
-        return TrainConfig.from_dict(self.data["config"])
+    def model_config(self) -> ModelConfig:
+        """The stored network architecture (the full training configuration is
+        ``TrainConfig.of(checkpoint)``)."""
+        m = self.data["config"].get("model", {})
+        try:
+            return ModelConfig(**m) if isinstance(m, dict) else PRESET_MODELS[m]
+        except (TypeError, KeyError) as e:
+            raise AeroioError(f"{self.path}: stored model config does not fit this aeroio: "
+                              f"{e}") from None
 
     def model(self, device: str = "cpu"):
         """The network in eval mode with the stored weights."""
         from aeroio.models import build_model
 
-        net = build_model(self.config.model)
+        net = build_model(self.model_config)
         load_weights(net, self.data["model_state"], self.path)
         return net.to(device).eval()
 
