@@ -7,7 +7,7 @@ from pathlib import Path
 
 import aeroio
 
-LAYERS = [("errors", "geometry", "files", "tables"), ("log",), ("readers",), ("sim",),
+LAYERS = [("errors", "geometry", "files", "tables", "choices"), ("log",), ("readers",), ("sim",),
           ("data",), ("models",), ("train",), ("filter",), ("eval",), ("realtime",),
           ("cli", "__main__")]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}

@@ -104,7 +104,7 @@ def predict(
     seq = from_log(flight, pred.rate, require_gt=False)
     p = pred.predict(seq)
     output.mkdir(parents=True, exist_ok=True)
-    name = "v_b" if p.target == "v_b" else "dp_w"
+    name = str(p.target)  # v_b or dp_w
     path = output / f"{flight.name}.{name}.csv"
     header = ("t," + ",".join(f"{name}_{a}" for a in "xyz") + ","
               + ",".join(f"sigma_{a}" for a in "xyz"))

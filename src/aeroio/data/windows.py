@@ -13,13 +13,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
+from aeroio.choices import parse_choice
 from aeroio.data.sequence import Sequence
 from aeroio.errors import AeroioError
 
 FIELDS = ("acc", "gyr", "rotor", "q", "v_b", "v_w", "p")
+
+
+class WindowMode(StrEnum):
+    online = "online"
+    """Stride 1, the target at the last sample."""
+    offline = "offline"
+    """Windows move by their whole length, dense targets."""
 
 
 @dataclass(frozen=True)
@@ -30,10 +39,13 @@ class WindowConfig:
     """Uniform grid rate, Hz."""
     length: int = 100
     """Window length, samples (1 s at 100 Hz)."""
-    mode: str = "online"
+    mode: WindowMode = WindowMode.online
     """online (stride 1, target at the last sample) or offline (stride = length, dense)."""
     stride: int | None = None
     """Override the stride (samples); default 1 online, length offline."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mode", parse_choice(WindowMode, self.mode, "window mode"))
 
     @property
     def step(self) -> int:
@@ -46,8 +58,6 @@ class WindowSet:
     """Windows over ``sequences`` (see module docstring)."""
 
     def __init__(self, sequences: Seq[Sequence], cfg: WindowConfig) -> None:
-        if cfg.mode not in ("online", "offline"):
-            raise AeroioError(f"window mode must be online or offline, got {cfg.mode!r}")
         self.cfg = cfg
         self.sequences = list(sequences)
         usable = [s for s in self.sequences if len(s) >= cfg.length]

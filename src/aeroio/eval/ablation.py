@@ -59,9 +59,7 @@ class AblationConfig:
 
 
 def _variant_config(base: TrainConfig, name: str, seed: int) -> TrainConfig:
-    model = PRESET_MODELS[name]
-    mode = "offline" if model.dense else "online"
-    return replace(base, model=model, seed=seed, data=replace(base.data, mode=mode))
+    return replace(base, model=PRESET_MODELS[name], seed=seed)
 
 
 def test_rmse(run_dir: Path, cfg: TrainConfig, test) -> float:
@@ -72,11 +70,11 @@ def test_rmse(run_dir: Path, cfg: TrainConfig, test) -> float:
 
     net = load_checkpoint(run_dir / "best.pt").model()
     ws = WindowSet(test, WindowConfig(rate=cfg.data.rate, length=cfg.model.window,
-                                      mode=cfg.data.mode))
+                                      mode=cfg.window_mode))
     import torch
 
     return evaluate(net, ws, cfg, torch.device("cpu"),
-                    stride=1 if cfg.data.mode == "offline" else cfg.val_stride)[0]
+                    stride=1 if cfg.model.dense else cfg.val_stride)[0]
 
 
 def run_ablation(cfg: AblationConfig, out: str | Path,

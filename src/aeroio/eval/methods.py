@@ -10,10 +10,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from aeroio.choices import parse_choice
 from aeroio.data.sequence import from_log
 from aeroio.errors import AeroioError
 from aeroio.filter.config import InitMode, VelocitySource
@@ -22,6 +24,7 @@ from aeroio.filter.init import from_ground_truth
 from aeroio.filter.pipeline import OdometryOptions, run_odometry
 from aeroio.filter.strapdown import preintegration
 from aeroio.log.types import FlightLog
+from aeroio.models.config import Target
 from aeroio.models.inference import Predictor
 
 
@@ -41,15 +44,28 @@ class Estimate:
     sigma_frame: str = "body"
 
 
+class MethodKind(StrEnum):
+    preintegration = "preintegration"
+    """IMU dead reckoning from the ground-truth start."""
+    net = "net"
+    """The network alone, integrated with ground-truth attitude."""
+    ekf = "ekf"
+    """The network fused by the EKF."""
+
+
 @dataclass(frozen=True)
 class Method:
-    """A named method: kind ``preintegration``, ``net`` or ``ekf``; checkpoint for learned ones;
-    the EKF's settings (None: those given to :func:`evaluate_method`)."""
+    """A named method of ``kind``; checkpoint for learned ones; the EKF's settings (None: those
+    given to :func:`evaluate_method`)."""
 
     name: str
-    kind: str
+    kind: MethodKind
     checkpoint: str | None = None
     filter: FilterConfig | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", parse_choice(MethodKind, self.kind,
+                                                      f"method {self.name!r} kind"))
 
 
 def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
@@ -60,13 +76,13 @@ def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     """Network integrated with ground-truth attitude from the ground-truth start."""
     seq = from_log(log, predictor.rate)
     gt = log.require_gt("the network-only method")
-    if predictor.cfg.target == "v_b":
+    if predictor.cfg.target == Target.v_b:
         pred = predictor.predict(seq)
         t = pred.t
         R = _gt_attitude(log, t)
         v = R.apply(pred.mean)
         dt = np.diff(t, prepend=t[0])
-        p0 = np.array([np.interp(t[0], gt.t, gt.p[:, j]) for j in range(3)])
+        p0 = gt.at(t[:1])[0][0]
         # trapezoidal integration of the world velocity
         p = p0 + np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt[1:, None],
                                                            axis=0)])
@@ -75,7 +91,7 @@ def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     pred = predictor.predict(seq, stride=w)  # non-overlapping: window k ends where k+1 starts
     t_end = pred.t
     t_start = t_end - pred.window_s
-    p0 = np.array([np.interp(t_start[0], gt.t, gt.p[:, j]) for j in range(3)])
+    p0 = gt.at(t_start[:1])[0][0]
     p = p0 + np.cumsum(pred.mean, axis=0)
     v_mid = pred.mean / pred.window_s  # average velocity, centred on each window
     t_mid = t_end - 0.5 * pred.window_s
@@ -92,7 +108,7 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     if log.gt is None:
         raise AeroioError(f"{log.origin}: evaluation needs ground truth")
     predictors = {} if predictors is None else predictors
-    if method.kind == "preintegration":
+    if method.kind == MethodKind.preintegration:
         t, q, v, p = preintegration(log, from_ground_truth(log))
         return Estimate(method.name, t, p, v, q)
     ck = method.checkpoint
@@ -101,14 +117,12 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     if ck not in predictors:
         predictors[ck] = Predictor.from_checkpoint(ck)
     pred = predictors[ck]
-    if method.kind == "net":
+    if method.kind == MethodKind.net:
         return network_only(log, pred, method.name)
-    if method.kind == "ekf":
-        res, _ = run_odometry(log, OdometryOptions(init=InitMode.gt, source=VelocitySource.network),
-                              method.filter or filter_cfg, pred)
-        return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]),
-                        res, sigma_frame="world")
-    raise AeroioError(f"unknown method kind {method.kind!r} (preintegration, net, ekf)")
+    res, _ = run_odometry(log, OdometryOptions(init=InitMode.gt, source=VelocitySource.network),
+                          method.filter or filter_cfg, pred)
+    return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]), res,
+                    sigma_frame="world")
 
 
 def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
@@ -120,10 +134,10 @@ def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
     from aeroio.models.checkpoint import load_checkpoint
 
     filter_for = filter_for or filter_config
-    out = [Method("IMU preintegration", "preintegration")]
+    out = [Method("IMU preintegration", MethodKind.preintegration)]
     for label, path in checkpoints.items():
         cfg = load_checkpoint(path).model_config
-        out.append(Method(f"{label} Net", "net", path))
-        if cfg.target == "v_b":
-            out.append(Method(f"{label} EKF", "ekf", path, filter_for(path)))
+        out.append(Method(f"{label} Net", MethodKind.net, path))
+        if cfg.target == Target.v_b:
+            out.append(Method(f"{label} EKF", MethodKind.ekf, path, filter_for(path)))
     return out

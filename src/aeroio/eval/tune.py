@@ -35,6 +35,7 @@ from aeroio.filter.ekf import FilterConfig, InitialState, Measurements, run_filt
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import network
 from aeroio.log.types import FlightLog
+from aeroio.models.config import Target
 from aeroio.models.inference import Predictor
 from aeroio.train.sources import split_logs
 
@@ -124,7 +125,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
 
     ck = load_checkpoint(checkpoint)
     tc = TrainConfig.of(ck)
-    if tc.model.target != "v_b":
+    if tc.model.target != Target.v_b:
         raise AeroioError(f"{checkpoint}: tune needs a body-velocity model (this one predicts "
                           f"{tc.model.target})")
     pred = Predictor(ck.model(), tc.model)

@@ -10,6 +10,7 @@ from aeroio.errors import AeroioError
 from aeroio.filter.ekf import Measurements
 from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
+from aeroio.models.config import Target
 
 
 def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int = 0,
@@ -35,7 +36,7 @@ def network(log: FlightLog, predictor, rate: float = 20.0) -> Measurements:
     its window's last sample."""
     from aeroio.data.sequence import from_log
 
-    if predictor.cfg.target != "v_b":
+    if predictor.cfg.target != Target.v_b:
         raise AeroioError("the EKF takes body-velocity networks; this model predicts "
                           f"{predictor.cfg.target}")
     stride = predictor.rate / rate

@@ -3,14 +3,53 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
+from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
 
-KINDS = ("aiio", "airio", "imo")
-BACKBONES = ("transformer", "tcn", "gru")
-EMBEDDINGS = ("cnn", "linear")
-ROTOR_INPUTS = ("per-motor", "collective", "none")
-PHYSICS = ("none", "drag-residual")
+
+class ModelKind(StrEnum):
+    """The method: AI-IO, the AirIO-style or the IMO-style baseline."""
+
+    aiio = "aiio"
+    airio = "airio"
+    imo = "imo"
+
+
+class Backbone(StrEnum):
+    transformer = "transformer"
+    tcn = "tcn"
+    gru = "gru"
+
+
+class Embedding(StrEnum):
+    cnn = "cnn"
+    linear = "linear"
+
+
+class RotorInput(StrEnum):
+    per_motor = "per-motor"
+    collective = "collective"
+    none = "none"
+
+
+class Physics(StrEnum):
+    none = "none"
+    drag_residual = "drag-residual"
+
+
+class Target(StrEnum):
+    """What a network predicts."""
+
+    v_b = "v_b"
+    """Body-frame velocity at the window's end, m/s."""
+    dp_w = "dp_w"
+    """World-frame displacement over the window, m."""
+
+
+_CHOICES = {"kind": ModelKind, "backbone": Backbone, "embedding": Embedding,
+            "rotor_input": RotorInput, "physics": Physics}
 
 
 LIMITS = {"n_motors": 16, "window": 2000, "branch_channels": 256, "kernel": 255,
@@ -27,13 +66,13 @@ class ModelConfig:
     rotor speed, CNN + GRU); the IMO-style one ``kind="imo"`` (gyroscope and collective thrust
     rotated into the world frame, TCN, displacement over a 0.5 s window)."""
 
-    kind: str = "aiio"
+    kind: ModelKind = ModelKind.aiio
     """aiio, airio or imo."""
-    backbone: str = "transformer"
+    backbone: Backbone = Backbone.transformer
     """transformer, tcn or gru (AI-IO ablation: tcn)."""
-    embedding: str = "cnn"
+    embedding: Embedding = Embedding.cnn
     """cnn (one Conv1d per modality) or linear (per-sample linear token embedding)."""
-    rotor_input: str = "per-motor"
+    rotor_input: RotorInput = RotorInput.per_motor
     """per-motor (ωᵢ² each), collective (mean ω² only, for Blackbird-style logs) or none."""
     n_motors: int = 4
     window: int = 100
@@ -56,7 +95,7 @@ class ModelConfig:
     """Offline mode: predict at every token instead of the last one."""
     logsig_min: float = -4.6
     """Floor of the predicted log σ (σ ≥ 0.01 m/s)."""
-    physics: str = "none"
+    physics: Physics = Physics.none
     """none, or drag-residual: the network predicts the residual on a fitted linear rotor-drag
     velocity for body x, y (models.physics), which extrapolates beyond the training speeds."""
     drag_samples: int = 10
@@ -65,6 +104,9 @@ class ModelConfig:
     """Networks in a deep ensemble of this configuration (models.ensemble; 1: one network)."""
 
     def __post_init__(self) -> None:
+        for name, kind in _CHOICES.items():  # parsed once: plain strings become the enums
+            object.__setattr__(self, name, parse_choice(kind, getattr(self, name),
+                                                        f"model {name}"))
         for name, top in LIMITS.items():
             x = getattr(self, name)
             if not isinstance(x, int) or isinstance(x, bool) or not 1 <= x <= top:
@@ -82,12 +124,6 @@ class ModelConfig:
         if self.branch_channels * 3 % self.n_heads:
             raise AeroioError(f"model width 3·branch_channels = {3 * self.branch_channels} must "
                               f"be divisible by n_heads = {self.n_heads}")
-        for name, allowed in (("kind", KINDS), ("backbone", BACKBONES),
-                              ("embedding", EMBEDDINGS), ("rotor_input", ROTOR_INPUTS),
-                              ("physics", PHYSICS)):
-            if getattr(self, name) not in allowed:
-                raise AeroioError(f"model {name} {getattr(self, name)!r} is not one of "
-                                  f"{', '.join(allowed)}")
         if self.physics != "none" and (self.kind != "aiio" or self.rotor_input == "none"
                                        or self.dense):
             raise AeroioError("model physics 'drag-residual' needs an online AI-IO model with "
@@ -97,9 +133,9 @@ class ModelConfig:
                               f"{self.drag_samples}")
 
     @property
-    def target(self) -> str:
+    def target(self) -> Target:
         """What the network predicts: body velocity ``v_b`` or world displacement ``dp_w``."""
-        return "dp_w" if self.kind == "imo" else "v_b"
+        return Target.dp_w if self.kind == ModelKind.imo else Target.v_b
 
     @property
     def uses_attitude(self) -> bool:
@@ -112,13 +148,14 @@ class ModelConfig:
 
 PRESET_MODELS = {
     "aiio": ModelConfig(),
-    "aiio-collective": ModelConfig(rotor_input="collective"),
-    "aiio-norotor": ModelConfig(rotor_input="none"),
-    "aiio-tcn": ModelConfig(backbone="tcn"),
-    "aiio-nocnn": ModelConfig(embedding="linear"),
+    "aiio-collective": ModelConfig(rotor_input=RotorInput.collective),
+    "aiio-norotor": ModelConfig(rotor_input=RotorInput.none),
+    "aiio-tcn": ModelConfig(backbone=Backbone.tcn),
+    "aiio-nocnn": ModelConfig(embedding=Embedding.linear),
     "aiio-offline": ModelConfig(dense=True),
-    "aiio-drag": ModelConfig(physics="drag-residual"),
-    "airio": ModelConfig(kind="airio", backbone="gru", rotor_input="none"),
-    "imo": ModelConfig(kind="imo", backbone="tcn", rotor_input="collective", window=51),
+    "aiio-drag": ModelConfig(physics=Physics.drag_residual),
+    "airio": ModelConfig(kind=ModelKind.airio, backbone=Backbone.gru, rotor_input=RotorInput.none),
+    "imo": ModelConfig(kind=ModelKind.imo, backbone=Backbone.tcn,
+                       rotor_input=RotorInput.collective, window=51),
 }
 """Named configurations: the AI-IO default, its paper ablations and the two baselines."""

@@ -29,6 +29,7 @@ from aeroio.filter.config import FilterConfig
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
 from aeroio.geometry import TIME_TOL
+from aeroio.models.config import Target
 from aeroio.realtime.backends import Backend
 from aeroio.realtime.grid import InputGrid, Point, RotorPolicy
 from aeroio.realtime.health import Health, HealthMonitor
@@ -70,7 +71,7 @@ class Odometry:
                  grid_origin: float | None = None, static_duration: float = 1.0,
                  imu_gap: float = 0.05) -> None:
         cfg = backend.cfg
-        if cfg.target != "v_b":
+        if cfg.target != Target.v_b:
             raise AeroioError("streaming odometry needs a body-velocity network")
         stride = cfg.rate / filter_cfg.update_rate
         if abs(stride - round(stride)) > 1e-9 or stride < 1:

@@ -22,17 +22,38 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
+from aeroio.choices import parse_choice, plain
 from aeroio.data.reference import ReferenceConfig
+from aeroio.data.windows import WindowMode
 from aeroio.errors import AeroioError
 from aeroio.models.checkpoint import Checkpoint
 from aeroio.models.config import PRESET_MODELS, ModelConfig
 from aeroio.train.sources import Source
 
-LR_SCHEDULES = ("none", "cosine", "step")
-NLL_MODES = ("joint", "detached")
-DEVICES = ("auto", "cpu", "cuda")
+
+class LrSchedule(StrEnum):
+    none = "none"
+    cosine = "cosine"
+    """To 5 % of lr over the run."""
+    step = "step"
+    """×0.5 every step_every epochs."""
+
+
+class NllMode(StrEnum):
+    joint = "joint"
+    detached = "detached"
+
+
+class Device(StrEnum):
+    auto = "auto"
+    cpu = "cpu"
+    cuda = "cuda"
+
+
+_CHOICES = {"lr_schedule": LrSchedule, "nll_mode": NllMode, "device": Device}
 
 
 @dataclass(frozen=True)
@@ -44,8 +65,6 @@ class DataConfig:
     """Time fractions within each sequence for train/val/test (sources without a split)."""
     rate: float = 100.0
     """Uniform grid rate, Hz."""
-    mode: str = "online"
-    """online (stride 1, target at the last sample) or offline (dense targets)."""
     root: str = "."
     """Folder that relative source paths start from (the config file's folder)."""
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
@@ -58,8 +77,6 @@ class DataConfig:
             raise AeroioError(f"data fractions must be three numbers ≥ 0 summing to 1, got {f}")
         if not (isinstance(self.rate, int | float) and self.rate > 0):
             raise AeroioError(f"data rate must be a positive number (Hz), got {self.rate!r}")
-        if self.mode not in ("online", "offline"):
-            raise AeroioError(f"data mode must be online or offline, got {self.mode!r}")
 
 
 @dataclass(frozen=True)
@@ -73,14 +90,14 @@ class TrainConfig:
     """First epoch (1-based) trained with the Gaussian NLL; earlier ones use the Huber loss."""
     huber_delta: float = 0.1
     """m/s."""
-    nll_mode: str = "joint"
+    nll_mode: NllMode = NllMode.joint
     """joint (the reference: the NLL trains mean and σ) or detached (the Huber loss keeps
     training the network; the NLL sees the mean and the features detached and trains the σ head
     alone, so that the mean does not trade accuracy for confidence on the training set)."""
     lr: float = 3e-4
     batch_size: int = 128
     weight_decay: float = 0.0
-    lr_schedule: str = "none"
+    lr_schedule: LrSchedule = LrSchedule.none
     """none, cosine (to 5 % of lr over the run) or step (×0.5 every step_every epochs)."""
     step_every: int = 20
     grad_clip: float = 10.0
@@ -100,7 +117,7 @@ class TrainConfig:
     """Std of extra white accelerometer noise, m/s²."""
     augment_gyr_noise: float = 0.0
     """Std of extra white gyroscope noise, rad/s."""
-    device: str = "auto"
+    device: Device = Device.auto
     """auto (CUDA when present), cpu or cuda."""
     threads: int = 0
     """torch intra-op threads (0: leave torch's default)."""
@@ -137,15 +154,21 @@ class TrainConfig:
         for name in ("augment_acc_bias", "augment_gyr_bias", "augment_acc_noise",
                      "augment_gyr_noise"):
             need(is_num(getattr(self, name)) and getattr(self, name) >= 0, name, "a number ≥ 0")
-        need(self.lr_schedule in LR_SCHEDULES, "lr_schedule", " or ".join(LR_SCHEDULES))
-        need(self.nll_mode in NLL_MODES, "nll_mode", " or ".join(NLL_MODES))
-        need(self.device in DEVICES, "device", " or ".join(DEVICES))
+        for name, kind in _CHOICES.items():
+            object.__setattr__(self, name, parse_choice(kind, getattr(self, name),
+                                                        f"training option {name}"))
         if abs(self.data.rate - self.model.rate) > 1e-9:
             raise AeroioError(f"data rate {self.data.rate} Hz differs from the model rate "
                               f"{self.model.rate} Hz")
 
+    @property
+    def window_mode(self) -> WindowMode:
+        """How training windows are cut: dense (offline) models see whole-length windows."""
+        return WindowMode.offline if self.model.dense else WindowMode.online
+
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """Plain values (enums as their strings), as checkpoints and results store it."""
+        return plain(dataclasses.asdict(self))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, sort_keys=True)
@@ -163,6 +186,10 @@ class TrainConfig:
         else:
             raise AeroioError(f"model must be a preset name or a [model] table, got {m!r}")
         data = dict(d.get("data", {}))
+        mode = data.pop("mode", None)  # older configs: the window mode, now model.dense's
+        if mode is not None and mode != ("offline" if d["model"].dense else "online"):
+            raise AeroioError(f"data mode {mode!r} contradicts model dense = "
+                              f"{d['model'].dense} (the window mode follows the model)")
         data["sources"] = tuple(Source(**s) for s in data.get("sources", ()))
         if "fractions" in data:
             data["fractions"] = tuple(data["fractions"])

@@ -22,6 +22,7 @@ from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
 from aeroio.models import build_model
 from aeroio.models.checkpoint import load_checkpoint, load_weights, save_checkpoint
+from aeroio.models.config import Target
 from aeroio.train.config import TrainConfig
 from aeroio.train.losses import gaussian_nll, huber
 
@@ -104,7 +105,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
 
 def _target(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int) -> torch.Tensor:
     m = cfg.model
-    if m.target == "dp_w":
+    if m.target == Target.dp_w:
         return batch["p"][:, -1] - batch["p"][:, 0]
     if m.dense:
         return batch["v_b"][:, offset:]
@@ -114,14 +115,14 @@ def _target(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int) -> to
 def _target_var(batch: dict[str, torch.Tensor], cfg: TrainConfig, offset: int
                 ) -> torch.Tensor | None:
     """The reference's own variance at the targets (None: exact reference)."""
-    if "ref_var" not in batch or cfg.model.target == "dp_w":
+    if "ref_var" not in batch or cfg.model.target == Target.dp_w:
         return None
     return batch["ref_var"][:, offset:] if cfg.model.dense else batch["ref_var"][:, -1]
 
 
 def _velocity_scale(cfg: TrainConfig) -> float:
     """Divide prediction errors by this to get m/s (displacement targets span the window)."""
-    if cfg.model.target == "dp_w":
+    if cfg.model.target == Target.dp_w:
         return (cfg.model.window - 1) / cfg.model.rate
     return 1.0
 
@@ -244,7 +245,7 @@ class Trainer:
         self.fits: list[dict] = []
         seqs = data if data is not None else prepare_data(cfg, self.fits)
         self.seqs = seqs
-        wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.data.mode)
+        wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.window_mode)
         self.train_w = WindowSet(seqs["train"], wcfg)
         self.val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
         if cfg.model.n_motors != self.train_w.n_motors:

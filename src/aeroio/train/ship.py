@@ -80,7 +80,7 @@ def _split_rmse(ck) -> dict[str, float]:
         if not data[split]:
             continue
         ws = WindowSet(data[split], WindowConfig(rate=cfg.data.rate, length=cfg.model.window,
-                                                 mode=cfg.data.mode))
+                                                 mode=cfg.window_mode))
         out[split] = evaluate(net, ws, cfg, torch.device("cpu"), stride=1)[0]
     return out
 
