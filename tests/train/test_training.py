@@ -269,3 +269,19 @@ def test_training_without_tensorboard_still_writes_its_curves(tmp_path, data, mo
     train(replace(SMALL, epochs=1), tmp_path, data=data)
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 2
     assert not (tmp_path / "tb").exists()
+
+
+def test_choices_are_enums_in_memory_and_plain_strings_when_saved():
+    from aeroio.models.config import ModelKind
+    from aeroio.train.config import LrSchedule
+
+    cfg = TrainConfig.from_dict({"model": "imo", "lr_schedule": "cosine"})
+    assert cfg.model.kind is ModelKind.imo and cfg.lr_schedule is LrSchedule.cosine
+    d = cfg.to_dict()
+    assert type(d["model"]["kind"]) is str and type(d["lr_schedule"]) is str
+    assert TrainConfig.from_dict(d) == cfg
+    # the window mode follows the model: an older config's data.mode must agree with it
+    assert TrainConfig.from_dict({"model": "aiio-offline", "data": {"mode": "offline"}}
+                                 ).window_mode == "offline"
+    with pytest.raises(AeroioError, match="data mode 'online' contradicts model dense"):
+        TrainConfig.from_dict({"model": "aiio-offline", "data": {"mode": "online"}})
