@@ -53,3 +53,20 @@ def test_matrix_to_quat_matches_scipy_up_to_sign(phi):
     ref = Rotation.from_matrix(R).as_quat()
     assert q[3] >= 0
     assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+
+
+@pytest.mark.parametrize("n", [2, 7, 500])
+def test_interp_vectors_matches_numpy_interp_to_the_bit(n):
+    from aeroio.geometry import interp_vectors, lerp
+
+    rng = np.random.default_rng(n)
+    t = 1.6e9 + np.cumsum(rng.uniform(0.001, 0.01, n))
+    x = rng.normal(size=(n, 3)) * 10
+    tq = np.concatenate([t, rng.uniform(t[0] - 0.01, t[-1] + 0.01, 300)])
+    want = np.stack([np.interp(tq, t, x[:, j]) for j in range(3)], axis=1)
+    np.testing.assert_array_equal(interp_vectors(tq, t, x), want)
+    k = n // 2  # one bracket at a time (the streaming grid) gives the same bits
+    tau = 0.5 * (t[k - 1] + t[k]) if n > 2 else t[0] + 0.3 * (t[1] - t[0])
+    j = max(k - 1, 0) if n > 2 else 0
+    np.testing.assert_array_equal(lerp(tau, t[j], x[j], t[j + 1], x[j + 1]),
+                                  [np.interp(tau, t, x[:, i]) for i in range(3)])

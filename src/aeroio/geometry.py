@@ -39,6 +39,38 @@ FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
 """Rotation of forward-right-down body coordinates into forward-left-up."""
 
 
+def lerp(tq, t0, x0, t1, x1):
+    """Linear interpolation at ``tq`` between samples (t0, x0) and (t1, x1) — the one formula,
+    for whole logs (:func:`interp_vectors`) and one grid point at a time (the streaming grid),
+    so both give the same bits. ``tq``, ``t0``, ``t1`` scalars or (M,); ``x0``, ``x1`` (k,) or
+    (M, k). At or outside an end the end's sample itself (x0 for tq ≤ t0, x1 for tq ≥ t1)."""
+    if isinstance(tq, float) and isinstance(t0, float) and isinstance(t1, float):
+        if tq <= t0:  # one point (the streaming grid): the same operations, less overhead
+            return x0
+        return x1 if tq >= t1 else (x1 - x0) / (t1 - t0) * (tq - t0) + x0
+    tq, t0, t1 = (np.asarray(a, dtype=np.float64)[..., None] for a in (tq, t0, t1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        y = (x1 - x0) / (t1 - t0) * (tq - t0) + x0
+    return np.where(tq <= t0, x0, np.where(tq >= t1, x1, y))
+
+
+def interp_vectors(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Linear interpolation of (N, k) samples ``x`` at increasing times ``t`` (s) onto ``t_new``
+    (M,) → (M, k); held at the ends (as np.interp)."""
+    t_new = np.asarray(t_new, dtype=np.float64)
+    if t.size == 1:
+        return np.repeat(np.asarray(x, dtype=np.float64)[:1], t_new.size, axis=0)
+    j = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, t.size - 2)
+    return lerp(t_new, t[j], x[j], t[j + 1], x[j + 1])
+
+
+def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Slerp of (N, 4) x,y,z,w quaternions at times ``t`` onto ``t_new`` (M,) → (M, 4)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    return Slerp(t, Rotation.from_quat(q))(t_new).as_quat()
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions w,x,y,z (Hamilton order of PX4, DIDO, evo) → x,y,z,w."""
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]
@@ -55,14 +87,42 @@ def skew(v):
     return S
 
 
+@njit(cache=True, nogil=True, inline="always")
+def mm3(A, B):
+    """A B for 3×3 matrices, written out (no BLAS call: at this size the call costs more)."""
+    C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return C
+
+
+@njit(cache=True, nogil=True, inline="always")
+def mv3(A, x):
+    """A x for a 3×3 matrix and a 3-vector, written out."""
+    y = np.empty(3)
+    for i in range(3):
+        y[i] = A[i, 0] * x[0] + A[i, 1] * x[1] + A[i, 2] * x[2]
+    return y
+
+
+@njit(cache=True, nogil=True)
+def exp_and_left_jacobian(phi):
+    """(Exp(φ), J_l(φ)), sharing [φ]× and [φ]×² (the filter needs both at every step)."""
+    th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    K = skew(phi)
+    K2 = mm3(K, K)
+    if th < 1e-5:
+        a, b, d = 1.0, 0.5, 1.0 / 6.0
+    else:
+        a, b, d = np.sin(th) / th, (1 - np.cos(th)) / th**2, (th - np.sin(th)) / th**3
+    return np.eye(3) + a * K + b * K2, np.eye(3) + b * K + d * K2
+
+
 @njit(cache=True, nogil=True)
 def exp_so3(phi):
     """Exp: rotation vector (3,) → rotation matrix (3, 3)."""
-    th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    K = skew(phi)
-    if th < 1e-5:
-        return np.eye(3) + K + 0.5 * (K @ K)
-    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
+    return exp_and_left_jacobian(phi)[0]
 
 
 @njit(cache=True, nogil=True)
@@ -89,12 +149,7 @@ def log_so3(R):
 @njit(cache=True, nogil=True)
 def left_jacobian(phi):
     """J_l(φ) (3, 3)."""
-    th = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    K = skew(phi)
-    if th < 1e-5:
-        return np.eye(3) + 0.5 * K + (K @ K) / 6.0
-    return (np.eye(3) + (1 - np.cos(th)) / th**2 * K
-            + (th - np.sin(th)) / th**3 * (K @ K))
+    return exp_and_left_jacobian(phi)[1]
 
 
 @njit(cache=True, nogil=True)

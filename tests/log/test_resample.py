@@ -3,7 +3,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.log.resample import resample, slerp_quaternions, uniform_grid
+from aeroio.geometry import slerp_quaternions
+from aeroio.log.resample import resample, uniform_grid
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
 
 

@@ -11,7 +11,7 @@ from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import gt_noisy
 from aeroio.log.resample import resample
 from aeroio.realtime.events import ImuEvent, log_events
-from aeroio.realtime.grid import InputGrid, Point
+from aeroio.realtime.grid import InputGrid
 from aeroio.realtime.rollback import RollbackFilter
 from aeroio.sim.simulate import SimConfig, simulate
 
@@ -32,15 +32,17 @@ def test_input_grid_equals_the_offline_resampler_exactly(log):
         else:
             grid.add_rotor(ev.t, ev.speed)
         for k in grid.advance():
-            if k >= 9 and (w := grid.window(k)) is not None:
-                seen[k] = w
+            if k >= 9 and (w := grid.window(k)) is not None:  # views: copied now
+                seen[k] = (w[0].copy(), w[1].copy(), w[2].copy(), w[3])
     ks = np.array(sorted(k for k in seen if k < u.imu.t.size))
-    assert ks.size > 0.9 * u.imu.t.size
-    last = {name: np.array([seen[k][i][-1] for k in ks]) for i, name in enumerate(("a", "g", "w"))}
+    assert ks.size > 0.9 * u.imu.t.size  # 600 points through a 64-row buffer
+    k = ks[-1]
+    np.testing.assert_array_equal(seen[k][0], u.imu.acc[k - 9:k + 1].astype(np.float32))
+    last = {name: np.array([seen[k][i][-1] for k in ks]) for i, name in enumerate("agw")}
     np.testing.assert_array_equal(last["a"], u.imu.acc[ks].astype(np.float32))
     np.testing.assert_array_equal(last["g"], u.imu.gyr[ks].astype(np.float32))
     np.testing.assert_array_equal(last["w"], u.require_rotors().speed[ks].astype(np.float32))
-    assert all(s == Point.MEASURED for k in ks for s in seen[k][3])
+    assert not any(seen[k][3] for k in ks)  # nothing held
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.012, 0.04])

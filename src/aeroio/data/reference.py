@@ -21,8 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.data.sequence import Sequence
 from aeroio.errors import AeroioError
-from aeroio.geometry import GRAVITY
-from aeroio.log.resample import interp_vectors, slerp_quaternions
+from aeroio.geometry import GRAVITY, interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, GroundTruth
 from aeroio.sim.gps import GpsReference, gps_reference
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from enum import StrEnum
+from functools import cached_property
 
 import numpy as np
 
@@ -28,6 +29,11 @@ class VelocitySource(StrEnum):
 
     network = "network"
     gt_noisy = "gt-noisy"
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -119,16 +125,23 @@ class FilterConfig:
     def measurement_cov(self, Sigma: np.ndarray) -> np.ndarray:
         """(…, 3, 3) measurement covariance from the source's Σ: meas_scale · D Σ D with
         D = diag(sigma_scale)."""
-        d = np.asarray(self.sigma_scale)
-        return Sigma * (self.meas_scale * d[:, None] * d[None, :])
+        return Sigma * self._cov_scale
 
-    @property
+    # derived values, computed once per configuration (the streaming filter reads them at every
+    # update); arrays are read-only, the configuration being frozen
+    @cached_property
+    def _cov_scale(self) -> np.ndarray:
+        d = np.asarray(self.sigma_scale)
+        return _frozen(self.meas_scale * d[:, None] * d[None, :])
+
+    @cached_property
     def gate(self) -> float:
+        """χ² threshold on the NIS (3 degrees of freedom) for ``gate_prob``; 0: no gate."""
         from scipy.stats import chi2
 
         return float(chi2.ppf(self.gate_prob, 3)) if self.gate_prob > 0 else 0.0
 
-    @property
+    @cached_property
     def update_mask(self) -> np.ndarray:
         """(15,) 1 where velocity updates may correct the error state, 0 for consider states."""
         m = np.ones(15)
@@ -136,11 +149,13 @@ class FilterConfig:
             m[2] = 0.0
         if not self.update_gyr_bias:
             m[12:15] = 0.0
-        return m
+        return _frozen(m)
 
-    @property
+    @cached_property
     def noise(self) -> np.ndarray:
-        return np.array([self.acc_noise, self.gyr_noise, self.acc_bias_rw, self.gyr_bias_rw])
+        """(σ_a, σ_g, σ_wa, σ_wg): the kernel's noise densities."""
+        return _frozen(np.array([self.acc_noise, self.gyr_noise, self.acc_bias_rw,
+                                 self.gyr_bias_rw]))
 
     def P0(self) -> np.ndarray:
         s = np.repeat([self.sigma_att0, self.sigma_vel0, self.sigma_pos0, self.sigma_ba0,

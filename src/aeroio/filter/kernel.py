@@ -30,45 +30,99 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from aeroio.geometry import GRAVITY, exp_so3, left_jacobian, skew
+from aeroio.geometry import GRAVITY, exp_and_left_jacobian, exp_so3, mm3, mv3, skew
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rows(M, P, F, r, c):
+    """M[r:r+3, :] += F P[c:c+3, :] (F 3×3): one off-diagonal block of A applied to rows."""
+    for i in range(3):
+        for k in range(3):
+            f = F[i, k]
+            for j in range(15):
+                M[r + i, j] += f * P[c + k, j]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cols(Pn, M, F, r, c):
+    """Pn[:, r:r+3] += M[:, c:c+3] Fᵀ: the same block applied to columns."""
+    for i in range(15):
+        for j in range(3):
+            Pn[i, r + j] += M[i, c] * F[j, 0] + M[i, c + 1] * F[j, 1] + M[i, c + 2] * F[j, 2]
 
 
 @njit(cache=True, nogil=True)
 def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
-    """One IMU step in place. noise = (σ_a, σ_g, σ_wa, σ_wg) continuous-time densities."""
+    """One IMU step in place. noise = (σ_a, σ_g, σ_wa, σ_wg) continuous-time densities.
+
+    P ← A P Aᵀ + B W Bᵀ with A = I + N applied block by block (N has six non-zero 3×3 blocks,
+    eq. 5): M = A P touches rows of θ, v, p only, M Aᵀ their columns — a quarter of the work of
+    dense products, and 3×3 products written out (this step runs at the IMU rate, and again
+    for every sample the streaming filter replays)."""
     a_hat = acc - ba
     phi = (gyr - bg) * dt
-    Ra = R @ a_hat
+    Ra = mv3(R, a_hat)
     acc_w = Ra + GRAVITY
-    Jl = left_jacobian(phi)
-    RJ = R @ Jl
-    # A (15×15) and B·W·Bᵀ, written blockwise
-    A = np.eye(15)
-    A[0:3, 12:15] = -RJ * dt
+    Ex, Jl = exp_and_left_jacobian(phi)
+    RJ = mm3(R, Jl)
     S = skew(Ra)
-    A[3:6, 0:3] = -S * dt
-    A[3:6, 9:12] = -R * dt
-    A[6:9, 0:3] = -0.5 * S * dt * dt
-    A[6:9, 3:6] = np.eye(3) * dt
-    A[6:9, 9:12] = -0.5 * R * dt * dt
-    Q = np.zeros((15, 15))
+    # the blocks of N (eq. 5), each with its (row, column) block offset
+    F_tbg, F_vt, F_vba = -RJ * dt, -S * dt, -R * dt
+    F_pt, F_pv, F_pba = -0.5 * S * dt * dt, np.eye(3) * dt, -0.5 * R * dt * dt
+    M = P.copy()
+    _rows(M, P, F_tbg, 0, 12)
+    _rows(M, P, F_vt, 3, 0)
+    _rows(M, P, F_vba, 3, 9)
+    _rows(M, P, F_pt, 6, 0)
+    _rows(M, P, F_pv, 6, 3)
+    _rows(M, P, F_pba, 6, 9)
+    Pn = M.copy()
+    _cols(Pn, M, F_tbg, 0, 12)
+    _cols(Pn, M, F_vt, 3, 0)
+    _cols(Pn, M, F_vba, 3, 9)
+    _cols(Pn, M, F_pt, 6, 0)
+    _cols(Pn, M, F_pv, 6, 3)
+    _cols(Pn, M, F_pba, 6, 9)
+    # B W Bᵀ (eq. 6; R Rᵀ = I)
     qa = noise[0] ** 2 / dt
     qg = noise[1] ** 2 / dt
-    Q[0:3, 0:3] = qg * (RJ @ RJ.T) * dt * dt
-    Q[3:6, 3:6] = qa * np.eye(3) * dt * dt  # R Rᵀ = I
-    Q[3:6, 6:9] = qa * np.eye(3) * 0.5 * dt**3
-    Q[6:9, 3:6] = Q[3:6, 6:9]
-    Q[6:9, 6:9] = qa * np.eye(3) * 0.25 * dt**4
-    Q[9:12, 9:12] = noise[2] ** 2 * dt * np.eye(3)
-    Q[12:15, 12:15] = noise[3] ** 2 * dt * np.eye(3)
-    Pn = A @ P @ A.T + Q
-    P[:, :] = 0.5 * (Pn + Pn.T)
+    G = mm3(RJ, RJ.T)
+    for i in range(3):
+        for j in range(3):
+            Pn[i, j] += qg * G[i, j] * dt * dt
+        Pn[3 + i, 3 + i] += qa * dt * dt
+        Pn[3 + i, 6 + i] += qa * 0.5 * dt**3
+        Pn[6 + i, 3 + i] += qa * 0.5 * dt**3
+        Pn[6 + i, 6 + i] += qa * 0.25 * dt**4
+        Pn[9 + i, 9 + i] += noise[2] ** 2 * dt
+        Pn[12 + i, 12 + i] += noise[3] ** 2 * dt
+    for i in range(15):
+        for j in range(15):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
     p += v * dt + 0.5 * acc_w * dt * dt
     v += acc_w * dt
-    R[:, :] = R @ exp_so3(phi)
-    # keep R orthonormal (SVD projection is cheap at 3×3)
-    U, _, Vt = np.linalg.svd(R)
-    R[:, :] = U @ Vt
+    # R ← R Exp(φ), kept orthonormal by one Newton-Schulz step towards the polar factor,
+    # R (3I − RᵀR) / 2 (the drift per step is at rounding level, so one step restores it)
+    Rn = mm3(R, Ex)
+    R[:, :] = mm3(Rn, 1.5 * np.eye(3) - 0.5 * mm3(Rn.T, Rn))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _inv3(S):
+    """Inverse of a 3×3 matrix by its adjugate (S is a symmetric positive-definite innovation
+    covariance here)."""
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 0], S[1, 1], S[1, 2]
+    g, h, k = S[2, 0], S[2, 1], S[2, 2]
+    A, B, C = e * k - f * h, f * g - d * k, d * h - e * g
+    det = a * A + b * B + c * C
+    out = np.empty((3, 3))
+    out[0, 0], out[1, 0], out[2, 0] = A / det, B / det, C / det
+    out[0, 1], out[1, 1], out[2, 1] = (c * h - b * k) / det, (a * k - c * g) / det, \
+        (b * g - a * h) / det
+    out[0, 2], out[1, 2], out[2, 2] = (b * f - c * e) / det, (c * d - a * f) / det, \
+        (a * e - b * d) / det
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -76,26 +130,61 @@ def velocity_update(R, v, p, ba, bg, P, z, Sigma, gate, mask):
     """Body-velocity update in place. ``mask`` (15,) of 1/0 selects the error-state components
     the update may correct; the others are Schmidt "consider" states (their gain rows are
     zeroed and the Joseph form keeps the covariance right for that gain). Returns (accepted,
-    NIS, innovation (3,))."""
-    H = np.zeros((3, 15))
+    NIS, innovation (3,)).
+
+    H = [Rᵀ[v]×, Rᵀ, 0, 0, 0] is used through its two non-zero blocks, and the Joseph form
+    (I − KH) P (I − KH)ᵀ + K Σ Kᵀ as rank-3 corrections: with L = P − K (H P),
+    P⁺ = L + (K Σ − L Hᵀ) Kᵀ (the same matrix, without 15×15 products)."""
     RT = R.T.copy()
-    H[:, 0:3] = RT @ skew(v)
-    H[:, 3:6] = RT
-    r = z - RT @ v
-    S = H @ P @ H.T + Sigma
-    Sinv = np.linalg.inv(S)
-    nis = r @ Sinv @ r
+    H1 = mm3(RT, skew(v))  # ∂h/∂δθ; ∂h/∂δv = Rᵀ
+    r = z - mv3(RT, v)
+    HP = np.empty((3, 15))
+    for i in range(3):
+        for j in range(15):
+            HP[i, j] = (H1[i, 0] * P[0, j] + H1[i, 1] * P[1, j] + H1[i, 2] * P[2, j]
+                        + RT[i, 0] * P[3, j] + RT[i, 1] * P[4, j] + RT[i, 2] * P[5, j])
+    S = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = (HP[i, 0] * H1[j, 0] + HP[i, 1] * H1[j, 1] + HP[i, 2] * H1[j, 2]
+                       + HP[i, 3] * RT[j, 0] + HP[i, 4] * RT[j, 1] + HP[i, 5] * RT[j, 2]
+                       + Sigma[i, j])
+    Sinv = _inv3(S)
+    Sr = mv3(Sinv, r)
+    nis = r[0] * Sr[0] + r[1] * Sr[1] + r[2] * Sr[2]
     if gate > 0 and nis > gate:
         return False, nis, r
-    K = (P @ H.T @ Sinv) * mask.reshape(15, 1)
-    dx = K @ r
-    IKH = np.eye(15) - K @ H
-    Pn = IKH @ P @ IKH.T + K @ Sigma @ K.T
-    G = np.eye(15)
-    G[0:3, 0:3] += 0.5 * skew(dx[0:3])
-    Pn = G @ Pn @ G.T
-    P[:, :] = 0.5 * (Pn + Pn.T)
-    R[:, :] = exp_so3(dx[0:3]) @ R
+    K = np.empty((15, 3))  # P Hᵀ S⁻¹ (P symmetric: P Hᵀ = (H P)ᵀ), masked rows
+    dx = np.empty(15)
+    for i in range(15):
+        for j in range(3):
+            K[i, j] = mask[i] * (HP[0, i] * Sinv[0, j] + HP[1, i] * Sinv[1, j]
+                                 + HP[2, i] * Sinv[2, j])
+        dx[i] = K[i, 0] * r[0] + K[i, 1] * r[1] + K[i, 2] * r[2]
+    L = P.copy()
+    for i in range(15):
+        for j in range(15):
+            L[i, j] -= K[i, 0] * HP[0, j] + K[i, 1] * HP[1, j] + K[i, 2] * HP[2, j]
+    C = np.empty((15, 3))  # K Σ − L Hᵀ
+    for i in range(15):
+        for j in range(3):
+            C[i, j] = (K[i, 0] * Sigma[0, j] + K[i, 1] * Sigma[1, j] + K[i, 2] * Sigma[2, j]
+                       - (L[i, 0] * H1[j, 0] + L[i, 1] * H1[j, 1] + L[i, 2] * H1[j, 2]
+                          + L[i, 3] * RT[j, 0] + L[i, 4] * RT[j, 1] + L[i, 5] * RT[j, 2]))
+    Pn = L
+    for i in range(15):
+        for j in range(15):
+            Pn[i, j] += C[i, 0] * K[j, 0] + C[i, 1] * K[j, 1] + C[i, 2] * K[j, 2]
+    # error reset G = I + ½[δθ]× on the attitude block: G Pn Gᵀ, rows then columns
+    F = 0.5 * skew(dx[0:3])
+    M = Pn.copy()
+    _rows(M, Pn, F, 0, 0)
+    Pg = M.copy()
+    _cols(Pg, M, F, 0, 0)
+    for i in range(15):
+        for j in range(15):
+            P[i, j] = 0.5 * (Pg[i, j] + Pg[j, i])
+    R[:, :] = mm3(exp_so3(dx[0:3]), R)
     v += dx[3:6]
     p += dx[6:9]
     ba += dx[9:12]

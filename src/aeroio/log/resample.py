@@ -4,10 +4,9 @@ slerp for attitude, the grid clipped to the span where all streams exist."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from aeroio.errors import LogError
-from aeroio.geometry import TIME_TOL
+from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
 
 
@@ -16,16 +15,6 @@ def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
     ``t1`` when rounding puts it a hair beyond (interpolation must not extrapolate)."""
     n = int(np.floor((t1 - t0 + TIME_TOL) * rate)) + 1
     return np.minimum(t0 + np.arange(n) / rate, t1)
-
-
-def interp_vectors(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Linear interpolation of (N, k) samples ``x`` at times ``t`` onto ``t_new`` (M,) → (M, k)."""
-    return np.stack([np.interp(t_new, t, x[:, j]) for j in range(x.shape[1])], axis=1)
-
-
-def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Slerp of (N, 4) x,y,z,w quaternions onto ``t_new`` (M,) → (M, 4) x,y,z,w."""
-    return Slerp(t, Rotation.from_quat(q))(t_new).as_quat()
 
 
 def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from aeroio.errors import AeroioError, LogError
-from aeroio.geometry import TIME_TOL
+from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
 
 _QUAT_NORM_TOL = 1e-2
 """Quaternions further than this from unit norm are rejected; closer ones are normalised."""
@@ -97,17 +97,13 @@ class GroundTruth:
         """p (K, 3) m, q (K, 4) x,y,z,w, v (K, 3) m/s at the times ``t`` (K,) s: linear
         interpolation and slerp — the one interpolation of ground truth. Times beyond the span
         by more than :data:`TIME_TOL` are an error (one line)."""
-        from scipy.spatial.transform import Rotation, Slerp
-
-        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        if t.size and (t.min() < self.t[0] - TIME_TOL or t.max() > self.t[-1] + TIME_TOL):
-            raise AeroioError(f"times {t.min():.3f}..{t.max():.3f} s extend beyond the ground "
+        tq = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if tq.size and (tq.min() < self.t[0] - TIME_TOL or tq.max() > self.t[-1] + TIME_TOL):
+            raise AeroioError(f"times {tq.min():.3f}..{tq.max():.3f} s extend beyond the ground "
                               f"truth ({self.t[0]:.3f}..{self.t[-1]:.3f} s)")
-        t = np.clip(t, self.t[0], self.t[-1])
-        p = np.stack([np.interp(t, self.t, self.p[:, j]) for j in range(3)], axis=1)
-        v = np.stack([np.interp(t, self.t, self.v[:, j]) for j in range(3)], axis=1)
-        q = Slerp(self.t, Rotation.from_quat(self.q))(t).as_quat()
-        return p, q, v
+        tq = np.clip(tq, self.t[0], self.t[-1])
+        return (interp_vectors(tq, self.t, self.p), slerp_quaternions(tq, self.t, self.q),
+                interp_vectors(tq, self.t, self.v))
 
 
 @dataclass(frozen=True)

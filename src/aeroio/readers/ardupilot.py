@@ -26,9 +26,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.geometry import RPM_TO_RAD_S, US_TO_S
+from aeroio.geometry import RPM_TO_RAD_S, US_TO_S, interp_vectors, slerp_quaternions
 from aeroio.log.clean import GapPolicy
-from aeroio.log.resample import interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     build_log,

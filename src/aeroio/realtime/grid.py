@@ -1,7 +1,8 @@
 """The network's input grid built from streams as they arrive: IMU samples and rotor packets,
 each with its own timestamp, resampled onto the checkpoint's uniform grid (e.g. 100 Hz, origin
 at the first time both streams exist) exactly as the offline resampler does
-(:func:`aeroio.log.resample.interp_vectors`, linear between the bracketing samples).
+(:func:`aeroio.geometry.lerp` between the bracketing samples, the formula of
+:func:`aeroio.geometry.interp_vectors`).
 
 A grid point gets its IMU values when the IMU has passed it, and closes (its rotor value is
 fixed) once rotor data covers it or the wait runs out (:class:`RotorPolicy`):
@@ -26,8 +27,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from aeroio.geometry import TIME_TOL
-from aeroio.log.resample import interp_vectors
+from aeroio.geometry import TIME_TOL, lerp
 
 
 @dataclass(frozen=True)
@@ -54,14 +54,13 @@ class Point(IntEnum):
     """No usable rotor data (or before the IMU history): windows over it are not run."""
 
 
-def _lerp(tau: float, t0: float, x0: np.ndarray, t1: float, x1: np.ndarray) -> np.ndarray:
-    """Linear interpolation at τ between two samples, the offline resampler's arithmetic."""
-    return interp_vectors(np.array([tau]), np.array([t0, t1]), np.stack([x0, x1]))[0]
+_STALE, _HELD = int(Point.STALE), int(Point.HELD)
 
 
 class InputGrid:
     """Network inputs on a uniform ``rate`` Hz grid (see the module docstring). ``origin`` s:
-    the grid's first point (default: the first time both streams exist)."""
+    the grid's first point (default: the first time both streams exist). Grid values live in
+    preallocated float32 buffers, so that a window is a slice."""
 
     def __init__(self, rate: float, window: int, policy: RotorPolicy = RotorPolicy(),
                  origin: float | None = None) -> None:
@@ -75,11 +74,14 @@ class InputGrid:
         self._rot_w: list[np.ndarray] = []
         self.closed_until = -np.inf
         """Newest grid time already closed, s."""
-        self._acc: list[np.ndarray | None] = []
-        self._gyr: list[np.ndarray | None] = []
-        self._rotor: list[np.ndarray | None] = []
-        self._status: list[Point] = []
-        self._offset = 0  # absolute index of the first kept grid point
+        cap = max(4 * window, 64)
+        self._acc = np.full((cap, 3), np.nan, dtype=np.float32)
+        self._gyr = np.full((cap, 3), np.nan, dtype=np.float32)
+        self._rotor: np.ndarray | None = None  # (cap, n) once the motor count is known
+        self._status = np.zeros(cap, dtype=np.int8)
+        self._offset = 0  # absolute index of buffer row 0
+        self._filled = 0  # absolute index of the first grid point without IMU values
+        self._closed = 0  # absolute index of the first open grid point
 
     def time(self, k: int) -> float:
         """Time of absolute grid index k, s (always origin + k / rate, as the offline
@@ -95,6 +97,8 @@ class InputGrid:
         (dropped). A repeated timestamp keeps the first packet."""
         if t <= self.closed_until:
             return False
+        if self._rotor is None:
+            self._rotor = np.full((self._acc.shape[0], speed.size), np.nan, dtype=np.float32)
         i = bisect.bisect_right(self._rot_t, t)
         if not (i > 0 and self._rot_t[i - 1] == t):
             self._rot_t.insert(i, t)
@@ -110,49 +114,82 @@ class InputGrid:
             self.origin = max(self.imu[0][0], self._rot_t[0])
         t_now = self.imu[-1][0]
         while True:  # 1. IMU values at every grid point the IMU has passed
-            tau = self.time(self._offset + len(self._acc))
+            tau = self.time(self._filled)
             if tau > t_now + TIME_TOL:
                 break
-            a, g = self._imu_at(tau)
-            self._acc.append(a)
-            self._gyr.append(g)
+            r = self._row(self._filled)
+            self._acc[r], self._gyr[r] = self._imu_at(tau)
+            self._filled += 1
         closed = []
-        while len(self._status) < len(self._acc):  # 2. close in order
-            k = self._offset + len(self._status)
+        while self._closed < self._filled:  # 2. close in order
+            k = self._closed
+            r = k - self._offset
             tau = self.time(k)
-            if self._acc[k - self._offset] is None:  # before the IMU history (start-up)
-                self._rotor.append(None)
-                self._status.append(Point.STALE)
+            if np.isnan(self._acc[r, 0]):  # before the IMU history (start-up)
+                self._status[r] = Point.STALE
+                self._closed += 1
                 continue
             w, st = self._rotor_at(tau, t_now, final)
             if st is None:
                 break
-            self._rotor.append(None if w is None else w.astype(np.float32))
-            self._status.append(st)
+            if self._rotor is not None:  # (None: no packet yet, the point is stale)
+                self._rotor[r] = np.nan if w is None else w
+            self._status[r] = st
+            self._closed += 1
             self.closed_until = max(self.closed_until, tau)
             closed.append(k)
-        self._trim()
+        self._trim_packets()
         return closed
 
-    def window(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Point]] | None:
-        """(acc (L, 3), gyr (L, 3), rotor (L, n) float32, statuses) of the window ending at grid
-        point k; None when a point in it is stale."""
-        i, j = k - self.length + 1 - self._offset, k + 1 - self._offset
-        status = self._status[i:j]
-        if any(s == Point.STALE for s in status):
+    def window(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None:
+        """(acc (L, 3), gyr (L, 3), rotor (L, n) float32 views, whether a rotor value in it was
+        held) of the window ending at closed grid point k; None when a point in it is stale."""
+        j = k + 1 - self._offset
+        i = j - self.length
+        if i < 0 or self._rotor is None:
             return None
-        return (np.stack(self._acc[i:j]), np.stack(self._gyr[i:j]),  # type: ignore[arg-type]
-                np.stack(self._rotor[i:j]), status)  # type: ignore[arg-type]
+        status = self._status[i:j]
+        worst = int(status.max())  # STALE > HELD > MEASURED
+        if worst == _STALE:
+            return None
+        return self._acc[i:j], self._gyr[i:j], self._rotor[i:j], worst == _HELD
 
-    def _imu_at(self, tau: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    def _row(self, k: int) -> int:
+        """Buffer row of grid point k, making room: rows before the oldest window still to come
+        are dropped (the buffer doubles when the open points fill most of it)."""
+        r = k - self._offset
+        cap = self._acc.shape[0]
+        if r < cap:
+            return r
+        keep = max(self._closed - self.length + 1 - self._offset, 0)
+        bufs: list[np.ndarray] = [self._acc, self._gyr, self._status]
+        if self._rotor is not None:
+            bufs.append(self._rotor)
+        if keep < cap // 4:  # the open points fill most of it: grow (amortised)
+            grown = [np.full((2 * cap, *b.shape[1:]), np.nan if b.dtype.kind == "f" else 0,
+                             dtype=b.dtype) for b in bufs]
+            for g, b in zip(grown, bufs, strict=True):
+                g[:cap] = b
+            bufs = grown
+        else:
+            for b in bufs:
+                b[:cap - keep] = b[keep:].copy()
+                b[cap - keep:] = np.nan if b.dtype.kind == "f" else 0
+            self._offset += keep
+        self._acc, self._gyr, self._status = bufs[0], bufs[1], bufs[2]
+        if self._rotor is not None:
+            self._rotor = bufs[3]
+        return k - self._offset
+
+    def _imu_at(self, tau: float) -> tuple[np.ndarray | float, np.ndarray | float]:
         pts = self.imu
-        for n in range(len(pts) - 1):
+        for n in range(len(pts) - 2, -1, -1):  # newest bracket first
             (t0, a0, g0), (t1, a1, g1) = pts[n], pts[n + 1]
             if t0 - TIME_TOL <= tau <= t1 + TIME_TOL:  # grid and IMU stamps differ by rounding
-                tc = min(max(tau, t0), t1)
-                return (_lerp(tc, t0, a0, t1, a1).astype(np.float32),
-                        _lerp(tc, t0, g0, t1, g1).astype(np.float32))
-        return None, None
+                return lerp(tau, t0, a0, t1, a1), lerp(tau, t0, g0, t1, g1)
+            if t1 < tau:
+                break
+        return np.nan, np.nan
 
     def _rotor_at(self, tau: float, t_now: float, final: bool
                   ) -> tuple[np.ndarray | None, Point | None]:
@@ -163,21 +200,16 @@ class InputGrid:
         if i < len(self._rot_t) and (covered or timed_out):
             t1, w1 = self._rot_t[i], self._rot_w[i]
             if i == 0 or t1 == tau:
-                return w1.copy(), Point.MEASURED
-            return _lerp(tau, self._rot_t[i - 1], self._rot_w[i - 1], t1, w1), Point.MEASURED
+                return w1, Point.MEASURED
+            return lerp(tau, self._rot_t[i - 1], self._rot_w[i - 1], t1, w1), Point.MEASURED
         if not timed_out:
             return None, None
         if self._rot_t and tau - self._rot_t[-1] <= self.policy.hold:
-            return self._rot_w[-1].copy(), Point.HELD
+            return self._rot_w[-1], Point.HELD
         return None, Point.STALE
 
-    def _trim(self) -> None:
-        """Drop grid points and rotor packets no future window needs (bounded memory)."""
-        drop = len(self._status) - 2 * self.length
-        if drop >= self.length:
-            for buf in (self._acc, self._gyr, self._rotor, self._status):
-                del buf[:drop]
-            self._offset += drop
+    def _trim_packets(self) -> None:
+        """Drop rotor packets no open grid point needs (bounded memory)."""
         i = bisect.bisect_left(self._rot_t, self.closed_until) - 2
         if i > 64:
             del self._rot_t[:i], self._rot_w[:i]

@@ -20,6 +20,7 @@ filter keeps propagating on the IMU alone.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ from aeroio.filter.init import StaticStartBuffer
 from aeroio.geometry import TIME_TOL
 from aeroio.models.config import Target
 from aeroio.realtime.backends import Backend
-from aeroio.realtime.grid import InputGrid, Point, RotorPolicy
+from aeroio.realtime.grid import InputGrid, RotorPolicy
 from aeroio.realtime.health import Health, HealthMonitor
 from aeroio.realtime.rollback import RollbackFilter
 
@@ -87,6 +88,8 @@ class Odometry:
         self.window = cfg.window
         self.rate = cfg.rate
         self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin)
+        self._q = np.zeros((1, cfg.window, 4), dtype=np.float32)
+        self._q[..., 3] = 1.0  # networks without attitude input get identity
         self._init: InitialState | None = None if isinstance(init, str) else init
         self._static = StaticStartBuffer(static_duration) if isinstance(init, str) else None
         self._filter: RollbackFilter | None = None
@@ -110,14 +113,15 @@ class Odometry:
         if speed.shape != (n,):
             raise AeroioError(f"rotor packet at t={t}: {speed.size} speed(s) given, the model "
                               f"has {n} motors")
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise AeroioError("rotor packet time is not finite")
-        if not np.all(np.isfinite(speed)) or np.any(speed < 0):
+        lo, hi = speed.min(), speed.max()  # NaN makes both comparisons false
+        if not lo >= 0 or not math.isfinite(hi):
             raise AeroioError(f"rotor packet at t={t:.6f} s: speeds must be finite and ≥ 0")
-        if np.any(speed > MAX_ROTOR_SPEED):
-            raise AeroioError(f"rotor packet at t={t:.6f} s: {speed.max():.0f} rad/s is beyond "
+        if hi > MAX_ROTOR_SPEED:
+            raise AeroioError(f"rotor packet at t={t:.6f} s: {hi:.0f} rad/s is beyond "
                               f"any rotor ({MAX_ROTOR_SPEED:.0f} rad/s; RPM sent as rad/s?)")
-        if np.isfinite(self._t_last) and abs(t - self._t_last) > MAX_CLOCK_SKEW:
+        if self._t_last > -math.inf and abs(t - self._t_last) > MAX_CLOCK_SKEW:
             raise AeroioError(f"rotor packet at t={t:.6f} s is {t - self._t_last:+.1f} s "
                               "from the IMU clock")
         if not self.grid.add_rotor(t, speed):
@@ -132,12 +136,12 @@ class Odometry:
         gyr = np.asarray(gyr, dtype=np.float64)
         if acc.shape != (3,) or gyr.shape != (3,):
             raise AeroioError(f"IMU sample at t={t}: acc and gyr need three values each")
-        if not (np.isfinite(t) and np.all(np.isfinite(acc)) and np.all(np.isfinite(gyr))):
+        if not math.isfinite(t + acc.sum() + gyr.sum()):  # any NaN or inf makes the sum so
             raise AeroioError(f"IMU sample at t={t:.6f} s is not finite")
         if t <= self._t_last:
             raise AeroioError(f"IMU sample at t={t:.6f} s is not after the previous one "
                               f"({self._t_last:.6f} s)")
-        self.health.imu(np.isfinite(self._t_last) and t - self._t_last > self.imu_gap)
+        self.health.imu(self._t_last > -math.inf and t - self._t_last > self.imu_gap)
         self._t_last = t
         self.grid.add_imu(t, acc, gyr)
         if self._filter is None:
@@ -159,7 +163,7 @@ class Odometry:
         if self._filter is None:
             raise AeroioError("odometry not initialised yet")
         x = self._filter.state
-        return State(self._filter.t[-1], x.q, x.v.copy(), x.p.copy(), x.ba.copy(), x.bg.copy(),
+        return State(self._filter.time, x.q, x.v.copy(), x.p.copy(), x.ba.copy(), x.bg.copy(),
                      x.P.copy(), self.health.report(True))
 
     # -------------------------------------------------------------------------------- internals
@@ -193,10 +197,11 @@ class Odometry:
         if win is None:
             self.health.skip()
             return
-        acc, gyr, rot, status = win
-        q = np.tile(f.state.q.astype(np.float32), (1, L, 1))
-        mean, sigma = self.backend.predict(acc[None], gyr[None], rot[None], q)
+        acc, gyr, rot, held = win
+        if self.backend.cfg.uses_attitude:  # the filter's attitude over the window
+            self._q[:] = f.state.q
+        mean, sigma = self.backend.predict(acc[None], gyr[None], rot[None], self._q)
         Sigma = self.cfg.measurement_cov(np.diag(sigma[0] ** 2))
         st = f.apply_at(tau, mean[0], Sigma)
         self.measurements.append((tau, mean[0].copy(), Sigma.copy(), int(st)))
-        self.health.update(st, any(s == Point.HELD for s in status))
+        self.health.update(st, held)

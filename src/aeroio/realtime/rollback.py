@@ -6,8 +6,6 @@ flight. Both therefore apply a measurement with the same arithmetic, by construc
 
 from __future__ import annotations
 
-import bisect
-
 import numpy as np
 
 from aeroio.filter import kernel
@@ -17,52 +15,91 @@ from aeroio.geometry import TIME_TOL
 
 
 class RollbackFilter:
-    """Starts from ``x`` at IMU sample (t, acc, gyr); keeps ``keep`` s of history."""
+    """Starts from ``x`` at IMU sample (t, acc, gyr); keeps at least ``keep`` s of history in
+    preallocated arrays (samples, and the posterior at each as a ``run_events`` record)."""
 
     def __init__(self, cfg: FilterConfig, x: FilterState, t: float, acc: np.ndarray,
-                 gyr: np.ndarray, keep: float) -> None:
+                 gyr: np.ndarray, keep: float, capacity: int = 256) -> None:
         self.cfg = cfg
         self.keep = keep
-        self.t = [t]
-        self._acc = [acc]
-        self._gyr = [gyr]
-        self._x = [x]
+        self._t = np.empty(capacity)
+        self._acc = np.empty((capacity, 3))
+        self._gyr = np.empty((capacity, 3))
+        self._X = np.empty((capacity, 21))
+        self._P = np.empty((capacity, 15, 15))
+        self._n = 0
+        self._x = x.copy()
+        self._store(t, acc, gyr)
         self.n_rejected = 0
         """Consecutive gate rejections (gate recovery)."""
 
     @property
     def state(self) -> FilterState:
         """The posterior at the newest IMU sample (do not modify)."""
-        return self._x[-1]
+        return self._x
+
+    @property
+    def time(self) -> float:
+        """Time of the newest IMU sample, s."""
+        return float(self._t[self._n - 1])
 
     @property
     def start(self) -> float:
         """Oldest time a measurement can still be applied at, s."""
-        return self.t[0]
+        return float(self._t[0])
 
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         """Propagate to ``t`` with the previous sample held (as offline) and store the sample."""
-        x = self._x[-1].copy()
-        x.propagate(self._acc[-1], self._gyr[-1], t - self.t[-1], self.cfg)
-        self.t.append(t)
-        self._acc.append(acc)
-        self._gyr.append(gyr)
-        self._x.append(x)
-        n = bisect.bisect_left(self.t, t - self.keep) - 1
-        if n > 32:  # trim in chunks
-            del self.t[:n], self._acc[:n], self._gyr[:n], self._x[:n]
+        n = self._n - 1
+        self._x.propagate(self._acc[n], self._gyr[n], t - self._t[n], self.cfg)
+        self._store(t, acc, gyr)
 
     def apply_at(self, tau: float, z: np.ndarray, Sigma: np.ndarray) -> kernel.UpdateStatus:
         """Update with body velocity ``z`` (3,) m/s, covariance ``Sigma`` (3, 3) at time τ s
         (within the history); returns what became of it."""
-        j = max(bisect.bisect_right(self.t, tau + TIME_TOL) - 1, 0)
-        x = self._x[j].copy()
+        n = self._n
+        j = max(int(np.searchsorted(self._t[:n], tau + TIME_TOL, side="right")) - 1, 0)
+        x = FilterState.from_record(self._X[j], self._P[j])
         c = self.cfg
         _, X, _, upd, Pf, self.n_rejected = kernel.run_events(
-            x.R, x.v, x.p, x.ba, x.bg, x.P, np.array(self.t[j:]), np.array(self._acc[j:]),
-            np.array(self._gyr[j:]), np.array([tau]), z[None].astype(np.float64),
-            Sigma[None], c.noise, c.gate, c.update_mask, 0, 1, True, c.recover_after, TIME_TOL,
-            self.n_rejected)
-        for k in range(X.shape[0]):
-            self._x[j + k] = FilterState.from_record(X[k], Pf[k])
+            x.R, x.v, x.p, x.ba, x.bg, x.P, self._t[j:n], self._acc[j:n], self._gyr[j:n],
+            np.array([tau]), np.asarray(z, dtype=np.float64)[None],
+            np.asarray(Sigma, dtype=np.float64)[None], c.noise, c.gate, c.update_mask, 0, 1,
+            True, c.recover_after, TIME_TOL, self.n_rejected)
+        self._X[j:n] = X
+        self._P[j:n] = Pf
+        self._x = FilterState.from_record(X[-1], Pf[-1])
         return kernel.UpdateStatus(int(upd[0, 0]))
+
+    def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
+        if self._n == self._t.size:
+            self._make_room(t)
+        n, x = self._n, self._x
+        self._t[n] = t
+        self._acc[n] = acc
+        self._gyr[n] = gyr
+        self._X[n, 0:9] = x.R.ravel()
+        self._X[n, 9:12] = x.v
+        self._X[n, 12:15] = x.p
+        self._X[n, 15:18] = x.ba
+        self._X[n, 18:21] = x.bg
+        self._P[n] = x.P
+        self._n += 1
+
+    def _make_room(self, t: float) -> None:
+        """Drop samples older than ``keep`` (the newest one before it stays); double the
+        arrays when the history alone fills most of them."""
+        drop = int(np.searchsorted(self._t, t - self.keep)) - 1
+        bufs = ("_t", "_acc", "_gyr", "_X", "_P")
+        cap = self._t.size
+        if drop < cap // 4:
+            for name in bufs:
+                a = getattr(self, name)
+                b = np.empty((2 * cap, *a.shape[1:]))
+                b[:cap] = a
+                setattr(self, name, b)
+            return
+        for name in bufs:
+            a = getattr(self, name)
+            a[:cap - drop] = a[drop:].copy()
+        self._n -= drop

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeroio.errors import AeroioError
-from aeroio.log.resample import interp_vectors, slerp_quaternions
+from aeroio.geometry import interp_vectors, slerp_quaternions
 from aeroio.log.types import GroundTruth
 
 

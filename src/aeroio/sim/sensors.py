@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from aeroio.geometry import TIME_TOL
+from aeroio.geometry import TIME_TOL, interp_vectors
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class ImuTruthBiases:
 
 
 def _resample(t_out: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.stack([np.interp(t_out, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+    return interp_vectors(t_out, t, x)
 
 
 def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.ndarray,
