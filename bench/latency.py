@@ -1,7 +1,10 @@
 """Latency on one core: p50/p99 per network update (batch 1; torch vs onnxruntime) and per full
 filter step (IMU propagation, velocity update, and an Odometry.add_imu that runs the network).
-Target (issue: real-time): p50 ≤ 0.5 ms per network update (the reference AI-IO torch code
-measures about 1.0 ms here). The paper reports 8.9 ms per inference on a Cortex-A55."""
+Targets: p50 ≤ 0.5 ms per network update (issue: real-time; the reference AI-IO torch code
+measures about 1.0 ms here), ≤ 0.25 ms with onnxruntime (issue: one core), and Odometry.add_imu
+with a network update within 0.1 ms of its own network call (p50 of the difference, measured on
+the same calls, so that load on the machine cancels). The paper reports 8.9 ms per inference on
+a Cortex-A55."""
 
 from __future__ import annotations
 
@@ -15,6 +18,19 @@ import numpy as np
 def _pct(x: list[float]) -> str:
     a = np.array(x) * 1e3
     return f"p50 {np.percentile(a, 50):.3f} ms  p99 {np.percentile(a, 99):.3f} ms"
+
+
+class _Timed:
+    """A backend that records how long each network call takes (s)."""
+
+    def __init__(self, backend) -> None:
+        self.backend, self.cfg, self.times = backend, backend.cfg, []
+
+    def predict(self, *x):
+        t0 = time.perf_counter()
+        out = self.backend.predict(*x)
+        self.times.append(time.perf_counter() - t0)
+        return out
 
 
 def run() -> dict:
@@ -60,8 +76,9 @@ def run() -> dict:
             be.predict(*x)
             lat.append(time.perf_counter() - t0)
         out[name] = float(np.percentile(lat, 50) * 1e3)
-        ok = "meets" if out[name] <= 0.5 else "MISSES"
-        print(f"network update, {name:<11}: {_pct(lat)}  ({ok} the 0.5 ms p50 target)")
+        goal = 0.5 if name == "torch" else 0.25
+        ok = "meets" if out[name] <= goal else "MISSES"
+        print(f"network update, {name:<11}: {_pct(lat)}  ({ok} the {goal} ms p50 target)")
     R, v, p = np.eye(3), np.zeros(3), np.zeros(3)
     ba, bg, P = np.zeros(3), np.zeros(3), np.eye(15) * 1e-3
     noise = FilterConfig().noise
@@ -81,17 +98,24 @@ def run() -> dict:
     log, _ = simulate(SimConfig(duration=20, seed=4))
     for name, be in (("torch", TorchBackend.from_checkpoint(ck, threads=1)),
                      ("onnxruntime", OnnxBackend(onnx_path, threads=1))):
-        odo = Odometry(be, FilterConfig(), init=from_ground_truth(log, log.t0))
-        steps, with_net = [], []
+        timed = _Timed(be)
+        odo = Odometry(timed, FilterConfig(), init=from_ground_truth(log, log.t0))
+        steps, with_net, overhead = [], [], []
+        seen = [0]  # network calls before the event
 
-        seen = [0]  # measurements before the event
-
-        def took(ev, _, dt, odo=odo, steps=steps, with_net=with_net, seen=seen):
+        def took(ev, _, dt, steps=steps, with_net=with_net, overhead=overhead, seen=seen,
+                 timed=timed):
             if isinstance(ev, ImuEvent):
-                (with_net if len(odo.measurements) > seen[0] else steps).append(dt)
-                seen[0] = len(odo.measurements)
+                calls = timed.times[seen[0]:]
+                (with_net if calls else steps).append(dt)
+                if len(calls) == 1:  # what the odometry adds to its one network call
+                    overhead.append(dt - calls[0])
+                seen[0] = len(timed.times)
 
         feed(odo, log_events(log), took, timer=time.perf_counter)
+        extra = float(np.percentile(overhead[5:], 50) * 1e3)
+        out[f"odometry_overhead_{name}"] = extra
         print(f"Odometry.add_imu, {name:<11}: without network {_pct(steps[200:])}; "
-              f"with a network update {_pct(with_net[5:])}")
+              f"with a network update {_pct(with_net[5:])}; beyond its network call p50 "
+              f"{extra:.3f} ms ({'meets' if extra <= 0.1 else 'MISSES'} the 0.1 ms target)")
     return out

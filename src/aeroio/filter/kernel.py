@@ -291,3 +291,25 @@ def run_events(R, v, p, ba, bg, P, t_imu, acc, gyr, t_meas, z, Sig, noise, gate,
             propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
             t = stop if stop < t_end else t_end
     return T[:k], X[:k], Pd[:k], upd, Pf[:k] if full_cov else Pf, n_rej
+
+
+@njit(cache=True, nogil=True)
+def replay(Xh, Ph, t, acc, gyr, j, n, tau, z, Sig, noise, gate, mask, recover_after, tol,
+           n_rejected):
+    """The streaming filter's roll-back-and-replay: from the posterior recorded at history row
+    ``j`` (``Xh`` (N, 21) records as :func:`run_events` writes them, ``Ph`` (N, 15, 15)), apply
+    one measurement (τ s, z (3,), Σ (3, 3)) through :func:`run_events` over the samples of rows
+    j..n−1, and write the new posteriors back into those rows. Returns (status, consecutive
+    gate rejections)."""
+    s = Xh[j]
+    R = s[0:9].copy().reshape(3, 3)
+    v, p, ba, bg = s[9:12].copy(), s[12:15].copy(), s[15:18].copy(), s[18:21].copy()
+    tm = np.empty(1)
+    tm[0] = tau
+    _, X, _, upd, Pf, n_rej = run_events(
+        R, v, p, ba, bg, Ph[j].copy(), t[j:n], acc[j:n], gyr[j:n], tm,
+        z.copy().reshape(1, 3), Sig.copy().reshape(1, 3, 3), noise, gate, mask, 0, 1, True,
+        recover_after, tol, n_rejected)
+    Xh[j:n] = X
+    Ph[j:n] = Pf
+    return upd[0, 0], n_rej

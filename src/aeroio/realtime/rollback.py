@@ -1,8 +1,9 @@
 """The streaming filter: the EKF at the newest IMU sample with a short history of samples and
 posteriors, so that a measurement stamped in the past is applied exactly at its time — roll
 back to the last posterior at or before it and replay the stored samples through
-:func:`aeroio.filter.kernel.run_events`, the loop offline ``aeroio run`` runs over a whole
-flight. Both therefore apply a measurement with the same arithmetic, by construction."""
+:func:`aeroio.filter.kernel.run_events` (by :func:`~aeroio.filter.kernel.replay`), the loop
+offline ``aeroio run`` runs over a whole flight. Both therefore apply a measurement with the
+same arithmetic, by construction."""
 
 from __future__ import annotations
 
@@ -59,17 +60,16 @@ class RollbackFilter:
         (within the history); returns what became of it."""
         n = self._n
         j = max(int(np.searchsorted(self._t[:n], tau + TIME_TOL, side="right")) - 1, 0)
-        x = FilterState.from_record(self._X[j], self._P[j])
         c = self.cfg
-        _, X, _, upd, Pf, self.n_rejected = kernel.run_events(
-            x.R, x.v, x.p, x.ba, x.bg, x.P, self._t[j:n], self._acc[j:n], self._gyr[j:n],
-            np.array([tau]), np.asarray(z, dtype=np.float64)[None],
-            np.asarray(Sigma, dtype=np.float64)[None], c.noise, c.gate, c.update_mask, 0, 1,
-            True, c.recover_after, TIME_TOL, self.n_rejected)
-        self._X[j:n] = X
-        self._P[j:n] = Pf
-        self._x = FilterState.from_record(X[-1], Pf[-1])
-        return kernel.UpdateStatus(int(upd[0, 0]))
+        status, self.n_rejected = kernel.replay(
+            self._X, self._P, self._t, self._acc, self._gyr, j, n, tau,
+            np.asarray(z, dtype=np.float64), np.asarray(Sigma, dtype=np.float64), c.noise,
+            c.gate, c.update_mask, c.recover_after, TIME_TOL, self.n_rejected)
+        x, e = self._x, self._X[n - 1]  # the current state is the last record
+        x.R[:] = e[0:9].reshape(3, 3)
+        x.v[:], x.p[:], x.ba[:], x.bg[:] = e[9:12], e[12:15], e[15:18], e[18:21]
+        x.P[:] = self._P[n - 1]
+        return kernel.UpdateStatus(int(status))
 
     def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         if self._n == self._t.size:
