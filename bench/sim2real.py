@@ -1,14 +1,12 @@
-"""Sim-to-real on Blackbird (needs ../shared/data and the runs below): body-velocity RMSE on the
-real clover test split of
+"""Sim-to-real (needs ../shared/data and the runs below): body-velocity RMSE on the real test
+splits of, per data set,
 
-* simulation-only models: the shipped aiio-sim (generic presets) and runs/sim2real-blackbird
-  (pretrained on a platform fitted to the Blackbird training logs; configs/sim2real-blackbird.toml
-  gives the three commands) — goal ≤ 0.50 m/s;
-* one minute of real flight (configs/blackbird-1min.toml) from scratch (runs/bb1min-scratch) and
-  fine-tuned from the fitted-platform model (runs/bb1min-finetune) — goal: fine-tuning ≥ 25 %
-  better;
-* all of clover train (configs/finetune-blackbird.toml) from scratch (runs/bbfull-scratch) and
-  fine-tuned (runs/bbfull-finetune, `--init-from runs/sim2real-blackbird/best.pt`) — goal ≥ 5 %.
+* simulation-only models: the shipped aiio-sim (generic presets) and runs/sim2real-<set>
+  (pretrained on a platform fitted to that set's training logs; configs/sim2real-<set>.toml
+  gives the commands) — goal ≤ 0.50 m/s on Blackbird clover test, ≤ 0.60 on the DIDO test parts;
+* one minute of real flight (configs/<set>-1min.toml) from scratch and fine-tuned from the
+  fitted-platform model — goal: fine-tuning ≥ 25 % better;
+* all of the real training data from scratch and fine-tuned — goal ≥ 5 %.
 
 Missing runs are listed with the command that makes them."""
 
@@ -18,8 +16,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs"
-PAIRS = {"1 min real": ("blackbird-1min", "bb1min", 0.25),
-         "all clover train": ("finetune-blackbird", "bbfull", 0.05)}
+SETS = {
+    # name: (config whose test split scores, zero-shot goal, {label: (config, run stem, goal)})
+    "Blackbird clover test": ("finetune-blackbird", "sim2real-blackbird", 0.50, {
+        "1 min real": ("blackbird-1min", "bb1min", 0.25),
+        "all clover train": ("finetune-blackbird", "bbfull", 0.05)}),
+    "DIDO test parts": ("dido", "sim2real-dido", 0.60, {
+        "1 min real": ("dido-1min", "dido1min", 0.25),
+        "all DIDO train parts": ("finetune-dido", "didofull", 0.05)}),
+}
 
 
 def _rmse(ck: Path, test) -> float:
@@ -33,30 +38,34 @@ def run() -> dict:
     from aeroio.train.config import TrainConfig
     from aeroio.train.loop import prepare_data
 
-    sim = RUNS / "sim2real-blackbird" / "best.pt"
-    if not sim.exists():
-        print(f"sim2real: needs {sim} (the commands in configs/sim2real-blackbird.toml)")
-        return {}
-    test = prepare_data(TrainConfig.load(ROOT / "configs" / "finetune-blackbird.toml"))["test"]
-    out = {"simulation only, generic presets": _rmse(shipped_checkpoint("aiio-sim"), test),
-           "simulation only, fitted platform": _rmse(sim, test)}
-    for k, v in out.items():
-        print(f"sim2real Blackbird clover test: {k:<34} RMSE {v:.3f} m/s")
-    print(f"  goal ≤ 0.50 m/s for the fitted platform: "
-          f"{'met' if out['simulation only, fitted platform'] <= 0.50 else 'NOT met'}")
-    for label, (cfg, stem, goal) in PAIRS.items():
-        paths = {"scratch": RUNS / f"{stem}-scratch" / "best.pt",
-                 "fine-tuned": RUNS / f"{stem}-finetune" / "best.pt"}
-        missing = [p for p in paths.values() if not p.exists()]
-        if missing:
-            print(f"sim2real {label}: missing {', '.join(map(str, missing))} (aeroio train "
-                  f"configs/{cfg}.toml -o runs/{stem}-scratch, and -o runs/{stem}-finetune "
-                  f"--init-from {sim})")
+    out: dict = {}
+    for name, (test_cfg, sim_run, goal0, pairs) in SETS.items():
+        sim = RUNS / sim_run / "best.pt"
+        if not sim.exists():
+            print(f"sim2real {name}: needs {sim} (the commands in configs/{sim_run}.toml)")
             continue
-        r = {k: _rmse(p, test) for k, p in paths.items()}
-        gain = 1 - r["fine-tuned"] / r["scratch"]
-        out[label] = {**r, "gain": gain}
-        print(f"sim2real {label:<17} scratch {r['scratch']:.3f} m/s, fine-tuned "
-              f"{r['fine-tuned']:.3f} m/s: {100 * gain:+.0f} % (goal ≥ {100 * goal:.0f} %: "
-              f"{'met' if gain >= goal else 'NOT met'})")
+        test = prepare_data(TrainConfig.load(ROOT / "configs" / f"{test_cfg}.toml"))["test"]
+        r = {"simulation only, generic presets": _rmse(shipped_checkpoint("aiio-sim"), test),
+             "simulation only, fitted platform": _rmse(sim, test)}
+        for k, v in r.items():
+            print(f"sim2real {name}: {k:<34} RMSE {v:.3f} m/s")
+        fitted = r["simulation only, fitted platform"]
+        print(f"  goal ≤ {goal0:.2f} m/s for the fitted platform: "
+              f"{'met' if fitted <= goal0 else 'NOT met'}")
+        for label, (cfg, stem, goal) in pairs.items():
+            paths = {"scratch": RUNS / f"{stem}-scratch" / "best.pt",
+                     "fine-tuned": RUNS / f"{stem}-finetune" / "best.pt"}
+            missing = [p for p in paths.values() if not p.exists()]
+            if missing:
+                print(f"sim2real {name}, {label}: missing {', '.join(map(str, missing))} "
+                      f"(aeroio train configs/{cfg}.toml -o runs/{stem}-scratch, and -o "
+                      f"runs/{stem}-finetune --init-from {sim})")
+                continue
+            rr = {k: _rmse(p, test) for k, p in paths.items()}
+            gain = 1 - rr["fine-tuned"] / rr["scratch"]
+            r[label] = {**rr, "gain": gain}
+            print(f"sim2real {name}, {label:<20} scratch {rr['scratch']:.3f} m/s, fine-tuned "
+                  f"{rr['fine-tuned']:.3f} m/s: {100 * gain:+.0f} % (goal ≥ {100 * goal:.0f} "
+                  f"%: {'met' if gain >= goal else 'NOT met'})")
+        out[name] = r
     return out

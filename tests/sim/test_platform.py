@@ -3,6 +3,7 @@ parameters; the fitted platform's simulated IMU spectrum matches held-out real f
 platform file round-trips and drives `simulate --platform`."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -154,3 +155,48 @@ def test_the_thrust_acceleration_relation_is_identified_and_simulated(tmp_path):
     sim, _ = simulate(with_platform(SimConfig(platform=str(m.save(tmp_path / "o.toml")),
                                               duration=40.0, seed=2)))
     assert relation(fit_platform([sim], base="dido")) == pytest.approx(relation(m), abs=0.2)
+
+
+def test_domain_randomisation_spreads_each_flight_as_the_file_says(fitted):
+    from aeroio.sim.platform import Randomisation
+
+    log, m = fitted
+    top = np.percentile(np.linalg.norm(log.gt.v, axis=1), 99.5)
+    assert m.randomise.speed_max == pytest.approx(top, abs=0.01)  # the logs' envelope
+    rng = np.random.default_rng(0)
+    draws = [m.draw(rng) for _ in range(400)]
+    for name, spread in (("k1", m.randomise.drag), ("alpha", m.randomise.alpha)):
+        ratio = np.log([getattr(a, name) / getattr(m.aero, name) for a, _, _ in draws])
+        assert ratio.mean() == pytest.approx(0.0, abs=0.03)
+        assert ratio.std() == pytest.approx(spread, rel=0.15)
+    off = np.array([i.acc_offset for _, i, _ in draws]) - np.asarray(m.imu.acc_offset)
+    assert off.std(axis=0) == pytest.approx([m.randomise.acc_offset] * 3, rel=0.15)
+    lat = np.array([r.latency for _, _, r in draws])
+    assert lat.min() >= max(m.rotors.latency - m.randomise.latency, 0) - 1e-12
+    assert lat.max() <= m.rotors.latency + m.randomise.latency + 1e-12
+    still = dataclasses.replace(m, randomise=Randomisation(drag=0, alpha=0, acc_offset=0,
+                                                           noise=0, latency=0))
+    aero, imu, rotors = still.draw(rng)  # no spread: the fitted values themselves
+    assert aero == m.aero and imu == m.imu and rotors == m.rotors
+    with pytest.raises(AeroioError, match=r"randomise\.drag must be a number ≥ 0"):
+        Randomisation(drag=-1)
+
+
+def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fitted,
+                                                                              tmp_path):
+    from aeroio.sim.dataset import DatasetConfig, flight_configs
+
+    _, m = fitted
+    path = str(m.save(tmp_path / "p.toml"))
+    cfg = DatasetConfig(n_flights=12, duration=5.0, seed=3, platforms=(path,))
+    flights = flight_configs(cfg)
+    speeds = [s.trajectory.top_speed for _, s in flights]
+    env = m.randomise
+    assert min(speeds) >= 0.3 * env.speed_max and max(speeds) <= env.beyond * env.speed_max
+    assert max(speeds) > env.speed_max  # beyond what the logs flew
+    assert len({s.aero.k1 for _, s in flights}) == 12  # every flight its own aerodynamics
+    assert [s for _, s in flight_configs(cfg)] == [s for _, s in flights]  # reproducible
+    again = SimConfig.from_dict(json.loads(flights[0][1].to_json()))
+    assert again == flights[0][1]  # the manifest reproduces the flight
+    quad = load_platform(path, flights[0][1].aero)[0]
+    assert quad.c_T == pytest.approx(flights[0][1].aero.alpha * get_preset("dido").mass)

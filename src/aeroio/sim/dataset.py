@@ -6,13 +6,14 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.sim.params import PRESETS
+from aeroio.sim.platform import load_platform
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
 from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
 
@@ -31,7 +32,9 @@ class DatasetConfig:
     """Presets or platform files (``aeroio fit-platform``) to draw from (cycled)."""
     trajectories: tuple[str, ...] = (*PATTERNS, "random", "manual-low", "manual-medium",
                                      "manual-high")
-    """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level."""
+    """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level (for platform
+    files the platform's speed envelope sets every flight's top speed instead, and its
+    ``[randomise]`` table spreads aerodynamics, IMU noise and rotor latency per flight)."""
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     """Fractions of flights for train / val / test."""
 
@@ -55,11 +58,21 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
             level = level or "medium"
             if level not in MANUAL_LEVELS:
                 raise AeroioError(f"unknown manual level {level!r}")
-        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(1.0, 6.0)),
+        platform = cfg.platforms[i % len(cfg.platforms)]
+        model = load_platform(platform)[1]
+        top = (1.0, 6.0) if model is None else (0.3 * model.randomise.speed_max,
+                                                model.randomise.beyond
+                                                * model.randomise.speed_max)
+        if model is not None:
+            level = None  # the platform's envelope sets every kind's top speed
+        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(*top)),
                                 size=float(rng.uniform(2.0, 6.0)))
         seed = int(seqs[i].generate_state(1)[0])
-        sim = with_platform(SimConfig(platform=cfg.platforms[i % len(cfg.platforms)],
-                                      trajectory=traj, duration=cfg.duration, seed=seed))
+        sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=cfg.duration,
+                                      seed=seed))
+        if model is not None:  # domain randomisation around the fitted values
+            aero, imu, rotors = model.draw(rng)
+            sim = replace(sim, aero=aero, imu=imu, rotors=rotors)
         rank = int(np.flatnonzero(order == i)[0])
         split = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
         out.append((split, sim))

@@ -15,6 +15,9 @@
   intervals over 1.5 nominal periods) and whether it is collective only.
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
 
+Envelope: the logs' top speed (99.5th percentile of |v|), which simulated data sets cover and
+exceed (``[randomise]``, with default spreads of the fitted values for domain randomisation).
+
 Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
 still recordings) and the rotor telemetry's latency (against the IMU it is swamped by vibration:
 measured on simulated flights, the correlation peak moved by 40–130 ms for a 20 ms latency).
@@ -36,7 +39,7 @@ from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
 from aeroio.sim.params import get_preset
-from aeroio.sim.platform import PlatformModel
+from aeroio.sim.platform import PlatformModel, Randomisation
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
 
 CUTOFF = 5.0
@@ -152,10 +155,13 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
            "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset); bias random "
                              "walks; rotor telemetry latency (defaults)"}
     q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
+    speed = np.concatenate([np.linalg.norm(g.require_gt().v, axis=1) for g in logs])
+    envelope = Randomisation(speed_max=round(float(np.percentile(speed, 99.5)), 2))
+    fit["speed_max_m_s"] = envelope.speed_max
     return PlatformModel(base=base, aero=aero,
                          omega_min=float(min(0.9 * np.percentile(spin_all, 0.5), q.omega_min)),
                          omega_max=float(max(1.1 * np.percentile(spin_all, 99.5), q.omega_max)),
-                         imu=imu, rotors=rotors, gt=gt, fit=fit)
+                         imu=imu, rotors=rotors, gt=gt, randomise=envelope, fit=fit)
 
 
 def spectrum_match(real: Sequence[FlightLog], sim: FlightLog,

@@ -4,7 +4,9 @@ What logs identify — the mass-normalised aerodynamics of equation (2), the rot
 IMU's rate, noise and vibration, its turn-on biases, the rotor telemetry (rate, quantisation,
 latency, dropouts) and the ground truth's rate and noise — overrides a base preset; what they do
 not (mass, inertia, arm, drag torque, motor time constant) comes from the base preset and the
-file says so. Any command taking ``--platform`` accepts a preset name or such a file.
+file says so. Any command taking ``--platform`` accepts a preset name or such a file. Its
+``[randomise]`` table spreads each simulated flight of a data set around the fitted values
+(domain randomisation) and gives the speed envelope the trajectories cover.
 """
 
 from __future__ import annotations
@@ -14,11 +16,44 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from aeroio.errors import AeroioError
 from aeroio.files import read_toml
 from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.params import QuadParams, get_preset
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+
+
+@dataclass(frozen=True)
+class Randomisation:
+    """Domain randomisation around the fitted values, drawn per simulated flight, and the flight
+    envelope the simulated trajectories cover (the ``[randomise]`` table of a platform file)."""
+
+    drag: float = 0.25
+    """Relative spread (log-normal σ) of each drag coefficient λ, k of equation (2): the fit
+    trades them off over the logs' narrow rotor-speed band."""
+    alpha: float = 0.05
+    """Relative spread of the thrust coefficient α."""
+    acc_offset: float = 0.1
+    """m/s², spread of the accelerometer offset against equation (2), per axis."""
+    noise: float = 0.3
+    """Relative spread of the IMU white noise and vibration."""
+    latency: float = 0.01
+    """s: rotor-telemetry latency drawn uniformly within ± this of the fitted one (≥ 0)."""
+    speed_max: float = 6.0
+    """m/s, the fastest speed in the logs (99.5th percentile of |v|)."""
+    beyond: float = 1.25
+    """Trajectories reach up to this times ``speed_max``."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            x = getattr(self, f.name)
+            if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x) \
+                    or x < 0:
+                raise AeroioError(f"platform randomise.{f.name} must be a number ≥ 0, got {x!r}")
+        if self.speed_max <= 0 or self.beyond < 1:
+            raise AeroioError("platform randomise: speed_max must be > 0 and beyond ≥ 1")
 
 
 @dataclass(frozen=True)
@@ -35,6 +70,7 @@ class PlatformModel:
     imu: ImuConfig = field(default_factory=ImuConfig)
     rotors: RotorConfig = field(default_factory=RotorConfig)
     gt: GtConfig = field(default_factory=GtConfig)
+    randomise: Randomisation = field(default_factory=Randomisation)
     fit: dict = field(default_factory=dict)
     """How each value was found and its goodness of fit (informational)."""
 
@@ -45,13 +81,35 @@ class PlatformModel:
                                    aero=self.aero, omega_min=self.omega_min,
                                    omega_max=self.omega_max)
 
+    def draw(self, rng: np.random.Generator) -> tuple[AeroCoeffs, ImuConfig, RotorConfig]:
+        """One flight's aerodynamics, IMU and rotor telemetry, randomised around the fit."""
+        r = self.randomise
+        a = self.aero
+        drag = {k: getattr(a, k) * float(np.exp(r.drag * rng.standard_normal()))
+                for k in ("lam_x", "lam_y", "k1", "k2", "k3", "k4", "k5", "k6")}
+        aero = dataclasses.replace(a, **drag, alpha=a.alpha * float(
+            np.exp(r.alpha * rng.standard_normal())))
+
+        def spread() -> float:
+            return float(np.exp(r.noise * rng.standard_normal()))
+
+        i = self.imu
+        ox, oy, oz = (float(o) for o in np.asarray(i.acc_offset)
+                      + r.acc_offset * rng.standard_normal(3))
+        imu = dataclasses.replace(
+            i, acc_noise=i.acc_noise * spread(), gyr_noise=i.gyr_noise * spread(),
+            acc_vibration=i.acc_vibration * spread(), gyr_vibration=i.gyr_vibration * spread(),
+            acc_offset=(ox, oy, oz))
+        lat = self.rotors.latency + r.latency * float(rng.uniform(-1.0, 1.0))
+        return aero, imu, dataclasses.replace(self.rotors, latency=max(lat, 0.0))
+
     def save(self, path: str | Path) -> Path:
         """Write the model as TOML (one table per part)."""
         path = Path(path)
         lines = ["# aeroio platform model (aeroio fit-platform); values in SI units",
                  f"base = {json.dumps(self.base)}", f"omega_min = {self.omega_min!r}",
                  f"omega_max = {self.omega_max!r}"]
-        for name in ("aero", "imu", "rotors", "gt"):
+        for name in ("aero", "imu", "rotors", "gt", "randomise"):
             lines += ["", f"[{name}]"]
             for k, v in dataclasses.asdict(getattr(self, name)).items():
                 lines.append(f"{k} = {json.dumps(v)}")
@@ -65,7 +123,8 @@ class PlatformModel:
         path = Path(path)
         d = read_toml(path, "platform file")
         try:
-            parts = {"aero": AeroCoeffs, "imu": ImuConfig, "rotors": RotorConfig, "gt": GtConfig}
+            parts = {"aero": AeroCoeffs, "imu": ImuConfig, "rotors": RotorConfig, "gt": GtConfig,
+                     "randomise": Randomisation}
             kw = {k: cls(**{f: tuple(v) if isinstance(v, list) else v
                             for f, v in d.pop(k).items()})
                   for k, cls in parts.items() if k in d}
@@ -74,10 +133,17 @@ class PlatformModel:
             raise AeroioError(f"{path}: {e}") from None
 
 
-def load_platform(name: str) -> tuple[QuadParams, PlatformModel | None]:
-    """A preset name or a platform file (``.toml``): the vehicle, and the model when a file."""
+def load_platform(name: str, aero: AeroCoeffs | None = None
+                  ) -> tuple[QuadParams, PlatformModel | None]:
+    """A preset name or a platform file (``.toml``): the vehicle (with ``aero`` instead of its
+    own aerodynamics when given: one randomised flight), and the model when a file."""
     if name.endswith(".toml"):
         model = PlatformModel.load(name)
         get_preset(model.base)  # a clear error for an unknown base
+        if aero is not None:
+            model = dataclasses.replace(model, aero=aero)
         return model.quad(), model
-    return get_preset(name), None
+    q = get_preset(name)
+    if aero is not None:
+        q = dataclasses.replace(q, aero=aero, c_T=aero.alpha * q.mass)
+    return q, None

@@ -12,6 +12,7 @@ import numpy as np
 from aeroio.errors import AeroioError
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 from aeroio.sim import dynamics
+from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.platform import load_platform
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig, ground_truth, imu, rotor_telemetry
 from aeroio.sim.trajectories import TrajectoryConfig, reference
@@ -41,6 +42,9 @@ class SimConfig:
     imu: ImuConfig = field(default_factory=ImuConfig)
     rotors: RotorConfig = field(default_factory=RotorConfig)
     gt: GtConfig = field(default_factory=GtConfig)
+    aero: AeroCoeffs | None = None
+    """Equation (2) coefficients instead of the platform's (one randomised flight of a data
+    set; None: the platform's own)."""
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
@@ -49,9 +53,10 @@ class SimConfig:
     def from_dict(d: dict) -> SimConfig:
         d = dict(d)
         for key, cls in (("trajectory", TrajectoryConfig), ("imu", ImuConfig),
-                         ("rotors", RotorConfig), ("gt", GtConfig)):
-            if key in d:
-                d[key] = cls(**d[key])
+                         ("rotors", RotorConfig), ("gt", GtConfig), ("aero", AeroCoeffs)):
+            if d.get(key) is not None:  # JSON lists back to the tuples they were
+                d[key] = cls(**{k: tuple(v) if isinstance(v, list) else v
+                                for k, v in d[key].items()})
         if "wind" in d:
             d["wind"] = tuple(d["wind"])
         return SimConfig(**d)
@@ -88,7 +93,7 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise AeroioError(f"sim_rate must be ≥ 1000 Hz, got {cfg.sim_rate}")
     if cfg.duration <= 1.0:
         raise AeroioError(f"duration must exceed 1 s, got {cfg.duration}")
-    quad = load_platform(cfg.platform)[0]
+    quad = load_platform(cfg.platform, cfg.aero)[0]
     rng = np.random.default_rng(cfg.seed)
     dt = 1.0 / cfg.sim_rate
     n = round(cfg.duration * cfg.sim_rate)
@@ -117,7 +122,7 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
     """Simulate ``cfg`` and return the flight log (sensor outputs in aeroio's conventions) and
     the truth."""
-    quad = load_platform(cfg.platform)[0]
+    quad = load_platform(cfg.platform, cfg.aero)[0]
     t, X, F = simulate_truth(cfg)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     ratio = np.sqrt(np.mean(X[:, 13:17] ** 2, axis=1)) / quad.hover_speed
