@@ -67,3 +67,27 @@ def test_late_measurements_give_exactly_the_offline_filter(log, delay):
             np.testing.assert_array_equal(f.state.bg, res.bg[k])
             checked += 1
     assert checked > 100 and res.n_accepted > 100
+
+
+def test_input_grid_grows_while_rotor_data_is_late_and_stays_exact(log):
+    from aeroio.realtime.grid import RotorPolicy
+
+    u = resample(log, 100.0)
+    grid = InputGrid(100.0, 10, RotorPolicy(hold=3.0), origin=float(u.imu.t[0]))
+    rot = log.require_rotors()
+    late = [(t, w) for t, w in zip(rot.t, rot.speed, strict=True)]
+    seen = {}
+    for ev in log_events(log.replace(rotors=None)):  # IMU first: 300 points wait for rotors
+        grid.add_imu(ev.t, ev.acc, ev.gyr)
+        assert grid.advance() == [] or ev.t - u.imu.t[0] >= 3.0
+        if ev.t - u.imu.t[0] > 2.5:
+            break
+    for t, w in late:
+        grid.add_rotor(t, w)
+        for k in grid.advance():
+            if k >= 9 and (win := grid.window(k)) is not None:
+                seen[k] = win[2][-1].copy()
+    ks = sorted(k for k in seen if k < u.imu.t.size)
+    assert len(ks) > 240
+    np.testing.assert_array_equal([seen[k] for k in ks],
+                                  u.require_rotors().speed[ks].astype(np.float32))
