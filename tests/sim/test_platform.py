@@ -157,12 +157,16 @@ def test_the_thrust_acceleration_relation_is_identified_and_simulated(tmp_path):
     assert relation(fit_platform([sim], base="dido")) == pytest.approx(relation(m), abs=0.2)
 
 
-def test_domain_randomisation_spreads_each_flight_as_the_file_says(fitted):
+def test_domain_randomisation_spreads_each_flight_as_the_file_says(fitted, tmp_path):
     from aeroio.sim.platform import Randomisation
 
-    log, m = fitted
+    log, fit = fitted
     top = np.percentile(np.linalg.norm(log.gt.v, axis=1), 99.5)
-    assert m.randomise.speed_max == pytest.approx(top, abs=0.01)  # the logs' envelope
+    assert fit.randomise.speed_max == pytest.approx(top, abs=0.01)  # the logs' envelope
+    assert fit.draw(np.random.default_rng(0))[0] == fit.aero  # off unless the file sets it
+    m = dataclasses.replace(fit, randomise=dataclasses.replace(
+        fit.randomise, drag=0.25, alpha=0.05, acc_offset=0.1, noise=0.3, latency=0.01))
+    m = PlatformModel.load(m.save(tmp_path / "spread.toml"))  # as the file says
     rng = np.random.default_rng(0)
     draws = [m.draw(rng) for _ in range(400)]
     for name, spread in (("k1", m.randomise.drag), ("alpha", m.randomise.alpha)):
@@ -186,17 +190,24 @@ def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fi
                                                                               tmp_path):
     from aeroio.sim.dataset import DatasetConfig, flight_configs
 
-    _, m = fitted
+    _, fit = fitted
+    # a fast platform (the logs reached 8 m/s) with randomised aerodynamics
+    m = dataclasses.replace(fit, randomise=dataclasses.replace(fit.randomise, speed_max=8.0,
+                                                               drag=0.25))
     path = str(m.save(tmp_path / "p.toml"))
-    cfg = DatasetConfig(n_flights=12, duration=5.0, seed=3, platforms=(path,))
+    cfg = DatasetConfig(n_flights=12, duration=5.0, seed=3, platforms=(path,),
+                        trajectories=("circle", "random"))
     flights = flight_configs(cfg)
     speeds = [s.trajectory.top_speed for _, s in flights]
-    env = m.randomise
-    assert min(speeds) >= 0.3 * env.speed_max and max(speeds) <= env.beyond * env.speed_max
-    assert max(speeds) > env.speed_max  # beyond what the logs flew
+    assert m.randomise.top_speed == 10.0
+    assert min(speeds) >= 1.0 and max(speeds) <= 10.0
+    assert max(speeds) > 8.0  # beyond what the logs flew
     assert len({s.aero.k1 for _, s in flights}) == 12  # every flight its own aerodynamics
     assert [s for _, s in flight_configs(cfg)] == [s for _, s in flights]  # reproducible
     again = SimConfig.from_dict(json.loads(flights[0][1].to_json()))
     assert again == flights[0][1]  # the manifest reproduces the flight
     quad = load_platform(path, flights[0][1].aero)[0]
     assert quad.c_T == pytest.approx(flights[0][1].aero.alpha * get_preset("dido").mass)
+    # a slow platform keeps the generic speed range (what transferred on DIDO)
+    slow = dataclasses.replace(fit, randomise=dataclasses.replace(fit.randomise, speed_max=1.9))
+    assert slow.randomise.top_speed == 6.0

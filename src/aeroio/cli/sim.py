@@ -205,10 +205,11 @@ def fit_platform_cmd(
                f"{100 * r.drop_prob:.1f} % dropped")
     typer.echo(f"  ground truth  {m.gt.rate:g} Hz, position noise {m.gt.pos_noise * 1e3:.2f} mm")
     d = m.randomise
-    typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s (data sets fly up to "
-               f"{d.beyond * d.speed_max:.2f}); randomised per flight: drag ×e^(±{d.drag:g}), "
-               f"α ×e^(±{d.alpha:g}), offset ±{d.acc_offset:g} m/s², IMU noise ×e^(±{d.noise:g}),"
-               f" rotor latency ±{1e3 * d.latency:g} ms ([randomise] in the file)")
+    typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s (data sets fly 1–"
+               f"{d.top_speed:.1f} m/s); "
+               f"randomised per flight: drag ×e^(±{d.drag:g}), α ×e^(±{d.alpha:g}), offset "
+               f"±{d.acc_offset:g} m/s², IMU noise ×e^(±{d.noise:g}), rotor latency "
+               f"±{1e3 * d.latency:g} ms (set in [randomise] of the file; 0: off)")
     typer.echo(f"  not identified: {f['not_identified']}")
     if check:
         from aeroio.eval.plots import spectra

@@ -13,7 +13,7 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.sim.params import PRESETS
-from aeroio.sim.platform import load_platform
+from aeroio.sim.platform import GENERIC_TOP_SPEED, load_platform
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
 from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
 
@@ -32,9 +32,10 @@ class DatasetConfig:
     """Presets or platform files (``aeroio fit-platform``) to draw from (cycled)."""
     trajectories: tuple[str, ...] = (*PATTERNS, "random", "manual-low", "manual-medium",
                                      "manual-high")
-    """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level (for platform
-    files the platform's speed envelope sets every flight's top speed instead, and its
-    ``[randomise]`` table spreads aerodynamics, IMU noise and rotor latency per flight)."""
+    """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level. Top speeds are
+    drawn in 1–6 m/s, for a platform file up to ``beyond`` × the logs' top speed where that is
+    faster; its ``[randomise]`` table spreads aerodynamics, IMU noise and rotor latency per
+    flight."""
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     """Fractions of flights for train / val / test."""
 
@@ -60,12 +61,8 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
                 raise AeroioError(f"unknown manual level {level!r}")
         platform = cfg.platforms[i % len(cfg.platforms)]
         model = load_platform(platform)[1]
-        top = (1.0, 6.0) if model is None else (0.3 * model.randomise.speed_max,
-                                                model.randomise.beyond
-                                                * model.randomise.speed_max)
-        if model is not None:
-            level = None  # the platform's envelope sets every kind's top speed
-        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(*top)),
+        top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
+        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(1.0, top)),
                                 size=float(rng.uniform(2.0, 6.0)))
         seed = int(seqs[i].generate_state(1)[0])
         sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=cfg.duration,

@@ -16,7 +16,7 @@
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
 
 Envelope: the logs' top speed (99.5th percentile of |v|), which simulated data sets cover and
-exceed (``[randomise]``, with default spreads of the fitted values for domain randomisation).
+exceed (``[randomise]``, which also holds the spreads of domain randomisation, off by default).
 
 Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
 still recordings) and the rotor telemetry's latency (against the IMU it is swamped by vibration:

@@ -24,35 +24,52 @@ from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.params import QuadParams, get_preset
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
 
+GENERIC_TOP_SPEED = 6.0
+"""m/s: simulated data sets draw each flight's top speed in 1 m/s .. this (or faster, see
+:attr:`Randomisation.top_speed`)."""
+
 
 @dataclass(frozen=True)
 class Randomisation:
     """Domain randomisation around the fitted values, drawn per simulated flight, and the flight
     envelope the simulated trajectories cover (the ``[randomise]`` table of a platform file)."""
 
-    drag: float = 0.25
-    """Relative spread (log-normal σ) of each drag coefficient λ, k of equation (2): the fit
-    trades them off over the logs' narrow rotor-speed band."""
-    alpha: float = 0.05
-    """Relative spread of the thrust coefficient α."""
-    acc_offset: float = 0.1
-    """m/s², spread of the accelerometer offset against equation (2), per axis."""
-    noise: float = 0.3
-    """Relative spread of the IMU white noise and vibration."""
-    latency: float = 0.01
+    drag: float = 0.0
+    """Relative spread (log-normal σ) of each drag coefficient λ, k of equation (2), e.g. 0.25:
+    the fit trades them off over the logs' narrow rotor-speed band. 0 by default: on DIDO,
+    spreads of 0.25 / 0.05 / 0.1 m/s² / 0.3 / 10 ms did not lower the real error of a
+    simulation-only model (docs/results.md)."""
+    alpha: float = 0.0
+    """Relative spread of the thrust coefficient α (e.g. 0.05)."""
+    acc_offset: float = 0.0
+    """m/s², spread of the accelerometer offset against equation (2), per axis (e.g. 0.1)."""
+    noise: float = 0.0
+    """Relative spread of the IMU white noise and vibration (e.g. 0.3)."""
+    latency: float = 0.0
     """s: rotor-telemetry latency drawn uniformly within ± this of the fitted one (≥ 0)."""
-    speed_max: float = 6.0
-    """m/s, the fastest speed in the logs (99.5th percentile of |v|)."""
+    speed_max: float | None = None
+    """m/s, the fastest speed in the logs (99.5th percentile of |v|; None: not known)."""
     beyond: float = 1.25
-    """Trajectories reach up to this times ``speed_max``."""
+    """Trajectories reach up to this times ``speed_max`` (and at least the generic presets'
+    6 m/s: a speed range as wide as that of the generic data sets, not just the logs', is what
+    transferred on DIDO)."""
+
+    @property
+    def top_speed(self) -> float:
+        """m/s: the fastest top speed a simulated flight of this platform draws."""
+        if self.speed_max is None:
+            return GENERIC_TOP_SPEED
+        return max(GENERIC_TOP_SPEED, self.beyond * self.speed_max)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             x = getattr(self, f.name)
+            if f.name == "speed_max" and x is None:
+                continue
             if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x) \
                     or x < 0:
                 raise AeroioError(f"platform randomise.{f.name} must be a number ≥ 0, got {x!r}")
-        if self.speed_max <= 0 or self.beyond < 1:
+        if (self.speed_max is not None and self.speed_max <= 0) or self.beyond < 1:
             raise AeroioError("platform randomise: speed_max must be > 0 and beyond ≥ 1")
 
 
@@ -112,7 +129,8 @@ class PlatformModel:
         for name in ("aero", "imu", "rotors", "gt", "randomise"):
             lines += ["", f"[{name}]"]
             for k, v in dataclasses.asdict(getattr(self, name)).items():
-                lines.append(f"{k} = {json.dumps(v)}")
+                if v is not None:  # TOML has no null: an absent key is the default
+                    lines.append(f"{k} = {json.dumps(v)}")
         lines += ["", "[fit]"]
         lines += [f"{k} = {json.dumps(v)}" for k, v in self.fit.items()]
         path.write_text("\n".join(lines) + "\n")

@@ -6,6 +6,7 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,8 +56,9 @@ class SimConfig:
         for key, cls in (("trajectory", TrajectoryConfig), ("imu", ImuConfig),
                          ("rotors", RotorConfig), ("gt", GtConfig), ("aero", AeroCoeffs)):
             if d.get(key) is not None:  # JSON lists back to the tuples they were
-                d[key] = cls(**{k: tuple(v) if isinstance(v, list) else v
-                                for k, v in d[key].items()})
+                kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                                      for k, v in d[key].items()}
+                d[key] = cls(**kw)
         if "wind" in d:
             d["wind"] = tuple(d["wind"])
         return SimConfig(**d)
