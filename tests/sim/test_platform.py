@@ -211,3 +211,26 @@ def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fi
     # a slow platform keeps the generic speed range (what transferred on DIDO)
     slow = dataclasses.replace(fit, randomise=dataclasses.replace(fit.randomise, speed_max=1.9))
     assert slow.randomise.top_speed == 6.0
+
+
+def test_the_noise_shape_of_the_logs_is_identified_and_simulated(tmp_path):
+    """A frame resonance (×3 amplitude around 30 Hz) in a simulated IMU is found by
+    fit-platform and reproduced by its platform; white noise of the same variance is not."""
+    freq = tuple(float(f) for f in np.linspace(0, 200, 81))
+    bump = tuple(float(1 + 2 * np.exp(-((f - 30) / 4) ** 2)) for f in freq)
+    true = dataclasses.replace(TRUE, duration=40.0, imu=dataclasses.replace(
+        TRUE.imu, shape_freq=freq, acc_shape=bump, gyr_shape=bump))
+    log, _ = simulate(true)
+    m = fit_platform([log], base="dido")
+    f, g = np.array(m.imu.shape_freq), np.array(m.imu.acc_shape)
+    peak, flat = g[np.abs(f - 30) < 2].mean(), g[(f > 60) & (f < 180)].mean()
+    assert peak / flat == pytest.approx(3.0, rel=0.2)
+    assert np.mean(g[f >= 6] ** 2) == pytest.approx(1.0, rel=1e-3)  # variance kept
+    shaped = simulate(with_platform(SimConfig(platform=str(m.save(tmp_path / "s.toml")),
+                                              duration=40.0, seed=12)))[0]
+    white = dataclasses.replace(m, imu=dataclasses.replace(m.imu, acc_shape=(), gyr_shape=()))
+    plain = simulate(with_platform(SimConfig(platform=str(white.save(tmp_path / "w.toml")),
+                                             duration=40.0, seed=12)))[0]
+    assert spectrum_match([log], shaped)[3] < 1.5 < spectrum_match([log], plain)[3]
+    with pytest.raises(AeroioError, match="one value ≥ 0 per increasing shape_freq"):
+        ImuConfig(shape_freq=(0.0, 10.0), acc_shape=(1.0,))

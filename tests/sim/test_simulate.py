@@ -123,3 +123,19 @@ def test_dataset_reproducible_across_worker_counts(tmp_path):
         assert np.array_equal(a.imu.acc, b.imu.acc)
     assert {f["split"] for f in m1["flights"]} <= {"train", "val", "test"}
     assert (tmp_path / "a" / "manifest.json").exists()
+
+
+def test_rotor_dropouts_never_exceed_what_the_readers_bridge():
+    from dataclasses import replace
+
+    from aeroio.log.clean import GapPolicy
+    from aeroio.sim.sensors import MAX_GAP, RotorConfig, rotor_telemetry
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 120, 1e-3)
+    omega = np.full((t.size, 4), 1500.0)
+    cfg = replace(RotorConfig(), rate=100.0, drop_prob=0.3, burst_rate=2.0, burst_length=0.15)
+    t_pkt, _ = rotor_telemetry(t, omega, cfg, rng)
+    gaps = np.diff(t_pkt)
+    assert gaps.max() <= MAX_GAP + 1e-9 < GapPolicy().rotors
+    assert np.mean(gaps > 0.015) > 0.2  # still plenty of losses and bursts

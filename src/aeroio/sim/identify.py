@@ -7,7 +7,9 @@
   logs relate them to the accelerometer, offset included; without it a network pretrained in
   simulation reads real body-z velocity metres per second off).
 * IMU noise: the IMU minus its own 5 Hz low-pass (what the ground truth cannot explain lies above
-  it); per bin of the rotor-speed ratio r = ω/ω_hover its variance is fitted as
+  it); its spectrum's shape (frame resonances, rotor lines, the IMU's own filter) becomes the
+  amplitude response the simulator gives its noise; per bin of the rotor-speed ratio
+  r = ω/ω_hover its variance is fitted as
   (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
   std s at hover growing with r²). Turn-on biases: the RMS over logs and axes of the mean
   difference between the low-passed IMU and the specific force / rate from ground truth.
@@ -76,6 +78,24 @@ def _noise_fit(hf: np.ndarray, ratio: np.ndarray, rate: float) -> tuple[float, f
     return float(np.sqrt(x[0])), float(np.sqrt(x[1])), r2
 
 
+SHAPE_SEGMENT = 256
+"""Welch segment of the noise shapes, samples (1.6 Hz resolution at 400 Hz, 0.4 at 100 Hz)."""
+
+
+def _shape(hf: list[np.ndarray], rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies Hz, |H|) of the residual above the low-pass: the square root of its mean
+    PSD over logs and axes, normalised to mean |H|² = 1 above 1.2 × the cutoff and 1 below
+    (where the residual is the low-pass's transition, not the sensor)."""
+    spectra = [welch(h, fs=rate, axis=0, nperseg=min(SHAPE_SEGMENT, h.shape[0]))
+               for h in hf]
+    f = spectra[0][0]
+    p = np.mean([np.interp(f, fi, pi.mean(axis=1)) for fi, pi in spectra], axis=0)
+    band = f >= 1.2 * CUTOFF
+    g = np.ones_like(f)
+    g[band] = np.sqrt(p[band] / p[band].mean())
+    return f, g
+
+
 def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
     minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
@@ -117,10 +137,15 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     ratio = np.concatenate(ratios)
     acc_rho, acc_vib, r2_a = _noise_fit(np.concatenate(hf_a), ratio, imu_rate)
     gyr_rho, gyr_vib, r2_g = _noise_fit(np.concatenate(hf_g), ratio, imu_rate)
+    f_shape, acc_shape = _shape(hf_a, imu_rate)
+    gyr_shape = _shape(hf_g, imu_rate)[1]
     base_imu = ImuConfig()
     imu = dataclasses.replace(
         base_imu, rate=round(imu_rate, 1), acc_noise=acc_rho, gyr_noise=gyr_rho,
         acc_vibration=acc_vib, gyr_vibration=gyr_vib,
+        shape_freq=tuple(round(float(x), 3) for x in f_shape),
+        acc_shape=tuple(round(float(x), 4) for x in acc_shape),
+        gyr_shape=tuple(round(float(x), 4) for x in gyr_shape),
         acc_bias0=float(np.sqrt(np.mean(np.square(bias_a)))),
         acc_offset=(float(aero_fit.bias[0]), float(aero_fit.bias[1]), float(aero_fit.bias[2])),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+from aeroio.errors import AeroioError
 from aeroio.geometry import TIME_TOL, interp_vectors
 
 
@@ -46,6 +47,21 @@ class ImuConfig:
     against equation (2): what makes its simulated thrust–acceleration relation the logs')."""
     gyr_vibration: float = 0.02
     """Gyroscope vibration noise std at hover rotor speed, rad/s."""
+    shape_freq: tuple[float, ...] = ()
+    """Frequencies, Hz, of the noise shapes below (empty: white noise and vibration)."""
+    acc_shape: tuple[float, ...] = ()
+    """Amplitude response |H(f)| applied to the accelerometer's noise and vibration at
+    ``shape_freq`` — the frame's resonances and rotor lines as the logs show them (mean |H|² 1
+    over the band, so the variance stays the fitted one)."""
+    gyr_shape: tuple[float, ...] = ()
+    """The same for the gyroscope."""
+
+    def __post_init__(self) -> None:
+        n = len(self.shape_freq)
+        if len(self.acc_shape) not in (0, n) or len(self.gyr_shape) not in (0, n) or (
+                n and (np.any(np.diff(self.shape_freq) <= 0)
+                       or min(self.acc_shape + self.gyr_shape, default=0.0) < 0)):
+            raise AeroioError("IMU noise shapes need one value ≥ 0 per increasing shape_freq")
 
 
 @dataclass(frozen=True)
@@ -95,6 +111,17 @@ def _resample(t_out: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return interp_vectors(t_out, t, x)
 
 
+def shape_noise(noise: np.ndarray, rate: float, freq: tuple[float, ...],
+                gain: tuple[float, ...]) -> np.ndarray:
+    """(M, 3) noise sampled at ``rate`` Hz filtered to the amplitude response ``gain`` at
+    ``freq`` Hz (linear in between, held beyond), zero phase, by FFT."""
+    if not gain:
+        return noise
+    f = np.fft.rfftfreq(noise.shape[0], 1.0 / rate)
+    h = np.interp(f, np.asarray(freq), np.asarray(gain))
+    return np.fft.irfft(np.fft.rfft(noise, axis=0) * h[:, None], n=noise.shape[0], axis=0)
+
+
 def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.ndarray,
         cfg: ImuConfig, rng: np.random.Generator
         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, ImuTruthBiases]:
@@ -113,10 +140,11 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
     vib = np.interp(t_out, t, rotor_ratio) ** 2
     out = []
     biases = []
-    for x, nd, rw, b0, vibs, off in ((f_o, cfg.acc_noise, cfg.acc_bias_rw, cfg.acc_bias0,
-                                      cfg.acc_vibration, cfg.acc_offset),
-                                     (w_o, cfg.gyr_noise, cfg.gyr_bias_rw, cfg.gyr_bias0,
-                                      cfg.gyr_vibration, (0.0, 0.0, 0.0))):
+    for x, nd, rw, b0, vibs, off, gain in (
+            (f_o, cfg.acc_noise, cfg.acc_bias_rw, cfg.acc_bias0, cfg.acc_vibration,
+             cfg.acc_offset, cfg.acc_shape),
+            (w_o, cfg.gyr_noise, cfg.gyr_bias_rw, cfg.gyr_bias0, cfg.gyr_vibration,
+             (0.0, 0.0, 0.0), cfg.gyr_shape)):
         M = np.eye(3) + np.diag(rng.normal(0, cfg.scale, 3))
         if cfg.misalignment:
             a = rng.normal(0, cfg.misalignment, 3)
@@ -125,9 +153,15 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
             rng.normal(0, rw * np.sqrt(1.0 / cfg.rate), (m, 3)), axis=0)
         noise = rng.normal(0, nd * np.sqrt(cfg.rate), (m, 3))
         noise += rng.normal(0, 1.0, (m, 3)) * (vibs * vib)[:, None]
+        noise = shape_noise(noise, cfg.rate, cfg.shape_freq, gain)
         out.append(x @ M.T + bias + noise)
         biases.append(bias)
     return t_out, out[0], out[1], ImuTruthBiases(*biases)
+
+
+MAX_GAP = 0.2
+"""s: the longest rotor-telemetry dropout simulated (below the readers' 0.25 s bridging limit,
+:class:`aeroio.log.clean.GapPolicy`)."""
 
 
 def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.random.Generator
@@ -143,10 +177,19 @@ def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.
     keep = rng.random(t_pkt.size) >= cfg.drop_prob
     n_burst = rng.poisson(cfg.burst_rate * (t[-1] - t[0]))
     for start, length in zip(rng.uniform(t[0], t[-1], n_burst),
-                             np.minimum(rng.exponential(cfg.burst_length, n_burst), 0.2),
+                             np.minimum(rng.exponential(cfg.burst_length, n_burst), MAX_GAP),
                              strict=True):
         keep &= ~((t_pkt >= start) & (t_pkt < start + length))
     keep[[0, -1]] = True  # the stream spans the flight
+    # no silence longer than MAX_GAP: overlapping bursts and the losses beside them would
+    # otherwise make gaps that the readers (rightly) refuse
+    last = t_pkt[0]
+    for i in range(1, t_pkt.size):
+        if keep[i]:
+            last = t_pkt[i]
+        elif t_pkt[i + 1 if i + 1 < t_pkt.size else i] - last > MAX_GAP:
+            keep[i] = True
+            last = t_pkt[i]
     return t_pkt[keep], meas[keep]
 
 
