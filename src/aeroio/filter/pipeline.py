@@ -6,15 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
 from aeroio.filter import init as initial
 from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, Measurements, run_filter
 from aeroio.filter.sources import gt_noisy, network
 from aeroio.log.types import FlightLog
-
-INIT_MODES = tuple(m.value for m in InitMode)
-SOURCES = tuple(s.value for s in VelocitySource)
 
 
 @dataclass(frozen=True)
@@ -39,16 +37,10 @@ class OdometryOptions:
     """Start heading, degrees about world z (static and given starts; default 0)."""
 
     def __post_init__(self) -> None:
-        try:  # parsed here once: a plain string from a config or caller becomes the Enum
-            object.__setattr__(self, "init", InitMode(self.init))
-        except ValueError:
-            raise AeroioError(f"unknown init mode {self.init!r} ({', '.join(INIT_MODES)})") \
-                from None
-        try:
-            object.__setattr__(self, "source", VelocitySource(self.source))
-        except ValueError:
-            raise AeroioError(f"unknown velocity source {self.source!r} "
-                              f"({', '.join(SOURCES)})") from None
+        # parsed here once: a plain string from a config or caller becomes the Enum
+        object.__setattr__(self, "init", parse_choice(InitMode, self.init, "init mode"))
+        object.__setattr__(self, "source", parse_choice(VelocitySource, self.source,
+                                                        "velocity source"))
         given = {"--start-position": self.start_position, "--start-yaw": self.start_yaw}
         if self.init == "gt" and any(v is not None for v in given.values()):
             raise AeroioError("--init gt starts from ground truth; start values need --init "
@@ -57,30 +49,26 @@ class OdometryOptions:
             raise AeroioError("--start-velocity needs --init given (a static start is still)")
 
 
-def initial_state(log: FlightLog, mode: InitMode | str, t: float | None = None,
-                  opts: OdometryOptions | None = None) -> InitialState:
-    o = opts or OdometryOptions(init=InitMode(mode))
-    yaw = float(np.radians(o.start_yaw or 0.0))
-    p0 = None if o.start_position is None else np.asarray(o.start_position, float)
-    v0 = None if o.start_velocity is None else np.asarray(o.start_velocity, float)
-    if mode == "gt":
+def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None
+                  ) -> InitialState:
+    """The filter's start at (the first IMU sample at or after) ``t`` s, as ``opts.init`` says."""
+    if opts.init == InitMode.gt:
         return initial.from_ground_truth(log, t)
-    if mode == "static":
+    yaw = float(np.radians(opts.start_yaw or 0.0))
+    p0 = None if opts.start_position is None else np.asarray(opts.start_position, float)
+    if opts.init == InitMode.static:
         return initial.static_start(log, yaw=yaw, p=p0)
-    if mode == "given":
-        return initial.given(log, t, v=v0, p=p0, yaw=yaw)
-    raise AeroioError(f"unknown init mode {mode!r} ({', '.join(INIT_MODES)})")
+    v0 = None if opts.start_velocity is None else np.asarray(opts.start_velocity, float)
+    return initial.given(log, t, v=v0, p=p0, yaw=yaw)
 
 
 def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,
                  t_start: float | None = None) -> Measurements:
-    if opts.source == "gt-noisy":
+    if opts.source == VelocitySource.gt_noisy:
         return gt_noisy(log, cfg.update_rate, opts.gt_sigma, opts.seed, t_start)
-    if opts.source == "network":
-        if predictor is None:
-            raise AeroioError("--velocity-source network needs --model CHECKPOINT")
-        return network(log, predictor, cfg.update_rate)
-    raise AeroioError(f"unknown velocity source {opts.source!r} ({', '.join(SOURCES)})")
+    if predictor is None:
+        raise AeroioError("--velocity-source network needs --model CHECKPOINT")
+    return network(log, predictor, cfg.update_rate)
 
 
 def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
@@ -89,6 +77,6 @@ def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
     """EKF odometry over ``log``. With a network source the filter starts once the first window
     is full (before that there is nothing to fuse: the paper propagates only)."""
     start = log.t0 + opts.warmup
-    init = initial_state(log, opts.init, start, opts)
+    init = initial_state(log, opts, start)
     meas = measurements(log, opts, cfg, predictor, init.t)
     return run_filter(log, meas, init, cfg), meas
