@@ -28,6 +28,7 @@ from enum import IntEnum
 import numpy as np
 
 from aeroio.geometry import TIME_TOL, lerp
+from aeroio.realtime.rows import make_room
 
 
 @dataclass(frozen=True)
@@ -158,27 +159,16 @@ class InputGrid:
         """Buffer row of grid point k, making room: rows before the oldest window still to come
         are dropped (the buffer doubles when the open points fill most of it)."""
         r = k - self._offset
-        cap = self._acc.shape[0]
-        if r < cap:
+        if r < self._acc.shape[0]:
             return r
-        keep = max(self._closed - self.length + 1 - self._offset, 0)
         bufs: list[np.ndarray] = [self._acc, self._gyr, self._status]
         if self._rotor is not None:
             bufs.append(self._rotor)
-        if keep < cap // 4:  # the open points fill most of it: grow (amortised)
-            grown = [np.full((2 * cap, *b.shape[1:]), np.nan if b.dtype.kind == "f" else 0,
-                             dtype=b.dtype) for b in bufs]
-            for g, b in zip(grown, bufs, strict=True):
-                g[:cap] = b
-            bufs = grown
-        else:
-            for b in bufs:
-                b[:cap - keep] = b[keep:].copy()
-                b[cap - keep:] = np.nan if b.dtype.kind == "f" else 0
-            self._offset += keep
+        bufs, dropped = make_room(bufs, max(self._closed - self.length + 1 - self._offset, 0))
         self._acc, self._gyr, self._status = bufs[0], bufs[1], bufs[2]
         if self._rotor is not None:
             self._rotor = bufs[3]
+        self._offset += dropped
         return k - self._offset
 
     def _imu_at(self, tau: float) -> tuple[np.ndarray | float, np.ndarray | float]:

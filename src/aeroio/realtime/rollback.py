@@ -13,6 +13,7 @@ from aeroio.filter import kernel
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.state import FilterState
 from aeroio.geometry import TIME_TOL
+from aeroio.realtime.rows import make_room
 
 
 class RollbackFilter:
@@ -87,19 +88,10 @@ class RollbackFilter:
         self._n += 1
 
     def _make_room(self, t: float) -> None:
-        """Drop samples older than ``keep`` (the newest one before it stays); double the
-        arrays when the history alone fills most of them."""
-        drop = int(np.searchsorted(self._t, t - self.keep)) - 1
-        bufs = ("_t", "_acc", "_gyr", "_X", "_P")
-        cap = self._t.size
-        if drop < cap // 4:
-            for name in bufs:
-                a = getattr(self, name)
-                b = np.empty((2 * cap, *a.shape[1:]))
-                b[:cap] = a
-                setattr(self, name, b)
-            return
-        for name in bufs:
-            a = getattr(self, name)
-            a[:cap - drop] = a[drop:].copy()
-        self._n -= drop
+        """Drop samples older than ``keep`` (the newest one before it stays), or grow."""
+        names = ("_t", "_acc", "_gyr", "_X", "_P")
+        bufs, dropped = make_room([getattr(self, k) for k in names],
+                                  int(np.searchsorted(self._t, t - self.keep)) - 1)
+        for k, b in zip(names, bufs, strict=True):
+            setattr(self, k, b)
+        self._n -= dropped
