@@ -35,6 +35,18 @@ class FilterState:
         and its covariance (15, 15)."""
         return FilterState(x[0:9].reshape(3, 3), x[9:12], x[12:15], x[15:18], x[18:21], P)
 
+    def write_record(self, out: np.ndarray) -> None:
+        """Write the nominal state into ``out`` (21,) in :func:`kernel.run_events`' record
+        layout (the inverse of :meth:`from_record`)."""
+        out[0:9] = self.R.ravel()
+        out[9:12], out[12:15], out[15:18], out[18:21] = self.v, self.p, self.ba, self.bg
+
+    def load_record(self, x: np.ndarray, P: np.ndarray) -> None:
+        """:meth:`from_record` in place (into this state's own arrays)."""
+        self.R[:] = x[0:9].reshape(3, 3)
+        self.v[:], self.p[:], self.ba[:], self.bg[:] = x[9:12], x[12:15], x[15:18], x[18:21]
+        self.P[:] = P
+
     def copy(self) -> FilterState:
         return FilterState(self.R, self.v, self.p, self.ba, self.bg, self.P)
 

@@ -66,25 +66,18 @@ class RollbackFilter:
             self._X, self._P, self._t, self._acc, self._gyr, j, n, tau,
             np.asarray(z, dtype=np.float64), np.asarray(Sigma, dtype=np.float64), c.noise,
             c.gate, c.update_mask, c.recover_after, TIME_TOL, self.n_rejected)
-        x, e = self._x, self._X[n - 1]  # the current state is the last record
-        x.R[:] = e[0:9].reshape(3, 3)
-        x.v[:], x.p[:], x.ba[:], x.bg[:] = e[9:12], e[12:15], e[15:18], e[18:21]
-        x.P[:] = self._P[n - 1]
+        self._x.load_record(self._X[n - 1], self._P[n - 1])  # the current state: the last
         return kernel.UpdateStatus(int(status))
 
     def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         if self._n == self._t.size:
             self._make_room(t)
-        n, x = self._n, self._x
+        n = self._n
         self._t[n] = t
         self._acc[n] = acc
         self._gyr[n] = gyr
-        self._X[n, 0:9] = x.R.ravel()
-        self._X[n, 9:12] = x.v
-        self._X[n, 12:15] = x.p
-        self._X[n, 15:18] = x.ba
-        self._X[n, 18:21] = x.bg
-        self._P[n] = x.P
+        self._x.write_record(self._X[n])
+        self._P[n] = self._x.P
         self._n += 1
 
     def _make_room(self, t: float) -> None:
