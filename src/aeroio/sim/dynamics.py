@@ -20,7 +20,6 @@ from numba import njit
 from aeroio.geometry import G0
 from aeroio.sim.aero import eq2
 
-GRAV = G0
 # rotor layout (front-right, rear-left, front-left, rear-right): x, y unit signs and yaw sign
 _RX = np.array([1.0, -1.0, 1.0, -1.0])
 _RY = np.array([-1.0, 1.0, 1.0, -1.0])
@@ -78,7 +77,7 @@ def derivative(P, x, cmd, wind, dx):
     dx[0], dx[1], dx[2] = x[3], x[4], x[5]
     dx[3] = r00 * f0 + r01 * f1 + r02 * f2
     dx[4] = r10 * f0 + r11 * f1 + r12 * f2
-    dx[5] = r20 * f0 + r21 * f1 + r22 * f2 - GRAV
+    dx[5] = r20 * f0 + r21 * f1 + r22 * f2 - G0
     wx, wy, wz = x[10], x[11], x[12]
     dx[6] = 0.5 * (qw * wx + qy * wz - qz * wy)
     dx[7] = 0.5 * (qw * wy + qz * wx - qx * wz)
@@ -161,11 +160,11 @@ def control(P, Minv, G, x, mode, ref, wind_est):
         a_des = kv * (ref[0:3] - v)
         yaw = np.arctan2(R[1, 0], R[0, 0])
         yaw_rate = ref[3]
-    a_des[2] += GRAV
+    a_des[2] += G0
 
     F = m * (a_des - R @ f_drag)
-    if F[2] < 0.2 * m * GRAV:  # never command inverted flight
-        F[2] = 0.2 * m * GRAV
+    if F[2] < 0.2 * m * G0:  # never command inverted flight
+        F[2] = 0.2 * m * G0
     Rd = _attitude_from_force(F, yaw)
     e_R = _vee_err(Rd, R)
     thrust = max(F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2], 0.0)
@@ -218,7 +217,7 @@ def integrate(P, Minv, G, x0, dt, refs, mode, wind):
         w_k = wind[min(k, n - 1)]
         derivative(P, x, zero, w_k, k1)  # specific force = Rᵀ(v̇ − g)
         R = quat_to_rot(x[6:10])
-        k1[5] += GRAV
+        k1[5] += G0
         F[k] = R.T @ k1[3:6]
         if k == n:
             break

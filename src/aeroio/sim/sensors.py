@@ -107,10 +107,6 @@ class ImuTruthBiases:
     gyr: np.ndarray
 
 
-def _resample(t_out: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return interp_vectors(t_out, t, x)
-
-
 def shape_noise(noise: np.ndarray, rate: float, freq: tuple[float, ...],
                 gain: tuple[float, ...]) -> np.ndarray:
     """(M, 3) noise sampled at ``rate`` Hz filtered to the amplitude response ``gain`` at
@@ -136,7 +132,7 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
     f_f, w_f = sosfiltfilt(sos, f_body, axis=0), sosfiltfilt(sos, w_body, axis=0)
     t_out = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.rate)
     m = t_out.size
-    f_o, w_o = _resample(t_out, t, f_f), _resample(t_out, t, w_f)
+    f_o, w_o = interp_vectors(t_out, t, f_f), interp_vectors(t_out, t, w_f)
     vib = np.interp(t_out, t, rotor_ratio) ** 2
     out = []
     biases = []
@@ -169,7 +165,7 @@ def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.
     """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s: stamped at t, holding the
     speed at t − latency, eRPM-quantised, with random packet loss and burst dropouts."""
     t_pkt = np.arange(t[0] + cfg.latency, t[-1] + TIME_TOL, 1.0 / cfg.rate)
-    meas = _resample(t_pkt - cfg.latency, t, omega)
+    meas = interp_vectors(t_pkt - cfg.latency, t, omega)
     if cfg.collective:
         meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)
     step = cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60  # rad/s per eRPM step
@@ -199,7 +195,7 @@ def ground_truth(t: np.ndarray, p: np.ndarray, q: np.ndarray, v: np.ndarray, cfg
     from scipy.spatial.transform import Rotation, Slerp
 
     t_out = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.rate)
-    p_o = _resample(t_out, t, p) + rng.normal(0, cfg.pos_noise, (t_out.size, 3))
+    p_o = interp_vectors(t_out, t, p) + rng.normal(0, cfg.pos_noise, (t_out.size, 3))
     step = (t[1] - t[0]) * cfg.rate
     ratio = round(1.0 / step)
     if abs(ratio * step - 1.0) < 1e-9:  # output grid is a subset of the truth grid: no slerp
@@ -208,4 +204,4 @@ def ground_truth(t: np.ndarray, p: np.ndarray, q: np.ndarray, v: np.ndarray, cfg
         rot = Slerp(t, Rotation.from_quat(q))(t_out)
     if cfg.att_noise:
         rot = rot * Rotation.from_rotvec(rng.normal(0, cfg.att_noise, (t_out.size, 3)))
-    return t_out, p_o, rot.as_quat(), _resample(t_out, t, v)
+    return t_out, p_o, rot.as_quat(), interp_vectors(t_out, t, v)
