@@ -15,17 +15,27 @@ import dataclasses
 import math
 import zlib
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from aeroio.choices import parse_choice
 from aeroio.data.sequence import Sequence
 from aeroio.errors import AeroioError
 from aeroio.geometry import GRAVITY, interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, GroundTruth
 from aeroio.sim.gps import GpsReference, gps_reference
 
-SOURCES = ("mocap", "flight-controller", "gps")
+
+class ReferenceSource(StrEnum):
+    """What measures the training target."""
+
+    mocap = "mocap"
+    flight_controller = "flight-controller"
+    gps = "gps"
+
+
 MIN_SPAN = 5.0
 """s: shortest log whose reference latency and noise are estimated (shorter ones take the
 median of the others)."""
@@ -35,7 +45,7 @@ median of the others)."""
 class ReferenceConfig:
     """What the training target (body velocity) is measured by, and how it is conditioned."""
 
-    source: str = "mocap"
+    source: ReferenceSource = ReferenceSource.mocap
     """mocap, flight-controller or gps (recorded in the model's record)."""
     latency: float | str = 0.0
     """Delay of the reference behind its timestamps, s (compensated); "auto": estimated per log."""
@@ -51,9 +61,8 @@ class ReferenceConfig:
     def __post_init__(self) -> None:
         if isinstance(self.degrade, dict):
             object.__setattr__(self, "degrade", GpsReference(**self.degrade))
-        if self.source not in SOURCES:
-            raise AeroioError(f"reference source must be one of {', '.join(SOURCES)}, got "
-                              f"{self.source!r}")
+        object.__setattr__(self, "source", parse_choice(ReferenceSource, self.source,
+                                                        "reference source"))
         for name in ("latency", "noise"):
             x = getattr(self, name)
             ok = x == "auto" or (isinstance(x, int | float) and not isinstance(x, bool)
