@@ -30,12 +30,12 @@ class Source:
     few-data training beside a source giving ["val", "test"] of every flight (None: all)."""
 
     def __post_init__(self) -> None:
-        if self.split not in (None, "train", "val", "test"):
+        if self.split is not None and self.split not in SPLITS:
             raise AeroioError(f"data source {self.path!r}: unknown split {self.split!r} "
                               "(train, val or test)")
         if self.parts is not None:
             object.__setattr__(self, "parts", tuple(self.parts))
-            bad = [p for p in self.parts if p not in ("train", "val", "test")]
+            bad = [p for p in self.parts if p not in SPLITS]
             if bad or not self.parts or self.split is not None:
                 raise AeroioError(f"data source {self.path!r}: parts must be a non-empty list "
                                   "of train, val and test, and needs split unset")
