@@ -118,12 +118,22 @@ def mix(P, Minv, thrust, tau):
 
 @njit(cache=True)
 def _attitude_from_force(F, yaw):
-    """Desired rotation with body z along F and heading ``yaw`` (rad)."""
+    """Desired rotation with body z along F and heading ``yaw`` (rad): body x in the vertical
+    plane of the heading, so that its horizontal projection points along ``yaw`` (the ZYX
+    Euler yaw; projecting the heading onto the body plane instead would turn a banked vehicle's
+    nose by tens of degrees). Near 90° of tilt across the heading, the projection is used."""
     zb = F / np.linalg.norm(F)
     xc = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    yb = np.cross(zb, xc)
-    yb /= np.linalg.norm(yb)
-    xb = np.cross(yb, zb)
+    n = np.array([xc[1], -xc[0], 0.0])  # normal of the heading's vertical plane
+    xb = np.cross(zb, n)
+    norm = np.linalg.norm(xb)
+    if norm > 0.1:
+        xb /= norm
+        yb = np.cross(zb, xb)
+    else:
+        yb = np.cross(zb, xc)
+        yb /= np.linalg.norm(yb)
+        xb = np.cross(yb, zb)
     Rd = np.empty((3, 3))
     Rd[:, 0] = xb
     Rd[:, 1] = yb
@@ -168,7 +178,7 @@ def control(P, Minv, G, x, mode, ref, wind_est):
     Rd = _attitude_from_force(F, yaw)
     e_R = _vee_err(Rd, R)
     thrust = max(F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2], 0.0)
-    w_des = R.T @ Rd @ np.array([0.0, 0.0, yaw_rate])
+    w_des = R.T @ np.array([0.0, 0.0, yaw_rate])  # the heading turns about world z
     if mode == MODE_POSITION:
         w_cmd = w_des - G[4] * e_R
     else:
