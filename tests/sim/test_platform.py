@@ -234,3 +234,55 @@ def test_the_noise_shape_of_the_logs_is_identified_and_simulated(tmp_path):
     assert spectrum_match([log], shaped)[3] < 1.5 < spectrum_match([log], plain)[3]
     with pytest.raises(AeroioError, match="one value ≥ 0 per increasing shape_freq"):
         ImuConfig(shape_freq=(0.0, 10.0), acc_shape=(1.0,))
+
+
+def _yaw_forward(offset: float | None, speed: float = 4.0, seed: int = 0) -> SimConfig:
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    return SimConfig(platform="blackbird", duration=30.0, seed=seed,
+                     trajectory=TrajectoryConfig(kind="eight", max_speed=speed, size=4.0,
+                                                 heading_offset=offset))
+
+
+@pytest.mark.parametrize("offset", [82.0, -30.0])
+def test_a_heading_locked_to_the_velocity_is_identified(offset):
+    from aeroio.sim.identify import heading_lock
+
+    found, r = heading_lock([simulate(_yaw_forward(offset))[0]])
+    assert r > 0.95 and found == pytest.approx(offset, abs=2.0)
+    free, r_free = heading_lock([simulate(_yaw_forward(None))[0]])  # the slow yaw oscillation
+    assert free is None and r_free < 0.7
+    slow = _yaw_forward(offset, speed=0.8)  # nothing fast enough to tell
+    assert heading_lock([simulate(slow)[0]]) == (None, 0.0)
+
+
+def test_the_envelope_heading_and_acceleration_reach_the_data_set(fitted, tmp_path):
+    from aeroio.sim.dataset import DatasetConfig, flight_configs
+    from aeroio.sim.platform import Randomisation
+
+    log, m = fitted
+    acc = np.gradient(log.gt.v, log.gt.t, axis=0)
+    # the logs' largest acceleration (motion, not the reference's noise: v low-passed at 5 Hz)
+    assert 0.5 * np.percentile(np.linalg.norm(acc, axis=1), 99.5) < m.randomise.accel_max \
+        <= 1.05 * np.percentile(np.linalg.norm(acc, axis=1), 99.5)
+    assert m.randomise.heading_offset is None  # the simulated flight's heading wanders
+    yf = fit_platform([simulate(_yaw_forward(82.0))[0]], base="blackbird")
+    assert yf.randomise.heading_offset == pytest.approx(82.0, abs=2.0)
+    assert yf.fit["heading_lock_r"] > 0.95
+    path = str(yf.save(tmp_path / "yf.toml"))
+    assert PlatformModel.load(path).randomise == yf.randomise
+    cfg = DatasetConfig(n_flights=6, duration=5.0, seed=1, platforms=(path,),
+                        trajectories=("circle", "random", "manual-low"))
+    for _, sim in flight_configs(cfg):
+        traj = sim.trajectory
+        if traj.kind == "manual":  # a pilot's heading stays free; the level within the envelope
+            assert traj.heading_offset is None and traj.max_accel is None
+            assert traj.top_speed == min(5.0, yf.randomise.top_speed)
+        else:
+            assert traj.heading_offset == yf.randomise.heading_offset
+            assert traj.max_accel == pytest.approx(1.25 * yf.randomise.accel_max)
+    for bad, msg in (({"heading_offset": 200.0}, "heading_offset must be in"),
+                     ({"heading_offset": True}, "heading_offset must be in"),
+                     ({"accel_max": 0.0}, "accel_max must be > 0")):
+        with pytest.raises(AeroioError, match=msg):
+            Randomisation(**bad)

@@ -205,11 +205,17 @@ def fit_platform_cmd(
                f"{100 * r.drop_prob:.1f} % dropped")
     typer.echo(f"  ground truth  {m.gt.rate:g} Hz, position noise {m.gt.pos_noise * 1e3:.2f} mm")
     d = m.randomise
-    typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s (data sets fly 1–"
-               f"{d.top_speed:.1f} m/s); "
+    typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s, acceleration "
+               f"{d.accel_max:.2f} m/s² (data sets fly 1–{d.top_speed:.1f} m/s within "
+               f"{d.top_accel:.1f} m/s²); "
                f"randomised per flight: drag ×e^(±{d.drag:g}), α ×e^(±{d.alpha:g}), offset "
                f"±{d.acc_offset:g} m/s², IMU noise ×e^(±{d.noise:g}), rotor latency "
                f"±{1e3 * d.latency:g} ms (set in [randomise] of the file; 0: off)")
+    lock = f.get("heading_lock_r", 0.0)
+    typer.echo("  heading       " + (
+        f"locked {d.heading_offset:.0f}° right of the velocity (R {lock:.2f}): position-mode "
+        "simulated flights turn with their velocity" if d.heading_offset is not None else
+        f"free (R {lock:.2f} < 0.7 for a locked heading): simulated headings wander"))
     typer.echo(f"  not identified: {f['not_identified']}")
     if check:
         from aeroio.eval.plots import spectra

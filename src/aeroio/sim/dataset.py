@@ -34,8 +34,9 @@ class DatasetConfig:
                                      "manual-high")
     """Trajectory kinds to draw from (cycled); manual-LEVEL picks a speed level. Top speeds are
     drawn in 1–6 m/s, for a platform file up to ``beyond`` × the logs' top speed where that is
-    faster; its ``[randomise]`` table spreads aerodynamics, IMU noise and rotor latency per
-    flight."""
+    faster (and its manual levels fly at most that); its ``[randomise]`` table spreads
+    aerodynamics, IMU noise and rotor latency per flight, caps the acceleration of
+    position-mode flights and may lock their heading to the velocity."""
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     """Fractions of flights for train / val / test."""
 
@@ -62,8 +63,14 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         platform = cfg.platforms[i % len(cfg.platforms)]
         model = load_platform(platform)[1]
         top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
-        traj = TrajectoryConfig(kind=kind, level=level, max_speed=float(rng.uniform(1.0, top)),
-                                size=float(rng.uniform(2.0, 6.0)))
+        speed, size = float(rng.uniform(1.0, top)), float(rng.uniform(2.0, 6.0))
+        heading = accel = None
+        if model is not None and kind == "manual" and level is not None:
+            speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
+        elif model is not None:  # a platform's heading and acceleration envelope
+            heading, accel = model.randomise.heading_offset, model.randomise.top_accel
+        traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
+                                heading_offset=heading, max_accel=accel)
         seed = int(seqs[i].generate_state(1)[0])
         sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=cfg.duration,
                                       seed=seed))

@@ -17,8 +17,14 @@
   intervals over 1.5 nominal periods) and whether it is collective only.
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
 
-Envelope: the logs' top speed (99.5th percentile of |v|), which simulated data sets cover and
-exceed (``[randomise]``, which also holds the spreads of domain randomisation, off by default).
+Envelope: the logs' top speed (99.5th percentile of |v|) and acceleration (of |v̇|, v resampled
+at 100 Hz and low-passed at 5 Hz), which simulated data sets cover and exceed, and whether the
+heading is locked to the velocity: over the samples faster than 1 m/s horizontally, the angle from
+the heading to the velocity's direction has a mean resultant length R (1: always the same angle,
+0: any); at R ≥ 0.7 its circular mean becomes the simulated flights' heading offset
+(``[randomise]``, which also holds the spreads of domain randomisation, off by default). A
+network trained on flights that turn with their velocity learns the speed from the centripetal
+relation a = v·ψ̇; one trained on wandering headings has never seen it.
 
 Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
 still recordings) and the rotor telemetry's latency (against the IMU it is swamped by vibration:
@@ -48,6 +54,38 @@ CUTOFF = 5.0
 """Hz: motion below, sensor noise and vibration above (quadrotor body motion)."""
 BINS = 8
 """Rotor-speed bins of the noise fit."""
+HEADING_LOCK = 0.7
+"""Mean resultant length of velocity-direction-minus-heading above which the heading is locked."""
+HEADING_SPEED = 1.0
+"""m/s: horizontal speeds above which the velocity's direction is defined well enough."""
+
+
+def _accel(log: FlightLog, rate: float = 100.0) -> np.ndarray:
+    """(N, 3) m/s² world acceleration: the derivative of the ground-truth velocity resampled at
+    ``rate`` Hz (DIDO's reference timestamps jitter by milliseconds) and low-passed at
+    :data:`CUTOFF` Hz (motion, not the reference's noise)."""
+    g = resample(log, rate).require_gt()
+    return np.gradient(_lowpass(g.v, rate, CUTOFF), g.t, axis=0)
+
+
+def heading_lock(logs: Sequence[FlightLog]) -> tuple[float | None, float]:
+    """(offset deg or None, R): the circular mean of the angle from the heading (body x in the
+    horizontal plane) to the horizontal velocity over samples faster than
+    :data:`HEADING_SPEED`, and its mean resultant length R; the offset is None unless R ≥
+    :data:`HEADING_LOCK` (or when nothing moves that fast)."""
+    z = []
+    for log in logs:
+        g = log.require_gt()
+        x_body = Rotation.from_quat(g.q).apply([1.0, 0.0, 0.0])
+        fast = np.hypot(g.v[:, 0], g.v[:, 1]) > HEADING_SPEED
+        d = np.arctan2(g.v[fast, 1], g.v[fast, 0]) - np.arctan2(x_body[fast, 1], x_body[fast, 0])
+        z.append(np.exp(1j * d))
+    zz = np.concatenate(z)
+    if zz.size == 0:
+        return None, 0.0
+    m = complex(np.mean(zz))
+    r = abs(m)
+    return (round(float(np.degrees(np.angle(m))), 1) if r >= HEADING_LOCK else None), r
 
 
 def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
@@ -181,8 +219,14 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
                              "walks; rotor telemetry latency (defaults)"}
     q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
     speed = np.concatenate([np.linalg.norm(g.require_gt().v, axis=1) for g in logs])
-    envelope = Randomisation(speed_max=round(float(np.percentile(speed, 99.5)), 2))
+    offset, r_heading = heading_lock(logs)
+    accel = np.concatenate([np.linalg.norm(_accel(g), axis=1) for g in logs])
+    envelope = Randomisation(speed_max=round(float(np.percentile(speed, 99.5)), 2),
+                             accel_max=round(float(np.percentile(accel, 99.5)), 2),
+                             heading_offset=offset)
     fit["speed_max_m_s"] = envelope.speed_max
+    fit["accel_max_m_s2"] = envelope.accel_max
+    fit["heading_lock_r"] = round(r_heading, 3)
     return PlatformModel(base=base, aero=aero,
                          omega_min=float(min(0.9 * np.percentile(spin_all, 0.5), q.omega_min)),
                          omega_max=float(max(1.1 * np.percentile(spin_all, 99.5), q.omega_max)),

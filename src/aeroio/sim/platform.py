@@ -53,6 +53,14 @@ class Randomisation:
     """Trajectories reach up to this times ``speed_max`` (and at least the generic presets'
     6 m/s: a speed range as wide as that of the generic data sets, not just the logs', is what
     transferred on DIDO)."""
+    accel_max: float | None = None
+    """m/s², the largest acceleration in the logs (99.5th percentile of |v̇|; None: not known):
+    position-mode simulated flights stay within ``beyond`` × this (their size grows)."""
+    heading_offset: float | None = None
+    """deg: the logs keep the heading locked this angle to the right of the horizontal
+    velocity (Blackbird's "yaw forward" flights: 82°); position-mode simulated flights then turn
+    with their velocity the same way (manual ones keep a free heading). None: the logs' heading
+    wanders, and so does the simulated one."""
 
     @property
     def top_speed(self) -> float:
@@ -61,16 +69,29 @@ class Randomisation:
             return GENERIC_TOP_SPEED
         return max(GENERIC_TOP_SPEED, self.beyond * self.speed_max)
 
+    @property
+    def top_accel(self) -> float | None:
+        """m/s²: the peak acceleration simulated position-mode flights keep within (None: any)."""
+        return None if self.accel_max is None else self.beyond * self.accel_max
+
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             x = getattr(self, f.name)
-            if f.name == "speed_max" and x is None:
+            if f.name in ("speed_max", "accel_max", "heading_offset") and x is None:
+                continue
+            if f.name == "heading_offset":
+                if isinstance(x, bool) or not isinstance(x, int | float) \
+                        or not -180 <= x <= 180:
+                    raise AeroioError(f"platform randomise.heading_offset must be in −180…180 "
+                                      f"degrees, got {x!r}")
                 continue
             if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x) \
                     or x < 0:
                 raise AeroioError(f"platform randomise.{f.name} must be a number ≥ 0, got {x!r}")
-        if (self.speed_max is not None and self.speed_max <= 0) or self.beyond < 1:
-            raise AeroioError("platform randomise: speed_max must be > 0 and beyond ≥ 1")
+        if any(x is not None and x <= 0 for x in (self.speed_max, self.accel_max)) \
+                or self.beyond < 1:
+            raise AeroioError("platform randomise: speed_max and accel_max must be > 0 and "
+                              "beyond ≥ 1")
 
 
 @dataclass(frozen=True)

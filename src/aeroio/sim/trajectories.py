@@ -11,6 +11,7 @@ and is scaled so that its top speed is ``max_speed``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,13 @@ class TrajectoryConfig:
     """Time constant of the smooth start, s."""
     yaw_rate: float = 0.3
     """Amplitude of the slow yaw oscillation, rad/s (0: constant heading)."""
+    heading_offset: float | None = None
+    """deg: the heading follows the horizontal velocity, this angle to the right of it (a
+    vehicle flown "yaw forward"; :func:`yaw_along`); position-mode kinds only. None: the slow
+    yaw oscillation of ``yaw_rate``."""
+    max_accel: float | None = None
+    """m/s²: position-mode references grow their ``size`` until their peak acceleration is at
+    most this (a vehicle's envelope is acceleration as much as speed). None: no limit."""
 
     @property
     def top_speed(self) -> float:
@@ -87,6 +95,37 @@ def _yaw(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator
     return yaw0 + cfg.yaw_rate / w * (1 - np.cos(w * t)), cfg.yaw_rate * np.sin(w * t)
 
 
+HEADING_MIN_SPEED = 0.3
+"""m/s: below this horizontal speed a velocity-locked heading holds its last direction."""
+HEADING_CUTOFF = 1.0
+"""Hz: low-pass of a velocity-locked heading (a turn on the spot is not flown instantly)."""
+
+
+def yaw_along(t: np.ndarray, v: np.ndarray, offset_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw (N,) rad and yaw rate (N,) rad/s that keep the heading ``offset_deg`` to the right of
+    the horizontal velocity's direction: ψ = atan2(v_y, v_x) − offset, held while the
+    horizontal speed is under :data:`HEADING_MIN_SPEED` (from the first moving sample before
+    it), unwrapped and low-passed at :data:`HEADING_CUTOFF` Hz; the rate is its derivative."""
+    moving = np.hypot(v[:, 0], v[:, 1]) > HEADING_MIN_SPEED
+    if not moving.any():
+        return np.zeros_like(t), np.zeros_like(t)
+    idx = np.where(moving, np.arange(t.size), 0)
+    idx = np.maximum.accumulate(idx)  # hold the last moving sample
+    idx[: np.argmax(moving)] = np.argmax(moving)  # and the first one before it
+    yaw = np.unwrap(np.arctan2(v[idx, 1], v[idx, 0])) - np.radians(offset_deg)
+    rate = 1.0 / float(t[1] - t[0])
+    pad = min(t.size - 1, int(3 * rate / HEADING_CUTOFF))  # odd padding continues a turn
+    yaw = sosfiltfilt(butter(2, HEADING_CUTOFF, fs=rate, output="sos"), yaw, padlen=pad)
+    return yaw, np.gradient(yaw, t)
+
+
+def _heading(t: np.ndarray, v: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray]:
+    if cfg.heading_offset is not None:
+        return yaw_along(t, v, cfg.heading_offset)
+    return _yaw(t, cfg, rng)
+
+
 def pattern(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> np.ndarray:
     """Position-mode reference (N, 11) for a patterned trajectory."""
     grid = np.linspace(0, 2 * np.pi, 2001)
@@ -96,7 +135,7 @@ def pattern(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> n
     p, d1, d2 = _shape(cfg.kind, phi, cfg.size, cfg.height)
     v = d1 * dphi[:, None]
     a = d2 * dphi[:, None] ** 2 + d1 * ddphi[:, None]
-    yaw, yaw_rate = _yaw(t, cfg, rng)
+    yaw, yaw_rate = _heading(t, v, cfg, rng)
     return np.column_stack([p, v, a, yaw, yaw_rate])
 
 
@@ -120,7 +159,7 @@ def random_waypoints(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Genera
     p = spl(s)
     v = spl.derivative(1)(s) * scale * moving
     a = spl.derivative(2)(s) * scale**2 * moving
-    yaw, yaw_rate = _yaw(t, cfg, rng)
+    yaw, yaw_rate = _heading(t, v, cfg, rng)
     return np.column_stack([p, v, a, yaw, yaw_rate])
 
 
@@ -155,7 +194,27 @@ def manual(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> np
 
 
 def reference(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> np.ndarray:
-    """The reference for ``cfg.kind`` at times ``t`` (s)."""
+    """The reference for ``cfg.kind`` at times ``t`` (s). With ``cfg.max_accel`` a
+    position-mode reference is redrawn with the same random numbers and a larger size until its
+    peak acceleration fits (accelerations scale as 1/size at a given top speed)."""
+    if cfg.max_accel is None or cfg.kind == "manual":
+        return _reference(t, cfg, rng)
+    if cfg.max_accel <= 0:
+        from aeroio.errors import AeroioError
+
+        raise AeroioError(f"max_accel must be > 0 m/s², got {cfg.max_accel}")
+    state = rng.bit_generator.state
+    for _ in range(6):
+        rng.bit_generator.state = state
+        ref = _reference(t, cfg, rng)
+        peak = float(np.max(np.linalg.norm(ref[:, 6:9], axis=1)))
+        if peak <= 1.01 * cfg.max_accel:
+            break
+        cfg = dataclasses.replace(cfg, size=cfg.size * peak / cfg.max_accel)
+    return ref
+
+
+def _reference(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> np.ndarray:
     from aeroio.errors import AeroioError
 
     if cfg.kind in PATTERNS:
