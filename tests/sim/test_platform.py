@@ -286,3 +286,16 @@ def test_the_envelope_heading_and_acceleration_reach_the_data_set(fitted, tmp_pa
                      ({"accel_max": 0.0}, "accel_max must be > 0")):
         with pytest.raises(AeroioError, match=msg):
             Randomisation(**bad)
+
+
+def test_the_turn_on_bias_is_the_spread_over_logs_not_the_offset_every_flight_has():
+    # five flights of one vehicle: a systematic accelerometer offset of 0.4 m/s² on x plus a
+    # turn-on bias of σ 0.1 m/s² drawn per flight
+    base = dataclasses.replace(TRUE, duration=20.0,
+                               imu=dataclasses.replace(TRUE.imu, acc_offset=(0.4, 0.0, 0.0)))
+    logs = [simulate(dataclasses.replace(base, seed=s))[0] for s in range(5)]
+    m = fit_platform(logs, base="dido")
+    assert 0.05 < m.imu.acc_bias0 < 0.16  # the offset is not counted again
+    assert m.imu.acc_offset[0] == pytest.approx(0.4, abs=0.12)
+    one = fit_platform(logs[:1], base="dido")  # one log shows no spread: its whole bias
+    assert one.imu.acc_bias0 > 0.2

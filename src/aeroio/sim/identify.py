@@ -12,7 +12,8 @@
   r = ω/ω_hover its variance is fitted as
   (ρ²·rate + s²·r⁴)·(1 − 2·5 Hz/rate), the simulator's model (white density ρ plus vibration of
   std s at hover growing with r²). Turn-on biases: the RMS over logs and axes of the mean
-  difference between the low-passed IMU and the specific force / rate from ground truth.
+  difference between the low-passed IMU and the specific force / rate from ground truth — for
+  the accelerometer, whose mean bias is part of the offset, their spread over logs.
 * Rotor telemetry: rate, quantisation (smallest step between packets), dropouts (share of
   intervals over 1.5 nominal periods) and whether it is collective only.
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
@@ -86,6 +87,16 @@ def heading_lock(logs: Sequence[FlightLog]) -> tuple[float | None, float]:
     m = complex(np.mean(zz))
     r = abs(m)
     return (round(float(np.degrees(np.angle(m))), 1) if r >= HEADING_LOCK else None), r
+
+
+def _spread(per_log: np.ndarray) -> float:
+    """The turn-on accelerometer bias σ (m/s²) from the (n_logs, 3) per-log mean biases: their
+    spread about the mean over logs (sample std, RMS over axes), since the mean itself is part
+    of the offset simulated in every flight; one log shows no spread, so its bias's RMS is
+    taken (an upper bound)."""
+    if per_log.shape[0] < 2:
+        return float(np.sqrt(np.mean(np.square(per_log))))
+    return float(np.sqrt(np.mean(np.var(per_log, axis=0, ddof=1))))
 
 
 def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
@@ -184,7 +195,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         shape_freq=tuple(round(float(x), 3) for x in f_shape),
         acc_shape=tuple(round(float(x), 4) for x in acc_shape),
         gyr_shape=tuple(round(float(x), 4) for x in gyr_shape),
-        acc_bias0=float(np.sqrt(np.mean(np.square(bias_a)))),
+        acc_bias0=_spread(np.array(bias_a)),
         acc_offset=(float(aero_fit.bias[0]), float(aero_fit.bias[1]), float(aero_fit.bias[2])),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
     rot0 = logs[0].require_rotors()
