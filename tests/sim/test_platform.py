@@ -144,10 +144,11 @@ def test_the_thrust_acceleration_relation_is_identified_and_simulated(tmp_path):
     alpha = get_preset("dido").aero.alpha
 
     def relation(m):
-        return 4 * m.aero.alpha * w2 + m.imu.acc_offset[2]
+        return 4 * m.aero.alpha * w2 + m.force_offset[2] + m.imu.acc_offset[2]
 
     m = fit_platform([log], base="dido")
     assert relation(m) == pytest.approx(4 * alpha * w2 + 0.5, abs=0.25)  # drag and motion
+    assert m.imu.acc_offset[2] == pytest.approx(0.5, abs=0.1)  # the sensor's, not the vehicle's
     # the same flight without the offset (its turn-on bias zeroed too) fits 0.5 m/s² lower
     plain = dataclasses.replace(cfg, imu=dataclasses.replace(cfg.imu, acc_offset=(0, 0, 0)))
     assert relation(m) - relation(fit_platform([simulate(plain)[0]], base="dido")) == \
@@ -299,3 +300,28 @@ def test_the_turn_on_bias_is_the_spread_over_logs_not_the_offset_every_flight_ha
     assert m.imu.acc_offset[0] == pytest.approx(0.4, abs=0.12)
     one = fit_platform(logs[:1], base="dido")  # one log shows no spread: its whole bias
     assert one.imu.acc_bias0 > 0.2
+
+
+def test_a_force_offset_of_the_vehicle_is_simulated_in_its_motion_not_its_accelerometer(
+        tmp_path):
+    """A vehicle whose thrust map has a constant (+0.8 m/s² on body z): its accelerometer agrees
+    with its motion, and it hovers on lower rotor speeds. fit-platform puts the constant in the
+    dynamics, and the platform it writes flies the same way."""
+    true = dataclasses.replace(PlatformModel(base="dido", aero=get_preset("dido").aero),
+                               force_offset=(0.0, 0.0, 0.8), imu=dataclasses.replace(
+                                   TRUE.imu, acc_bias0=0.0), rotors=TRUE.rotors, gt=TRUE.gt)
+    path = str(true.save(tmp_path / "true.toml"))
+    assert PlatformModel.load(path).force_offset == (0.0, 0.0, 0.8)
+    quad = load_platform(path)[0]
+    assert quad.hover_speed == pytest.approx(np.sqrt((9.81 - 0.8) / (4 * true.aero.alpha)),
+                                             rel=1e-3)
+    log, truth = simulate(with_platform(SimConfig(platform=path, duration=40.0, seed=5)))
+    f_motion = truth.specific_force  # the accelerometer reads the motion's specific force
+    assert np.mean(f_motion[:, 2]) == pytest.approx(9.81, abs=0.3)
+    m = fit_platform([log], base="dido")
+    assert np.allclose(m.imu.acc_offset, 0.0, atol=0.1)
+    w2 = float(np.median(np.mean(log.rotors.speed**2, axis=1)))
+    assert 4 * m.aero.alpha * w2 + m.force_offset[2] == pytest.approx(
+        4 * true.aero.alpha * w2 + 0.8, abs=0.25)
+    with pytest.raises(AeroioError, match="force_offset must be three numbers"):
+        PlatformModel(force_offset=(0.0, 1.0))  # type: ignore[arg-type]

@@ -196,9 +196,11 @@ def fit_platform_cmd(
                f"vibration {i.acc_vibration:.3g} m/s² at hover (R² {f['acc_noise_r2']:.2f}); "
                f"gyroscope {i.gyr_noise:.3g} rad/s/√Hz + {i.gyr_vibration:.3g} rad/s "
                f"(R² {f['gyr_noise_r2']:.2f})")
-    o = i.acc_offset
-    typer.echo(f"  IMU biases    accelerometer offset against eq. (2) ({o[0]:+.3f}, {o[1]:+.3f}, "
-               f"{o[2]:+.3f}) m/s²; turn-on σ accelerometer {i.acc_bias0:.3g} m/s², gyroscope "
+    o, c = i.acc_offset, m.force_offset
+    typer.echo(f"  offsets       eq. (2) + force offset ({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f}) "
+               f"m/s² (the thrust map's constant); accelerometer against the motion "
+               f"({o[0]:+.3f}, {o[1]:+.3f}, {o[2]:+.3f}) m/s²")
+    typer.echo(f"  IMU biases    turn-on σ accelerometer {i.acc_bias0:.3g} m/s², gyroscope "
                f"{i.gyr_bias0:.3g} rad/s")
     step = r.erpm_step / r.pole_pairs * RPM_TO_RAD_S
     typer.echo(f"  rotor packets {r.rate:g} Hz, step {step:.3g} rad/s, "

@@ -6,7 +6,8 @@ rotor speeds (4) rad/s. Parameters come from :meth:`aeroio.sim.params.QuadParams
 
 Equations (world z up, g = (0, 0, −9.81)):
     ṗ = v
-    v̇ = g + R f_b,   f_b = equation (2) with airspeed v_b = Rᵀ(v − wind)          (specific force)
+    v̇ = g + R f_b,   f_b = equation (2) with airspeed v_b = Rᵀ(v − wind), plus the constant
+                     force offset of the vehicle's thrust map                    (specific force)
     q̇ = ½ q ⊗ (ω, 0)
     J ω̇ = τ − ω × J ω,   τ from the X-configuration rotor geometry
     ω̇ᵢ = (ω_cmd,i − ωᵢ) / τ_m,   ωᵢ clipped to [ω_min, ω_max]
@@ -48,11 +49,11 @@ def quat_to_rot(q):
 
 @njit(cache=True)
 def body_specific_force(P, R, v, wind, rotors):
-    """Equation (2): body specific force (3,) m/s² from the state."""
+    """Equation (2) plus the force offset: body specific force (3,) m/s² from the state."""
     vb = R.T @ (v - wind)
     f = np.empty(3)
     f[0], f[1], f[2] = eq2(P[10:19], vb[0], vb[1], vb[2], np.mean(rotors * rotors))
-    return f
+    return f + P[19:22]
 
 
 @njit(cache=True)
@@ -74,6 +75,7 @@ def derivative(P, x, cmd, wind, dx):
     vb2 = r02 * ax + r12 * ay + r22 * az
     s0, s1, s2, s3 = x[13] * x[13], x[14] * x[14], x[15] * x[15], x[16] * x[16]
     f0, f1, f2 = eq2(P[10:19], vb0, vb1, vb2, 0.25 * (s0 + s1 + s2 + s3))
+    f0, f1, f2 = f0 + P[19], f1 + P[20], f2 + P[21]
     dx[0], dx[1], dx[2] = x[3], x[4], x[5]
     dx[3] = r00 * f0 + r01 * f1 + r02 * f2
     dx[4] = r10 * f0 + r11 * f1 + r12 * f2
@@ -160,7 +162,7 @@ def control(P, Minv, G, x, mode, ref, wind_est):
     R = quat_to_rot(x[6:10])
     p, v, w = x[0:3], x[3:6], x[10:13]
     f_drag = body_specific_force(P, R, v, wind_est, x[13:17])
-    f_drag[2] -= P[5] * np.sum(x[13:17] ** 2) / m  # drag part only
+    f_drag[2] -= P[5] * np.sum(x[13:17] ** 2) / m  # all but the thrust: drag and offset
     kp = np.array([G[0], G[0], G[1]])
     kv = np.array([G[2], G[2], G[3]])
     if mode == MODE_POSITION:

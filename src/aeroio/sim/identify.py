@@ -3,9 +3,13 @@
 * Aerodynamics: equation (2) by :func:`aeroio.sim.fit.fit_aero`.
 * Rotor range: 0.5th / 99.5th percentiles of the spinning rotor speeds, widened by 10 %, or the
   base preset's limits where wider (flights rarely reach the motors' limits).
-* Accelerometer offset: the constant of the equation (2) fit per axis (thrust and drag as the
-  logs relate them to the accelerometer, offset included; without it a network pretrained in
-  simulation reads real body-z velocity metres per second off).
+* Offsets: the constant of the equation (2) fit per axis (without it a network pretrained in
+  simulation reads real body-z velocity metres per second off) splits in two. The
+  accelerometer's own bias against the ground truth's specific force (mean over logs) is
+  simulated in the IMU; the rest is a force of the vehicle — over the logs' narrow rotor-speed
+  band its thrust map is affine in ω² (Blackbird: +1.7 m/s² on z, with an accelerometer that
+  agrees with the motion capture within 0.1 m/s²) — and is simulated in the dynamics. Put in
+  the IMU instead, it made simulated accelerometers read 1.6 m/s² more than their motion.
 * IMU noise: the IMU minus its own 5 Hz low-pass (what the ground truth cannot explain lies above
   it); its spectrum's shape (frame resonances, rotor lines, the IMU's own filter) becomes the
   amplitude response the simulator gives its noise; per bin of the rotor-speed ratio
@@ -164,7 +168,8 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         log.require_rotors("fit-platform")
     aero_fit = fit_aero(logs)
     aero = aero_fit.coeffs
-    w_hover = float(np.sqrt(-GRAVITY[2] / (4 * aero.alpha))) if aero.alpha > 0 else 1.0
+    lift = -GRAVITY[2] - aero_fit.bias[2]  # what the rotors lift at hover, m/s²
+    w_hover = float(np.sqrt(lift / (4 * aero.alpha))) if aero.alpha > 0 and lift > 0 else 1.0
     imu_rate = float(np.median([_rate(g.imu.t) for g in logs]))
     hf_a, hf_g, ratios, bias_a, bias_g, spin = [], [], [], [], [], []
     for log in logs:
@@ -186,6 +191,8 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     ratio = np.concatenate(ratios)
     acc_rho, acc_vib, r2_a = _noise_fit(np.concatenate(hf_a), ratio, imu_rate)
     gyr_rho, gyr_vib, r2_g = _noise_fit(np.concatenate(hf_g), ratio, imu_rate)
+    kin_bias = np.mean(bias_a, axis=0)  # the accelerometer against the motion
+    force = aero_fit.bias - kin_bias  # what the motion shows: the vehicle's thrust map
     f_shape, acc_shape = _shape(hf_a, imu_rate)
     gyr_shape = _shape(hf_g, imu_rate)[1]
     base_imu = ImuConfig()
@@ -196,7 +203,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         acc_shape=tuple(round(float(x), 4) for x in acc_shape),
         gyr_shape=tuple(round(float(x), 4) for x in gyr_shape),
         acc_bias0=_spread(np.array(bias_a)),
-        acc_offset=(float(aero_fit.bias[0]), float(aero_fit.bias[1]), float(aero_fit.bias[2])),
+        acc_offset=(float(kin_bias[0]), float(kin_bias[1]), float(kin_bias[2])),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
     rot0 = logs[0].require_rotors()
     t_r = rot0.t
@@ -239,6 +246,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     fit["accel_max_m_s2"] = envelope.accel_max
     fit["heading_lock_r"] = round(r_heading, 3)
     return PlatformModel(base=base, aero=aero,
+                         force_offset=(float(force[0]), float(force[1]), float(force[2])),
                          omega_min=float(min(0.9 * np.percentile(spin_all, 0.5), q.omega_min)),
                          omega_max=float(max(1.1 * np.percentile(spin_all, 99.5), q.omega_max)),
                          imu=imu, rotors=rotors, gt=gt, randomise=envelope, fit=fit)

@@ -42,20 +42,26 @@ class QuadParams:
     """Maximum rotor speed, rad/s."""
     aero: AeroCoeffs = field(default_factory=lambda: AeroCoeffs(0, 0, 0, 0, 0, 0, 0, 0, 0))
     """Equation (2) drag coefficients (``aero.alpha`` is informational: thrust uses c_T/m)."""
+    force_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """m/s², body frame: a constant specific force beside equation (2) — over a real vehicle's
+    narrow rotor-speed band its thrust map is affine in ω², not proportional (what
+    ``fit-platform`` finds in the constant of the equation (2) fit that the accelerometer's own
+    bias does not explain)."""
 
     @property
     def hover_speed(self) -> float:
-        """Rotor speed at hover, rad/s: 4 c_T ω² = m g."""
-        return float(np.sqrt(self.mass * G0 / (4 * self.c_T)))
+        """Rotor speed at hover, rad/s: 4 c_T ω² / m + force_offset_z = g."""
+        return float(np.sqrt(self.mass * (G0 - self.force_offset[2]) / (4 * self.c_T)))
 
     def vector(self) -> np.ndarray:
         """Flat float64 array read by the compiled dynamics kernel (see :mod:`.dynamics`);
         [10:19] are equation (2)'s coefficients in :meth:`AeroCoeffs.as_array` order, with the
-        thrust coefficient α = c_T / m the dynamics fly with."""
+        thrust coefficient α = c_T / m the dynamics fly with; [19:22] the force offset."""
         a = self.aero
         return np.array([self.mass, *self.inertia, self.arm, self.c_T, self.c_Q, self.motor_tau,
                          self.omega_min, self.omega_max, a.lam_x, a.lam_y, a.k1, a.k2, a.k3,
-                         a.k4, a.k5, a.k6, self.c_T / self.mass], dtype=np.float64)
+                         a.k4, a.k5, a.k6, self.c_T / self.mass, *self.force_offset],
+                        dtype=np.float64)
 
     def with_aero(self, aero: AeroCoeffs) -> QuadParams:
         return replace(self, aero=aero)

@@ -105,6 +105,9 @@ class PlatformModel:
     """rad/s."""
     omega_max: float = 3400.0
     """rad/s."""
+    force_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """m/s², body: the vehicle's constant specific force beside equation (2)
+    (:attr:`QuadParams.force_offset`)."""
     imu: ImuConfig = field(default_factory=ImuConfig)
     rotors: RotorConfig = field(default_factory=RotorConfig)
     gt: GtConfig = field(default_factory=GtConfig)
@@ -112,12 +115,21 @@ class PlatformModel:
     fit: dict = field(default_factory=dict)
     """How each value was found and its goodness of fit (informational)."""
 
+    def __post_init__(self) -> None:
+        f = np.asarray(self.force_offset, dtype=object)
+        if f.shape != (3,) or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                                      and np.isfinite(x) for x in f):
+            raise AeroioError(f"platform force_offset must be three numbers (m/s², body x, y, "
+                              f"z), got {self.force_offset!r}")
+        object.__setattr__(self, "force_offset", tuple(float(x) for x in f))
+
     def quad(self) -> QuadParams:
         """The vehicle for the simulator: thrust coefficient c_T = α·m with the base's mass."""
         q = get_preset(self.base)
         return dataclasses.replace(q, name=f"fitted-{self.base}", c_T=self.aero.alpha * q.mass,
                                    aero=self.aero, omega_min=self.omega_min,
-                                   omega_max=self.omega_max)
+                                   omega_max=self.omega_max,
+                                   force_offset=self.force_offset)
 
     def draw(self, rng: np.random.Generator) -> tuple[AeroCoeffs, ImuConfig, RotorConfig]:
         """One flight's aerodynamics, IMU and rotor telemetry, randomised around the fit."""
@@ -146,7 +158,8 @@ class PlatformModel:
         path = Path(path)
         lines = ["# aeroio platform model (aeroio fit-platform); values in SI units",
                  f"base = {json.dumps(self.base)}", f"omega_min = {self.omega_min!r}",
-                 f"omega_max = {self.omega_max!r}"]
+                 f"omega_max = {self.omega_max!r}",
+                 f"force_offset = {json.dumps([float(x) for x in self.force_offset])}"]
         for name in ("aero", "imu", "rotors", "gt", "randomise"):
             lines += ["", f"[{name}]"]
             for k, v in dataclasses.asdict(getattr(self, name)).items():
@@ -167,6 +180,8 @@ class PlatformModel:
             kw = {k: cls(**{f: tuple(v) if isinstance(v, list) else v
                             for f, v in d.pop(k).items()})
                   for k, cls in parts.items() if k in d}
+            if "force_offset" in d:
+                d["force_offset"] = tuple(d["force_offset"])
             return PlatformModel(**kw, **d)
         except TypeError as e:
             raise AeroioError(f"{path}: {e}") from None
