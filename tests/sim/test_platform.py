@@ -90,6 +90,8 @@ def test_fit_platform_and_simulate_through_the_cli(tmp_path, sim_files, capsys):
     text = capsys.readouterr().out
     assert "m/s²/√Hz" in text and "IMU spectrum" in text and "not identified" in text
     assert out.with_suffix(".spectrum.png").exists()
+    assert "routes" in text and out.with_suffix(".routes.npz").exists()  # the logs' paths
+    assert PlatformModel.load(out).randomise.routes == str(out.with_suffix(".routes.npz"))
     assert main(["simulate", "-o", str(tmp_path / "f.h5"), "--platform", str(out),
                  "--duration", "5"]) == 0
     log = read_log(tmp_path / "f.h5")

@@ -173,16 +173,21 @@ def fit_platform_cmd(
     """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
     aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
     ground-truth rate and noise — and write it as a platform file for `simulate --platform`."""
+    import dataclasses
+
     from aeroio.geometry import RPM_TO_RAD_S
     from aeroio.readers import read_log
     from aeroio.sim.identify import fit_platform
     from aeroio.sim.params import get_preset
+    from aeroio.sim.routes import extract_routes, save_routes
 
     get_preset(base)
     flights = [read_log(p, fmt) for p in logs]
     if first < 1.0:
         flights = [g.crop(g.t0, g.t0 + first * g.duration) for g in flights]
     m = fit_platform(flights, base)
+    routes = save_routes(output.with_suffix(".routes.npz"), extract_routes(flights))
+    m = dataclasses.replace(m, randomise=dataclasses.replace(m.randomise, routes=str(routes)))
     m.save(output)
     a, i, r, f = m.aero, m.imu, m.rotors, m.fit
     part = "" if first == 1.0 else f" (the first {100 * first:.0f} % of each)"
@@ -218,6 +223,8 @@ def fit_platform_cmd(
         f"locked {d.heading_offset:.0f}° right of the velocity (R {lock:.2f}): position-mode "
         "simulated flights turn with their velocity" if d.heading_offset is not None else
         f"free (R {lock:.2f} < 0.7 for a locked heading): simulated headings wander"))
+    typer.echo(f"  routes        the {len(flights)} logs' paths → {routes}: {100 * d.replay:.0f} % "
+               "of the flights of a data set fly pieces of them (replay in [randomise])")
     typer.echo(f"  not identified: {f['not_identified']}")
     if check:
         from aeroio.eval.plots import spectra

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,6 +63,13 @@ class Randomisation:
     with their velocity the same way (manual ones keep a free heading). None: the logs' heading
     wanders, and so does the simulated one."""
 
+    routes: str | None = None
+    """The logs' routes (``fit-platform`` writes ``NAME.routes.npz`` beside the file; a
+    relative path is relative to the platform file): a share ``replay`` of the simulated flights
+    flies pieces of them (:mod:`aeroio.sim.routes`). None: patterns and random waypoints only."""
+    replay: float = 0.5
+    """Share of a data set's flights that fly a logged route (with ``routes``), in 0…1."""
+
     @property
     def top_speed(self) -> float:
         """m/s: the fastest top speed a simulated flight of this platform draws."""
@@ -77,6 +85,10 @@ class Randomisation:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             x = getattr(self, f.name)
+            if f.name == "routes":
+                if x is not None and not isinstance(x, str):
+                    raise AeroioError(f"platform randomise.routes must be a file name, got {x!r}")
+                continue
             if f.name in ("speed_max", "accel_max", "heading_offset") and x is None:
                 continue
             if f.name == "heading_offset":
@@ -88,6 +100,8 @@ class Randomisation:
             if not isinstance(x, int | float) or isinstance(x, bool) or not np.isfinite(x) \
                     or x < 0:
                 raise AeroioError(f"platform randomise.{f.name} must be a number ≥ 0, got {x!r}")
+        if self.replay > 1:
+            raise AeroioError(f"platform randomise.replay must be in 0…1, got {self.replay}")
         if any(x is not None and x <= 0 for x in (self.speed_max, self.accel_max)) \
                 or self.beyond < 1:
             raise AeroioError("platform randomise: speed_max and accel_max must be > 0 and "
@@ -163,6 +177,8 @@ class PlatformModel:
         for name in ("aero", "imu", "rotors", "gt", "randomise"):
             lines += ["", f"[{name}]"]
             for k, v in dataclasses.asdict(getattr(self, name)).items():
+                if k == "routes" and v is not None:  # beside the file, or where it lies
+                    v = os.path.relpath(Path(v).resolve(), path.resolve().parent)
                 if v is not None:  # TOML has no null: an absent key is the default
                     lines.append(f"{k} = {json.dumps(v)}")
         lines += ["", "[fit]"]
@@ -182,6 +198,12 @@ class PlatformModel:
                   for k, cls in parts.items() if k in d}
             if "force_offset" in d:
                 d["force_offset"] = tuple(d["force_offset"])
+            r = kw.get("randomise")
+            if isinstance(r, Randomisation) and r.routes is not None:
+                routes = (path.parent / r.routes).resolve()
+                if not routes.exists():
+                    raise AeroioError(f"{path}: routes file {routes} not found")
+                kw["randomise"] = dataclasses.replace(r, routes=str(routes))
             return PlatformModel(**kw, **d)
         except TypeError as e:
             raise AeroioError(f"{path}: {e}") from None

@@ -19,6 +19,9 @@ from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, sosfiltfilt
 from scipy.special import erf
 
+from aeroio.errors import AeroioError
+from aeroio.sim.routes import route_of, route_reference
+
 PATTERNS = ("circle", "eight", "updown-circle", "updown-eight")
 TRAJECTORIES = (*PATTERNS, "random", "manual")
 MANUAL_LEVELS = {"low": 5.0, "medium": 8.0, "high": 14.0}
@@ -30,7 +33,8 @@ class TrajectoryConfig:
     """What to fly."""
 
     kind: str = "random"
-    """One of circle, eight, updown-circle, updown-eight, random, manual."""
+    """One of circle, eight, updown-circle, updown-eight, random, manual, or logged (a route of
+    the user's own logs, see ``route``)."""
     max_speed: float = 3.0
     """Top speed, m/s (for manual: the level's top speed, see ``level``)."""
     level: str | None = None
@@ -47,6 +51,9 @@ class TrajectoryConfig:
     """deg: the heading follows the horizontal velocity, this angle to the right of it (a
     vehicle flown "yaw forward"; :func:`yaw_along`); position-mode kinds only. None: the slow
     yaw oscillation of ``yaw_rate``."""
+    route: str | None = None
+    """For kind "logged": ``FILE#K``, route K of a routes file that ``fit-platform`` wrote from
+    the user's logs (:mod:`aeroio.sim.routes`), flown at up to ``max_speed``."""
     max_accel: float | None = None
     """m/s²: position-mode references grow their ``size`` until their peak acceleration is at
     most this (a vehicle's envelope is acceleration as much as speed). None: no limit."""
@@ -197,11 +204,14 @@ def reference(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) ->
     """The reference for ``cfg.kind`` at times ``t`` (s). With ``cfg.max_accel`` a
     position-mode reference is redrawn with the same random numbers and a larger size until its
     peak acceleration fits (accelerations scale as 1/size at a given top speed)."""
+    if cfg.kind == "logged":
+        if cfg.route is None:
+            raise AeroioError("a logged trajectory needs a route (FILE#K)")
+        return route_reference(t, route_of(cfg.route), cfg.top_speed, cfg.max_accel, cfg.ramp,
+                               rng)
     if cfg.max_accel is None or cfg.kind == "manual":
         return _reference(t, cfg, rng)
     if cfg.max_accel <= 0:
-        from aeroio.errors import AeroioError
-
         raise AeroioError(f"max_accel must be > 0 m/s², got {cfg.max_accel}")
     state = rng.bit_generator.state
     for _ in range(6):
@@ -215,8 +225,6 @@ def reference(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) ->
 
 
 def _reference(t: np.ndarray, cfg: TrajectoryConfig, rng: np.random.Generator) -> np.ndarray:
-    from aeroio.errors import AeroioError
-
     if cfg.kind in PATTERNS:
         return pattern(t, cfg, rng)
     if cfg.kind == "random":
