@@ -109,6 +109,12 @@ def test_a_platform_with_routes_flies_them_in_its_data_sets(tmp_path):
     logged = [s for s in flights if s.trajectory.kind == "logged"]
     assert 12 <= len(logged) <= 28  # half of them, as replay = 0.5 says
     assert all(s.trajectory.route == f"{routes.resolve()}#0" for s in logged)
+    long = dataclasses.replace(cfg, duration=300.0)  # longer than the 30 s route takes
+    for _, sim in flight_configs(long):
+        if sim.trajectory.kind == "logged":
+            assert 8.0 < sim.duration < 300.0  # the route, take-off and landing
+        else:
+            assert sim.duration == 300.0
     flown, _ = simulate(logged[0])
     assert flown.name.endswith(f"logged-s{logged[0].seed}")
     assert np.linalg.norm(flown.gt.v, axis=1).max() > 0.5

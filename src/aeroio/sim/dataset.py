@@ -14,7 +14,7 @@ import numpy as np
 from aeroio.errors import AeroioError
 from aeroio.sim.params import PRESETS
 from aeroio.sim.platform import GENERIC_TOP_SPEED, load_platform
-from aeroio.sim.routes import load_routes
+from aeroio.sim.routes import flight_time, load_routes, pace
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
 from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
 
@@ -38,7 +38,7 @@ class DatasetConfig:
     faster (and its manual levels fly at most that); its ``[randomise]`` table spreads
     aerodynamics, IMU noise and rotor latency per flight, caps the acceleration of
     position-mode flights, may lock their heading to the velocity, and makes a share of the
-    flights fly pieces of the logs' own routes."""
+    flights fly pieces of the logs' own routes (no longer than a whole route takes)."""
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     """Fractions of flights for train / val / test."""
 
@@ -67,11 +67,14 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
         speed, size = float(rng.uniform(1.0, top)), float(rng.uniform(2.0, 6.0))
         heading = accel = route = None
+        duration = cfg.duration
         env = None if model is None else model.randomise
         if env is not None and env.routes is not None and rng.uniform() < env.replay:
-            n_routes = len(load_routes(env.routes))  # a piece of one of the logs' routes
-            kind, level, accel = "logged", None, env.top_accel
-            route = f"{env.routes}#{int(rng.integers(n_routes))}"
+            routes = load_routes(env.routes)  # a piece of one of the logs' routes
+            k = int(rng.integers(len(routes)))
+            kind, level, accel, route = "logged", None, env.top_accel, f"{env.routes}#{k}"
+            ramp = TrajectoryConfig().ramp  # no longer than the whole route takes
+            duration = min(duration, flight_time(routes[k], pace(routes[k], speed, accel), ramp))
         elif model is not None and kind == "manual" and level is not None:
             speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
         elif model is not None:  # a platform's heading and acceleration envelope
@@ -79,7 +82,7 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
                                 heading_offset=heading, max_accel=accel, route=route)
         seed = int(seqs[i].generate_state(1)[0])
-        sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=cfg.duration,
+        sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=duration,
                                       seed=seed))
         if model is not None:  # domain randomisation around the fitted values
             aero, imu, rotors = model.draw(rng)

@@ -68,29 +68,44 @@ def load_routes(path: str) -> tuple[np.ndarray, ...]:
     return routes
 
 
-def route_reference(t: np.ndarray, route: np.ndarray, top_speed: float,
-                    max_accel: float | None, ramp: float, rng: np.random.Generator
-                    ) -> np.ndarray:
-    """Position-mode reference (N, 11) flying a piece of ``route`` (n, 4).
+def _spline(route: np.ndarray):
+    return make_interp_spline(np.arange(route.shape[0]) / RATE, route, k=5)
 
-    The route is flown at ``s`` times its own pace, s = top_speed / its top speed, lowered so
-    that its peak acceleration (∝ s²; 99.5th percentile, as ``fit-platform`` measures the
-    logs') stays within ``max_accel``; it starts at a random point
-    (rest there, smooth take-off over ``ramp`` s as the patterns do), turned by a random angle
-    about world z, and slows smoothly to a hover at the route's end. With phase φ(t) along the
-    route, v = p'(φ)·φ̇ and a = p''(φ)·φ̇² + p'(φ)·φ̈."""
-    tau = np.arange(route.shape[0]) / RATE
-    sp = make_interp_spline(tau, route, k=5)
-    d1, d2 = sp.derivative(1), sp.derivative(2)
-    fine = np.linspace(0, tau[-1], 20 * tau.size)
-    top = float(np.linalg.norm(d1(fine)[:, :3], axis=1).max())
-    peak = float(np.percentile(np.linalg.norm(d2(fine)[:, :3], axis=1), 99.5))
+
+def pace(route: np.ndarray, top_speed: float, max_accel: float | None) -> float:
+    """How many times its own pace :func:`route_reference` flies ``route``: top_speed over the
+    route's top speed, lowered so that its peak acceleration (∝ pace²; 99.5th percentile, as
+    ``fit-platform`` measures the logs') stays within ``max_accel`` m/s²."""
+    sp = _spline(route)
+    fine = np.linspace(0, (route.shape[0] - 1) / RATE, 20 * route.shape[0])
+    top = float(np.linalg.norm(sp.derivative(1)(fine)[:, :3], axis=1).max())
+    peak = float(np.percentile(np.linalg.norm(sp.derivative(2)(fine)[:, :3], axis=1), 99.5))
     if top <= 0.1:
         raise AeroioError("a logged route must move (its top speed is under 0.1 m/s)")
     s = top_speed / top
     if max_accel is not None and peak * s**2 > max_accel:
         s = float(np.sqrt(max_accel / peak))
-    end = tau[-1]
+    return s
+
+
+def flight_time(route: np.ndarray, s: float, ramp: float) -> float:
+    """s: how long flying all of ``route`` at pace ``s`` takes, take-off and landing included."""
+    return (route.shape[0] - 1) / RATE / s + 4 * ramp
+
+
+def route_reference(t: np.ndarray, route: np.ndarray, top_speed: float,
+                    max_accel: float | None, ramp: float, rng: np.random.Generator
+                    ) -> np.ndarray:
+    """Position-mode reference (N, 11) flying a piece of ``route`` (n, 4).
+
+    The route is flown at :func:`pace` ``s`` times its own pace; it starts at a random point
+    (rest there, smooth take-off over ``ramp`` s as the patterns do), turned by a random angle
+    about world z, and slows smoothly to a hover at the route's end. With phase φ(t) along the
+    route, v = p'(φ)·φ̇ and a = p''(φ)·φ̇² + p'(φ)·φ̈."""
+    sp = _spline(route)
+    d1, d2 = sp.derivative(1), sp.derivative(2)
+    s = pace(route, top_speed, max_accel)
+    end = (route.shape[0] - 1) / RATE
     duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
     start = float(rng.uniform(0.0, max(end - 0.8 * s * duration, 0.0)))
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
