@@ -86,6 +86,33 @@ def test_fine_tuning_starts_from_the_given_weights(tmp_path, data):
     assert all(torch.equal(a[k], b[k]) for k in a)  # lr 0: nothing moved from the init
 
 
+def test_fine_tuning_never_returns_a_network_worse_on_validation_than_its_start(tmp_path,
+                                                                               data):
+    pre = train(SMALL, tmp_path / "pre", data=data)  # NLL phase reached: its σ head is trained
+    big = replace(SMALL, lr=3e-3, epochs=3, nll_from_epoch=2)
+    res = train(big, tmp_path / "ft", data=data, init_from=tmp_path / "pre" / "best.pt")
+    first = res.history[0]
+    assert first["epoch"] == 0 and first["loss_kind"] == "init"
+    assert first["val_rmse"] == pytest.approx(pre.best_val_rmse, rel=1e-5)  # the start itself
+    # chosen among the start and the NLL epochs (2, 3), never the Huber epoch 1
+    candidates = {r["epoch"]: r["val_rmse"] for r in res.history if r["epoch"] != 1}
+    assert res.best_epoch == min(candidates, key=candidates.get)
+    assert res.best_val_rmse == min(candidates.values())
+    assert (tmp_path / "ft" / "metrics.csv").read_text().splitlines()[1].startswith("0,init")
+    # nothing learnt (lr 0): the start stays the best, weights and all
+    res = train(replace(big, lr=0.0), tmp_path / "ft0", data=data,
+                init_from=tmp_path / "pre" / "best.pt")
+    assert res.best_epoch == 0
+    a, b = _weights(tmp_path / "pre" / "best.pt"), _weights(tmp_path / "ft0" / "best.pt")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # a start whose σ head was never trained (no NLL epoch) is no candidate
+    train(replace(SMALL, epochs=1), tmp_path / "raw", data=data)
+    res = train(big, tmp_path / "ft2", data=data, init_from=tmp_path / "raw" / "last.pt")
+    assert res.history[0]["epoch"] == 1 and res.best_epoch >= 2
+    with pytest.raises(AeroioError, match=r"diverged at epoch 1: the loss is nan \(lower lr"):
+        train(replace(big, lr=1e6), tmp_path / "ft3", data=data)
+
+
 def test_bad_checkpoints_give_clear_errors(tmp_path, data):
     train(replace(SMALL, epochs=1), tmp_path, data=data)
     good = load_checkpoint(tmp_path / "last.pt").data

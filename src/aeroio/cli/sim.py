@@ -191,7 +191,8 @@ def fit_platform_cmd(
     m.save(output)
     a, i, r, f = m.aero, m.imu, m.rotors, m.fit
     part = "" if first == 1.0 else f" (the first {100 * first:.0f} % of each)"
-    typer.echo(f"fitted on {len(flights)} logs{part}, {m.fit['seconds']:.0f} s (base preset "
+    logs_n = f"{len(flights)} log{'s' if len(flights) != 1 else ''}"
+    typer.echo(f"fitted on {logs_n}{part}, {m.fit['seconds']:.0f} s (base preset "
                f"{base}); wrote {output}")
     typer.echo(f"  aerodynamics  α {a.alpha:.4g} m/rad² (hover {f['hover_speed_rad_s']:.0f} "
                f"rad/s), R² x {f['aero_r2'][0]:.2f} y {f['aero_r2'][1]:.2f} z "
@@ -223,7 +224,7 @@ def fit_platform_cmd(
         f"locked {d.heading_offset:.0f}° right of the velocity (R {lock:.2f}): position-mode "
         "simulated flights turn with their velocity" if d.heading_offset is not None else
         f"free (R {lock:.2f} < 0.7 for a locked heading): simulated headings wander"))
-    typer.echo(f"  routes        the {len(flights)} logs' paths → {routes}: {100 * d.replay:.0f} % "
+    typer.echo(f"  routes        the paths of the {logs_n} → {routes}: {100 * d.replay:.0f} % "
                "of the flights of a data set fly pieces of them (replay in [randomise])")
     typer.echo(f"  not identified: {f['not_identified']}")
     if check:

@@ -267,10 +267,12 @@ class Trainer:
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr,
                                     weight_decay=cfg.weight_decay)
         self.sched = _scheduler(self.opt, cfg)
+        self.init_candidate = False
         if init_from is not None and not resume:
             # fine-tuning keeps the pretrained network, including its frozen rotor statistics
-            load_weights(self.net, load_checkpoint(init_from).data["model_state"],
-                         str(init_from))
+            src = load_checkpoint(init_from).data
+            load_weights(self.net, src["model_state"], str(init_from))
+            self.init_candidate = _sigma_trained(src)
         self.ema = None
         if cfg.ema_decay:
             from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
@@ -399,6 +401,15 @@ class Trainer:
         """Train from the start (or resumed) epoch to ``cfg.epochs`` (or ``max_epochs``)."""
         cfg = self.cfg
         last = min(cfg.epochs, max_epochs) if max_epochs else cfg.epochs
+        if self.init_candidate and self.start_epoch == 1:
+            # epoch 0: the pretrained network itself competes for best.pt (its σ head is
+            # trained), so fine-tuning never returns a network worse on validation
+            rmse, nll = self.validate()
+            row = {"epoch": 0, "loss_kind": "init", "train_loss": math.nan, "val_rmse": rmse,
+                   "val_nll": nll, "lr": self.opt.param_groups[0]["lr"], "windows": 0}
+            self.history.append(row)
+            self.best, self.best_epoch = rmse, 0
+            self.checkpoint(0, row, True)
         for epoch in range(self.start_epoch, last + 1):
             use_nll = epoch >= cfg.nll_from_epoch
             loss, windows = self.epoch(epoch)
@@ -411,13 +422,17 @@ class Trainer:
                    "windows": windows}
             self.history.append(row)
             # the best checkpoint is chosen on validation velocity RMSE, among the epochs whose
-            # σ head has been trained (the filter needs it) once the NLL phase has begun
-            if use_nll and self.best_epoch < cfg.nll_from_epoch:
+            # σ head has been trained (the filter needs it) once the NLL phase has begun — and
+            # the pretrained network of epoch 0, whose σ head was
+            if use_nll and 0 < self.best_epoch < cfg.nll_from_epoch:
                 self.best = math.inf
             improved = rmse < self.best
             if improved:
                 self.best, self.best_epoch = rmse, epoch
             self.checkpoint(epoch, row, improved)
+            if not math.isfinite(loss):
+                raise AeroioError(f"training diverged at epoch {epoch}: the loss is {loss} "
+                                  f"(lower lr, now {cfg.lr:g})")
         if self.tb is not None:
             self.tb.close()
         if self.rank == 0:
@@ -426,6 +441,13 @@ class Trainer:
                  "data_hash": self.dhash, "epochs_run": len(self.history),
                  "reference_fits": self.fits}, indent=1))
         return RunResult(self.out, self.best, self.best_epoch, self.history)
+
+
+def _sigma_trained(ck: dict) -> bool:
+    """Whether a checkpoint's σ head was trained: its best epoch was one of the NLL phase
+    (training runs record it; a checkpoint without a history is taken as not)."""
+    rows = [r for r in ck.get("history", []) if r.get("epoch") == ck.get("best_epoch")]
+    return bool(rows) and rows[0].get("loss_kind") in ("nll", "init")
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
