@@ -75,10 +75,10 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
             kind, level, accel, route = "logged", None, env.top_accel, f"{env.routes}#{k}"
             ramp = TrajectoryConfig().ramp  # no longer than the whole route takes
             duration = min(duration, flight_time(routes[k], pace(routes[k], speed, accel), ramp))
-        elif model is not None and kind == "manual" and level is not None:
+        elif env is not None and kind == "manual" and level is not None:
             speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
-        elif model is not None:  # a platform's heading and acceleration envelope
-            heading, accel = model.randomise.heading_offset, model.randomise.top_accel
+        elif env is not None:  # a platform's heading and acceleration envelope
+            heading, accel = env.heading_offset, env.top_accel
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
                                 heading_offset=heading, max_accel=accel, route=route)
         seed = int(seqs[i].generate_state(1)[0])

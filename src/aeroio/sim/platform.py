@@ -6,7 +6,8 @@ latency, dropouts) and the ground truth's rate and noise — overrides a base pr
 not (mass, inertia, arm, drag torque, motor time constant) comes from the base preset and the
 file says so. Any command taking ``--platform`` accepts a preset name or such a file. Its
 ``[randomise]`` table spreads each simulated flight of a data set around the fitted values
-(domain randomisation) and gives the speed envelope the trajectories cover.
+(domain randomisation), gives the speed, acceleration and heading envelope the trajectories
+cover, and names the logs' routes a share of them replays.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ GENERIC_TOP_SPEED = 6.0
 
 @dataclass(frozen=True)
 class Randomisation:
-    """Domain randomisation around the fitted values, drawn per simulated flight, and the flight
-    envelope the simulated trajectories cover (the ``[randomise]`` table of a platform file)."""
+    """Domain randomisation around the fitted values, drawn per simulated flight, the flight
+    envelope the simulated trajectories cover and the logs' routes they replay (the
+    ``[randomise]`` table of a platform file)."""
 
     drag: float = 0.0
     """Relative spread (log-normal σ) of each drag coefficient λ, k of equation (2), e.g. 0.25:
@@ -62,7 +64,6 @@ class Randomisation:
     velocity (Blackbird's "yaw forward" flights: 82°); position-mode simulated flights then turn
     with their velocity the same way (manual ones keep a free heading). None: the logs' heading
     wanders, and so does the simulated one."""
-
     routes: str | None = None
     """The logs' routes (``fit-platform`` writes ``NAME.routes.npz`` beside the file; a
     relative path is relative to the platform file): a share ``replay`` of the simulated flights
