@@ -6,7 +6,8 @@ splits of, per data set,
   gives the commands) — goal ≤ 0.50 m/s on Blackbird clover test, ≤ 0.60 on the DIDO test parts;
 * one minute of real flight (configs/<set>-1min.toml) from scratch and fine-tuned from the
   fitted-platform model — goal: fine-tuning ≥ 25 % better;
-* all of the real training data from scratch and fine-tuned — goal ≥ 5 %.
+* all of the real training data from scratch and fine-tuned — goal ≥ 5 %;
+* NeuroBEM's held-out segment, simulation only (configs/sim2real-neurobem.toml; no goal).
 
 Missing runs are listed with the command that makes them."""
 
@@ -24,6 +25,7 @@ SETS = {
     "DIDO test parts": ("dido", "sim2real-dido", 0.60, {
         "1 min real": ("dido-1min", "dido1min", 0.25),
         "all DIDO train parts": ("finetune-dido", "didofull", 0.05)}),
+    "NeuroBEM held-out segment": ("neurobem", "sim2real-neurobem", None, {}),
 }
 
 
@@ -50,8 +52,9 @@ def run() -> dict:
         for k, v in r.items():
             print(f"sim2real {name}: {k:<34} RMSE {v:.3f} m/s")
         fitted = r["simulation only, fitted platform"]
-        print(f"  goal ≤ {goal0:.2f} m/s for the fitted platform: "
-              f"{'met' if fitted <= goal0 else 'NOT met'}")
+        if goal0 is not None:
+            print(f"  goal ≤ {goal0:.2f} m/s for the fitted platform: "
+                  f"{'met' if fitted <= goal0 else 'NOT met'}")
         for label, (cfg, stem, goal) in pairs.items():
             paths = {"scratch": RUNS / f"{stem}-scratch" / "best.pt",
                      "fine-tuned": RUNS / f"{stem}-finetune" / "best.pt"}
