@@ -17,11 +17,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs"
+FINETUNED = {"sim2real-blackbird-1min": "-finetune-1mp"}
+"""Fine-tuned run folders (stem + this) of a simulation-only run other than the main one."""
 SETS = {
     # name: (config whose test split scores, zero-shot goal, {label: (config, run stem, goal)})
     "Blackbird clover test": ("finetune-blackbird", "sim2real-blackbird", 0.50, {
         "1 min real": ("blackbird-1min", "bb1min", 0.25),
         "all clover train": ("finetune-blackbird", "bbfull", 0.05)}),
+    "Blackbird clover test, platform from 1 min": (
+        "finetune-blackbird", "sim2real-blackbird-1min", 0.50, {
+            "1 min real": ("blackbird-1min", "bb1min", 0.25),
+            "all clover train": ("finetune-blackbird", "bbfull", 0.05)}),
     "DIDO test parts": ("dido", "sim2real-dido", 0.60, {
         "1 min real": ("dido-1min", "dido1min", 0.25),
         "all DIDO train parts": ("finetune-dido", "didofull", 0.05)}),
@@ -56,13 +62,14 @@ def run() -> dict:
             print(f"  goal ≤ {goal0:.2f} m/s for the fitted platform: "
                   f"{'met' if fitted <= goal0 else 'NOT met'}")
         for label, (cfg, stem, goal) in pairs.items():
+            tuned = f"{stem}{FINETUNED.get(sim_run, '-finetune')}"
             paths = {"scratch": RUNS / f"{stem}-scratch" / "best.pt",
-                     "fine-tuned": RUNS / f"{stem}-finetune" / "best.pt"}
+                     "fine-tuned": RUNS / tuned / "best.pt"}
             missing = [p for p in paths.values() if not p.exists()]
             if missing:
                 print(f"sim2real {name}, {label}: missing {', '.join(map(str, missing))} "
                       f"(aeroio train configs/{cfg}.toml -o runs/{stem}-scratch, and -o "
-                      f"runs/{stem}-finetune --init-from {sim})")
+                      f"runs/{tuned} --init-from {sim})")
                 continue
             rr = {k: _rmse(p, test) for k, p in paths.items()}
             gain = 1 - rr["fine-tuned"] / rr["scratch"]
