@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aeroio.geometry import exp_so3, left_jacobian, log_so3, skew
+from aeroio.geometry import exp_so3, heading, left_jacobian, log_so3, skew
 
 RNG = np.random.default_rng(0)
 AXES = RNG.normal(size=(6, 3))
@@ -70,3 +70,16 @@ def test_interp_vectors_matches_numpy_interp_to_the_bit(n):
     j = max(k - 1, 0) if n > 2 else 0
     np.testing.assert_array_equal(lerp(tau, t[j], x[j], t[j + 1], x[j + 1]),
                                   [np.interp(tau, t, x[:, i]) for i in range(3)])
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 30.0, -75.0, 89.0])
+def test_heading_is_the_zyx_yaw_and_body_x_projected_on_the_horizontal(pitch_deg):
+    rng = np.random.default_rng(4)
+    yaw, roll = rng.uniform(-np.pi, np.pi, 50), rng.uniform(-np.pi / 2, np.pi / 2, 50)
+    r = Rotation.from_euler("ZYX", np.column_stack([yaw, np.full(50, np.radians(pitch_deg)),
+                                                    roll]))
+    h = heading(r.as_quat())
+    assert np.allclose(np.angle(np.exp(1j * (h - yaw))), 0.0, atol=1e-9)  # the Euler yaw
+    x = r.apply([1.0, 0.0, 0.0])  # and the direction of body x seen from above
+    assert np.allclose(np.angle(np.exp(1j * (h - np.arctan2(x[:, 1], x[:, 0])))), 0.0,
+                       atol=1e-9)

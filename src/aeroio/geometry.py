@@ -71,6 +71,14 @@ def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.nda
     return Slerp(t, Rotation.from_quat(q))(t_new).as_quat()
 
 
+def heading(q: np.ndarray) -> np.ndarray:
+    """(N,) rad: the heading of body x,y,z,w quaternions ``q`` (N, 4), body→world — the ZYX
+    Euler yaw, the direction of body x projected on the horizontal plane:
+    atan2(R₁₀, R₀₀) = atan2(2(xy + zw), 1 − 2(y² + z²))."""
+    x, y, z, w = np.asarray(q, dtype=np.float64).T
+    return np.arctan2(2 * (x * y + z * w), 1 - 2 * (y * y + z * z))
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions w,x,y,z (Hamilton order of PX4, DIDO, evo) → x,y,z,w."""
     return np.asarray(q, dtype=np.float64)[..., [1, 2, 3, 0]]

@@ -47,7 +47,7 @@ from scipy.signal import butter, sosfiltfilt, welch
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import GRAVITY, RPM_TO_RAD_S
+from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading
 from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
@@ -81,9 +81,8 @@ def heading_lock(logs: Sequence[FlightLog]) -> tuple[float | None, float]:
     z = []
     for log in logs:
         g = log.require_gt()
-        x_body = Rotation.from_quat(g.q).apply([1.0, 0.0, 0.0])
         fast = np.hypot(g.v[:, 0], g.v[:, 1]) > HEADING_SPEED
-        d = np.arctan2(g.v[fast, 1], g.v[fast, 0]) - np.arctan2(x_body[fast, 1], x_body[fast, 0])
+        d = np.arctan2(g.v[fast, 1], g.v[fast, 0]) - heading(g.q[fast])
         z.append(np.exp(1j * d))
     zz = np.concatenate(z)
     if zz.size == 0:

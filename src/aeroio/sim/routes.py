@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, sosfiltfilt
-from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
+from aeroio.geometry import heading
 from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
 
@@ -36,9 +36,7 @@ def extract_routes(logs: list[FlightLog]) -> list[np.ndarray]:
     sos = butter(2, SMOOTH, fs=RATE, output="sos")
     for log in logs:
         g = resample(log, RATE).require_gt()
-        x_body = Rotation.from_quat(g.q).apply([1.0, 0.0, 0.0])
-        yaw = np.unwrap(np.arctan2(x_body[:, 1], x_body[:, 0]))
-        route = np.column_stack([g.p, yaw])
+        route = np.column_stack([g.p, np.unwrap(heading(g.q))])
         if route.shape[0] > 3 * 7:  # sosfiltfilt's default padding
             route = sosfiltfilt(sos, route, axis=0)
         out.append(np.ascontiguousarray(route))
