@@ -10,11 +10,11 @@ on them has seen the shapes, turn rates and headings the vehicle really flies (B
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, sosfiltfilt
 
@@ -74,8 +74,11 @@ def pace(route: np.ndarray, top_speed: float, max_accel: float | None) -> float:
     """How many times its own pace :func:`route_reference` flies ``route``: top_speed over the
     route's top speed, lowered so that its peak acceleration (∝ pace²; 99.5th percentile, as
     ``fit-platform`` measures the logs') stays within ``max_accel`` m/s²."""
-    sp = _spline(route)
-    fine = np.linspace(0, (route.shape[0] - 1) / RATE, 20 * route.shape[0])
+    return _pace(_spline(route), route.shape[0], top_speed, max_accel)
+
+
+def _pace(sp, n: int, top_speed: float, max_accel: float | None) -> float:
+    fine = np.linspace(0, (n - 1) / RATE, 20 * n)
     top = float(np.linalg.norm(sp.derivative(1)(fine)[:, :3], axis=1).max())
     peak = float(np.percentile(np.linalg.norm(sp.derivative(2)(fine)[:, :3], axis=1), 99.5))
     if top <= 0.1:
@@ -102,27 +105,11 @@ def route_reference(t: np.ndarray, route: np.ndarray, top_speed: float,
     route, v = p'(φ)·φ̇ and a = p''(φ)·φ̇² + p'(φ)·φ̈."""
     sp = _spline(route)
     d1, d2 = sp.derivative(1), sp.derivative(2)
-    s = pace(route, top_speed, max_accel)
+    s = _pace(sp, route.shape[0], top_speed, max_accel)
     end = (route.shape[0] - 1) / RATE
     duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
     start = float(rng.uniform(0.0, max(end - 0.8 * s * duration, 0.0)))
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    phi, dphi, ddphi = np.empty_like(t), np.empty_like(t), np.empty_like(t)
-    x = start
-    for i, ti in enumerate(t):
-        # φ̇ = s·U(t)·D(φ): take-off U = 1 − e^(−(t/ramp)²) as the patterns; landing
-        # D = √(1 − e^(−d²)) of the distance left d = (end − φ)/(s·ramp), which ends in a hover
-        # with time constant ``ramp``; φ̈ from the chain rule
-        e_u = math.exp(-((ti / ramp) ** 2))
-        d = (end - x) / (s * ramp)
-        e_d = math.exp(-(d**2))
-        u, du = 1 - e_u, 2 * ti / ramp**2 * e_u
-        big_d = math.sqrt(1 - e_d) if d > 1e-9 else 0.0
-        dd = d * e_d / big_d if big_d > 0 else 1.0  # dD/dd, → 1 at the end
-        phi[i] = x
-        dphi[i] = s * u * big_d
-        ddphi[i] = s * (du * big_d - u * dd * dphi[i] / (s * ramp))
-        x = min(x + dphi[i] * dt, end)
+    phi, dphi, ddphi = _phase(np.ascontiguousarray(t, dtype=np.float64), start, end, s, ramp)
     theta = float(rng.uniform(-np.pi, np.pi))
     c, si = np.cos(theta), np.sin(theta)
     Rz = np.array([[c, -si, 0.0], [si, c, 0.0], [0.0, 0.0, 1.0]])
@@ -131,6 +118,30 @@ def route_reference(t: np.ndarray, route: np.ndarray, top_speed: float,
     v = (r1[:, :3] * dphi[:, None]) @ Rz.T
     a = (r2[:, :3] * dphi[:, None] ** 2 + r1[:, :3] * ddphi[:, None]) @ Rz.T
     return np.column_stack([p, v, a, r0[:, 3] + theta, r1[:, 3] * dphi])
+
+
+@njit(cache=True)
+def _phase(t, start, end, s, ramp):
+    """Phase φ (N,) s along the route, φ̇ and φ̈ at times ``t``, integrated from ``start``:
+    φ̇ = s·U(t)·D(φ), take-off U = 1 − e^(−(t/ramp)²) as the patterns; landing
+    D = √(1 − e^(−d²)) of the distance left d = (end − φ)/(s·ramp), which ends in a hover with
+    time constant ``ramp``; φ̈ from the chain rule."""
+    n = t.size
+    phi, dphi, ddphi = np.empty(n), np.empty(n), np.empty(n)
+    dt = t[1] - t[0] if n > 1 else 0.0
+    x = start
+    for i in range(n):
+        e_u = np.exp(-((t[i] / ramp) ** 2))
+        d = (end - x) / (s * ramp)
+        e_d = np.exp(-(d**2))
+        u, du = 1 - e_u, 2 * t[i] / ramp**2 * e_u
+        big_d = np.sqrt(1 - e_d) if d > 1e-9 else 0.0
+        dd = d * e_d / big_d if big_d > 0 else 1.0  # dD/dd, → 1 at the end
+        phi[i] = x
+        dphi[i] = s * u * big_d
+        ddphi[i] = s * (du * big_d - u * dd * dphi[i] / (s * ramp))
+        x = min(x + dphi[i] * dt, end)
+    return phi, dphi, ddphi
 
 
 def route_of(spec: str) -> np.ndarray:
