@@ -66,21 +66,22 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         model = load_platform(platform)[1]
         top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
         speed, size = float(rng.uniform(1.0, top)), float(rng.uniform(2.0, 6.0))
-        heading = accel = route = None
-        duration = cfg.duration
+        heading = accel = route = logged = None
         env = None if model is None else model.randomise
         if env is not None and env.routes is not None and rng.uniform() < env.replay:
             routes = load_routes(env.routes)  # a piece of one of the logs' routes
             k = int(rng.integers(len(routes)))
-            kind, level, accel, route = "logged", None, env.top_accel, f"{env.routes}#{k}"
-            ramp = TrajectoryConfig().ramp  # no longer than the whole route takes
-            duration = min(duration, flight_time(routes[k], pace(routes[k], speed, accel), ramp))
+            kind, level, accel, route, logged = "logged", None, env.top_accel, \
+                f"{env.routes}#{k}", routes[k]
         elif env is not None and kind == "manual" and level is not None:
             speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
         elif env is not None:  # a platform's heading and acceleration envelope
             heading, accel = env.heading_offset, env.top_accel
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
                                 heading_offset=heading, max_accel=accel, route=route)
+        duration = cfg.duration
+        if logged is not None:  # no longer than the whole route takes
+            duration = min(duration, flight_time(logged, pace(logged, speed, accel), traj.ramp))
         seed = int(seqs[i].generate_state(1)[0])
         sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=duration,
                                       seed=seed))

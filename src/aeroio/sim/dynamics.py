@@ -53,7 +53,8 @@ def body_specific_force(P, R, v, wind, rotors):
     vb = R.T @ (v - wind)
     f = np.empty(3)
     f[0], f[1], f[2] = eq2(P[10:19], vb[0], vb[1], vb[2], np.mean(rotors * rotors))
-    return f + P[19:22]
+    f += P[19:22]
+    return f
 
 
 @njit(cache=True)
