@@ -177,7 +177,7 @@ def fit_platform_cmd(
 
     from aeroio.geometry import RPM_TO_RAD_S
     from aeroio.readers import read_log
-    from aeroio.sim.identify import fit_platform
+    from aeroio.sim.identify import HEADING_LOCK, fit_platform
     from aeroio.sim.params import get_preset
     from aeroio.sim.routes import extract_routes, save_routes
 
@@ -223,7 +223,8 @@ def fit_platform_cmd(
     typer.echo("  heading       " + (
         f"locked {d.heading_offset:.0f}° right of the velocity (R {lock:.2f}): position-mode "
         "simulated flights turn with their velocity" if d.heading_offset is not None else
-        f"free (R {lock:.2f} < 0.7 for a locked heading): simulated headings wander"))
+        f"free (R {lock:.2f} < {HEADING_LOCK} for a locked heading): simulated headings "
+        "wander"))
     typer.echo(f"  routes        the paths of the {logs_n} → {routes}: {100 * d.replay:.0f} % "
                "of the flights of a data set fly pieces of them (replay in [randomise])")
     typer.echo(f"  not identified: {f['not_identified']}")
