@@ -49,7 +49,9 @@ def test_a_platform_fitted_from_a_simulated_log_recovers_the_simulator(fitted):
     assert m.gt.pos_noise == pytest.approx(0.002, rel=0.2)
     assert m.aero.alpha == pytest.approx(get_preset("dido").aero.alpha, rel=0.05)
     assert 0.1 < m.imu.acc_bias0 < 0.3  # three draws of σ 0.1 plus nothing systematic
-    assert "rotor telemetry latency" in m.fit["not_identified"]
+    # a circle at constant thrust cannot show the telemetry's latency: the default is kept
+    assert m.fit["rotor_latency_ms"] == ["flat"] and "rotor telemetry latency" in m.fit[
+        "not_identified"]
 
 
 def test_the_fitted_platform_reproduces_the_imu_spectrum(fitted, tmp_path):
@@ -179,8 +181,10 @@ def test_domain_randomisation_spreads_each_flight_as_the_file_says(fitted, tmp_p
     off = np.array([i.acc_offset for _, i, _ in draws]) - np.asarray(m.imu.acc_offset)
     assert off.std(axis=0) == pytest.approx([m.randomise.acc_offset] * 3, rel=0.15)
     lat = np.array([r.latency for _, _, r in draws])
-    assert lat.min() >= max(m.rotors.latency - m.randomise.latency, 0) - 1e-12
+    # uniform within ± the spread, below zero too (an IMU that lags the telemetry)
+    assert lat.min() >= m.rotors.latency - m.randomise.latency - 1e-12
     assert lat.max() <= m.rotors.latency + m.randomise.latency + 1e-12
+    assert lat.min() < 0 < lat.max()
     still = dataclasses.replace(m, randomise=Randomisation(drag=0, alpha=0, acc_offset=0,
                                                            noise=0, latency=0))
     aero, imu, rotors = still.draw(rng)  # no spread: the fitted values themselves

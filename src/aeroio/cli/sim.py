@@ -207,10 +207,13 @@ def fit_platform_cmd(
                f"m/s² (the thrust map's constant); accelerometer against the motion "
                f"({o[0]:+.3f}, {o[1]:+.3f}, {o[2]:+.3f}) m/s²")
     typer.echo(f"  IMU biases    turn-on σ accelerometer {i.acc_bias0:.3g} m/s², gyroscope "
-               f"{i.gyr_bias0:.3g} rad/s")
+               f"{i.gyr_bias0:.3g} rad/s; random walk {i.acc_bias_rw:.3g} m/s³/√Hz, "
+               f"{i.gyr_bias_rw:.3g} rad/s²/√Hz (Allan variance; see not identified)")
     step = r.erpm_step / r.pole_pairs * RPM_TO_RAD_S
+    per_log = ", ".join(f["rotor_latency_ms"])
     typer.echo(f"  rotor packets {r.rate:g} Hz, step {step:.3g} rad/s, "
-               f"{100 * r.drop_prob:.1f} % dropped")
+               f"{100 * r.drop_prob:.1f} % dropped, latency {1e3 * r.latency:+.1f} ms against "
+               f"the IMU (median; per log {per_log} ms)")
     typer.echo(f"  ground truth  {m.gt.rate:g} Hz, position noise {m.gt.pos_noise * 1e3:.2f} mm")
     d = m.randomise
     typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s, acceleration "

@@ -19,7 +19,7 @@
   difference between the low-passed IMU and the specific force / rate from ground truth — for
   the accelerometer, whose mean bias is part of the offset, their spread over logs.
 * Rotor telemetry: rate, quantisation (smallest step between packets), dropouts (share of
-  intervals over 1.5 nominal periods) and whether it is collective only.
+  intervals over 1.5 nominal periods), whether it is collective only, and its latency.
 * Ground truth: rate and position noise (the spread of position about its 10 Hz low-pass).
 
 Envelope: the logs' top speed (99.5th percentile of |v|) and acceleration (of |v̇|, v resampled
@@ -31,9 +31,16 @@ the heading to the velocity's direction has a mean resultant length R (1: always
 network trained on flights that turn with their velocity learns the speed from the centripetal
 relation a = v·ψ̇; one trained on wandering headings has never seen it.
 
-Not identified, kept from the defaults and listed in the fit: bias random walks (they need long
-still recordings) and the rotor telemetry's latency (against the IMU it is swamped by vibration:
-measured on simulated flights, the correlation peak moved by 40–130 ms for a 20 ms latency).
+Timing and drift (:mod:`.identify_sensors`): the rotor telemetry's latency against the IMU (the
+lag at which equation (2)'s thrust row fits best) and the bias random walks (Allan variance of the
+IMU against the ground truth; a walk the logs are too short to show keeps the default, and the
+fit says so).
+
+Rotor lines: per log, the frequency of the residual's strongest line in the slowest and fastest
+third of its rotor speeds is recorded (``fit.acc_line_hz``). A line that moved with the rotors
+would need a noise shape per rotor speed; in the shared logs the lines shift by at most 7 Hz
+with no common direction (Blackbird clover 31 → 35 Hz from 1120 to 1211 rad/s, egg 43 → 36 Hz;
+DIDO's 35 and 88 Hz stay), so one shape serves all speeds.
 """
 
 from __future__ import annotations
@@ -51,6 +58,7 @@ from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading
 from aeroio.log.resample import resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
+from aeroio.sim.identify_sensors import bias_random_walks, telemetry_latency
 from aeroio.sim.params import get_preset
 from aeroio.sim.platform import PlatformModel, Randomisation
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
@@ -148,6 +156,19 @@ def _shape(hf: list[np.ndarray], rate: float) -> tuple[np.ndarray, np.ndarray]:
     return f, g
 
 
+def _line(hf: np.ndarray, ratio: np.ndarray, rate: float) -> list[list[float]]:
+    """[[rotor-speed ratio, Hz], [ratio, Hz]]: the strongest line of one log's residual ``hf``
+    (N, 3) above 1.2 × the cutoff in the slowest and the fastest third of its samples."""
+    out = []
+    lo, hi = np.quantile(ratio, [1 / 3, 2 / 3])
+    for sel in (ratio <= lo, ratio >= hi):
+        f, p = welch(hf[sel], fs=rate, axis=0, nperseg=min(SHAPE_SEGMENT, int(sel.sum())))
+        band = f >= 1.2 * CUTOFF
+        peak = f[band][int(np.argmax(p[band].mean(axis=1)))]
+        out.append([round(float(ratio[sel].mean()), 3), round(float(peak), 2)])
+    return out
+
+
 def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
     minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
@@ -170,7 +191,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     lift = -GRAVITY[2] - aero_fit.bias[2]  # what the rotors lift at hover, m/s²
     w_hover = float(np.sqrt(lift / (4 * aero.alpha))) if aero.alpha > 0 and lift > 0 else 1.0
     imu_rate = float(np.median([_rate(g.imu.t) for g in logs]))
-    hf_a, hf_g, ratios, bias_a, bias_g, spin = [], [], [], [], [], []
+    hf_a, hf_g, ratios, bias_a, bias_g, spin, drift, lines = [], [], [], [], [], [], [], []
     for log in logs:
         u = resample(log, _rate(log.imu.t))
         rate = 1.0 / float(u.imu.t[1] - u.imu.t[0])
@@ -183,8 +204,11 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         hf_g.append(u.imu.gyr - lp_g)
         w = np.sqrt(np.mean(u.require_rotors().speed**2, axis=1))
         ratios.append(w / w_hover)
-        bias_a.append(np.mean(lp_a - _lowpass(f_gt, rate, CUTOFF), axis=0))
-        bias_g.append(np.mean(lp_g - _lowpass(w_gt, rate, CUTOFF), axis=0))
+        res_a, res_g = lp_a - _lowpass(f_gt, rate, CUTOFF), lp_g - _lowpass(w_gt, rate, CUTOFF)
+        bias_a.append(np.mean(res_a, axis=0))
+        bias_g.append(np.mean(res_g, axis=0))
+        drift.append((res_a, res_g, rate))
+        lines.append(_line(hf_a[-1], ratios[-1], rate))
         s = log.require_rotors().speed
         spin.append(s[np.all(s > 0.25 * np.percentile(s, 99), axis=1)].ravel())
     ratio = np.concatenate(ratios)
@@ -195,8 +219,10 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     f_shape, acc_shape = _shape(hf_a, imu_rate)
     gyr_shape = _shape(hf_g, imu_rate)[1]
     base_imu = ImuConfig()
+    acc_rw, gyr_rw = bias_random_walks(drift)
     imu = dataclasses.replace(
         base_imu, rate=round(imu_rate, 1), acc_noise=acc_rho, gyr_noise=gyr_rho,
+        acc_bias_rw=acc_rw or base_imu.acc_bias_rw, gyr_bias_rw=gyr_rw or base_imu.gyr_bias_rw,
         acc_vibration=acc_vib, gyr_vibration=gyr_vib,
         shape_freq=tuple(round(float(x), 3) for x in f_shape),
         acc_shape=tuple(round(float(x), 4) for x in acc_shape),
@@ -211,8 +237,10 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     steps = steps[steps > 1e-6]
     step = float(np.min(steps)) if steps.size else 0.0  # rad/s
     base_rot = RotorConfig()
+    latency, latencies = telemetry_latency(logs)
     rotors = dataclasses.replace(
         base_rot, rate=round(_rate(t_r), 1),
+        latency=base_rot.latency if latency is None else round(latency, 4),
         collective=all(g.require_rotors().collective for g in logs),
         drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
         erpm_step=step / RPM_TO_RAD_S * base_rot.pole_pairs)
@@ -232,8 +260,13 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
            "aero_rmse_m_s2": aero_fit.rmse.round(3).tolist(),
            "acc_noise_r2": round(r2_a, 3), "gyr_noise_r2": round(r2_g, 3),
            "hover_speed_rad_s": round(w_hover, 1),
-           "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset); bias random "
-                             "walks; rotor telemetry latency (defaults)"}
+           "rotor_latency_ms": ["flat" if x is None else f"{1e3 * x:+.1f}" for x in latencies],
+           "acc_line_hz": lines,
+           "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset)" + "".join(
+               f"; {name} bias random walk (not resolved over the logs: default)"
+               for name, k in (("accelerometer", acc_rw), ("gyroscope", gyr_rw)) if k == 0)
+           + ("; rotor telemetry latency (no log's thrust varies enough: default)"
+              if latency is None else "")}
     q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
     speed = np.concatenate([np.linalg.norm(g.require_gt().v, axis=1) for g in logs])
     offset, r_heading = heading_lock(logs)

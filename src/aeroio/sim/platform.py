@@ -49,7 +49,7 @@ class Randomisation:
     noise: float = 0.0
     """Relative spread of the IMU white noise and vibration (e.g. 0.3)."""
     latency: float = 0.0
-    """s: rotor-telemetry latency drawn uniformly within ± this of the fitted one (≥ 0)."""
+    """s: rotor-telemetry latency drawn uniformly within ± this of the fitted one."""
     speed_max: float | None = None
     """m/s, the fastest speed in the logs (99.5th percentile of |v|; None: not known)."""
     beyond: float = 1.25
@@ -166,7 +166,7 @@ class PlatformModel:
             acc_vibration=i.acc_vibration * spread(), gyr_vibration=i.gyr_vibration * spread(),
             acc_offset=(ox, oy, oz))
         lat = self.rotors.latency + r.latency * float(rng.uniform(-1.0, 1.0))
-        return aero, imu, dataclasses.replace(self.rotors, latency=max(lat, 0.0))
+        return aero, imu, dataclasses.replace(self.rotors, latency=lat)
 
     def save(self, path: str | Path) -> Path:
         """Write the model as TOML (one table per part)."""

@@ -71,7 +71,8 @@ class RotorConfig:
     rate: float = 200.0
     """Packet rate, Hz."""
     latency: float = 0.005
-    """Age of the measurement when its packet is stamped, s."""
+    """Age of the measurement when its packet is stamped, s, relative to the IMU's samples
+    (negative: the IMU's samples are the older, e.g. by its own filter's delay)."""
     erpm_step: float = 100.0
     """Resolution of the reported electrical RPM."""
     pole_pairs: int = 7
@@ -163,8 +164,10 @@ MAX_GAP = 0.2
 def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.random.Generator
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s: stamped at t, holding the
-    speed at t − latency, eRPM-quantised, with random packet loss and burst dropouts."""
-    t_pkt = np.arange(t[0] + cfg.latency, t[-1] + TIME_TOL, 1.0 / cfg.rate)
+    speed at t − latency (within the truth's span), eRPM-quantised, with random packet loss
+    and burst dropouts."""
+    t_pkt = np.arange(t[0] + max(cfg.latency, 0.0), t[-1] + min(cfg.latency, 0.0) + TIME_TOL,
+                      1.0 / cfg.rate)
     meas = interp_vectors(t_pkt - cfg.latency, t, omega)
     if cfg.collective:
         meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)

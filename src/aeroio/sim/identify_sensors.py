@@ -1,0 +1,123 @@
+"""What a platform's logs tell about its sensors' timing and drift, for :mod:`.identify`.
+
+* Rotor-telemetry latency: the rotor packets are shifted in time until equation (2)'s body-z
+  row (thrust 4αω_m² and vertical drag, plus a constant) explains the low-passed accelerometer
+  best; the parabola through the three best lags refines the grid step. Thrust acts at once, so
+  the best lag is the packets' age relative to the IMU's samples — negative when the IMU lags
+  the telemetry (an IMU's own filter delay). On simulated flights (60 s) it recovers 0, 20 and
+  50 ms within 6 ms on manual flights and 14 ms on position-mode patterns, whose thrust hardly
+  changes; the median over the logs whose residual curve has a clear minimum is taken, and a
+  platform whose logs show none keeps the default.
+* Bias random walks: the Allan variance (IEEE Std 952) of the IMU minus the ground truth's
+  specific force / rate, both low-passed, over cluster times from 1 s to a sixth of the log, is
+  fitted non-negatively as N²/τ + B² + K²τ/3 (white noise, instability floor, rate random
+  walk K); the median of K over logs. Flights of a minute or two rarely show the rise: K = 0 is
+  reported as not resolved, and the caller keeps its default. On simulated 120 s flights K of
+  2e-2 m/s³/√Hz comes back within 25 %, 2e-3 rad/s²/√Hz within a factor of two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import nnls
+
+from aeroio.log.resample import resample
+from aeroio.log.types import FlightLog
+from aeroio.sim.aero import regressors
+
+LAGS = np.arange(-0.1, 0.1501, 0.005)
+"""s: rotor-telemetry latencies scanned."""
+RATE = 100.0
+"""Hz: the grid both scans work on."""
+TAU_MIN = 1.0
+"""s: shortest Allan cluster time fitted (below it the residual's low-pass shapes the curve)."""
+DEPTH = 1.2
+"""A log resolves the latency when its worst lag's residual is this times its best one's (a
+circle flown at constant thrust: 1.02; manual flights: above 1.5; Blackbird clover: 3.0)."""
+EDGE = 50
+"""Samples dropped at each end (the zero-phase filters' transients)."""
+
+
+def _lowpass(x: np.ndarray, cutoff: float) -> np.ndarray:
+    from scipy.signal import butter, sosfiltfilt
+
+    return sosfiltfilt(butter(2, cutoff, fs=RATE, output="sos"), x, axis=0)
+
+
+def latency_of(log: FlightLog, cutoff: float = 5.0) -> tuple[float, np.ndarray]:
+    """(s, (len(LAGS),) m/s² residual RMS per lag): the rotor packets' age relative to the IMU
+    in ``log`` (rotor speeds and ground truth), as the lag at which equation (2)'s z row fits
+    the accelerometer (both low-passed at ``cutoff`` Hz) best."""
+    from scipy.spatial.transform import Rotation
+
+    u = resample(log, RATE)
+    g, rot = u.require_gt(), log.require_rotors()
+    t = u.imu.t
+    az = _lowpass(u.imu.acc[:, 2], cutoff)[EDGE:-EDGE]
+    vb = Rotation.from_quat(g.q).inv().apply(g.v)
+    w2_pkt = np.mean(rot.speed**2, axis=1)
+    rms = np.empty(LAGS.size)
+    for i, lag in enumerate(LAGS):  # the speed at t was stamped at t + lag
+        w2 = _lowpass(np.interp(t + lag, rot.t, w2_pkt), cutoff)
+        A = np.column_stack([regressors(vb, w2)[:, 2, [8, 6, 7]], np.ones_like(w2)])[EDGE:-EDGE]
+        x, *_ = np.linalg.lstsq(A, az, rcond=None)
+        rms[i] = np.sqrt(np.mean((A @ x - az) ** 2))
+    k = int(np.argmin(rms))
+    best = float(LAGS[k])
+    if 0 < k < LAGS.size - 1:
+        a, b, c = rms[k - 1 : k + 2]
+        if a - 2 * b + c > 0:
+            best += 0.5 * (a - c) / (a - 2 * b + c) * float(LAGS[1] - LAGS[0])
+    return best, rms
+
+
+def telemetry_latency(logs: Sequence[FlightLog]) -> tuple[float | None, list[float | None]]:
+    """(s or None, per log s or None): the median of :func:`latency_of` over the ``logs`` that
+    resolve it — whose residual over the scanned lags rises to :data:`DEPTH` × its minimum —
+    and each log's value (None: its thrust hardly changes, the curve is flat)."""
+    per: list[float | None] = []
+    for g in logs:
+        best, rms = latency_of(g)
+        per.append(round(best, 4) if rms.max() >= DEPTH * rms.min() else None)
+    found = [x for x in per if x is not None]
+    return (float(np.median(found)) if found else None), per
+
+
+def allan_variance(x: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(τ s, (K,) Allan variance averaged over the columns of ``x`` (N, d)) at cluster times
+    growing by 1.5 from 10 samples up to N/6 (non-overlapping clusters)."""
+    taus, av = [], []
+    m, n = 10, x.shape[0]
+    while m <= n // 6:
+        k = n // m
+        means = x[: k * m].reshape(k, m, -1).mean(axis=1)
+        av.append(0.5 * float(np.mean(np.diff(means, axis=0) ** 2)))
+        taus.append(m / rate)
+        m = max(m + 1, int(m * 1.5))
+    return np.array(taus), np.array(av)
+
+
+def random_walk(x: np.ndarray, rate: float) -> float:
+    """K (unit/s/√Hz) of the rate random walk in the residual ``x`` (N, d) sampled at ``rate``
+    Hz: the non-negative fit N²/τ + B² + K²τ/3 of its Allan variance over τ ≥ :data:`TAU_MIN`,
+    each point weighted by its own size (0 when the log is too short to fit or shows no
+    rise)."""
+    tau, av = allan_variance(x, rate)
+    sel = (tau >= TAU_MIN) & (av > 0)
+    if sel.sum() < 3:
+        return 0.0
+    A = np.column_stack([1 / tau[sel], np.ones(sel.sum()), tau[sel] / 3])
+    c, _ = nnls(A / av[sel, None], np.ones(sel.sum()))
+    return float(np.sqrt(c[2]))
+
+
+def bias_random_walks(residuals: Sequence[tuple[np.ndarray, np.ndarray, float]]
+                      ) -> tuple[float, float]:
+    """(accelerometer m/s³/√Hz, gyroscope rad/s²/√Hz): the median over logs of
+    :func:`random_walk` of each log's (accelerometer, gyroscope) residual (N, 3) against the
+    ground truth, sampled at its rate Hz (the triple's last item; 0: not resolved)."""
+    ka = [random_walk(a[EDGE:-EDGE], rate) for a, _, rate in residuals]
+    kg = [random_walk(g[EDGE:-EDGE], rate) for _, g, rate in residuals]
+    return float(np.median(ka)), float(np.median(kg))
