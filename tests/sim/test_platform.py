@@ -14,6 +14,7 @@ from aeroio.sim.params import get_preset
 from aeroio.sim.platform import PlatformModel, load_platform
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
+from aeroio.sim.trajectories import TrajectoryConfig
 
 TRUE = SimConfig(platform="dido", duration=60.0, seed=5,
                  imu=ImuConfig(rate=400.0, acc_noise=0.02, gyr_noise=2e-3, acc_vibration=0.5,
@@ -170,25 +171,30 @@ def test_domain_randomisation_spreads_each_flight_as_the_file_says(fitted, tmp_p
     assert fit.randomise.speed_max == pytest.approx(top, abs=0.01)  # the logs' envelope
     assert fit.draw(np.random.default_rng(0))[0] == fit.aero  # off unless the file sets it
     m = dataclasses.replace(fit, randomise=dataclasses.replace(
-        fit.randomise, drag=0.25, alpha=0.05, acc_offset=0.1, noise=0.3, latency=0.01))
+        fit.randomise, drag=0.25, alpha=0.05, acc_offset=0.1, noise=0.3, latency=0.01,
+        force_offset=0.5))
     m = PlatformModel.load(m.save(tmp_path / "spread.toml"))  # as the file says
     rng = np.random.default_rng(0)
     draws = [m.draw(rng) for _ in range(400)]
     for name, spread in (("k1", m.randomise.drag), ("alpha", m.randomise.alpha)):
-        ratio = np.log([getattr(a, name) / getattr(m.aero, name) for a, _, _ in draws])
+        ratio = np.log([getattr(d.aero, name) / getattr(m.aero, name) for d in draws])
         assert ratio.mean() == pytest.approx(0.0, abs=0.03)
         assert ratio.std() == pytest.approx(spread, rel=0.15)
-    off = np.array([i.acc_offset for _, i, _ in draws]) - np.asarray(m.imu.acc_offset)
+    off = np.array([d.imu.acc_offset for d in draws]) - np.asarray(m.imu.acc_offset)
     assert off.std(axis=0) == pytest.approx([m.randomise.acc_offset] * 3, rel=0.15)
-    lat = np.array([r.latency for _, _, r in draws])
+    force = np.array([d.force_offset for d in draws]) - np.asarray(m.force_offset)
+    assert np.abs(force.mean(axis=0)).max() < 0.08
+    assert force.std(axis=0) == pytest.approx([m.randomise.force_offset] * 3, rel=0.15)
+    lat = np.array([d.rotors.latency for d in draws])
     # uniform within ± the spread, below zero too (an IMU that lags the telemetry)
     assert lat.min() >= m.rotors.latency - m.randomise.latency - 1e-12
     assert lat.max() <= m.rotors.latency + m.randomise.latency + 1e-12
     assert lat.min() < 0 < lat.max()
     still = dataclasses.replace(m, randomise=Randomisation(drag=0, alpha=0, acc_offset=0,
                                                            noise=0, latency=0))
-    aero, imu, rotors = still.draw(rng)  # no spread: the fitted values themselves
+    aero, imu, rotors, force_offset = still.draw(rng)  # no spread: the fitted values
     assert aero == m.aero and imu == m.imu and rotors == m.rotors
+    assert force_offset == m.force_offset
     with pytest.raises(AeroioError, match=r"randomise\.drag must be a number ≥ 0"):
         Randomisation(drag=-1)
 
@@ -200,7 +206,7 @@ def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fi
     _, fit = fitted
     # a fast platform (the logs reached 8 m/s) with randomised aerodynamics
     m = dataclasses.replace(fit, randomise=dataclasses.replace(fit.randomise, speed_max=8.0,
-                                                               drag=0.25))
+                                                               drag=0.25, force_offset=0.5))
     path = str(m.save(tmp_path / "p.toml"))
     cfg = DatasetConfig(n_flights=12, duration=5.0, seed=3, platforms=(path,),
                         trajectories=("circle", "random"))
@@ -213,8 +219,16 @@ def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fi
     assert [s for _, s in flight_configs(cfg)] == [s for _, s in flights]  # reproducible
     again = SimConfig.from_dict(json.loads(flights[0][1].to_json()))
     assert again == flights[0][1]  # the manifest reproduces the flight
-    quad = load_platform(path, flights[0][1].aero)[0]
-    assert quad.c_T == pytest.approx(flights[0][1].aero.alpha * get_preset("dido").mass)
+    first = flights[0][1]
+    quad = load_platform(path, first.aero, first.force_offset)[0]
+    assert quad.c_T == pytest.approx(first.aero.alpha * get_preset("dido").mass)
+    assert len({s.force_offset for _, s in flights}) == 12  # and its own force offset
+    assert quad.force_offset == first.force_offset != m.force_offset
+    # which the flight flies: nearly hovering, its thrust and offset carry g
+    _, truth = simulate(dataclasses.replace(first, duration=4.0, trajectory=TrajectoryConfig(
+        kind="circle", max_speed=0.2)))
+    w = np.sqrt(np.mean(truth.state[-1000:, 13:17] ** 2))
+    assert 4 * first.aero.alpha * w**2 + first.force_offset[2] == pytest.approx(9.81, abs=0.15)
     # a slow platform keeps the generic speed range (what transferred on DIDO)
     slow = dataclasses.replace(fit, randomise=dataclasses.replace(fit.randomise, speed_max=1.9))
     assert slow.randomise.top_speed == 6.0
@@ -244,7 +258,6 @@ def test_the_noise_shape_of_the_logs_is_identified_and_simulated(tmp_path):
 
 
 def _yaw_forward(offset: float | None, speed: float = 4.0, seed: int = 0) -> SimConfig:
-    from aeroio.sim.trajectories import TrajectoryConfig
 
     return SimConfig(platform="blackbird", duration=30.0, seed=seed,
                      trajectory=TrajectoryConfig(kind="eight", max_speed=speed, size=4.0,

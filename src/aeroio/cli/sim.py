@@ -220,7 +220,8 @@ def fit_platform_cmd(
                f"{d.accel_max:.2f} m/s² (data sets fly 1–{d.top_speed:.1f} m/s within "
                f"{d.top_accel:.1f} m/s²); "
                f"randomised per flight: drag ×e^(±{d.drag:g}), α ×e^(±{d.alpha:g}), offset "
-               f"±{d.acc_offset:g} m/s², IMU noise ×e^(±{d.noise:g}), rotor latency "
+               f"±{d.acc_offset:g} m/s², force offset ±{d.force_offset:g} m/s², IMU noise "
+               f"×e^(±{d.noise:g}), rotor latency "
                f"±{1e3 * d.latency:g} ms (set in [randomise] of the file; 0: off)")
     lock = f.get("heading_lock_r", 0.0)
     typer.echo("  heading       " + (

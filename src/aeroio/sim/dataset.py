@@ -86,8 +86,10 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=duration,
                                       seed=seed))
         if model is not None:  # domain randomisation around the fitted values
-            aero, imu, rotors = model.draw(rng)
-            sim = replace(sim, aero=aero, imu=imu, rotors=rotors)
+            d = model.draw(rng)
+            sim = replace(sim, aero=d.aero, imu=d.imu, rotors=d.rotors,
+                          force_offset=None if model.randomise.force_offset == 0
+                          else d.force_offset)
         rank = int(np.flatnonzero(order == i)[0])
         split = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
         out.append((split, sim))

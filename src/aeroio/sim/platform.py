@@ -17,6 +17,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,6 +51,9 @@ class Randomisation:
     """Relative spread of the IMU white noise and vibration (e.g. 0.3)."""
     latency: float = 0.0
     """s: rotor-telemetry latency drawn uniformly within ± this of the fitted one."""
+    force_offset: float = 0.0
+    """m/s², spread (σ, per axis) of the vehicle's force offset (the thrust map's constant), e.g.
+    0.5: Blackbird's clover and egg flights differ by 1.3 m/s² in it."""
     speed_max: float | None = None
     """m/s, the fastest speed in the logs (99.5th percentile of |v|; None: not known)."""
     beyond: float = 1.25
@@ -109,6 +113,16 @@ class Randomisation:
                               "beyond ≥ 1")
 
 
+class FlightDraw(NamedTuple):
+    """One simulated flight's values drawn by :meth:`PlatformModel.draw`."""
+
+    aero: AeroCoeffs
+    imu: ImuConfig
+    rotors: RotorConfig
+    force_offset: tuple[float, float, float]
+    """m/s², body."""
+
+
 @dataclass(frozen=True)
 class PlatformModel:
     """A fitted platform: the base preset plus what the logs identified."""
@@ -146,8 +160,9 @@ class PlatformModel:
                                    omega_max=self.omega_max,
                                    force_offset=self.force_offset)
 
-    def draw(self, rng: np.random.Generator) -> tuple[AeroCoeffs, ImuConfig, RotorConfig]:
-        """One flight's aerodynamics, IMU and rotor telemetry, randomised around the fit."""
+    def draw(self, rng: np.random.Generator) -> FlightDraw:
+        """One flight's aerodynamics, IMU, rotor telemetry and force offset, randomised around
+        the fit."""
         r = self.randomise
         a = self.aero
         drag = {k: getattr(a, k) * float(np.exp(r.drag * rng.standard_normal()))
@@ -166,7 +181,9 @@ class PlatformModel:
             acc_vibration=i.acc_vibration * spread(), gyr_vibration=i.gyr_vibration * spread(),
             acc_offset=(ox, oy, oz))
         lat = self.rotors.latency + r.latency * float(rng.uniform(-1.0, 1.0))
-        return aero, imu, dataclasses.replace(self.rotors, latency=lat)
+        fx, fy, fz = (float(f) for f in np.asarray(self.force_offset)
+                      + r.force_offset * rng.standard_normal(3))
+        return FlightDraw(aero, imu, dataclasses.replace(self.rotors, latency=lat), (fx, fy, fz))
 
     def save(self, path: str | Path) -> Path:
         """Write the model as TOML (one table per part)."""
@@ -210,17 +227,24 @@ class PlatformModel:
             raise AeroioError(f"{path}: {e}") from None
 
 
-def load_platform(name: str, aero: AeroCoeffs | None = None
+def load_platform(name: str, aero: AeroCoeffs | None = None,
+                  force_offset: tuple[float, float, float] | None = None
                   ) -> tuple[QuadParams, PlatformModel | None]:
-    """A preset name or a platform file (``.toml``): the vehicle (with ``aero`` instead of its
-    own aerodynamics when given: one randomised flight), and the model when a file."""
+    """A preset name or a platform file (``.toml``): the vehicle (with ``aero`` and
+    ``force_offset`` m/s² body instead of its own when given: one randomised flight), and the
+    model when a file."""
     if name.endswith(".toml"):
         model = PlatformModel.load(name)
         get_preset(model.base)  # a clear error for an unknown base
         if aero is not None:
             model = dataclasses.replace(model, aero=aero)
+        if force_offset is not None:
+            model = dataclasses.replace(model, force_offset=force_offset)
         return model.quad(), model
     q = get_preset(name)
     if aero is not None:
         q = dataclasses.replace(q, aero=aero, c_T=aero.alpha * q.mass)
+    if force_offset is not None:
+        fx, fy, fz = (float(f) for f in force_offset)
+        q = dataclasses.replace(q, force_offset=(fx, fy, fz))
     return q, None

@@ -46,6 +46,9 @@ class SimConfig:
     aero: AeroCoeffs | None = None
     """Equation (2) coefficients instead of the platform's (one randomised flight of a data
     set; None: the platform's own)."""
+    force_offset: tuple[float, float, float] | None = None
+    """m/s² body, the vehicle's force offset instead of the platform's (one randomised flight;
+    None: the platform's own)."""
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
@@ -59,8 +62,9 @@ class SimConfig:
                 kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                       for k, v in d[key].items()}
                 d[key] = cls(**kw)
-        if "wind" in d:
-            d["wind"] = tuple(d["wind"])
+        for key in ("wind", "force_offset"):
+            if d.get(key) is not None:
+                d[key] = tuple(d[key])
         return SimConfig(**d)
 
 
@@ -95,7 +99,7 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise AeroioError(f"sim_rate must be ≥ 1000 Hz, got {cfg.sim_rate}")
     if cfg.duration <= 1.0:
         raise AeroioError(f"duration must exceed 1 s, got {cfg.duration}")
-    quad = load_platform(cfg.platform, cfg.aero)[0]
+    quad = load_platform(cfg.platform, cfg.aero, cfg.force_offset)[0]
     rng = np.random.default_rng(cfg.seed)
     dt = 1.0 / cfg.sim_rate
     n = round(cfg.duration * cfg.sim_rate)
@@ -124,7 +128,7 @@ def simulate_truth(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
     """Simulate ``cfg`` and return the flight log (sensor outputs in aeroio's conventions) and
     the truth."""
-    quad = load_platform(cfg.platform, cfg.aero)[0]
+    quad = load_platform(cfg.platform, cfg.aero, cfg.force_offset)[0]
     t, X, F = simulate_truth(cfg)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     ratio = np.sqrt(np.mean(X[:, 13:17] ** 2, axis=1)) / quad.hover_speed
