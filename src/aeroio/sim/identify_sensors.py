@@ -11,9 +11,9 @@
 * Bias random walks: the Allan variance (IEEE Std 952) of the IMU minus the ground truth's
   specific force / rate, both low-passed, over cluster times from 1 s to a sixth of the log, is
   fitted non-negatively as N²/τ + B² + K²τ/3 (white noise, instability floor, rate random
-  walk K); the median of K over logs. Flights of a minute or two rarely show the rise: K = 0 is
-  reported as not resolved, and the caller keeps its default. On simulated 120 s flights K of
-  2e-2 m/s³/√Hz comes back within 25 %, 2e-3 rad/s²/√Hz within a factor of two.
+  walk K); the lower median of K over logs. Flights of a minute or two rarely show the rise:
+  K = 0 is reported as not resolved, and the caller keeps its default. On simulated 120 s
+  flights K of 2e-2 m/s³/√Hz comes back within 25 %, 2e-3 rad/s²/√Hz within a factor of two.
 """
 
 from __future__ import annotations
@@ -115,9 +115,13 @@ def random_walk(x: np.ndarray, rate: float) -> float:
 
 def bias_random_walks(residuals: Sequence[tuple[np.ndarray, np.ndarray, float]]
                       ) -> tuple[float, float]:
-    """(accelerometer m/s³/√Hz, gyroscope rad/s²/√Hz): the median over logs of
+    """(accelerometer m/s³/√Hz, gyroscope rad/s²/√Hz): the lower median over logs of
     :func:`random_walk` of each log's (accelerometer, gyroscope) residual (N, 3) against the
-    ground truth, sampled at its rate Hz (the triple's last item; 0: not resolved)."""
+    ground truth, sampled at its rate Hz (the triple's last item) — non-zero only when more than
+    half of the logs show a walk (0: not resolved)."""
     ka = [random_walk(a[EDGE:-EDGE], rate) for a, _, rate in residuals]
     kg = [random_walk(g[EDGE:-EDGE], rate) for _, g, rate in residuals]
-    return float(np.median(ka)), float(np.median(kg))
+    def lower_median(k: list[float]) -> float:
+        return float(np.sort(k)[(len(k) - 1) // 2])
+
+    return lower_median(ka), lower_median(kg)
