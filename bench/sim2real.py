@@ -7,7 +7,9 @@ splits of, per data set,
 * one minute of real flight (configs/<set>-1min.toml) from scratch and fine-tuned from the
   fitted-platform model — goal: fine-tuning ≥ 25 % better;
 * all of the real training data from scratch and fine-tuned — goal ≥ 5 %;
-* NeuroBEM's held-out segment, simulation only (configs/sim2real-neurobem.toml; no goal).
+* NeuroBEM's held-out segment, simulation only (configs/sim2real-neurobem.toml; no goal), and
+  its whole training data — 46 s, under a minute, so the 25 % goal — from scratch and
+  fine-tuned (configs/finetune-neurobem.toml).
 
 Missing runs are listed with the command that makes them."""
 
@@ -31,7 +33,8 @@ SETS = {
     "DIDO test parts": ("dido", "sim2real-dido", 0.60, {
         "1 min real": ("dido-1min", "dido1min", 0.25),
         "all DIDO train parts": ("finetune-dido", "didofull", 0.05)}),
-    "NeuroBEM held-out segment": ("neurobem", "sim2real-neurobem", None, {}),
+    "NeuroBEM held-out segment": ("neurobem", "sim2real-neurobem", None, {
+        "46 s real (all of it)": ("finetune-neurobem", "nb", 0.25)}),
 }
 
 
