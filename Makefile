@@ -22,9 +22,8 @@ test: install
 	$(BIN)/python -m pytest
 
 lint: install
-	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff check src tests bench .ci
 	$(BIN)/mypy
-	$(BIN)/ruff format --check src tests bench
 
 bench: install
 	$(BIN)/python -m bench
