@@ -13,11 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
 from aeroio.geometry import G0, GRAVITY
-from aeroio.log.resample import resample
+from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 
 HOVER_TOL = 0.5
@@ -75,11 +74,6 @@ class ConventionReport:
         return not self.problems()
 
 
-def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
-    sos = butter(2, cutoff, fs=rate, output="sos")
-    return sosfiltfilt(sos, x, axis=0)
-
-
 def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) -> ConventionReport:
     """Run the three checks. ``rate`` Hz is the working grid, ``cutoff`` Hz the low-pass applied to
     both accelerations before correlating them."""
@@ -94,7 +88,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         if calm.sum() < 50:
             calm = score <= np.quantile(score, 0.05)
         a_imu = Rotation.from_quat(u.gt.q).apply(acc) + GRAVITY
-        fa, fb = _lowpass(a_gt, rate, cutoff), _lowpass(a_imu, rate, cutoff)
+        fa, fb = lowpass(a_gt, rate, cutoff), lowpass(a_imu, rate, cutoff)
         corr = np.array([np.corrcoef(fa[:, j], fb[:, j])[0, 1]
                          if fa[:, j].std() >= MIN_EXCITATION else np.nan for j in range(3)])
         offset = (fb - fa).mean(axis=0)

@@ -1,5 +1,6 @@
 """Resampling a :class:`FlightLog` onto one uniform time grid: linear interpolation for vectors,
-slerp for attitude, the grid clipped to the span where all streams exist."""
+slerp for attitude, the grid clipped to the span where all streams exist; and the zero-phase
+low-pass applied to signals on such a grid."""
 
 from __future__ import annotations
 
@@ -15,6 +16,14 @@ def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
     ``t1`` when rounding puts it a hair beyond (interpolation must not extrapolate)."""
     n = int(np.floor((t1 - t0 + TIME_TOL) * rate)) + 1
     return np.minimum(t0 + np.arange(n) / rate, t1)
+
+
+def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
+    """``x`` (N, ...) sampled uniformly at ``rate`` Hz, low-passed along axis 0 at ``cutoff`` Hz
+    by a 2nd-order Butterworth filter run forwards and backwards (zero phase: nothing delayed)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    return sosfiltfilt(butter(2, cutoff, fs=rate, output="sos"), x, axis=0)
 
 
 def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:

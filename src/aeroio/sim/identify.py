@@ -50,12 +50,12 @@ import itertools
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt, welch
+from scipy.signal import welch
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading
-from aeroio.log.resample import resample
+from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
 from aeroio.sim.identify_sensors import bias_random_walks, telemetry_latency
@@ -78,7 +78,7 @@ def _accel(log: FlightLog, rate: float = 100.0) -> np.ndarray:
     ``rate`` Hz (DIDO's reference timestamps jitter by milliseconds) and low-passed at
     :data:`CUTOFF` Hz (motion, not the reference's noise)."""
     g = resample(log, rate).require_gt()
-    return np.gradient(_lowpass(g.v, rate, CUTOFF), g.t, axis=0)
+    return np.gradient(lowpass(g.v, rate, CUTOFF), g.t, axis=0)
 
 
 def heading_lock(logs: Sequence[FlightLog]) -> tuple[float | None, float]:
@@ -108,10 +108,6 @@ def _spread(per_log: np.ndarray) -> float:
     if per_log.shape[0] < 2:
         return float(np.sqrt(np.mean(np.square(per_log))))
     return float(np.sqrt(np.mean(np.var(per_log, axis=0, ddof=1))))
-
-
-def _lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
-    return sosfiltfilt(butter(2, cutoff, fs=rate, output="sos"), x, axis=0)
 
 
 def _rate(t: np.ndarray) -> float:
@@ -173,7 +169,7 @@ def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
     minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
     rate = _rate(log.imu.t)
-    hf = log.imu.acc - _lowpass(log.imu.acc, rate, CUTOFF)
+    hf = log.imu.acc - lowpass(log.imu.acc, rate, CUTOFF)
     f, p = welch(hf, fs=rate, axis=0, nperseg=min(1024, hf.shape[0]))
     return f, p.mean(axis=1)
 
@@ -199,12 +195,12 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         R = Rotation.from_quat(ugt.q)
         f_gt = R.inv().apply(np.gradient(ugt.v, u.imu.t, axis=0) - GRAVITY)
         w_gt = np.vstack([(R[:-1].inv() * R[1:]).as_rotvec() * rate, np.zeros((1, 3))])
-        lp_a, lp_g = _lowpass(u.imu.acc, rate, CUTOFF), _lowpass(u.imu.gyr, rate, CUTOFF)
+        lp_a, lp_g = lowpass(u.imu.acc, rate, CUTOFF), lowpass(u.imu.gyr, rate, CUTOFF)
         hf_a.append(u.imu.acc - lp_a)
         hf_g.append(u.imu.gyr - lp_g)
         w = np.sqrt(np.mean(u.require_rotors().speed**2, axis=1))
         ratios.append(w / w_hover)
-        res_a, res_g = lp_a - _lowpass(f_gt, rate, CUTOFF), lp_g - _lowpass(w_gt, rate, CUTOFF)
+        res_a, res_g = lp_a - lowpass(f_gt, rate, CUTOFF), lp_g - lowpass(w_gt, rate, CUTOFF)
         bias_a.append(np.mean(res_a, axis=0))
         bias_g.append(np.mean(res_g, axis=0))
         drift.append((res_a, res_g, rate))
@@ -249,7 +245,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         g = log.require_gt()
         r = _rate(g.t)
         if r > 25:  # white noise keeps 1 − 2·10/r of its variance above the 10 Hz low-pass
-            pos_noise.append(float(np.std(g.p - _lowpass(g.p, r, 10.0)))
+            pos_noise.append(float(np.std(g.p - lowpass(g.p, r, 10.0)))
                              / np.sqrt(1 - 20.0 / r))
     gt = GtConfig(rate=round(float(np.median([_rate(g.require_gt().t) for g in logs])), 1),
                   pos_noise=float(np.median(pos_noise)) if pos_noise else 0.0)

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import nnls
 
-from aeroio.log.resample import resample
+from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.aero import regressors
 
@@ -40,12 +40,6 @@ EDGE = 50
 """Samples dropped at each end (the zero-phase filters' transients)."""
 
 
-def _lowpass(x: np.ndarray, cutoff: float) -> np.ndarray:
-    from scipy.signal import butter, sosfiltfilt
-
-    return sosfiltfilt(butter(2, cutoff, fs=RATE, output="sos"), x, axis=0)
-
-
 def latency_of(log: FlightLog, cutoff: float = 5.0) -> tuple[float, np.ndarray]:
     """(s, (len(LAGS),) m/s² residual RMS per lag): the rotor packets' age relative to the IMU
     in ``log`` (rotor speeds and ground truth), as the lag at which equation (2)'s z row fits
@@ -55,13 +49,18 @@ def latency_of(log: FlightLog, cutoff: float = 5.0) -> tuple[float, np.ndarray]:
     u = resample(log, RATE)
     g, rot = u.require_gt(), log.require_rotors()
     t = u.imu.t
-    az = _lowpass(u.imu.acc[:, 2], cutoff)[EDGE:-EDGE]
+    az = lowpass(u.imu.acc[:, 2], RATE, cutoff)[EDGE:-EDGE]
     vb = Rotation.from_quat(g.q).inv().apply(g.v)
+    # the z row's regressors at ω_m² = 1, and a constant: the thrust column is linear in ω_m²,
+    # the drag columns do not depend on it, so only the thrust column changes with the lag
+    base = np.column_stack([regressors(vb, np.ones(t.size))[:, 2, [8, 6, 7]],
+                            np.ones(t.size)])[EDGE:-EDGE]
     w2_pkt = np.mean(rot.speed**2, axis=1)
     rms = np.empty(LAGS.size)
+    A = base.copy()
     for i, lag in enumerate(LAGS):  # the speed at t was stamped at t + lag
-        w2 = _lowpass(np.interp(t + lag, rot.t, w2_pkt), cutoff)
-        A = np.column_stack([regressors(vb, w2)[:, 2, [8, 6, 7]], np.ones_like(w2)])[EDGE:-EDGE]
+        w2 = lowpass(np.interp(t + lag, rot.t, w2_pkt), RATE, cutoff)[EDGE:-EDGE]
+        A[:, 0] = base[:, 0] * w2
         x, *_ = np.linalg.lstsq(A, az, rcond=None)
         rms[i] = np.sqrt(np.mean((A @ x - az) ** 2))
     k = int(np.argmin(rms))
