@@ -86,7 +86,8 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         sim = with_platform(SimConfig(platform=platform, trajectory=traj, duration=duration,
                                       seed=seed))
         if model is not None:  # domain randomisation around the fitted values
-            d = model.draw(rng)
+            d = model.draw(rng)  # the force offset only when spread: else the platform's own,
+            # and the flight configurations of data sets made without the spread stay as they were
             sim = replace(sim, aero=d.aero, imu=d.imu, rotors=d.rotors,
                           force_offset=None if model.randomise.force_offset == 0
                           else d.force_offset)
