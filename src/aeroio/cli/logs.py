@@ -8,24 +8,45 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt
+from aeroio.cli.options import FormatOpt, MaxImuGapOpt, SessionOpt, read_input
 
 MappingOpt = Annotated[Path | None, typer.Option("--mapping",
                        help="TOML column mapping for the generic CSV reader.")]
-MaxGapOpt = Annotated[float, typer.Option("--max-imu-gap", help="Longest allowed IMU gap, s.")]
-RotorGapOpt = Annotated[float, typer.Option(
-    "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s.")]
+RotorGapOpt = Annotated[float | None, typer.Option(
+    "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s "
+    "(default 0.25).")]
 
+
+REFERENCE = {
+    "px4": "the flight controller's fused estimate (not motion capture: expect metres of "
+           "error in it)",
+    "ardupilot": "the flight controller's fused estimate (not motion capture)",
+    "px4-gps": "the GPS receiver's velocity (attitude and position from the FC's estimate)",
+    "ardupilot-gps": "the GPS receiver's velocity (attitude and position from the FC's "
+                     "estimate)",
+    "blackbox": "motion capture relayed by the flight controller",
+    "crazyflie": "motion-capture position, onboard attitude",
+    "dido": "motion capture", "blackbird": "motion capture", "neurobem": "motion capture",
+    "sim": "the simulator's truth",
+}
+"""What each reader's reference is, in words (inspect's ``reference`` line)."""
 
 SLOW_ROTOR_HZ = 20.0
 """Hz: rotor telemetry slower than this is flagged (the network sees a 1 s window)."""
 
 
-def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float, rotor_gap: float):
+def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float | None,
+         rotor_gap: float | None, session: int | None = None):
     from aeroio.log.clean import GapPolicy
-    from aeroio.readers import read_log
 
-    return read_log(path, fmt, mapping=mapping, policy=GapPolicy(imu=imu_gap, rotors=rotor_gap))
+    policy = None
+    if rotor_gap is not None:
+        if not rotor_gap > 0:
+            from aeroio.errors import AeroioError
+
+            raise AeroioError(f"--max-rotor-gap must be > 0 s, got {rotor_gap}")
+        policy = GapPolicy(rotors=rotor_gap)
+    return read_input(path, fmt, imu_gap, session, mapping=mapping, policy=policy)
 
 
 def summary(log) -> list[str]:
@@ -33,14 +54,27 @@ def summary(log) -> list[str]:
     import numpy as np
 
     from aeroio.log.checks import check_conventions
+    from aeroio.models.recommend import recommend, rotors_usable
+    from aeroio.models.shipped import available
 
     lines = [f"{log.name}  (source {log.source}, platform {log.platform.name}"
              + (f", {log.platform.mass} kg" if log.platform.mass else "") + ")",
              f"  common span     {log.duration:.2f} s  [{log.t0:.3f}, {log.t1:.3f}]"]
-    for name, s in log.streams().items():
+    streams = log.streams()
+    for name in ("imu", "rotors", "gt"):
+        if name not in streams:
+            lines.append(f"  {name:<6} absent" + ("  (IMU-only models only)" if name == "rotors"
+                                                  else "  (no metrics, no training)"))
+            continue
+        s = streams[name]
         dt = np.diff(s.t)
         lines.append(f"  {name:<6} rate     {1 / np.median(dt):7.1f} Hz  ({s.t.size} samples, "
                      f"longest gap {dt.max() * 1e3:.1f} ms)")
+    if log.gt is not None:
+        lines.append(f"  reference       {REFERENCE.get(log.source, 'as the log maps it')}")
+    if log.rotors is not None and not rotors_usable(log):
+        lines.append("  warning         rotor telemetry never turns (stationary or not "
+                     "recorded): not usable as rotor input")
     if log.gt is not None:
         speed = np.linalg.norm(log.gt.v, axis=1)
         lines.append(f"  speed           {speed.min():.2f} .. {speed.max():.2f} m/s")
@@ -60,24 +94,28 @@ def summary(log) -> list[str]:
                  f"{rep.hover_samples} samples")
     if rep.accel_correlation is not None:
         c = rep.accel_correlation
-        lines.append(f"  GT/IMU accel    correlation x {c[0]:.3f}  y {c[1]:.3f}  z {c[2]:.3f}")
+        lines.append(f"  GT/IMU accel    correlation x {c[0]:.3f}  y {c[1]:.3f}  z {c[2]:.3f}"
+                     + ("  (informational: the reference is the FC's estimate)"
+                        if rep.min_correlation is None else ""))
     lines.append("  checks          " + ("pass" if rep.passed else "FAIL"))
     lines += [f"    - {p}" for p in rep.problems()]
     lines += [f"  conversion      {c if len(c) < 160 else c[:157] + '...'}"
               for c in log.conversions]
     lines += [f"  repair          {r}" for r in log.repairs] or ["  repairs         none"]
+    rec = recommend(log, available())
+    lines.append(f"recommended model: {rec.model}  ({rec.why})")
     return lines
 
 
 @app.command()
 def inspect(
     log: Annotated[Path, typer.Argument(help="Flight log (file or folder).")],
-    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxGapOpt = 0.05,
-    max_rotor_gap: RotorGapOpt = 0.25,
+    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxImuGapOpt = None,
+    max_rotor_gap: RotorGapOpt = None, session: SessionOpt = None,
 ) -> None:
     """Print duration, rates, speed and rotor-speed ranges, the convention checks, gaps and
     repairs of a flight log. Exits 1 when a convention check fails."""
-    lines = summary(load(log, fmt, mapping, max_imu_gap, max_rotor_gap))
+    lines = summary(load(log, fmt, mapping, max_imu_gap, max_rotor_gap, session))
     typer.echo("\n".join(lines))
     if "  checks          FAIL" in lines:
         raise typer.Exit(1)
@@ -87,13 +125,13 @@ def inspect(
 def convert(
     log: Annotated[Path, typer.Argument(help="Flight log (file or folder).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Native HDF5 file to write.")],
-    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxGapOpt = 0.05,
-    max_rotor_gap: RotorGapOpt = 0.25,
+    fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxImuGapOpt = None,
+    max_rotor_gap: RotorGapOpt = None, session: SessionOpt = None,
 ) -> None:
     """Convert any supported log to aeroio's native HDF5 format."""
     from aeroio.log.native import write_native
 
-    flight = load(log, fmt, mapping, max_imu_gap, max_rotor_gap)
+    flight = load(log, fmt, mapping, max_imu_gap, max_rotor_gap, session)
     if output.resolve() == log.resolve():
         from aeroio.errors import LogError
 

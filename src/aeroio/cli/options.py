@@ -12,6 +12,33 @@ FormatOpt = Annotated[str | None, typer.Option(
 ShippedModelOpt = Annotated[str | None, typer.Option(
     "--model", "-m", help="Shipped model name (`aeroio models`) or checkpoint (.pt); default: "
     "the shipped aiio-sim.")]
+MaxImuGapOpt = Annotated[float | None, typer.Option(
+    "--max-imu-gap", help="Longest IMU gap bridged by interpolation, s; longer gaps split a "
+    "flight-controller log and its longest part is read (default: 0.05, flight-controller "
+    "logs 0.4).")]
+SessionOpt = Annotated[int | None, typer.Option(
+    "--session", help="Session of a file that holds several (blackbox logs; from 1; default "
+    "the longest).")]
+
+
+def read_input(path, fmt: str | None = None, max_imu_gap: float | None = None,
+               session: int | None = None, **kw):
+    """The flight log at ``path`` as every command reads it (``--format``, ``--max-imu-gap``,
+    ``--session``)."""
+    from aeroio.errors import AeroioError
+    from aeroio.log.clean import GapPolicy
+    from aeroio.readers import read_log
+
+    if max_imu_gap is not None and not max_imu_gap > 0:
+        raise AeroioError(f"--max-imu-gap must be > 0 s, got {max_imu_gap}")
+    if session is not None and session < 1:
+        raise AeroioError(f"--session counts from 1, got {session}")
+    policy = kw.pop("policy", None)
+    if max_imu_gap is not None:
+        import dataclasses
+
+        policy = dataclasses.replace(policy or GapPolicy(), imu=max_imu_gap)
+    return read_log(path, fmt, policy=policy, session=session, **kw)
 
 
 def field_docs(cls) -> dict[str, str]:

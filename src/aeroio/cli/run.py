@@ -8,7 +8,14 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, ShippedModelOpt, filter_options
+from aeroio.cli.options import (
+    FormatOpt,
+    MaxImuGapOpt,
+    SessionOpt,
+    ShippedModelOpt,
+    filter_options,
+    read_input,
+)
 from aeroio.filter.config import InitMode, VelocitySource
 
 GATED_WARN = 0.05
@@ -23,9 +30,13 @@ def run_cmd(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
     fmt: FormatOpt = None,
+    max_imu_gap: MaxImuGapOpt = None,
+    session: SessionOpt = None,
     velocity_source: Annotated[VelocitySource, typer.Option(
         help="What updates the filter.")] = VelocitySource.network,
-    init: Annotated[InitMode, typer.Option(help="How the filter starts.")] = InitMode.gt,
+    init: Annotated[InitMode | None, typer.Option(
+        help="How the filter starts (default: gt when the log has a reference, else static).")
+    ] = None,
     start_position: Annotated[tuple[float, float, float] | None, typer.Option(
         help="Start position X Y Z, m world (--init static/given).")] = None,
     start_velocity: Annotated[tuple[float, float, float] | None, typer.Option(
@@ -49,12 +60,29 @@ def run_cmd(
     from aeroio.eval.metrics import compute
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
     from aeroio.models.inference import Predictor
-    from aeroio.readers import read_log
+    flight = read_input(log, fmt, max_imu_gap, session)
+    if init is None:
+        init = InitMode.gt if flight.gt is not None else InitMode.static
+        if flight.gt is None:
+            from aeroio.errors import AeroioError
+            from aeroio.filter.init import static_start
 
+            try:
+                static_start(flight)
+                typer.echo("  (no reference in the log: starting static — gravity alignment "
+                           "and gyro bias from the first second, heading 0)")
+            except AeroioError as e:
+                init = InitMode.given
+                why = str(e).split(": ", 1)[-1].split(";")[0]
+                typer.echo(f"  (no reference in the log and {why}: "
+                           "starting at rest, attitude from gravity over the first 50 ms, "
+                           "heading 0 — an approximate start)")
+        elif flight.source in ("px4", "ardupilot", "px4-gps", "ardupilot-gps"):
+            typer.echo("  (starting from the flight controller's attitude estimate: the log has "
+                       "no attitude truth)")
     opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed,
                            start_position=start_position, start_velocity=start_velocity,
                            start_yaw=start_yaw)
-    flight = read_log(log, fmt)
     predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
     if (predictor is not None and predictor.cfg.uses_rotors and flight.rotors is not None
             and flight.rotors.collective and predictor.trained_collective is False):
@@ -77,7 +105,12 @@ def run_cmd(
                    err=True)
     if flight.gt is not None:
         align = "none" if init == "gt" else "yaw"  # heading is unobservable without GT
-        m = compute(res.t, res.p, res.v, flight.gt, res.q, align=align)
+        from aeroio.errors import AeroioError
+
+        try:
+            m = compute(res.t, res.p, res.v, flight.gt, res.q, align=align)
+        except AeroioError as e:
+            raise AeroioError(f"{flight.origin}: {e}") from None
         if align != "none":
             typer.echo("  (metrics after yaw + translation alignment: the run did not start "
                        "from ground truth)")

@@ -43,6 +43,14 @@ class Estimate:
     filter: FilterResult | None = None
     sigma_frame: str = "body"
 
+    def cropped(self, keep: np.ndarray) -> Estimate:
+        """The samples where ``keep`` (K,) is True (the filter result is dropped)."""
+        def cut(x):
+            return None if x is None else x[keep]
+
+        return Estimate(self.method, self.t[keep], self.p[keep], self.v[keep], cut(self.q),
+                        cut(self.sigma), None, self.sigma_frame)
+
 
 class MethodKind(StrEnum):
     preintegration = "preintegration"

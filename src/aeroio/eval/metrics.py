@@ -40,6 +40,17 @@ class Metrics:
         return asdict(self)
 
 
+def overlap(t: np.ndarray, gt: GroundTruth) -> np.ndarray:
+    """Mask (K,) of the estimate times ``t`` (K,) s inside the reference's span: metrics are
+    taken over the overlap (a flight controller's reference often starts late or ends early).
+    Fewer than two samples in common is an error."""
+    inside = (t >= gt.t[0] - TIME_TOL) & (t <= gt.t[-1] + TIME_TOL)
+    if int(inside.sum()) < 2:
+        raise AeroioError(f"the estimate ({t[0]:.3f}..{t[-1]:.3f} s) and the reference "
+                          f"({gt.t[0]:.3f}..{gt.t[-1]:.3f} s) do not overlap")
+    return inside
+
+
 def gt_at(gt: GroundTruth, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth p, q (x,y,z,w), v interpolated at ``t`` (must lie inside the GT span)."""
     if t[0] < gt.t[0] - TIME_TOL or t[-1] > gt.t[-1] + TIME_TOL:
@@ -91,7 +102,11 @@ def alignment(p: np.ndarray, p_ref: np.ndarray, kind: str) -> tuple[np.ndarray, 
 def compute(t: np.ndarray, p: np.ndarray, v: np.ndarray, gt: GroundTruth,
             q: np.ndarray | None = None, delta: float = 5.0, align: str = "none") -> Metrics:
     """Metrics of an estimate (t (K,), p (K,3) m world, v (K,3) m/s world, q optional) against
-    ``gt``, after the optional ``align``ment."""
+    ``gt`` over the span both cover (:func:`overlap`), after the optional ``align``ment."""
+    keep = overlap(t, gt)
+    if not keep.all():
+        t, p, v = t[keep], p[keep], v[keep]
+        q = None if q is None else q[keep]
     pg, qg, vg = gt_at(gt, t)
     R, tr = alignment(p, pg, align)
     p, v = p @ R.T + tr, v @ R.T

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aeroio.eval.metrics import gt_at
+from aeroio.eval.metrics import gt_at, overlap
 from aeroio.log.types import GroundTruth
 
 
@@ -89,6 +89,8 @@ def errors(estimates: dict[str, tuple[np.ndarray, np.ndarray]], gt: GroundTruth,
     plt = _plt()
     fig, ax = plt.subplots(figsize=(10, 4))
     for i, (name, (t, p)) in enumerate(estimates.items()):
+        keep = overlap(t, gt)
+        t, p = t[keep], p[keep]
         pg, _, _ = gt_at(gt, t)
         ax.plot(t - t[0], np.linalg.norm(p - pg, axis=1), f"C{i}", lw=1.0, label=name)
     ax.set_yscale("log")

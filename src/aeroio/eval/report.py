@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.eval import plots
 from aeroio.eval.methods import Estimate, Method, evaluate_method
-from aeroio.eval.metrics import Metrics, compute, gt_at
+from aeroio.eval.metrics import Metrics, compute, gt_at, overlap
 from aeroio.eval.tables import markdown, write_tables
 from aeroio.filter.ekf import FilterConfig
 from aeroio.log.types import FlightLog
@@ -45,6 +45,7 @@ def sequence_plots(log: FlightLog, ests: list[Estimate], out: Path) -> list[Path
     for e in ests:
         if e.sigma is None:
             continue
+        e = e.cropped(overlap(e.t, gt))
         tag = _safe(e.method)
         if e.sigma_frame == "body":  # network: body velocity with its predicted σ
             vb = Rotation.from_quat(e.q).inv().apply(e.v)

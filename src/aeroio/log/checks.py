@@ -23,6 +23,12 @@ HOVER_TOL = 0.5
 """m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
 MIN_CORRELATION = 0.9
 """Minimum per-axis correlation between GT and IMU-derived world acceleration."""
+SLOW_REFERENCE = (30.0, 0.75)
+"""A reference slower than this (Hz; motion capture relayed through a flight controller at
+~16 Hz, held and delayed) fails only below this correlation."""
+ESTIMATE_SOURCES = ("px4", "ardupilot", "px4-gps", "ardupilot-gps")
+"""Readers whose reference attitude is the flight controller's own estimate: the correlation
+is shown, not judged."""
 MIN_EXCITATION = 0.1
 """m/s²: below this GT acceleration std an axis is judged by its mean offset, not correlation."""
 ROTOR_RANGE = (50.0, 6000.0)
@@ -41,7 +47,10 @@ class ConventionReport:
     on an axis the flight does not excite (GT std below :data:`MIN_EXCITATION`)."""
     accel_offset: np.ndarray | None
     """(3,) m/s², mean of IMU-derived minus GT world acceleration (bias plus any frame error)."""
-    rotor_percentiles: tuple[float, float] | None
+    min_correlation: float | None = MIN_CORRELATION
+    """Correlation below which an axis fails; None: informational only (the reference is a
+    flight controller's own estimate, which may be wrong itself)."""
+    rotor_percentiles: tuple[float, float] | None = None
     """(1st, 99th) percentile of rotor speed while the motors spin (every motor above a quarter
     of the 99th percentile: stopped motors before arming or after landing, and the ramps from
     them, say nothing about the unit), rad/s; None without rotor telemetry or spinning."""
@@ -49,7 +58,13 @@ class ConventionReport:
     def problems(self) -> list[str]:
         """Human-readable failures; empty when every check passes."""
         out = []
-        if abs(self.hover_force[2] - G0) > HOVER_TOL:
+        if self.accel_correlation is None:  # no reference: calm is not hover, only "z is up"
+            norm = float(np.linalg.norm(self.hover_force))
+            if abs(norm - G0) > 2 * HOVER_TOL or self.hover_force[2] < 0.5 * G0:
+                out.append(f"calm specific force {self.hover_force.round(2).tolist()} m/s² "
+                           f"(norm {norm:.2f}): expected about +{G0} on body z (is the IMU z "
+                           "axis pointing down, or the unit wrong?)")
+        elif abs(self.hover_force[2] - G0) > HOVER_TOL:
             out.append(f"near-hover specific force on body z is {self.hover_force[2]:+.2f} m/s², "
                        f"expected +{G0} (is the IMU z axis pointing down?)")
         if self.accel_correlation is not None and self.accel_offset is not None:
@@ -59,9 +74,10 @@ class ConventionReport:
                     if abs(off) > HOVER_TOL:
                         out.append(f"GT and IMU world acceleration differ by {off:+.2f} m/s² on "
                                    f"{axis}: frame or sign error")
-                elif not c > MIN_CORRELATION:
+                elif self.min_correlation is not None and not c > self.min_correlation:
                     out.append(f"GT and IMU world acceleration disagree on {axis} "
-                               f"(correlation {c:.2f} < {MIN_CORRELATION}): frame or sign error")
+                               f"(correlation {c:.2f} < {self.min_correlation}): frame or sign "
+                               "error")
         if self.rotor_percentiles is not None:
             lo, hi = self.rotor_percentiles
             if lo < ROTOR_RANGE[0] or hi > ROTOR_RANGE[1]:
@@ -103,4 +119,9 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         spin = w[np.all(w > 0.25 * np.percentile(w, 99), axis=1)]
         if spin.size:
             rotor = (float(np.percentile(spin, 1)), float(np.percentile(spin, 99)))
-    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, rotor)
+    need: float | None = MIN_CORRELATION
+    if log.source in ESTIMATE_SOURCES:
+        need = None
+    elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE[0]:
+        need = SLOW_REFERENCE[1]
+    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, need, rotor)

@@ -67,13 +67,18 @@ def check_gaps(stream: str, t: np.ndarray, file: str, policy: GapPolicy) -> list
         i = int(big[0])
         raise LogError(f"gap of {dt[i] * 1e3:.1f} ms at t = {t[i]:.3f} s exceeds the "
                        f"{limit * 1e3:.0f} ms limit", file=file, stream=f"{stream}.t", index=i + 1)
-    if stream != "rotors":
-        return []
     nominal = float(np.median(dt))
-    bridged = np.flatnonzero(dt > 3 * nominal)
+    if stream == "rotors":
+        bridged = np.flatnonzero(dt > 3 * nominal)
+        what = "telemetry gaps"
+    elif stream == "imu":
+        bridged = np.flatnonzero(dt > max(3 * nominal, GapPolicy.imu))
+        what = "logger dropouts"
+    else:
+        return []
     if not bridged.size:
         return []
-    return [f"rotors: {bridged.size} telemetry gaps (longest {dt[bridged].max() * 1e3:.0f} ms) "
+    return [f"{stream}: {bridged.size} {what} (longest {dt[bridged].max() * 1e3:.0f} ms) "
             "bridged by linear interpolation"]
 
 

@@ -16,7 +16,7 @@ HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 """First bytes of every HDF5 file (a native file is one, under any name)."""
 
 FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
-           "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "csv")
+           "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "crazyflie", "csv")
 
 
 def _hdf5_keys(path: Path) -> set[str] | None:
@@ -45,8 +45,20 @@ def detect_format(path: str | Path) -> str:
                            file=str(path))
     suffix = path.suffix.lower()
     with path.open("rb") as f:
-        if f.read(8) == HDF5_SIGNATURE:  # whatever the file is called (x.native, x.flight)
-            suffix = ".h5"
+        head = f.read(4096)
+    if head[:8] == HDF5_SIGNATURE:  # whatever the file is called (x.native, x.flight)
+        suffix = ".h5"
+    from aeroio.readers.blackbox import SESSION_MARKER
+
+    if SESSION_MARKER[:40] in head:  # .bbl, .bfl, .txt or any other name
+        return "betaflight"
+    if suffix in (".bbl", ".bfl"):
+        raise LogError("no blackbox header ('H Product:Blackbox flight data recorder') in "
+                       "the first 4 KiB: not a blackbox log, or its start is lost", file=str(path))
+    if suffix == ".parquet":
+        from aeroio.readers.crazyflie import is_crazyflie
+
+        return "crazyflie" if is_crazyflie(path) else "csv"
     if suffix in (".bag", ".mcap", ".db3"):
         return "rosbag"
     if suffix == ".mat":
@@ -101,6 +113,8 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
         from aeroio.readers.ardupilot import read_ardupilot as r
     elif fmt == "betaflight":
         from aeroio.readers.betaflight import read_betaflight as r
+    elif fmt == "crazyflie":
+        from aeroio.readers.crazyflie import read_crazyflie as r
     elif fmt == "ardupilot-gps":
         from aeroio.readers.ardupilot import read_ardupilot_gps as r
     else:
@@ -122,10 +136,12 @@ def _read_native_checked(path: str | Path, policy: GapPolicy | None = None) -> F
 
 
 def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | None = None,
-             policy: GapPolicy | None = None) -> FlightLog:
+             policy: GapPolicy | None = None, session: int | None = None) -> FlightLog:
     """Read any supported flight log into a checked :class:`FlightLog`.
 
     ``mapping`` (TOML) is required for the generic CSV reader (see :mod:`aeroio.readers.csvmap`).
+    ``session`` (from 1) picks one session of a file that holds several (blackbox logs); by
+    default the longest is read.
     """
     fmt = fmt or ("csv" if mapping is not None else detect_format(path))
     if fmt == "csv":
@@ -135,6 +151,12 @@ def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | 
         from aeroio.readers.csvmap import read_csv_mapped
 
         return read_csv_mapped(path, mapping, policy)
+    if fmt == "betaflight":
+        from aeroio.readers.betaflight import read_betaflight
+
+        return read_betaflight(path, policy, session)
+    if session not in (None, 1):
+        raise LogError(f"--session {session}: {fmt} logs hold one session", file=str(path))
     return _reader(fmt)(path, policy=policy)
 
 

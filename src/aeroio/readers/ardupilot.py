@@ -31,9 +31,11 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     build_log,
+    fc_policy,
     frd_to_flu,
     ned_frd_to_enu_flu,
     ned_to_enu,
+    require_imu_rate,
     slow_stream_policy,
 )
 
@@ -171,7 +173,10 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     file = str(path)
     msgs, bad = _messages(path)
     imu = _imu(msgs, file)
-    policy = policy or GapPolicy()
+    require_imu_rate(imu[0], file=file, how="ArduPilot logs the IMU at 25 Hz by default; log "
+                     "it fast (LOG_BITMASK's IMU_FAST bit, or INS_LOG_BAT_MASK = 1 with "
+                     "INS_LOG_BAT_OPT = 4 on Copter ≥ 4.0)")
+    policy = fc_policy(policy)
     conversions = ["IMU instance 0: µs → s; body FRD → FLU (y, z negated)"]
     if bad:
         conversions.append(f"skipped {bad} corrupt bytes between messages")
@@ -187,7 +192,7 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
                      imu=imu, rotors=rotors, gt=gt,
                      platform=Platform("ArduPilot", n_motors=None if rotors is None
                                        else rotors[1].shape[1]),
-                     conversions=conversions, policy=policy)
+                     conversions=conversions, policy=policy, split=True)
 
 
 def read_ardupilot_gps(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,66 @@ def ned_frd_quat_to_enu_flu(q_wxyz: np.ndarray) -> np.ndarray:
     return ned_frd_to_enu_flu(Rotation.from_quat(wxyz_to_xyzw(q_wxyz)).as_matrix())
 
 
+MIN_IMU_RATE = 100.0
+"""Hz: odometry needs the IMU at least this fast (the network's 1 s window holds 100 samples)."""
+LOGGER_DROPOUT = 0.4
+"""s: flight-controller logger dropouts in the IMU up to this long are bridged by interpolation
+(the filter propagates through them and its covariance grows with the time); longer ones split
+the log, and the longest part is read."""
+
+
+def require_imu_rate(t: np.ndarray, *, file: str, how: str) -> float:
+    """The IMU's median rate, Hz; a :class:`LogError` naming the rate and ``how`` (the
+    flight-controller parameter that logs it faster) when it is below :data:`MIN_IMU_RATE`
+    (a 10 % margin for timing jitter)."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 2:
+        raise LogError("fewer than two IMU samples", file=file, stream="imu")
+    rate = 1.0 / float(np.median(np.diff(t)))
+    if rate < 0.9 * MIN_IMU_RATE:
+        raise LogError(f"IMU logged at {rate:.1f} Hz, too slow for odometry (≥ "
+                       f"{MIN_IMU_RATE:.0f} Hz): {how}", file=file, stream="imu")
+    return rate
+
+
+def fc_policy(policy: GapPolicy | None) -> GapPolicy:
+    """The gap policy of a flight-controller log: the caller's, else IMU gaps up to
+    :data:`LOGGER_DROPOUT` bridged (and reference gaps up to a dropout plus the 10 Hz period of
+    a logged estimate: the logger drops every topic at once)."""
+    return policy if policy is not None else GapPolicy(imu=LOGGER_DROPOUT,
+                                                       gt=LOGGER_DROPOUT + 0.1)
+
+
+def longest_imu_part(t: np.ndarray, policy: GapPolicy, *, file: str
+                     ) -> tuple[float, float, list[str]]:
+    """Span (t_a, t_b) s of the longest run of IMU samples ``t`` without a gap above the
+    policy's IMU limit, and the sentence naming the parts when the log has several (logging
+    resumed, or several sessions in one file)."""
+    run, _ = longest_run(t, policy.imu, stream="imu")
+    if run.start == 0 and run.stop == t.size:
+        return float(t[0]), float(t[-1]), []
+    cuts = np.flatnonzero(np.diff(t) > policy.imu) + 1
+    edges = np.concatenate([[0], cuts, [t.size]])
+    parts = ", ".join(f"{t[a]:.1f}..{t[b - 1]:.1f} s" for a, b in itertools.pairwise(edges))
+    longest = float(np.diff(t).max())
+    return float(t[run.start]), float(t[run.stop - 1]), [
+        f"imu: {cuts.size} gaps over the {policy.imu * 1e3:.0f} ms limit (longest "
+        f"{longest:.1f} s) split the log into {cuts.size + 1} parts ({parts}): read the longest, "
+        f"{t[run.start]:.1f}..{t[run.stop - 1]:.1f} s (--max-imu-gap bridges longer gaps)"]
+
+
+def crop_streams(t_a: float, t_b: float, imu: tuple, rotors: tuple | None, gt: tuple | None
+                 ) -> tuple[tuple, tuple | None, tuple | None]:
+    """The (t, *fields) tuples of each stream cut to ``t_a <= t <= t_b``."""
+    def cut(x):
+        if x is None:
+            return None
+        keep = (x[0] >= t_a) & (x[0] <= t_b)
+        return tuple(np.asarray(a)[keep] for a in x)
+
+    return cut(imu), cut(rotors), cut(gt)
+
+
 def build_log(
     *,
     file: str,
@@ -51,6 +112,7 @@ def build_log(
     platform: Platform | None = None,
     conversions: Sequence[str] = (),
     policy: GapPolicy | None = None,
+    split: bool = False,
     **extra: Any,
 ) -> FlightLog:
     """Apply the standard repairs and gap checks to each stream, then construct and validate the
@@ -58,9 +120,18 @@ def build_log(
 
     imu: (t (N,) s, acc (N,3) m/s² body FLU, gyr (N,3) rad/s body FLU);
     rotors: (t (M,) s, speed (M,n) rad/s); gt: (t (K,) s, p (K,3) m world, q (K,4) xyzw, v (K,3)
-    m/s world)."""
+    m/s world). ``split``: IMU gaps over the policy's limit split the log and the longest part is
+    read (flight-controller logs: logger resumes, several sessions in a file)."""
     policy = policy or GapPolicy()
     repairs: list[str] = []
+    if split:
+        t_a, t_b, said = longest_imu_part(np.asarray(imu[0], np.float64), policy, file=file)
+        if said:
+            imu, rotors, gt = crop_streams(t_a, t_b, imu, rotors, gt)
+            repairs += said
+            if gt is not None and np.asarray(gt[0]).size < 2:
+                gt = None
+                repairs.append("gt: no reference in the part read")
 
     def stream(label: str, t: np.ndarray, **fields: np.ndarray) -> dict[str, np.ndarray]:
         t2, f2, notes = prepare(label, np.asarray(t, dtype=np.float64),
@@ -142,3 +213,83 @@ def read_csv_frame(path: Path, skiprows: int = 0):
         raise LogError(f"malformed CSV: {e}", file=file) from None
     df.columns = [str(c).strip() for c in df.columns]
     return df
+
+
+GLITCH_MIN = 0.03
+"""m: a reference position this far from the median of its neighbours (and 6 MADs of that
+distance) is a motion-capture glitch."""
+
+
+def drop_position_glitches(t: np.ndarray, p: np.ndarray, *, stream: str,
+                           window: int = 5) -> tuple[np.ndarray, list[str]]:
+    """Keep-mask (K,) of reference positions ``p`` (K, 3) m that are not isolated jumps
+    (motion-capture glitches: a sample far from the median of the ``window`` around it, which
+    a real vehicle cannot fly to and back), and the repair sentence."""
+    from scipy.ndimage import median_filter
+
+    med = median_filter(p, size=(window, 1), mode="nearest")
+    dev = np.linalg.norm(p - med, axis=1)
+    mad = float(np.median(dev)) + 1e-9
+    bad = (dev > GLITCH_MIN) & (dev > 6.0 * 1.4826 * mad)
+    if not bad.any():
+        return ~bad, []
+    return ~bad, [f"{stream}: dropped {int(bad.sum())} position glitches (up to "
+                  f"{dev[bad].max():.2f} m from their neighbours' median)"]
+
+
+MOCAP_GAP = 1.0
+"""s: longest hold of motion capture relayed through the flight controller that is bridged by
+interpolation (Indiflight's link arrives at ~16 Hz with holes of up to 0.5 s; the Crazyflie's
+mocap holds for up to 0.4 s)."""
+
+
+def mocap_policy(policy: GapPolicy | None) -> tuple[GapPolicy, list[str]]:
+    """``policy`` with the ground-truth gap limit raised to :data:`MOCAP_GAP`, and the
+    sentence that says so (none when it already allows that)."""
+    import dataclasses
+
+    policy = policy or GapPolicy()
+    if policy.gt >= MOCAP_GAP:
+        return policy, []
+    return dataclasses.replace(policy, gt=MOCAP_GAP), [
+        f"mocap holds up to {MOCAP_GAP:g} s bridged by interpolation"]
+
+
+def longest_run(t: np.ndarray, limit: float, *, stream: str) -> tuple[slice, list[str]]:
+    """The slice of ``t`` (K,) s that is the longest run of samples without a gap above
+    ``limit`` s, and the repair sentence when that drops any (a reference that loses track
+    for longer has no truth there: it is cut, not interpolated)."""
+    cuts = np.flatnonzero(np.diff(t) > limit) + 1
+    if not cuts.size:
+        return slice(0, t.size), []
+    edges = np.concatenate([[0], cuts, [t.size]])
+    k = int(np.argmax(np.diff(edges)))
+    a, b = int(edges[k]), int(edges[k + 1])
+    return slice(a, b), [f"{stream}: the reference stops updating for more than {limit:g} s "
+                         f"({cuts.size} times): kept its longest continuous part, "
+                         f"{t[a]:.3f}..{t[b - 1]:.3f} s"]
+
+
+VELOCITY_CUTOFF = 4.0
+"""Hz: half-power frequency of the smoothing spline that derives a reference velocity from
+positions (below the Nyquist frequency of 16 Hz relayed motion capture)."""
+
+
+def fresh_samples(x: np.ndarray) -> np.ndarray:
+    """Indices (K,) of the rows of ``x`` (N, k) that differ from the row before (the first
+    included): the instants a value held between updates was updated."""
+    x = np.asarray(x)
+    return np.concatenate([[0], np.flatnonzero(np.any(np.diff(x, axis=0) != 0, axis=1)) + 1])
+
+
+def velocity_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """World velocity (K, 3) m/s at ``t`` (K,) s from positions ``p`` (K, 3) m: the derivative of
+    a cubic smoothing spline per axis with half-power frequency :data:`VELOCITY_CUTOFF`
+    (scipy's ``make_smoothing_spline``; its transfer function is 1 / (1 + λ h ω⁴) for sample
+    spacing h, so λ = 1 / (h ω_c⁴)), robust to the timing jitter of held mocap samples."""
+    from scipy.interpolate import make_smoothing_spline
+
+    h = float(np.mean(np.diff(t)))
+    lam = 1.0 / (h * (2.0 * np.pi * VELOCITY_CUTOFF) ** 4)
+    return np.stack([make_smoothing_spline(t, p[:, i], lam=lam).derivative()(t)
+                     for i in range(3)], 1)

@@ -1,5 +1,17 @@
-"""Betaflight blackbox logs exported as CSV (``blackbox_decode`` or Blackbox Explorer), read
-through a built-in column mapping (:mod:`aeroio.readers.csvmap`).
+"""Betaflight-family blackbox logs (Betaflight, INAV, Indiflight): binary ``.bbl``/``.bfl``
+files decoded by :mod:`aeroio.readers.blackbox`, and CSV exports (``blackbox_decode`` or
+Blackbox Explorer) read through a built-in column mapping (:mod:`aeroio.readers.csvmap`).
+
+Binary logs: one session per arming; the longest is read unless ``session`` (from 1, as the
+blackbox tools count) names another, and the conversions say which was read and list the others.
+Units from the header: ``gyroADC`` × ``gyro_scale`` deg/s (÷ 10 with
+``blackbox_high_resolution``), the accelerometer (``accUnfiltered`` when logged, else
+``accSmooth``) ÷ ``acc_1G`` g; rotor speeds from Indiflight's ``omega[i]`` (rad/s) or
+Betaflight's ``eRPM[i]`` (eRPM/100, ``motor_poles``), one per ``motor[i]`` field. Motion capture
+relayed to the flight controller (Indiflight's ``extPos`` mm NED, ``extAtt`` mrad roll, pitch,
+yaw ZYX of the FRD body in NED) is the ground truth: it is held between mocap updates, so only
+the instants where it changes are kept, position glitches are dropped, and the velocity is the
+derivative of a smoothing spline through the positions (the logged ``extVel`` is noisier).
 
 Publisher conventions → aeroio: ``time (us)`` µs (→ s); ``gyroADC[0..2]`` deg/s and
 ``accSmooth[0..2]`` raw counts (``acc_1G`` counts per g) in Betaflight's sensor frame, x forward,
@@ -13,11 +25,28 @@ defaults below (say so in the conversions). A blackbox has no velocity reference
 from __future__ import annotations
 
 import csv
+import re
+import struct
 from pathlib import Path
 
+import numpy as np
+
 from aeroio.errors import LogError
+from aeroio.geometry import G0, RPM_TO_RAD_S, US_TO_S
 from aeroio.log.clean import GapPolicy
-from aeroio.log.types import FlightLog
+from aeroio.log.types import FlightLog, Platform
+from aeroio.readers.base import (
+    MOCAP_GAP,
+    VELOCITY_CUTOFF,
+    build_log,
+    drop_position_glitches,
+    fresh_samples,
+    longest_run,
+    mocap_policy,
+    ned_frd_to_enu_flu,
+    ned_to_enu,
+    velocity_from_positions,
+)
 from aeroio.readers.csvmap import read_csv_mapped
 
 DEFAULT_POLES = 14
@@ -26,6 +55,7 @@ DEFAULT_ACC_1G = 2048
 """Accelerometer counts per g at ±16 g (MPU6000, ICM426xx, BMI270 in Betaflight)."""
 HEADER_SCAN = 400
 """Lines searched for the column-name row."""
+_UNIT = re.compile(r"\s*\([^)]*\)$")
 
 
 def is_betaflight_csv(path: Path) -> bool:
@@ -41,25 +71,58 @@ def _header(path: Path) -> tuple[int | None, dict[str, str]]:
         for i, row in enumerate(csv.reader(f)):
             if i >= HEADER_SCAN:
                 break
-            cells = [c.strip() for c in row]
-            if "gyroADC[0]" in cells and "time (us)" in cells:
+            cells = [_UNIT.sub("", c.strip()) for c in row]
+            if "gyroADC[0]" in cells and "time" in cells:
                 return i, meta
             if len(cells) == 2:
                 meta[cells[0]] = cells[1]
     return None, meta
 
 
-def mapping(poles: float, acc_1g: float, n_motors: int = 4) -> dict:
-    """The column mapping of a blackbox CSV export."""
-    return {
-        "time": {"column": "time (us)", "scale": 1e-6},
-        "imu": {"acc": [f"accSmooth[{i}]" for i in range(3)],
-                "gyr": [f"gyroADC[{i}]" for i in range(3)], "acc_unit": "counts",
+def _columns(path: Path, row: int) -> list[str]:
+    with path.open(newline="", errors="replace") as f:
+        for i, r in enumerate(csv.reader(f)):
+            if i == row:
+                return [c.strip() for c in r]
+    return []
+
+
+def _unit(col: str) -> str:
+    """The unit suffix of an export's column name (``gyroADC[0] (deg/s)`` → ``deg/s``)."""
+    m = _UNIT.search(col)
+    return m.group(0).strip()[1:-1] if m else ""
+
+
+_CSV_ACC = {"": "counts", "g": "g", "m/s/s": "m/s^2", "m/s^2": "m/s^2"}
+_CSV_TIME = {"": 1e-6, "us": 1e-6, "ms": 1e-3, "s": 1.0}
+
+
+def mapping(cols: list[str], poles: float, acc_1g: float, file: str) -> tuple[dict, str]:
+    """The column mapping of a blackbox CSV export whose column row is ``cols`` (names with or
+    without blackbox_decode's unit suffixes), and a sentence on the units found."""
+    by_base = {_UNIT.sub("", c): c for c in cols}
+
+    def col(name: str) -> str:
+        if name not in by_base:
+            raise LogError(f"blackbox export without column {name!r}", file=file)
+        return by_base[name]
+
+    t_unit, g_unit, a_unit = (_unit(col(n)) for n in ("time", "gyroADC[0]", "accSmooth[0]"))
+    if t_unit not in _CSV_TIME or g_unit not in ("", "deg/s") or a_unit not in _CSV_ACC:
+        raise LogError(f"unknown units in the column row (time {t_unit!r}, gyro {g_unit!r}, "
+                       f"acc {a_unit!r}): export with blackbox_decode's default units", file=file)
+    m = {
+        "time": {"column": col("time"), "scale": _CSV_TIME[t_unit]},
+        "imu": {"acc": [col(f"accSmooth[{i}]") for i in range(3)],
+                "gyr": [col(f"gyroADC[{i}]") for i in range(3)], "acc_unit": _CSV_ACC[a_unit],
                 "acc_1g": acc_1g, "gyr_unit": "deg/s", "frame": "flu"},
-        "rotors": {"speed": [f"eRPM[{i}]" for i in range(n_motors)], "unit": "erpm100",
-                   "poles": poles},
         "platform": {"name": "Betaflight"},
     }
+    erpm = [by_base[f"eRPM[{i}]"] for i in range(8) if f"eRPM[{i}]" in by_base]
+    if erpm:
+        m["rotors"] = {"speed": erpm, "unit": "erpm100", "poles": poles}
+    return m, (f"units from the column row: time {t_unit or 'us'}, gyro deg/s, acc "
+               f"{a_unit or 'counts'}")
 
 
 def _number(meta: dict[str, str], key: str, default: float, file: str) -> tuple[float, str]:
@@ -75,28 +138,154 @@ def _number(meta: dict[str, str], key: str, default: float, file: str) -> tuple[
     return x, f"{key} = {x:g} from the log's header"
 
 
-def read_betaflight(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
-    """Read a Betaflight blackbox CSV export (see the module docstring)."""
+NO_RPM = ("no rotor speeds (no eRPM or omega field: enable bidirectional DShot and the "
+          "blackbox's RPM field); IMU-only models only")
+
+
+def read_betaflight(path: str | Path, policy: GapPolicy | None = None,
+                    session: int | None = None) -> FlightLog:
+    """Read a Betaflight-family blackbox log, binary or CSV export (see the module
+    docstring)."""
     path = Path(path)
     file = str(path)
     if not path.exists():
         raise LogError("file not found", file=file)
+    from aeroio.readers.blackbox import is_blackbox
+
+    if is_blackbox(path):
+        return read_blackbox(path, policy, session)
+    if session not in (None, 1):
+        raise LogError(f"--session {session}: a CSV export holds one session", file=file)
     row, meta = _header(path)
     if row is None:
-        raise LogError("no blackbox column row (time (us), gyroADC[0], …) in the first "
+        raise LogError("no blackbox column row (time, gyroADC[0], …) in the first "
                        f"{HEADER_SCAN} lines", file=file)
-    with path.open(newline="", errors="replace") as f:
-        for i, r in enumerate(csv.reader(f)):
-            if i == row:
-                cols = [c.strip() for c in r]
-                break
-    n = sum(1 for c in cols if c.startswith("eRPM["))
-    if n == 0:
-        raise LogError("no eRPM columns (enable bidirectional DShot and the blackbox's RPM "
-                       "field)", file=file)
     poles, said_p = _number(meta, "motor_poles", DEFAULT_POLES, file)
     acc_1g, said_a = _number(meta, "acc_1G", DEFAULT_ACC_1G, file)
-    log = read_csv_mapped(path, mapping(poles, acc_1g, n), policy, skiprows=row,
-                          source="betaflight")
-    return log.replace(conversions=(*log.conversions, said_p, said_a,
-                                    "eRPM/100 × 100 / (poles/2) × 2π/60 → rad/s"))
+    m, said_u = mapping(_columns(path, row), poles, acc_1g, file)
+    log = read_csv_mapped(path, m, policy, skiprows=row, source="betaflight")
+    said = [said_u, said_a]
+    said += ([said_p, "eRPM/100 × 100 / (poles/2) × 2π/60 → rad/s"] if "rotors" in m
+             else [NO_RPM])
+    return log.replace(conversions=(*log.conversions, *said))
+
+
+# ---------------------------------------------------------------------------------------------
+# binary logs
+
+
+def _fields(s, fmt: str, n: int) -> np.ndarray | None:
+    names = [fmt.format(i) for i in range(n)]
+    if not all(k in s.main_names for k in names):
+        return None
+    return np.stack([s.column(k) for k in names], axis=1).astype(np.float64)
+
+
+def _gyro_scale(header: dict[str, str], file: str) -> tuple[float, str]:
+    """rad/s per logged gyro count."""
+    raw = header.get("gyro_scale", "0x3f800000")
+    try:
+        scale = struct.unpack("<f", struct.pack("<I", int(raw, 16)))[0]
+    except (ValueError, struct.error):
+        raise LogError(f"header gyro_scale = {raw!r} is not a hex float", file=file) from None
+    high = header.get("blackbox_high_resolution", "0").strip() == "1"
+    deg = scale / (10.0 if high else 1.0)
+    return deg * np.pi / 180.0, (f"gyroADC × gyro_scale {scale:g} deg/s"
+                                 + (" ÷ 10 (blackbox_high_resolution)" if high else "")
+                                 + " → rad/s")
+
+
+def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[str]]:
+    """Relayed motion capture (``extPos``/``extAtt``) as (t, p, q, v) or None, the conversion
+    and the repair sentences."""
+    pos = _fields(s, "extPos[{}]", 3)
+    att = _fields(s, "extAtt[{}]", 3)
+    if pos is None or att is None or not np.any(pos != pos[0]):
+        return None, [], []
+    from scipy.spatial.transform import Rotation
+
+    new = fresh_samples(np.concatenate([pos, att], axis=1))
+    tc, p = t[new], ned_to_enu(pos[new] * 1e-3)
+    keep, notes = drop_position_glitches(tc, p, stream="gt.p")
+    tc, p, a = tc[keep], p[keep], att[new][keep] * 1e-3
+    run, cut = longest_run(tc, MOCAP_GAP, stream="gt")
+    tc, p, a = tc[run], p[run], a[run]
+    notes += cut
+    R = Rotation.from_euler("ZYX", a[:, ::-1]).as_matrix()  # yaw, pitch, roll of FRD in NED
+    v = velocity_from_positions(tc, p)
+    said = [f"ground truth: motion capture relayed to the FC (extPos mm NED, extAtt mrad ZYX), "
+            f"{tc.size} updates kept (held values between them dropped, median "
+            f"{1 / np.median(np.diff(tc)):.1f} Hz); velocity from a {VELOCITY_CUTOFF:g} Hz "
+            "smoothing spline through the positions (extVel not used)"]
+    return (tc, p, ned_frd_to_enu_flu(R), v), said, notes
+
+
+def choose_session(sessions: list, session: int | None, file: str) -> tuple[object, str]:
+    """The session to read (``session`` from 1, else the longest) and a sentence naming it and
+    the others."""
+    if session is None:
+        chosen = max(sessions, key=lambda x: x.duration)
+    elif not 1 <= session <= len(sessions):
+        raise LogError(f"--session {session}: the file holds {len(sessions)} session(s) "
+                       f"(1..{len(sessions)})", file=file)
+    else:
+        chosen = sessions[session - 1]
+    others = ", ".join(f"{x.index} ({x.duration:.0f} s)" for x in sessions if x is not chosen)
+    how = "--session" if session is not None else "the longest"
+    said = f"session {chosen.index} of {len(sessions)} ({chosen.duration:.1f} s, {how})"
+    return chosen, said + (f"; others: {others} (--session N)" if others else "")
+
+
+def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
+                  session: int | None = None) -> FlightLog:
+    """Read one session of a binary blackbox log (see the module docstring)."""
+    from aeroio.readers.blackbox import read_sessions
+
+    path = Path(path)
+    file = str(path)
+    sessions = [x for x in read_sessions(path) if x.main.shape[0] >= 2]
+    if not sessions:
+        raise LogError("no main frames in any session (empty or corrupt log)", file=file)
+    s, said_session = choose_session(sessions, session, file)
+    h = s.header
+    t_us = s.column("time").astype(np.float64)
+    t = t_us * US_TO_S
+    gyro = _fields(s, "gyroADC[{}]", 3)
+    acc_name = "accUnfiltered" if "accUnfiltered[0]" in s.main_names else "accSmooth"
+    acc = _fields(s, acc_name + "[{}]", 3)
+    if gyro is None or acc is None:
+        raise LogError("session logs no gyroADC or accelerometer field (enable them in the "
+                       "blackbox's fields)", file=file, stream="imu")
+    g_scale, said_g = _gyro_scale(h, file)
+    acc_1g, _ = _number(h, "acc_1G", DEFAULT_ACC_1G, file)
+    n_motors = sum(1 for k in s.main_names if re.fullmatch(r"motor\[\d+\]", k))
+    conversions = [f"binary blackbox ({h.get('Firmware revision', 'unknown firmware')}), "
+                   + said_session, f"time µs → s; {said_g}",
+                   f"{acc_name} ÷ acc_1G {acc_1g:g} × {G0} → m/s²; axes FLU as logged"]
+    if s.corrupt:
+        conversions.append(f"{s.corrupt} corrupt frames skipped (decoding resumed at the next "
+                           "intra frame)")
+    rotors = None
+    omega = _fields(s, "omega[{}]", n_motors) if n_motors else None
+    erpm = _fields(s, "eRPM[{}]", n_motors) if n_motors else None
+    if omega is not None:
+        rotors = (t, np.abs(omega))
+        conversions.append(f"rotor speeds from omega[0..{n_motors - 1}] (rad/s as logged)")
+    elif erpm is not None:
+        poles, said_p = _number(h, "motor_poles", DEFAULT_POLES, file)
+        rotors = (t, np.abs(erpm) * 100.0 / (poles / 2.0) * RPM_TO_RAD_S)
+        conversions.append(f"rotor speeds from eRPM[i]/100 × 100 / (poles/2) × 2π/60; {said_p}")
+    else:
+        conversions.append(NO_RPM)
+    gt, said_gt, repairs = _mocap(s, t, file)
+    conversions += said_gt
+    if gt is not None:
+        policy, said_gap = mocap_policy(policy)
+        conversions += said_gap
+    firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
+    name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")
+    log = build_log(file=file, name=path.stem, source="blackbox",
+                    imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors, gt=gt,
+                    platform=Platform(name=name, n_motors=n_motors or None),
+                    conversions=conversions, policy=policy)
+    return log.replace(repairs=(*repairs, *log.repairs))

@@ -30,9 +30,11 @@ from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     SLOW_PERIODS,
     build_log,
+    fc_policy,
     frd_to_flu,
     ned_frd_quat_to_enu_flu,
     ned_to_enu,
+    require_imu_rate,
     slow_stream_policy,
     unit_quaternions,
 )
@@ -174,7 +176,9 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
     file = str(path)
     ulog, topics = _topics(path)
     t, acc, gyr, imu_topic = _imu(topics, file)
-    policy = policy or GapPolicy()
+    require_imu_rate(t, file=file, how="log it at full rate: set SDLOG_PROFILE to include "
+                     "'high rate' (bit 2) or 'system identification' (bit 4)")
+    policy = fc_policy(policy)
     conversions = [f"IMU from {imu_topic}: µs → s; body FRD → FLU (y, z negated)"]
     rot = _rotors(topics, file)
     rotors = None
@@ -198,7 +202,7 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
                      imu=(t, frd_to_flu(acc), frd_to_flu(gyr)), rotors=rotors, gt=gt,
                      platform=Platform(name=ulog.msg_info_dict.get("sys_name", "PX4"),
                                        n_motors=None if rot is None else len(rot[2])),
-                     conversions=conversions, policy=policy)
+                     conversions=conversions, policy=policy, split=True)
 
 
 def read_px4_gps(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:

@@ -1,0 +1,58 @@
+"""Which shipped model suits a flight log: the model trained on the log's vehicle when aeroio
+ships one, else the simulation-pretrained AI-IO network when the log has rotor speeds, else the
+IMU-only AirIO-style baseline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeroio.log.types import FlightLog
+
+STILL_ROTORS = 10.0
+"""rad/s: rotor telemetry that never exceeds this is stationary (no usable speed)."""
+
+VEHICLE_MODELS = {"indiflight": "aiio-indiflight", "crazyflie": "aiio-crazyflie",
+                  "dido": "aiio-dido", "blackbird": "aiio-blackbird",
+                  "blackbird-bag": "aiio-blackbird", "neurobem": "aiio-neurobem",
+                  "sim": "aiio-sim"}
+"""Vehicle (log source, or the firmware of a blackbox log) → the shipped model trained on it."""
+WITH_ROTORS = "aiio-sim"
+"""The model for an unknown vehicle with rotor speeds (simulation-pretrained AI-IO)."""
+IMU_ONLY = "airio-sim"
+"""The model for a log without rotor speeds (AirIO-style, IMU only)."""
+
+
+@dataclass(frozen=True)
+class Recommendation:
+    """``model``: the shipped model's name; ``why``: in words."""
+
+    model: str
+    why: str
+
+
+def vehicle(log: FlightLog) -> str:
+    """The vehicle key of ``log``: its source, or for a blackbox log its firmware."""
+    if log.source == "blackbox":
+        return log.platform.name.split(" ")[0].lower()
+    return log.source
+
+
+def rotors_usable(log: FlightLog) -> bool:
+    """Whether the log has rotor telemetry that ever turns."""
+    return log.rotors is not None and float(np.max(log.rotors.speed)) > STILL_ROTORS
+
+
+def recommend(log: FlightLog, available: list[str]) -> Recommendation:
+    """The shipped model (among ``available``) to run ``log`` with, and why."""
+    own = VEHICLE_MODELS.get(vehicle(log))
+    if own in available and (rotors_usable(log) or own == IMU_ONLY):
+        return Recommendation(own, f"trained on this vehicle ({vehicle(log)})")
+    if rotors_usable(log):
+        return Recommendation(WITH_ROTORS, "rotor speeds, vehicle without a model of its own: "
+                              "the simulation-pretrained network (train one on your logs for "
+                              "accuracy: docs/formats.md)")
+    why = ("rotor telemetry present but stationary" if log.rotors is not None
+           else "no rotor speeds")
+    return Recommendation(IMU_ONLY, f"{why}: the IMU-only network")
