@@ -1,0 +1,78 @@
+"""The real flight-controller logs as users bring them: the Crazyflie benchmark's parquet, PX4 and
+ArduPilot logs too slow for odometry, logger dropouts, and what inspect recommends."""
+
+import numpy as np
+import pytest
+
+from aeroio.cli import main
+from aeroio.errors import LogError
+from aeroio.geometry import G0
+from aeroio.readers import detect_format, read_log
+
+
+def test_every_crazyflie_run_reads_with_body_specific_force(shared_data):
+    files = sorted((shared_data / "fc" / "crazyflie").glob("*.parquet"))
+    assert len(files) == 16
+    for f in files:
+        assert detect_format(f) == "crazyflie"
+        log = read_log(f)
+        # the estimator's world acceleration with gravity turned into the body frame: thrust
+        # along +z about g (these runs fly gently around a hover), small sideways (with the
+        # world-frame columns as read, x and y would carry the tilt's share of gravity)
+        med = np.median(log.imu.acc, axis=0)
+        assert abs(med[2] - G0) < 1.5 and np.all(np.abs(med[:2]) < 0.5), (f.name, med)
+        r = log.rotors.speed
+        assert 1000 < np.median(r) < 2500 and r.max() < 5000, f.name  # spikes replaced
+        assert np.linalg.norm(log.gt.v, axis=1).max() < 6.0, f.name  # mocap glitches dropped
+
+
+@pytest.mark.parametrize(("name", "rate", "hint"), [
+    ("px4/auterion_fmuv3_uavcan_escrpm_lowrate.ulg", "9.6 Hz", "SDLOG_PROFILE"),
+    ("ardupilot/beast_copter_log_0038.bin", "25.0 Hz", "INS_LOG_BAT_MASK"),
+    ("ardupilot/beast_copter_log_0039.bin", "25.0 Hz", "IMU_FAST"),
+])
+def test_an_imu_too_slow_for_odometry_is_refused_naming_rate_and_parameter(shared_data, capsys,
+                                                                          name, rate, hint):
+    f = shared_data / "fc" / name
+    with pytest.raises(LogError) as e:
+        read_log(f)
+    msg = str(e.value)
+    assert "\n" not in msg and str(f) in msg and rate in msg and hint in msg
+    assert main(["inspect", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and rate in err[0]
+
+
+def test_a_px4_logger_dropout_is_bridged_and_said(shared_data):
+    f = shared_data / "fc" / "px4" / "meng_fmuv4_indoor_vision_offboard.ulg"
+    log = read_log(f)
+    said = " ".join(log.repairs)
+    assert "logger dropouts (longest 320 ms) bridged" in said
+    assert "split the log into 2 parts" in said  # the 0.5 s gap is beyond the bridge
+    # with the default IMU limit of a research log nothing is bridged: the longest part is read
+    from aeroio.log.clean import GapPolicy
+
+    short = read_log(f, policy=GapPolicy())
+    assert short.duration < log.duration
+    assert np.diff(short.imu.t).max() <= GapPolicy().imu
+
+
+@pytest.mark.parametrize(("name", "model"), [
+    ("indiflight/iros2024_LOG00230.BFL", "aiio-indiflight"),
+    ("crazyflie/train_square_20251017_run1.parquet", "aiio-crazyflie"),
+    ("px4/fsyr_cubeorange_octo_gps_log61.ulg", "airio-sim"),
+    ("px4/ascend_cubeorange_quad_climb_gps.ulg", "airio-sim"),
+    ("px4/auterion_x500_v6c_stabilized_nogps.ulg", "airio-sim"),
+    ("px4/meng_fmuv4_indoor_vision_offboard.ulg", "airio-sim"),
+    ("betaflight/gimbalghost_bf429_gps_btfl_001.bbl", "airio-sim"),
+    ("betaflight/hedlesschkn_LOG00001.BFL", "airio-sim"),
+])
+def test_inspect_passes_every_fast_fc_log_and_recommends_a_model(shared_data, capsys, name,
+                                                                 model):
+    code = main(["inspect", str(shared_data / "fc" / name)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    lines = out.splitlines()
+    assert lines[-1].startswith(f"recommended model: {model} ")
+    for stream in ("imu", "rotors", "gt"):
+        assert any(line.startswith(f"  {stream} ") for line in lines), stream
