@@ -13,5 +13,5 @@ app = typer.Typer(
 
 # Importing the modules registers their commands on `app`, in data-flow order (the order of
 # `aeroio --help`); they import heavy code lazily.
-for _module in ("logs", "sim", "train", "run", "evaluate", "live", "demo"):
+for _module in ("logs", "sim", "train", "adapt", "run", "evaluate", "live", "demo"):
     importlib.import_module(f"aeroio.cli.{_module}")

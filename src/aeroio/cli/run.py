@@ -59,7 +59,9 @@ def run_cmd(
     cfg = filter_settings(ckpt)
     from aeroio.eval.metrics import compute
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
+    from aeroio.log.types import reference_kind
     from aeroio.models.inference import Predictor
+
     flight = read_input(log, fmt, max_imu_gap, session)
     if init is None:
         init = InitMode.gt if flight.gt is not None else InitMode.static
@@ -77,7 +79,7 @@ def run_cmd(
                 typer.echo(f"  (no reference in the log and {why}: "
                            "starting at rest, attitude from gravity over the first 50 ms, "
                            "heading 0 — an approximate start)")
-        elif flight.source in ("px4", "ardupilot", "px4-gps", "ardupilot-gps"):
+        elif reference_kind(flight.source) != "mocap":
             typer.echo("  (starting from the flight controller's attitude estimate: the log has "
                        "no attitude truth)")
     opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 import zlib
 from dataclasses import dataclass
 from enum import StrEnum
@@ -32,8 +33,18 @@ class ReferenceSource(StrEnum):
     """What measures the training target."""
 
     mocap = "mocap"
-    flight_controller = "flight-controller"
-    gps = "gps"
+    """Motion capture (or a simulator's truth)."""
+    gps_receiver = "gps-receiver"
+    """A GPS receiver's velocity (readers px4-gps, ardupilot-gps)."""
+    fc_estimate = "fc-estimate"
+    """The flight controller's fused estimate (readers px4, ardupilot)."""
+    gps_grade = "gps-grade"
+    """A GPS-grade reference made from ground truth (benchmarks: ``degrade``)."""
+
+
+RENAMED = {"flight-controller": "fc-estimate"}
+"""Old reference-source names, still accepted with a notice (``gps`` became ``gps-grade`` with
+``degrade``, ``gps-receiver`` without)."""
 
 
 MIN_SPAN = 5.0
@@ -46,7 +57,8 @@ class ReferenceConfig:
     """What the training target (body velocity) is measured by, and how it is conditioned."""
 
     source: ReferenceSource = ReferenceSource.mocap
-    """mocap, flight-controller or gps (recorded in the model's record)."""
+    """mocap, gps-receiver, fc-estimate or gps-grade (recorded in the model's record); every
+    log trained on must have that reference (a log whose reference is another is an error)."""
     latency: float | str = 0.0
     """Delay of the reference behind its timestamps, s (compensated); "auto": estimated per log."""
     noise: float | str = 0.0
@@ -61,8 +73,19 @@ class ReferenceConfig:
     def __post_init__(self) -> None:
         if isinstance(self.degrade, dict):
             object.__setattr__(self, "degrade", GpsReference(**self.degrade))
+        old = str(self.source)
+        new = RENAMED.get(old) or (("gps-grade" if self.degrade else "gps-receiver")
+                                   if old == "gps" else None)
+        if new is not None:
+            warnings.warn(f"reference source {old!r} is now called {new!r}", UserWarning,
+                          stacklevel=3)
+            object.__setattr__(self, "source", new)
         object.__setattr__(self, "source", parse_choice(ReferenceSource, self.source,
                                                         "reference source"))
+        if (self.degrade is not None) != (self.source == ReferenceSource.gps_grade):
+            raise AeroioError("reference source gps-grade and [data.reference.degrade] go "
+                              f"together (got source {self.source!s}"
+                              f"{' with' if self.degrade else ' without'} degrade)")
         for name in ("latency", "noise"):
             x = getattr(self, name)
             ok = x == "auto" or (isinstance(x, int | float) and not isinstance(x, bool)
@@ -87,8 +110,9 @@ def describe(cfg: ReferenceConfig) -> str:
     d = cfg.degrade
     what = (f"a GPS-grade reference made from ground truth ({d.rate:g} Hz, noise {d.noise:g} m/s, "
             f"bias {d.bias:g} m/s over {d.bias_tau:g} s, latency {d.latency * 1e3:.0f} ms)"
-            if d else {"gps": "GPS velocity", "flight-controller": "the flight controller's "
-                       "velocity estimate", "mocap": "motion capture"}[cfg.source])
+            if d else {"gps-receiver": "a GPS receiver's velocity", "fc-estimate": "the flight "
+                       "controller's velocity estimate", "mocap": "motion capture",
+                       "gps-grade": "a GPS-grade reference"}[cfg.source])
 
     def given(x, unit):
         return "estimated per log" if x == "auto" else f"{x:g} {unit}"

@@ -131,7 +131,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     pred = Predictor(ck.model(), tc.model)
     d = tc.data
     root = Path(d.root)
-    split = split_logs(d.sources, d.fractions, d.rate, root, (tcfg.split, "train"))
+    split = split_logs(d.sources, d.fractions, d.rate, root, (tcfg.split, "train"),
+                       str(d.reference.source))
     logs = split[tcfg.split]
     base = FilterConfig()
     cases: list[_Case] = []

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.geometry import G0, GRAVITY
 from aeroio.log.resample import lowpass, resample
-from aeroio.log.types import FlightLog
+from aeroio.log.types import FlightLog, reference_kind
 
 HOVER_TOL = 0.5
 """m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
@@ -26,9 +26,6 @@ MIN_CORRELATION = 0.9
 SLOW_REFERENCE = (30.0, 0.75)
 """A reference slower than this (Hz; motion capture relayed through a flight controller at
 ~16 Hz, held and delayed) fails only below this correlation."""
-ESTIMATE_SOURCES = ("px4", "ardupilot", "px4-gps", "ardupilot-gps")
-"""Readers whose reference attitude is the flight controller's own estimate: the correlation
-is shown, not judged."""
 MIN_EXCITATION = 0.1
 """m/s²: below this GT acceleration std an axis is judged by its mean offset, not correlation."""
 ROTOR_RANGE = (50.0, 6000.0)
@@ -120,7 +117,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         if spin.size:
             rotor = (float(np.percentile(spin, 1)), float(np.percentile(spin, 99)))
     need: float | None = MIN_CORRELATION
-    if log.source in ESTIMATE_SOURCES:
+    if reference_kind(log.source) != "mocap":  # the attitude is the FC's own estimate
         need = None
     elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE[0]:
         need = SLOW_REFERENCE[1]

@@ -115,6 +115,19 @@ class Platform:
     n_motors: int | None = None
 
 
+REFERENCE_KINDS = {"px4": "fc-estimate", "ardupilot": "fc-estimate", "px4-gps": "gps-receiver",
+                   "ardupilot-gps": "gps-receiver"}
+"""What the ground truth of each reader's logs is, by ``FlightLog.source``: the flight
+controller's fused estimate or a GPS receiver's velocity; every other source's is motion capture
+(or a simulator's truth), ``mocap``."""
+
+
+def reference_kind(source: str) -> str:
+    """``mocap``, ``gps-receiver`` or ``fc-estimate``: what a log of ``source`` has as ground
+    truth (:data:`REFERENCE_KINDS`)."""
+    return REFERENCE_KINDS.get(source, "mocap")
+
+
 _WIDTH = {"acc": 3, "gyr": 3, "p": 3, "q": 4, "v": 3}
 
 

@@ -52,7 +52,7 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
     if not cfg.data.reference.is_truth:
         return _prepare_reference(cfg, [] if fits is None else fits)
     for src in cfg.data.sources:
-        seqs = sources.load(src, cfg.data.rate, root)
+        seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source))
         if src.split is None:
             for k, v in split_by_fraction(seqs, cfg.data.fractions).items():
                 if src.keeps(k):
@@ -71,7 +71,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
     from aeroio.train import sources
 
     ref, d = cfg.data.reference, cfg.data
-    logs = [(src, src.read(p)) for src in d.sources
+    logs = [(src, src.read(p, str(ref.source))) for src in d.sources
             for p in sources.expand(src, Path(d.root))]
     refs = [reference.degrade(log, ref) for _, log in logs]
     # whole flights are conditioned (latency and noise estimated) before they are cut

@@ -10,6 +10,10 @@ from pathlib import Path
 from aeroio.data.sequence import Sequence, from_log
 from aeroio.data.splits import SPLITS, split_in_time
 from aeroio.errors import AeroioError
+from aeroio.log.types import reference_kind
+
+GPS_READER = {"px4": "px4-gps", "ardupilot": "ardupilot-gps"}
+"""A flight-controller log's reader against its GPS receiver."""
 
 
 @dataclass(frozen=True)
@@ -45,11 +49,28 @@ class Source:
             raise AeroioError(f"data source {self.path!r}: seconds must be a number > 0, got "
                               f"{self.seconds!r}")
 
-    def read(self, path: Path):
-        """The ``FlightLog`` at ``path`` (one of :func:`expand`'s), cut to ``seconds``."""
-        from aeroio.readers import read_log
+    def read(self, path: Path, reference: str = "mocap"):
+        """The ``FlightLog`` at ``path`` (one of :func:`expand`'s), cut to ``seconds``, whose
+        reference is ``reference`` (a ReferenceSource value): a flight-controller log is read
+        against its GPS receiver for ``gps-receiver``; a log whose reference is another is an
+        error, never a silent substitute."""
+        from aeroio.readers import detect_format, read_log
 
-        log = read_log(path, self.format)
+        fmt = self.format
+        if reference == "gps-receiver" and fmt is None:
+            fmt = detect_format(path)
+            fmt = GPS_READER.get(fmt, fmt)
+        log = read_log(path, fmt)
+        has = reference_kind(log.source)
+        want = "mocap" if reference == "gps-grade" else reference
+        if has != want:
+            hint = {"fc-estimate": "set [data.reference] source = \"fc-estimate\" (or "
+                    "\"gps-receiver\" to train on its GPS receiver)",
+                    "gps-receiver": "set [data.reference] source = \"gps-receiver\"",
+                    "mocap": "its reference is motion capture or a simulator's truth: set "
+                    "[data.reference] source = \"mocap\""}[has]
+            raise AeroioError(f"{path}: the training reference is {reference} but this log's "
+                              f"is {has} ({log.source} reader): {hint}")
         if self.seconds is not None:
             log = log.crop(log.t0, log.t0 + self.seconds)
         return log
@@ -71,8 +92,8 @@ def expand(source: Source, root: Path | None = None) -> list[Path]:
 
 
 def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float], rate: float,
-               root: Path | None = None, splits: tuple[str, ...] = ("train", "val", "test")
-               ) -> dict[str, list]:
+               root: Path | None = None, splits: tuple[str, ...] = ("train", "val", "test"),
+               reference: str = "mocap") -> dict[str, list]:
     """The flight logs (``FlightLog``) of each of ``splits``, as training cuts them: whole logs
     of the sources assigned to a split, and of the other sources the time part that
     :func:`~aeroio.data.splits.split_by_fraction` gives that split on the ``rate`` Hz grid.
@@ -86,7 +107,7 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
         if src.split is not None and src.split not in out:
             continue
         for p in expand(src, root):
-            log = src.read(p)
+            log = src.read(p, reference)
             if src.split is not None:
                 out[src.split].append(log)
                 continue
@@ -96,7 +117,8 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
     return out
 
 
-def load(source: Source, rate: float, root: Path | None = None) -> list[Sequence]:
-    """Read and resample every log of ``source``."""
+def load(source: Source, rate: float, root: Path | None = None, reference: str = "mocap"
+         ) -> list[Sequence]:
+    """Read and resample every log of ``source`` (whose reference must be ``reference``)."""
 
-    return [from_log(source.read(p), rate) for p in expand(source, root)]
+    return [from_log(source.read(p, reference), rate) for p in expand(source, root)]

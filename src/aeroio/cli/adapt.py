@@ -1,0 +1,50 @@
+"""``aeroio adapt``: a model for the user's own vehicle from its flight logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from aeroio.cli.app import app
+from aeroio.cli.options import FormatOpt
+from aeroio.eval.adapt import AdaptConfig
+
+_D = AdaptConfig()
+
+
+@app.command()
+def adapt(
+    logs: Annotated[list[Path], typer.Argument(help="Flight logs of one vehicle.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")],
+    name: Annotated[str, typer.Option(help="Model name: writes DIR/NAME.pt and "
+                                      "DIR/NAME.json.")] = _D.name,
+    epochs: Annotated[int, typer.Option(help="Fine-tuning epochs.")] = _D.epochs,
+    held_back: Annotated[float, typer.Option(
+        help="Fraction at the end of every log held back to choose the epoch and tune the "
+        "filter.")] = _D.held_back,
+    lr: Annotated[float, typer.Option(help="Adam learning rate.")] = _D.lr,
+    seed: Annotated[int, typer.Option(help="Seed of the fine-tuning.")] = _D.seed,
+    fmt: FormatOpt = None,
+) -> None:
+    """From your vehicle's logs to a model for it: picks each log's best reference (motion
+    capture > GPS receiver > the FC's estimate) and the pretrained model to start from,
+    fine-tunes it, tunes the filter on a held-back part and writes OUTPUT/NAME.pt (+ .json):
+    ``aeroio run LOG -m OUTPUT/NAME.pt``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from aeroio.eval.adapt import adapt as run
+
+    cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  transient=True) as bar:
+        task = bar.add_task("reading", total=None)
+
+        def tick(desc: str, done: int, total: int, run_done: int, run_total: int) -> None:
+            bar.update(task, description=desc, completed=run_done, total=run_total)
+
+        ckpt = run(logs, output, cfg, fmt, say=lambda s: bar.console.print(s, markup=False,
+                                                                           highlight=False),
+                   progress=tick)
+    typer.echo(f"wrote {ckpt} and {ckpt.with_suffix('.json')}: aeroio run LOG -m {ckpt}")

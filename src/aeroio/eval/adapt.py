@@ -1,0 +1,158 @@
+"""``aeroio adapt``: from a user's own flight logs to a model for that vehicle, in one step.
+
+1. Read every log and pick its reference, best first: motion capture (the mocap readers), the GPS
+   receiver's velocity (PX4 ``sensor_gps``, ArduPilot ``GPS``), the flight controller's fused
+   estimate. Each choice is stated.
+2. Pick the start: the shipped model for this vehicle when aeroio has one
+   (:mod:`aeroio.models.recommend`), else the simulation-pretrained AI-IO network when every
+   log has rotor speeds of as many motors as it takes, else the IMU-only AirIO-style network
+   (an octocopter, or logs without ESC telemetry). Stated.
+3. Fine-tune it on the first ``1 - held_back`` of every log (the pretrained network competes as
+   epoch 0, so the result is never worse on the held-back part than the start).
+4. Tune the filter on the held-back part (never on training data) and write
+   ``DIR/NAME.pt`` with its settings ``DIR/NAME.json``, usable as ``aeroio run LOG -m
+   DIR/NAME.pt``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from aeroio.errors import AeroioError
+from aeroio.log.types import FlightLog, reference_kind
+from aeroio.train.sources import GPS_READER
+
+WORDS = {"fc-estimate": "the flight controller's estimate",
+         "gps-receiver": "the GPS receiver's velocity", "mocap": "motion capture"}
+"""Each reference kind in words."""
+
+
+@dataclass(frozen=True)
+class AdaptConfig:
+    """How ``aeroio adapt`` fine-tunes."""
+
+    name: str = "vehicle"
+    """Model name: writes DIR/NAME.pt and DIR/NAME.json."""
+    epochs: int = 15
+    """Fine-tuning epochs."""
+    held_back: float = 0.15
+    """Fraction at the end of every log held back to choose the epoch and tune the filter."""
+    lr: float = 3e-4
+    """Adam learning rate."""
+    seed: int = 0
+    """Seed of the fine-tuning."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.epochs, int) and self.epochs >= 1):
+            raise AeroioError(f"--epochs must be an integer ≥ 1, got {self.epochs!r}")
+        if not 0.05 <= self.held_back <= 0.5:
+            raise AeroioError(f"--held-back must be within 0.05..0.5, got {self.held_back!r}")
+        if not self.lr > 0:
+            raise AeroioError(f"--lr must be > 0, got {self.lr!r}")
+        if not self.name or "/" in self.name or self.name.startswith("."):
+            raise AeroioError(f"--name must be a plain file name, got {self.name!r}")
+
+
+def choose_reference(path: Path, fmt: str | None = None) -> tuple[str | None, FlightLog, str]:
+    """The reader format for ``path`` with the best reference it holds, its log and why."""
+    from aeroio.readers import detect_format, read_log
+
+    fmt = fmt or detect_format(path)
+    log = read_log(path, fmt)
+    gps = GPS_READER.get(fmt)
+    if gps is not None:
+        try:
+            return gps, read_log(path, gps), "the GPS receiver's velocity"
+        except AeroioError as e:
+            why = str(e).split(": ")[-1]
+            return fmt, log, f"the flight controller's estimate (no GPS velocity: {why})"
+    if log.gt is None:
+        raise AeroioError(f"{path}: no reference in the log (motion capture, GPS or the FC's "
+                          "estimate): it cannot train a model")
+    return fmt, log, WORDS[reference_kind(log.source)]
+
+
+def choose_start(logs: list[FlightLog]) -> tuple[str, str]:
+    """The shipped model to fine-tune and why."""
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.recommend import IMU_ONLY, WITH_ROTORS, recommend, rotors_usable
+    from aeroio.models.shipped import available, shipped_checkpoint
+
+    names = available()
+    rec = recommend(logs[0], names)
+    if rec.model != IMU_ONLY and all(rotors_usable(g) for g in logs):
+        model = rec.model if rec.model in names else WITH_ROTORS
+        n = load_checkpoint(shipped_checkpoint(model)).model_config.n_motors
+        if all(g.rotors is not None and g.rotors.n_motors == n for g in logs):
+            return model, rec.why
+        motors = sorted({g.rotors.n_motors for g in logs if g.rotors is not None})
+        return IMU_ONLY, (f"{'/'.join(map(str, motors))} motors: no pretrained model takes "
+                          f"that many rotor inputs ({model} takes {n}), so the IMU-only network")
+    return IMU_ONLY, "no rotor speeds in every log: the IMU-only network"
+
+
+def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: str | None = None,
+          say: Callable[[str], None] = print,
+          progress: Callable[[str, int, int, int, int], None] | None = None) -> Path:
+    """Fine-tune and tune a model for the vehicle of ``paths`` (module docstring); returns the
+    checkpoint written (``out/NAME.pt``)."""
+    from aeroio.data.reference import ReferenceConfig
+    from aeroio.eval.tune import TuneConfig, tune
+    from aeroio.filter.settings import save_settings
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.config import Target
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.train.config import DataConfig, TrainConfig
+    from aeroio.train.loop import train
+    from aeroio.train.sources import Source
+
+    if not paths:
+        raise AeroioError("adapt needs at least one flight log")
+    sources, logs = [], []
+    for p in paths:
+        f, log, why = choose_reference(Path(p), fmt)
+        say(f"{p}: {log.duration:.1f} s, reference: {why}")
+        sources.append(Source(path=str(Path(p).resolve()), format=f))
+        logs.append(log)
+    start, why = choose_start(logs)
+    say(f"start: {start} ({why})")
+    base = shipped_checkpoint(start)
+    tc = TrainConfig.of(load_checkpoint(base))
+    kinds = {reference_kind(g.source) for g in logs}
+    if len(kinds) > 1:
+        raise AeroioError(f"the logs have different references ({', '.join(sorted(kinds))}): "
+                          "adapt them separately, or convert them to one kind")
+    kind = kinds.pop()
+    # a GPS receiver lags and is noisy: both are estimated per log and carried in training
+    auto = "auto" if kind == "gps-receiver" else 0.0
+    data = DataConfig(sources=tuple(sources), fractions=(1 - cfg.held_back, cfg.held_back, 0.0),
+                      rate=tc.data.rate, root="/",
+                      reference=ReferenceConfig(source=kind, latency=auto, noise=auto))
+    tcfg = dataclasses.replace(tc, data=data, epochs=cfg.epochs, nll_from_epoch=1,
+                               nll_mode="detached", lr=cfg.lr, lr_schedule="none",
+                               seed=cfg.seed, max_windows_per_epoch=None, threads=1)
+    out.mkdir(parents=True, exist_ok=True)
+    res = train(tcfg, out / f"{cfg.name}-run", init_from=base, progress=progress)
+    say(f"fine-tuned {cfg.epochs} epochs: held-back network RMSE {res.best_val_rmse:.3f} m/s "
+        f"(epoch {res.best_epoch}; epoch 0 is {start} itself)")
+    ckpt = out / f"{cfg.name}.pt"
+    shutil.copyfile(out / f"{cfg.name}-run" / "best.pt", ckpt)
+    record = {"adapt": dataclasses.asdict(cfg), "start": start, "why": why,
+              "logs": [str(p) for p in paths], "val_rmse": res.best_val_rmse,
+              "best_epoch": res.best_epoch}
+    if tcfg.model.target == Target.v_b:
+        fcfg, report = tune(ckpt, TuneConfig(split="val"))
+        save_settings(ckpt, fcfg, report)
+        m = report["mean"]
+        say(f"filter tuned on the held-back part: EKF AVE {m['ave']:.3f} m/s, ATE "
+            f"{m['ate']:.3f} m (network alone AVE {m['ave_net']:.3f})")
+    else:
+        say(f"{start} predicts {tcfg.model.target}: the filter keeps its default settings")
+    side = out / f"{cfg.name}.adapt.json"
+    side.write_text(json.dumps(record, indent=1))
+    return ckpt
