@@ -54,10 +54,15 @@ def test_decoder_export_without_header_uses_stated_defaults(tmp_path, flight):
     assert "motor_poles not in the log's header: assumed 14" in log.conversions
 
 
-def test_betaflight_without_rpm_or_with_bad_header_is_one_line(tmp_path, flight):
+def test_betaflight_without_rpm_reads_imu_only_and_says_so(tmp_path, flight):
     _write(tmp_path / "a.csv", flight, erpm=False)
-    with pytest.raises(LogError, match=r"a\.csv: no eRPM columns"):
-        read_log(tmp_path / "a.csv")
+    log = read_log(tmp_path / "a.csv")
+    assert log.rotors is None
+    assert any(c.startswith("no rotor speeds (no eRPM") for c in log.conversions)
+    np.testing.assert_allclose(log.imu.gyr, flight.imu.gyr, atol=1e-7)
+
+
+def test_betaflight_with_bad_header_is_one_line(tmp_path, flight):
     _write(tmp_path / "b.csv", flight)
     text = (tmp_path / "b.csv").read_text().replace('"motor_poles","12"', '"motor_poles","x"')
     (tmp_path / "b.csv").write_text(text)

@@ -27,6 +27,9 @@ from aeroio.errors import AeroioError
 from aeroio.log.types import FlightLog, reference_kind
 from aeroio.train.sources import GPS_READER
 
+MIN_HELD_BACK = 4.0
+"""s: the held-back part of at least one log must be this long (a 1 s window, then enough
+filter time to tune on)."""
 WORDS = {"fc-estimate": "the flight controller's estimate",
          "gps-receiver": "the GPS receiver's velocity", "mocap": "motion capture"}
 """Each reference kind in words."""
@@ -119,6 +122,11 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
         say(f"{p}: {log.duration:.1f} s, reference: {why}")
         sources.append(Source(path=str(Path(p).resolve()), format=f))
         logs.append(log)
+    longest = max(g.duration for g in logs) * cfg.held_back
+    if longest < MIN_HELD_BACK:
+        raise AeroioError(f"the held-back parts ({cfg.held_back:g} of each log, at most "
+                          f"{longest:.1f} s) are shorter than {MIN_HELD_BACK:g} s, too short to "
+                          "choose on: give longer logs or a larger --held-back")
     start, why = choose_start(logs)
     say(f"start: {start} ({why})")
     base = shipped_checkpoint(start)

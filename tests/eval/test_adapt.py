@@ -1,0 +1,79 @@
+"""``aeroio adapt`` end to end on simulated logs of a vehicle, with the settings that ship: the
+reference and the start are chosen and said, the model and its filter settings are written and
+``aeroio run -m DIR/NAME.pt`` uses them."""
+
+import json
+
+import pytest
+
+from aeroio.cli import main
+from aeroio.errors import AeroioError
+from aeroio.eval.adapt import AdaptConfig, adapt, choose_start
+
+
+@pytest.fixture(scope="module")
+def vehicle_logs(tmp_path_factory):
+    from aeroio.log.native import write_native
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    root = tmp_path_factory.mktemp("vehicle")
+    paths = []
+    for i, kind in enumerate(("random", "eight")):
+        log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind=kind), duration=30.0,
+                                    seed=300 + i))
+        paths.append(write_native(log, root / f"flight{i}.h5"))
+    return paths
+
+
+def test_adapt_writes_a_model_that_run_uses(tmp_path, vehicle_logs, capsys):
+    said = []
+    ckpt = adapt(vehicle_logs, tmp_path / "m", AdaptConfig(name="quad", epochs=1),
+                 say=said.append)
+    assert ckpt == tmp_path / "m" / "quad.pt" and ckpt.exists()
+    assert any("reference: motion capture" in s for s in said)  # simulator truth
+    assert any(s.startswith("start: aiio-sim") for s in said)
+    settings = json.loads(ckpt.with_suffix(".json").read_text())
+    assert settings["tune"]["split"] == "val"  # chosen on the held-back part
+    record = json.loads((tmp_path / "m" / "quad.adapt.json").read_text())
+    assert record["start"] == "aiio-sim" and record["best_epoch"] in (0, 1)
+    assert main(["run", str(vehicle_logs[0]), "-m", str(ckpt), "-o", str(tmp_path / "run")]) \
+        == 0
+    assert "AVE" in capsys.readouterr().out
+
+
+def test_logs_without_rotor_speeds_start_from_the_imu_only_model(vehicle_logs):
+    from aeroio.log.native import read_native
+
+    log = read_native(vehicle_logs[0])
+    model, why = choose_start([log.replace(rotors=None)])
+    assert model == "airio-sim" and "no rotor speeds" in why
+    eight = log.replace(rotors=log.rotors.__class__(log.rotors.t,
+                                                    log.rotors.speed[:, [0, 1, 2, 3] * 2]),
+                        platform=log.platform.__class__(name="octo"))
+    model, why = choose_start([eight])
+    assert model == "airio-sim" and why.startswith("8 motors")
+
+
+def test_logs_too_short_to_hold_back_a_part_are_refused(vehicle_logs, tmp_path):
+    with pytest.raises(AeroioError, match="too short to choose on"):
+        adapt(vehicle_logs, tmp_path, AdaptConfig(held_back=0.1), say=lambda s: None)
+
+
+@pytest.mark.parametrize(("kw", "what"), [({"epochs": 0}, "--epochs"),
+                                          ({"held_back": 0.9}, "--held-back"),
+                                          ({"name": "../x"}, "--name")])
+def test_nonsense_options_are_one_line(kw, what):
+    with pytest.raises(AeroioError, match=what):
+        AdaptConfig(**kw)
+
+
+def test_adapt_the_fsyr_octocopter_against_its_gps(shared_data, tmp_path):
+    """The issue's vehicle: 8 motors with commands only and a 2 Hz GPS: the GPS receiver is the
+    reference and the IMU-only network the start, both said."""
+    from aeroio.eval.adapt import choose_reference
+
+    f = shared_data / "fc" / "px4" / "fsyr_cubeorange_octo_gps_log61.ulg"
+    fmt, log, why = choose_reference(f)
+    assert fmt == "px4-gps" and why == "the GPS receiver's velocity"
+    assert choose_start([log])[0] == "airio-sim"
