@@ -227,3 +227,33 @@ def test_the_tum_trajectory_is_what_evo_ape_reads(tmp_path, sim_files, capsys):
     rows = np.loadtxt(est)
     ours = compute(rows[:, 0], rows[:, 1:4], np.zeros((rows.shape[0], 3)), g, rows[:, 4:8]).ate
     assert rmse == pytest.approx(ours, rel=2e-3)
+
+
+def test_run_without_a_reference_starts_static_or_at_rest_and_says_so(tmp_path, capsys):
+    """A blackbox log has no reference: run starts static when the first second is still,
+    else at rest with the attitude from gravity — and exits 0 either way."""
+    from aeroio.log.native import write_native
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="medium"),
+                                duration=10, seed=4))
+    still = write_native(log.replace(gt=None), tmp_path / "still.h5")
+    assert main(["run", str(still), "-m", "airio-sim", "-o", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert "no reference in the log: starting static" in out and "ATE" not in out
+    flying = write_native(log.crop(log.t0 + 4.0, log.t1).replace(gt=None), tmp_path / "fly.h5")
+    assert main(["run", str(flying), "-m", "airio-sim", "-o", str(tmp_path / "b")]) == 0
+    assert "starting at rest, attitude from gravity" in capsys.readouterr().out
+
+
+def test_run_takes_the_gap_and_session_options(tmp_path, sim_files, capsys):
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "--velocity-source", "gt-noisy", "--max-imu-gap", "0.1",
+                 "-o", str(tmp_path / "a")]) == 0
+    capsys.readouterr()
+    assert main(["run", str(log), "--velocity-source", "gt-noisy", "--session", "2",
+                 "-o", str(tmp_path / "b")]) == 2
+    assert "--session 2: native logs hold one session" in capsys.readouterr().err
+    assert main(["run", str(log), "--max-imu-gap", "-1", "-o", str(tmp_path / "c")]) == 2
+    assert "--max-imu-gap must be > 0" in capsys.readouterr().err

@@ -101,3 +101,24 @@ def test_relative_metrics_default_to_the_papers_5_s_interval():
     b = np.array([0.0, 0.06, 0.08])
     m = compute(gt.t, gt.p + np.outer(gt.t, b), gt.v + b, gt)
     assert m.rte == pytest.approx(0.5, rel=1e-9)
+
+
+def test_metrics_are_taken_over_the_overlap_with_the_reference():
+    """A flight controller's reference that starts late and ends early: the estimate outside
+    its span is not scored (an error there must not count) and the rest scores as it is."""
+    gt = _gt(T=30.0)
+    inner = GroundTruth(*(x[500:2500] for x in (gt.t, gt.p, gt.q, gt.v)))  # 5..25 s
+    p = gt.p.copy()
+    p[:500] += 100.0  # wild outside the reference's span
+    p[2500:] -= 100.0
+    p[500:2500] += np.array([0.0, 0.6, 0.8])  # |offset| = 1 inside it
+    m = compute(gt.t, p, gt.v, inner, gt.q)
+    assert m.ate == pytest.approx(1.0, abs=1e-9) and m.ave == pytest.approx(0, abs=1e-12)
+
+
+def test_no_overlap_is_one_line():
+    from aeroio.errors import AeroioError
+
+    gt = _gt(T=10.0)
+    with pytest.raises(AeroioError, match="do not overlap"):
+        compute(gt.t + 100.0, gt.p, gt.v, gt)

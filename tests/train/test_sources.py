@@ -54,3 +54,30 @@ def test_training_data_keep_only_the_named_parts(sim_files):
            {"path": f"{sim_files}/*.h5", "parts": ["val", "test"]}]
     seqs = prepare_data(TrainConfig.from_dict({"data": {"sources": src}}))
     assert len(seqs["train"]) == 1 and len(seqs["val"]) == len(seqs["test"]) == 2
+
+
+def test_reference_sources_are_named_for_what_they_are():
+    from aeroio.data.reference import ReferenceConfig
+
+    with pytest.warns(UserWarning, match="'flight-controller' is now called 'fc-estimate'"):
+        assert ReferenceConfig(source="flight-controller").source == "fc-estimate"
+    with pytest.warns(UserWarning, match="now called 'gps-receiver'"):
+        assert ReferenceConfig(source="gps").source == "gps-receiver"
+    with pytest.warns(UserWarning, match="now called 'gps-grade'"):
+        assert ReferenceConfig(source="gps", degrade={"rate": 5.0}).source == "gps-grade"
+    with pytest.raises(AeroioError, match="gps-grade and \\[data.reference.degrade\\] go"):
+        ReferenceConfig(source="gps-grade")
+
+
+def test_a_log_whose_reference_differs_from_the_configured_one_is_an_error(shared_data,
+                                                                          sim_files):
+    """Never a silent substitute: the FC's estimate is not motion capture, and a GPS receiver
+    reference reads the flight-controller log against its receiver."""
+    f = shared_data / "fc" / "px4" / "fsyr_cubeorange_octo_gps_log61.ulg"
+    with pytest.raises(AeroioError, match="reference is mocap but this log's is fc-estimate"):
+        Source(str(f)).read(f)
+    assert Source(str(f)).read(f, "gps-receiver").source == "px4-gps"
+    assert Source(str(f)).read(f, "fc-estimate").source == "px4"
+    sim = sim_files / "f0.h5"
+    with pytest.raises(AeroioError, match="is gps-receiver but this log's is mocap"):
+        Source(str(sim)).read(sim, "gps-receiver")

@@ -51,8 +51,8 @@ def recommend(log: FlightLog, available: list[str]) -> Recommendation:
         return Recommendation(own, f"trained on this vehicle ({vehicle(log)})")
     if rotors_usable(log):
         return Recommendation(WITH_ROTORS, "rotor speeds, vehicle without a model of its own: "
-                              "the simulation-pretrained network (train one on your logs for "
-                              "accuracy: docs/formats.md)")
+                              "the simulation-pretrained network (for accuracy, one for this "
+                              "vehicle: aeroio adapt LOG... -o DIR)")
     why = ("rotor telemetry present but stationary" if log.rotors is not None
            else "no rotor speeds")
     return Recommendation(IMU_ONLY, f"{why}: the IMU-only network")

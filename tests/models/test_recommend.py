@@ -1,0 +1,35 @@
+"""Which shipped model a log gets: its vehicle's own, else the simulation-pretrained AI-IO
+network with rotor speeds, else the IMU-only network."""
+
+import numpy as np
+
+from aeroio.log.types import Platform, Rotors
+from aeroio.models.recommend import recommend
+from tests.conftest import analytic_log
+
+SHIPPED = ["aiio-crazyflie", "aiio-dido", "aiio-indiflight", "aiio-sim", "airio-sim"]
+
+
+def _log(source, name="unknown", rotors=1500.0):
+    log = analytic_log(duration=3.0)
+    r = None if rotors is None else Rotors(log.imu.t, np.full((log.imu.t.size, 4), rotors))
+    return log.replace(source=source, rotors=r, platform=Platform(name=name))
+
+
+def test_the_vehicles_own_model_first():
+    assert recommend(_log("blackbox", "Indiflight"), SHIPPED).model == "aiio-indiflight"
+    assert recommend(_log("crazyflie"), SHIPPED).model == "aiio-crazyflie"
+    assert recommend(_log("dido"), SHIPPED).model == "aiio-dido"
+
+
+def test_rotor_speeds_of_an_unknown_vehicle_get_the_pretrained_network():
+    rec = recommend(_log("px4"), SHIPPED)
+    assert rec.model == "aiio-sim" and "aeroio adapt" in rec.why
+    # a vehicle whose own model is not shipped falls back the same way
+    assert recommend(_log("blackbird"), SHIPPED).model == "aiio-sim"
+
+
+def test_no_or_stationary_rotors_get_the_imu_only_network():
+    assert recommend(_log("px4", rotors=None), SHIPPED).model == "airio-sim"
+    rec = recommend(_log("blackbox", "Indiflight", rotors=0.0), SHIPPED)
+    assert rec.model == "airio-sim" and "stationary" in rec.why
