@@ -270,9 +270,10 @@ def longest_run(t: np.ndarray, limit: float, *, stream: str) -> tuple[slice, lis
                          f"{t[a]:.3f}..{t[b - 1]:.3f} s"]
 
 
-VELOCITY_CUTOFF = 4.0
-"""Hz: half-power frequency of the smoothing spline that derives a reference velocity from
-positions (below the Nyquist frequency of 16 Hz relayed motion capture)."""
+VELOCITY_CUTOFF = 8.0
+"""Hz: highest half-power frequency of the smoothing spline that derives a reference velocity
+from positions; slower references get a quarter of their update rate (16 Hz relayed mocap:
+4 Hz)."""
 
 
 def fresh_samples(x: np.ndarray) -> np.ndarray:
@@ -282,14 +283,20 @@ def fresh_samples(x: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.flatnonzero(np.any(np.diff(x, axis=0) != 0, axis=1)) + 1])
 
 
+def velocity_cutoff(t: np.ndarray) -> float:
+    """Hz: the spline's half-power frequency for positions at times ``t`` (K,) s: a quarter of
+    their median rate, at most :data:`VELOCITY_CUTOFF`."""
+    return min(VELOCITY_CUTOFF, 0.25 / float(np.median(np.diff(t))))
+
+
 def velocity_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
     """World velocity (K, 3) m/s at ``t`` (K,) s from positions ``p`` (K, 3) m: the derivative of
-    a cubic smoothing spline per axis with half-power frequency :data:`VELOCITY_CUTOFF`
+    a cubic smoothing spline per axis with half-power frequency :func:`velocity_cutoff`
     (scipy's ``make_smoothing_spline``; its transfer function is 1 / (1 + λ h ω⁴) for sample
     spacing h, so λ = 1 / (h ω_c⁴)), robust to the timing jitter of held mocap samples."""
     from scipy.interpolate import make_smoothing_spline
 
     h = float(np.mean(np.diff(t)))
-    lam = 1.0 / (h * (2.0 * np.pi * VELOCITY_CUTOFF) ** 4)
+    lam = 1.0 / (h * (2.0 * np.pi * velocity_cutoff(t)) ** 4)
     return np.stack([make_smoothing_spline(t, p[:, i], lam=lam).derivative()(t)
                      for i in range(3)], 1)

@@ -37,7 +37,6 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     MOCAP_GAP,
-    VELOCITY_CUTOFF,
     build_log,
     drop_position_glitches,
     fresh_samples,
@@ -45,6 +44,7 @@ from aeroio.readers.base import (
     mocap_policy,
     ned_frd_to_enu_flu,
     ned_to_enu,
+    velocity_cutoff,
     velocity_from_positions,
 )
 from aeroio.readers.csvmap import read_csv_mapped
@@ -215,7 +215,7 @@ def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[s
     v = velocity_from_positions(tc, p)
     said = [f"ground truth: motion capture relayed to the FC (extPos mm NED, extAtt mrad ZYX), "
             f"{tc.size} updates kept (held values between them dropped, median "
-            f"{1 / np.median(np.diff(tc)):.1f} Hz); velocity from a {VELOCITY_CUTOFF:g} Hz "
+            f"{1 / np.median(np.diff(tc)):.1f} Hz); velocity from a {velocity_cutoff(tc):.1f} Hz "
             "smoothing spline through the positions (extVel not used)"]
     return (tc, p, ned_frd_to_enu_flu(R), v), said, notes
 

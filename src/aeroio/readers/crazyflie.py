@@ -29,13 +29,13 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     MOCAP_GAP,
-    VELOCITY_CUTOFF,
     build_log,
     drop_position_glitches,
     fresh_samples,
     longest_run,
     mocap_policy,
     unit_quaternions,
+    velocity_cutoff,
     velocity_from_positions,
 )
 
@@ -127,7 +127,7 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None) -> FlightL
         f"normalised, up to {np.abs(norm - 1).max() * 100:.1f} % off unit)",
         f"rotor speeds: m1..m4_erpm × 2π / ({POLE_PAIRS} · 60) → rad/s",
         f"reference: motion-capture position at its {t_gt.size} updates (median "
-        f"{1 / np.median(np.diff(t_gt)):.0f} Hz), velocity from a {VELOCITY_CUTOFF:g} Hz "
+        f"{1 / np.median(np.diff(t_gt)):.0f} Hz), velocity from a {velocity_cutoff(t_gt):.1f} Hz "
         "smoothing spline through it, attitude from the onboard estimate (mocap-fused; the log "
         "has no mocap attitude)",
     ]

@@ -10,7 +10,7 @@ A configuration file (TOML or JSON) mirrors the dataclasses::
     [[data.sources]]
     path = "../shared/data/dido/v_*"
     [data.reference]                     # optional: training without motion capture
-    source = "gps"
+    source = "gps-receiver"
     latency = "auto"
     noise = "auto"
 """
