@@ -9,7 +9,7 @@ import platform
 import sys
 
 BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "accuracy", "sim2real",
-           "reference", "fuzz"]
+           "reference", "fc", "fuzz"]
 
 
 def machine() -> str:

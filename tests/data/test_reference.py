@@ -72,7 +72,7 @@ def test_compensate_moves_the_velocity_earlier_and_leaves_the_attitude(circle):
     # body-frame velocity is the truth's; moving the attitude too would rotate it by ~15°
     spec = GpsReference(noise=0.0, bias=0.0, latency=0.25, rate=50.0)
     ref = circle.replace(gt=gps_reference(circle.gt, spec, np.random.default_rng(0)))
-    cfg = ReferenceConfig(source="gps", latency=0.25, noise=0.1)
+    cfg = ReferenceConfig(source="gps-receiver", latency=0.25, noise=0.1)
     out, applied = compensate(ref, cfg, None)
     assert applied == {"latency": 0.25, "noise": [0.1, 0.1, 0.1]}
     seq, truth = from_log(out, 100.0), from_log(circle, 100.0)
@@ -81,7 +81,7 @@ def test_compensate_moves_the_velocity_earlier_and_leaves_the_attitude(circle):
     raw = np.abs(from_log(ref, 100.0).v_b - truth.v_b[np.searchsorted(truth.t,
                                                                        from_log(ref, 100.0).t)])
     assert err < 0.05 and raw.max() > 0.5  # (grid offsets: the truth is taken 5 ms apart)
-    auto = ReferenceConfig(source="gps", latency="auto", noise="auto")
+    auto = ReferenceConfig(source="gps-receiver", latency="auto", noise="auto")
     _, applied = compensate(circle, auto, ReferenceFit(0.1, np.array([0.1, 0.2, 0.3])))
     assert applied == {"latency": 0.1, "noise": [0.1, 0.2, 0.3]}
     assert pooled([None, ReferenceFit(0.1, np.ones(3)), ReferenceFit(0.3, 3 * np.ones(3))],
@@ -93,7 +93,7 @@ def test_compensate_moves_the_velocity_earlier_and_leaves_the_attitude(circle):
 
 
 def test_degrade_is_reproducible_and_keeps_no_reference_error(circle):
-    cfg = ReferenceConfig(source="gps", degrade=GpsReference(seed=4))
+    cfg = ReferenceConfig(source="gps-grade", degrade=GpsReference(seed=4))
     a, b = degrade(circle, cfg), degrade(circle, cfg)
     np.testing.assert_array_equal(a.gt.v, b.gt.v)
     assert a.gt.t.size < circle.gt.t.size / 30  # 5 Hz from 200 Hz
@@ -107,7 +107,7 @@ def test_mark_rotates_the_reference_variance_into_the_body_and_masks_gaps(circle
     keep = (gt.t < 30.0) | (gt.t > 32.0)
     ref = circle.replace(gt=GroundTruth(gt.t[keep], gt.p[keep], gt.q[keep], gt.v[keep]))
     seq = from_log(ref, 100.0)
-    cfg = ReferenceConfig(source="gps", max_gap=0.5)
+    cfg = ReferenceConfig(source="gps-receiver", max_gap=0.5)
     out = mark(seq, ref, cfg, np.array([0.1, 0.2, 0.3]))
     # the samples around the hole are 29.995 and 32.005 s: masked more than 0.5 s from both
     inside = (seq.t > 30.495 + 1e-6) & (seq.t < 31.505 - 1e-6)
@@ -155,7 +155,7 @@ def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path,
     cfg = tmp_path / "cfg.toml"
     cfg.write_text('epochs = 1\nbatch_size = 16\nthreads = 1\nmax_windows_per_epoch = 32\n'
                    'nll_from_epoch = 1\n[data]\nfractions = [0.6, 0.4, 0.0]\n[[data.sources]]\n'
-                   f'path = "{sim_files}/*.h5"\n[data.reference]\nsource = "gps"\n'
+                   f'path = "{sim_files}/*.h5"\n[data.reference]\nsource = "gps-grade"\n'
                    'latency = "auto"\nnoise = "auto"\n[data.reference.degrade]\nlatency = 0.2\n')
     assert main(["train", str(cfg), "-o", str(tmp_path / "run")]) == 0
     res = json.loads((tmp_path / "run" / "result.json").read_text())
@@ -163,12 +163,13 @@ def test_training_against_a_degraded_reference_records_what_it_applied(tmp_path,
     assert len(fits) == 2 and all(f["estimated"] for f in fits)
     assert all(0.1 < f["latency"] < 0.3 for f in fits)
     ck = load_checkpoint(tmp_path / "run" / "best.pt")
-    assert TrainConfig.of(ck).data.reference.source == "gps"
+    assert TrainConfig.of(ck).data.reference.source == "gps-grade"
     assert TrainConfig.of(ck).data.reference.degrade == GpsReference(latency=0.2)
     assert ck.data["reference_fits"] == fits
     # the record round-trips through the config's dictionary form
     assert TrainConfig.from_dict(TrainConfig.of(ck).to_dict()) == TrainConfig.of(ck)
-    assert replace(TrainConfig.of(ck).data.reference, degrade=None).source == "gps"
+    assert replace(TrainConfig.of(ck).data.reference, source="gps-receiver",
+                   degrade=None).source == "gps-receiver"
 
 
 def test_the_record_says_what_a_model_was_trained_against(capsys):
@@ -176,11 +177,12 @@ def test_the_record_says_what_a_model_was_trained_against(capsys):
     from aeroio.data.reference import describe
 
     assert describe(ReferenceConfig()).startswith("ground truth")
-    gps = ReferenceConfig(source="gps", latency="auto", noise=0.2, degrade=GpsReference())
+    gps = ReferenceConfig(source="gps-grade", latency="auto", noise=0.2,
+                          degrade=GpsReference())
     assert describe(gps) == ("a GPS-grade reference made from ground truth (5 Hz, noise 0.2 "
                              "m/s, bias 0.1 m/s over 30 s, latency 200 ms); latency estimated "
                              "per log, noise 0.2 m/s")
-    assert describe(ReferenceConfig(source="flight-controller")) == (
+    assert describe(ReferenceConfig(source="fc-estimate")) == (
         "the flight controller's velocity estimate, used as it is")
     assert main(["models"]) == 0
     assert capsys.readouterr().out.count("trained against ground truth") >= 4

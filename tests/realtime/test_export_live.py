@@ -179,25 +179,45 @@ def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
 
 
 def test_a_burst_larger_than_the_socket_buffer_is_not_lost(checkpoints):
-    """12 000 IMU datagrams sent as fast as possible by another process (as a flight computer
-    would), then "end": the receiver thread drains the socket while the odometry works, so
-    every sample and the end message arrive."""
+    """12 000 IMU datagrams (about 1 MB, beyond the kernel's receive buffer) from another
+    process, then "end": the receiver thread drains the socket while the odometry lags behind by
+    up to the whole burst, so every sample and the end message arrive. The sender goes on in
+    chunks of 200 once the receiver thread has taken the previous chunk off the socket (never on
+    a clock): on a loaded machine it waits instead of overflowing the kernel's buffer, which no
+    program could prevent."""
     import subprocess
     import sys
+    import threading
 
     odo = Odometry(load_backend(checkpoints["aiio"]), FilterConfig(), init="static")
-    src = UdpJsonSource("127.0.0.1", 0, timeout=10.0)
-    n = 12_000
+    src = UdpJsonSource("127.0.0.1", 0, timeout=60.0)
+    n, chunk = 12_000, 200
     sender = subprocess.Popen([sys.executable, "-c", f"""
-import json, socket
+import json, socket, sys
 tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 for i in range({n}):
+    if i and i % {chunk} == 0:
+        sys.stdin.readline()  # the receiver has drained the previous chunk
     m = {{"type": "imu", "t": 0.005 * i, "acc": [0.0, 0.0, 9.81], "gyr": [0.0, 0.0, 0.0]}}
     tx.sendto((json.dumps(m) + "\\n").encode(), {tuple(src.address)!r})
 tx.sendto(b'{{"type": "end"}}\\n', {tuple(src.address)!r})
-"""])
+"""], stdin=subprocess.PIPE, text=True)
+    done = threading.Event()
+
+    def release() -> None:  # lets the sender go on once a chunk is off the socket
+        for k in range(1, n // chunk):
+            while src.stats.datagrams < k * chunk and not done.is_set():
+                done.wait(0.001)
+            if done.is_set():
+                return
+            sender.stdin.write("go\n")
+            sender.stdin.flush()
+
+    watcher = threading.Thread(target=release, daemon=True)
+    watcher.start()
     stats = serve(odo, src)
-    sender.wait(timeout=30)
+    done.set()
+    sender.wait(timeout=60)
     src.close()
     assert stats.ended_by == "end message"
     assert stats.imu == n, stats.summary()

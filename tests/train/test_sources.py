@@ -65,7 +65,7 @@ def test_reference_sources_are_named_for_what_they_are():
         assert ReferenceConfig(source="gps").source == "gps-receiver"
     with pytest.warns(UserWarning, match="now called 'gps-grade'"):
         assert ReferenceConfig(source="gps", degrade={"rate": 5.0}).source == "gps-grade"
-    with pytest.raises(AeroioError, match="gps-grade and \\[data.reference.degrade\\] go"):
+    with pytest.raises(AeroioError, match=r"gps-grade and \[data\.reference\.degrade\] go"):
         ReferenceConfig(source="gps-grade")
 
 

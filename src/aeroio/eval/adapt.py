@@ -104,13 +104,13 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
           progress: Callable[[str, int, int, int, int], None] | None = None) -> Path:
     """Fine-tune and tune a model for the vehicle of ``paths`` (module docstring); returns the
     checkpoint written (``out/NAME.pt``)."""
-    from aeroio.data.reference import ReferenceConfig
+    from aeroio.data.reference import ReferenceConfig, ReferenceSource
     from aeroio.eval.tune import TuneConfig, tune
     from aeroio.filter.settings import save_settings
     from aeroio.models.checkpoint import load_checkpoint
     from aeroio.models.config import Target
     from aeroio.models.shipped import shipped_checkpoint
-    from aeroio.train.config import DataConfig, TrainConfig
+    from aeroio.train.config import DataConfig, LrSchedule, NllMode, TrainConfig
     from aeroio.train.loop import train
     from aeroio.train.sources import Source
 
@@ -140,9 +140,11 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
     auto = "auto" if kind == "gps-receiver" else 0.0
     data = DataConfig(sources=tuple(sources), fractions=(1 - cfg.held_back, cfg.held_back, 0.0),
                       rate=tc.data.rate, root="/",
-                      reference=ReferenceConfig(source=kind, latency=auto, noise=auto))
+                      reference=ReferenceConfig(source=ReferenceSource(kind), latency=auto,
+                                                noise=auto))
     tcfg = dataclasses.replace(tc, data=data, epochs=cfg.epochs, nll_from_epoch=1,
-                               nll_mode="detached", lr=cfg.lr, lr_schedule="none",
+                               nll_mode=NllMode.detached, lr=cfg.lr,
+                               lr_schedule=LrSchedule.none,
                                seed=cfg.seed, max_windows_per_epoch=None, threads=1)
     out.mkdir(parents=True, exist_ok=True)
     res = train(tcfg, out / f"{cfg.name}-run", init_from=base, progress=progress)

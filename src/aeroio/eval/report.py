@@ -46,6 +46,7 @@ def sequence_plots(log: FlightLog, ests: list[Estimate], out: Path) -> list[Path
         if e.sigma is None:
             continue
         e = e.cropped(overlap(e.t, gt))
+        assert e.sigma is not None  # cropping keeps it
         tag = _safe(e.method)
         if e.sigma_frame == "body":  # network: body velocity with its predicted σ
             vb = Rotation.from_quat(e.q).inv().apply(e.v)

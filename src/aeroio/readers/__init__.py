@@ -45,12 +45,12 @@ def detect_format(path: str | Path) -> str:
                            file=str(path))
     suffix = path.suffix.lower()
     with path.open("rb") as f:
-        head = f.read(4096)
-    if head[:8] == HDF5_SIGNATURE:  # whatever the file is called (x.native, x.flight)
+        first = f.read(4096)
+    if first[:8] == HDF5_SIGNATURE:  # whatever the file is called (x.native, x.flight)
         suffix = ".h5"
     from aeroio.readers.blackbox import SESSION_MARKER
 
-    if SESSION_MARKER[:40] in head:  # .bbl, .bfl, .txt or any other name
+    if SESSION_MARKER[:40] in first:  # .bbl, .bfl, .txt or any other name
         return "betaflight"
     if suffix in (".bbl", ".bfl"):
         raise LogError("no blackbox header ('H Product:Blackbox flight data recorder') in "
@@ -127,10 +127,19 @@ def _read_native_checked(path: str | Path, policy: GapPolicy | None = None) -> F
     another tool, or edited, may have holes that no reader ever checked)."""
     from aeroio.log.clean import check_gaps
     from aeroio.log.native import read_native
+    from aeroio.readers.base import FC_SOURCES, fc_policy, mocap_policy, slow_stream_policy
 
     log = read_native(path)
+    # the policy its reader applied: a converted flight-controller log keeps its bridged
+    # dropouts, slow streams (2 Hz GPS, 4 Hz ESC telemetry) and held mocap
+    if log.source in FC_SOURCES:
+        policy = fc_policy(policy)
+    if log.source in ("blackbox", "crazyflie"):
+        policy = mocap_policy(policy)[0]
     policy = policy or GapPolicy()
     for stream, s in log.streams().items():
+        if stream != "imu" and s.t.size > 2:
+            policy = slow_stream_policy(policy, stream, s.t)
         check_gaps(stream, s.t, log.origin, policy)
     return log
 

@@ -62,6 +62,10 @@ def require_imu_rate(t: np.ndarray, *, file: str, how: str) -> float:
     return rate
 
 
+FC_SOURCES = ("px4", "px4-gps", "ardupilot", "ardupilot-gps", "blackbox")
+"""Readers of flight-controller logs held to :func:`fc_policy`."""
+
+
 def fc_policy(policy: GapPolicy | None) -> GapPolicy:
     """The gap policy of a flight-controller log: the caller's, else IMU gaps up to
     :data:`LOGGER_DROPOUT` bridged (and reference gaps up to a dropout plus the 10 Hz period of

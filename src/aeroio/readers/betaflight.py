@@ -28,6 +28,7 @@ import csv
 import re
 import struct
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from aeroio.readers.base import (
     MOCAP_GAP,
     build_log,
     drop_position_glitches,
+    fc_policy,
     fresh_samples,
     longest_run,
     mocap_policy,
@@ -48,6 +50,9 @@ from aeroio.readers.base import (
     velocity_from_positions,
 )
 from aeroio.readers.csvmap import read_csv_mapped
+
+if TYPE_CHECKING:
+    from aeroio.readers.blackbox import Session
 
 DEFAULT_POLES = 14
 """Motor poles of a typical 5-inch motor (12N14P)."""
@@ -220,7 +225,8 @@ def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[s
     return (tc, p, ned_frd_to_enu_flu(R), v), said, notes
 
 
-def choose_session(sessions: list, session: int | None, file: str) -> tuple[object, str]:
+def choose_session(sessions: list[Session], session: int | None, file: str
+                   ) -> tuple[Session, str]:
     """The session to read (``session`` from 1, else the longest) and a sentence naming it and
     the others."""
     if session is None:
@@ -258,7 +264,7 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
                        "blackbox's fields)", file=file, stream="imu")
     g_scale, said_g = _gyro_scale(h, file)
     acc_1g, _ = _number(h, "acc_1G", DEFAULT_ACC_1G, file)
-    n_motors = sum(1 for k in s.main_names if re.fullmatch(r"motor\[\d+\]", k))
+    n_motors = len([k for k in s.main_names if re.fullmatch(r"motor\[\d+\]", k)])
     conversions = [f"binary blackbox ({h.get('Firmware revision', 'unknown firmware')}), "
                    + said_session, f"time µs → s; {said_g}",
                    f"{acc_name} ÷ acc_1G {acc_1g:g} × {G0} → m/s²; axes FLU as logged"]
@@ -279,6 +285,7 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
         conversions.append(NO_RPM)
     gt, said_gt, repairs = _mocap(s, t, file)
     conversions += said_gt
+    policy = fc_policy(policy)
     if gt is not None:
         policy, said_gap = mocap_policy(policy)
         conversions += said_gap
@@ -287,5 +294,5 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     log = build_log(file=file, name=path.stem, source="blackbox",
                     imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors, gt=gt,
                     platform=Platform(name=name, n_motors=n_motors or None),
-                    conversions=conversions, policy=policy)
+                    conversions=conversions, policy=policy, split=True)
     return log.replace(repairs=(*repairs, *log.repairs))

@@ -380,6 +380,17 @@ def _grow(a, rows):
 
 
 @njit(cache=True)
+def _append(rows, at, n, values, width, n_main):
+    """``rows``/``at`` with row ``n`` set to ``values[:width]`` and the main-frame count."""
+    rows = _grow(rows, n)
+    if n >= at.size:
+        at = np.concatenate((at, np.zeros(at.size, np.int64)))
+    rows[n, :width] = values[:width]
+    at[n] = n_main
+    return rows, at
+
+
+@njit(cache=True)
 def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp, ge, gsigned,
             hp, he, hsigned, consts, p_interval, max_len):
     """Decode a session's frames. Returns main rows, slow rows (+ main index), GPS rows (+ main
@@ -519,18 +530,10 @@ def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp
             prev[:] = cur
             have_prev = True
         elif kind == 3:
-            slow = _grow(slow, n_slow)
-            if n_slow >= slow_at.size:
-                slow_at = np.concatenate((slow_at, np.zeros(slow_at.size, np.int64)))
-            slow[n_slow, :sp.size] = scur[:sp.size]
-            slow_at[n_slow] = n_main
+            slow, slow_at = _append(slow, slow_at, n_slow, scur, sp.size, n_main)
             n_slow += 1
         elif kind == 4:
-            gps = _grow(gps, n_gps)
-            if n_gps >= gps_at.size:
-                gps_at = np.concatenate((gps_at, np.zeros(gps_at.size, np.int64)))
-            gps[n_gps, :gp.size] = gcur[:gp.size]
-            gps_at[n_gps] = n_main
+            gps, gps_at = _append(gps, gps_at, n_gps, gcur, gp.size, n_main)
             n_gps += 1
         elif kind == 5:
             home[0] = hcur[0]

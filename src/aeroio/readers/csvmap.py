@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -185,7 +186,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
                              "counts per g") @ R.T
     gyr = gyr[rows] * _choose(imu_m, "gyr_unit", GYR_UNITS, "rad/s", mfile, "imu") @ R.T
     conversions = [f"CSV mapped by {mfile}; IMU frame {imu_m.get('frame', 'flu')} → body FLU"]
-    extra: dict[str, object] = {"R_body_imu": R}
+    extra: dict[str, Any] = {"R_body_imu": R}
 
     rotors = None
     collective = False

@@ -90,6 +90,8 @@ class LiveStats:
     """The first dropped line's problem, for the summary."""
     buffer_bytes: int = 0
     """Receive buffer the kernel granted (bursts beyond it are lost before aeroio sees them)."""
+    datagrams: int = 0
+    """Datagrams the receiver thread took off the socket (ahead of what was processed)."""
 
     def note(self, problem: str) -> None:
         if not self.first_problem:
@@ -171,6 +173,7 @@ class UdpJsonSource:
                 except OSError:  # socket closed
                     q.put(None)
                     return
+                self.stats.datagrams += 1
                 q.put(data)
 
         rx = threading.Thread(target=receive, daemon=True)

@@ -1,0 +1,107 @@
+"""Users' own vehicles (needs ../shared/data/fc): the shipped vehicle models on their test flights,
+exactly as ``aeroio run LOG -m NAME`` runs them, and ``aeroio adapt`` on the FSYR octocopter.
+
+* Indiflight test flights, ``-m aiio-indiflight``: mean EKF AVE ≤ 0.30 m/s, none above 0.50.
+* Crazyflie test runs, ``-m aiio-crazyflie``: mean EKF AVE ≤ 0.25 m/s.
+* Adapt proxy: ``adapt`` on the first 70 % of ``fsyr_cubeorange_octo_gps_log61.ulg``, then the
+  last 30 % run with the adapted model: velocity RMSE against the GPS receiver over that whole
+  part, ground time included, ≤ 1.0 m/s (standing still scores its RMS speed). Also the time
+  adapt took (goal ≤ 15 min on 2 cores for 75 s of logs)."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "fc"
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = {"aiio-indiflight": ("configs/indiflight.toml", 0.30), "aiio-crazyflie":
+          ("configs/crazyflie.toml", 0.25)}
+
+
+def _cli(*args: str) -> str:
+    import contextlib
+    import io
+
+    from aeroio.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(list(args))
+    if code != 0:
+        raise RuntimeError(f"aeroio {' '.join(args)} exited {code}")
+    return buf.getvalue()
+
+
+def vehicles() -> dict:
+    """EKF AVE / ATE of each shipped vehicle model on its config's test flights."""
+    import tomllib
+
+    out = {}
+    for name, (cfg, goal) in MODELS.items():
+        d = tomllib.loads((ROOT / cfg).read_text())
+        tests = [(ROOT / "configs" / s["path"]).resolve() for s in d["data"]["sources"]
+                 if s.get("split") == "test"]
+        rows = []
+        with tempfile.TemporaryDirectory() as tmp:
+            for f in tests:
+                text = _cli("run", str(f), "-m", name, "-o", tmp)
+                line = next(x for x in text.splitlines() if "AVE" in x).split()
+                rows.append({"log": f.stem, "ate": float(line[1]), "ave": float(line[7])})
+        mean = sum(r["ave"] for r in rows) / len(rows)
+        worst = max(r["ave"] for r in rows)
+        print(f"{name} on {len(rows)} test flights: EKF AVE mean {mean:.3f} m/s (goal ≤ "
+              f"{goal}: {'met' if mean <= goal else 'not met'}), worst {worst:.3f}; " + ", ".join(
+                  f"{r['log']} {r['ave']:.3f}/{r['ate']:.2f} m" for r in rows))
+        out[name] = {"rows": rows, "mean_ave": mean, "worst_ave": worst}
+    return out
+
+
+def adapt_proxy() -> dict:
+    """adapt on the first 70 % of log61, scored on its last 30 % against the GPS receiver."""
+    import numpy as np
+    import pandas as pd
+
+    from aeroio.log.native import write_native
+    from aeroio.readers import read_log
+
+    f = SHARED / "px4" / "fsyr_cubeorange_octo_gps_log61.ulg"
+    gps = read_log(f, "px4-gps")
+    cut = gps.t0 + 0.7 * gps.duration
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        first = write_native(gps.crop(gps.imu.t[0], cut), tmp / "log61-first70.h5")
+        last = write_native(gps.crop(cut, gps.imu.t[-1]), tmp / "log61-last30.h5")
+        t0 = time.perf_counter()
+        _cli("adapt", str(first), "-o", str(tmp / "m"), "--name", "fsyr")
+        took = time.perf_counter() - t0
+        _cli("run", str(last), "-m", str(tmp / "m" / "fsyr.pt"), "-o", str(tmp / "run"))
+        v = pd.read_csv(next((tmp / "run").glob("*.velocity.csv")))
+        rec = json.loads((tmp / "m" / "fsyr.adapt.json").read_text())
+        held = read_log(last)
+    t = v["t"].to_numpy()
+    inside = (t >= held.gt.t[0]) & (t <= held.gt.t[-1])
+    if inside.sum() < 2:
+        raise RuntimeError("the run and the held-out GPS do not overlap")
+    # the estimate at every GPS sample of the held-out part (ground time included)
+    v_est = np.stack([np.interp(held.gt.t, t, v[c].to_numpy()) for c in
+                      ("vx_w", "vy_w", "vz_w")], axis=1)
+    err = float(np.sqrt(np.mean(np.sum((v_est - held.gt.v) ** 2, axis=1))))
+    still = float(np.sqrt(np.mean(np.sum(held.gt.v ** 2, axis=1))))
+    print(f"adapt proxy (FSYR octocopter, first 70 % → last 30 %): velocity RMSE against the GPS "
+          f"receiver {err:.3f} m/s (goal ≤ 1.0: {'met' if err <= 1.0 else 'not met'}; standing "
+          f"still {still:.3f}); start {rec['start']}; adapt took {took:.0f} s")
+    return {"rmse": err, "still": still, "adapt_s": took, "start": rec["start"]}
+
+
+def run() -> dict:
+    if not SHARED.is_dir():
+        print(f"fc: needs {SHARED}")
+        return {}
+    return {"vehicles": vehicles(), "adapt": adapt_proxy()}
+
+
+if __name__ == "__main__":
+    run()
