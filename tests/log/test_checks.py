@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from aeroio.log.checks import check_conventions
 from aeroio.log.types import Imu, Rotors
@@ -44,3 +45,23 @@ def test_rotor_units_wrong_fail(circle_log):
     assert any("rotor speeds" in p for p in rpm.problems())
     krpm = check_conventions(circle_log.replace(rotors=Rotors(r.t, r.speed / 1e4)))
     assert not krpm.passed
+
+
+def test_flight_intervals_from_spinning_rotors_and_from_the_imu():
+    import numpy as np
+
+    from aeroio.log.checks import flight_intervals
+    from aeroio.log.types import Rotors
+    from tests.conftest import analytic_log
+
+    log = analytic_log(duration=20.0, rate=100.0)
+    t = log.imu.t
+    spin = np.where((t > 3.0) & (t < 15.0), 1500.0, 0.0)
+    spin[(t > 8.0) & (t < 8.5)] = 0.0  # a pause shorter than 1 s is merged
+    how, spans = flight_intervals(log.replace(rotors=Rotors(t, np.repeat(spin[:, None], 4, 1))))
+    assert how == "rotors spinning" and len(spans) == 1
+    assert spans[0][0] == pytest.approx(3.0, abs=0.02) and spans[0][1] == pytest.approx(15.0,
+                                                                                        abs=0.02)
+    still = log.replace(imu=log.imu.__class__(t, log.imu.acc, np.zeros_like(log.imu.gyr)),
+                        rotors=None)
+    assert flight_intervals(still) == ("IMU moving", [])

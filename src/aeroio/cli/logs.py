@@ -53,7 +53,7 @@ def summary(log) -> list[str]:
     """Lines describing a log: span, rates, speeds, rotor range, checks, gaps, repairs."""
     import numpy as np
 
-    from aeroio.log.checks import check_conventions
+    from aeroio.log.checks import check_conventions, flight_intervals
     from aeroio.models.recommend import recommend, rotors_usable
     from aeroio.models.shipped import available
 
@@ -72,6 +72,10 @@ def summary(log) -> list[str]:
                      f"longest gap {dt.max() * 1e3:.1f} ms)")
     if log.gt is not None:
         lines.append(f"  reference       {REFERENCE.get(log.source, 'as the log maps it')}")
+    how, spans = flight_intervals(log)
+    shown = ", ".join(f"{a:.1f}..{b:.1f} s" for a, b in spans[:6]) + (
+        f" (+{len(spans) - 6} more)" if len(spans) > 6 else "")
+    lines.append(f"  in flight       {shown or 'never'}  ({how})")
     if log.rotors is not None and not rotors_usable(log):
         lines.append("  warning         rotor telemetry never turns (stationary or not "
                      "recorded): not usable as rotor input")

@@ -122,3 +122,35 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
     elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE[0]:
         need = SLOW_REFERENCE[1]
     return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, need, rotor)
+
+
+SPINNING = 0.25
+"""Motors spin when their mean speed exceeds this fraction of its 99th percentile."""
+MOVING_GYRO = 0.3
+"""rad/s: without rotor telemetry, a 1 s window whose gyro norm exceeds this on average is in
+flight (handled or flying)."""
+
+
+def flight_intervals(log: FlightLog, min_length: float = 1.0) -> tuple[str, list[tuple[float,
+                                                                                     float]]]:
+    """What the flight intervals are judged by ("rotors spinning" or "IMU moving") and the
+    (start, end) s intervals of at least ``min_length`` s (pauses shorter than that merged)."""
+    if log.rotors is not None and float(log.rotors.speed.max()) > 0:
+        t = log.rotors.t
+        w = log.rotors.speed.mean(axis=1)
+        on = w > SPINNING * np.percentile(w, 99)
+        how = "rotors spinning"
+    else:
+        t = log.imu.t
+        g = np.linalg.norm(log.imu.gyr, axis=1)
+        k = max(1, round(1.0 / float(np.median(np.diff(t)))))
+        on = np.convolve(g, np.ones(k) / k, mode="same") > MOVING_GYRO
+        how = "IMU moving"
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+    spans: list[tuple[float, float]] = []
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        if spans and t[a] - spans[-1][1] < min_length:
+            spans[-1] = (spans[-1][0], float(t[b - 1]))
+        else:
+            spans.append((float(t[a]), float(t[b - 1])))
+    return how, [s for s in spans if s[1] - s[0] >= min_length]
