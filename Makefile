@@ -48,6 +48,11 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/aiio-neurobem aiio-neurobem \
 	    "AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments"
 	$(BIN)/aeroio tune -m aiio-neurobem
+	$(BIN)/aeroio train configs/indiflight.toml -o runs/aiio-indiflight \
+	    --init-from src/aeroio/models/weights/aiio-sim.pt
+	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight aiio-indiflight \
+	    "AI-IO on Indiflight (15 train, 3 val, 3 test whole flights), fine-tuned from aiio-sim"
+	$(BIN)/aeroio tune -m aiio-indiflight
 
 real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1
