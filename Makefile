@@ -53,6 +53,14 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight aiio-indiflight \
 	    "AI-IO on Indiflight (15 train, 3 val, 3 test whole flights), fine-tuned from aiio-sim"
 	$(BIN)/aeroio tune -m aiio-indiflight
+	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s1 --seed 1
+	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s2 --seed 2 \
+	    --init-from src/aeroio/models/weights/aiio-sim.pt
+	$(BIN)/aeroio ensemble runs/aiio-crazyflie-s1/best.pt runs/aiio-crazyflie-s2/best.pt \
+	    -o runs/aiio-crazyflie/ensemble.pt
+	$(BIN)/python -m aeroio.train.ship runs/aiio-crazyflie/ensemble.pt aiio-crazyflie \
+	    "AI-IO on the Crazyflie benchmark runs, ensemble of a scratch and a fine-tuned seed"
+	$(BIN)/aeroio tune -m aiio-crazyflie
 
 real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1
