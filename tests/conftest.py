@@ -33,6 +33,18 @@ def shared_data() -> Path:
     return SHARED
 
 
+def fc_logs(shared: Path, folder: str, pattern: str, count: int, fmt: str):
+    """The ``count`` shared flight-controller logs of ``folder`` (sorted), each detected as
+    ``fmt`` and read: (path, FlightLog) pairs."""
+    from aeroio.readers import detect_format, read_log
+
+    files = sorted((shared / "fc" / folder).glob(pattern))
+    assert len(files) == count, [f.name for f in files]
+    for f in files:
+        assert detect_format(f) == fmt, f.name
+        yield f, read_log(f)
+
+
 def analytic_log(duration: float = 20.0, rate: float = 200.0, radius: float = 2.0,
                  period: float = 8.0, heave: float = 0.5) -> FlightLog:
     """A physically consistent flight in closed form: a circle at constant horizontal speed with a

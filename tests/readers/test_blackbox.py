@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import LogError
 from aeroio.readers import detect_format, read_log
 from aeroio.readers.blackbox import SESSION_MARKER, read_sessions
+from tests.conftest import fc_logs
 
 
 def uvb(x: int) -> bytes:
@@ -118,11 +119,7 @@ def test_not_a_blackbox_file_is_one_line(tmp_path):
 
 
 def test_every_indiflight_log_decodes_whole_with_mocap_truth(shared_data):
-    files = sorted((shared_data / "fc" / "indiflight").glob("*.BFL"))
-    assert len(files) == 21
-    for f in files:
-        assert detect_format(f) == "betaflight"
-        log = read_log(f)
+    for f, log in fc_logs(shared_data, "indiflight", "*.BFL", 21, "betaflight"):
         rate = 1 / np.median(np.diff(log.imu.t))
         assert 500 < rate < 510, (f.name, rate)
         assert log.rotors is not None and log.rotors.n_motors == 4

@@ -7,15 +7,12 @@ import pytest
 from aeroio.cli import main
 from aeroio.errors import LogError
 from aeroio.geometry import G0
-from aeroio.readers import detect_format, read_log
+from aeroio.readers import read_log
+from tests.conftest import fc_logs
 
 
 def test_every_crazyflie_run_reads_with_body_specific_force(shared_data):
-    files = sorted((shared_data / "fc" / "crazyflie").glob("*.parquet"))
-    assert len(files) == 16
-    for f in files:
-        assert detect_format(f) == "crazyflie"
-        log = read_log(f)
+    for f, log in fc_logs(shared_data, "crazyflie", "*.parquet", 16, "crazyflie"):
         # the estimator's world acceleration with gravity turned into the body frame: thrust
         # along +z about g (these runs fly gently around a hover), small sideways (with the
         # world-frame columns as read, x and y would carry the tilt's share of gravity)
