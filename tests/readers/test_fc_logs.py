@@ -73,3 +73,24 @@ def test_inspect_passes_every_fast_fc_log_and_recommends_a_model(shared_data, ca
     assert lines[-1].startswith(f"recommended model: {model} ")
     for stream in ("imu", "rotors", "gt"):
         assert any(line.startswith(f"  {stream} ") for line in lines), stream
+
+
+def test_run_writes_one_output_set_per_part_of_a_split_log(shared_data, tmp_path, capsys):
+    """The indoor PX4 flight has a 0.5 s logger gap beyond the 0.4 s bridge: run says so and
+    writes NAME.seg1.* and NAME.seg2.*, each part scored against its own reference."""
+    from aeroio.readers import read_parts
+
+    f = shared_data / "fc" / "px4" / "meng_fmuv4_indoor_vision_offboard.ulg"
+    parts = read_parts(f)
+    assert [p.name for p in parts] == [f"{f.stem}.seg1", f"{f.stem}.seg2"]
+    assert parts[0].imu.t[-1] < parts[1].imu.t[0] - 0.4
+    assert all(p.gt is not None and np.diff(p.imu.t).max() <= 0.4 for p in parts)
+    assert main(["run", str(f), "-m", "airio-sim", "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "split the log into 2 parts" in out and out.count("AVE") == 2
+    for k in (1, 2):
+        assert (tmp_path / f"{f.stem}.seg{k}.tum").exists()
+    # a log in one piece is read as read_log reads it
+    one = shared_data / "fc" / "px4" / "ascend_cubeorange_quad_climb_gps.ulg"
+    (log,) = read_parts(one)
+    assert log.name == one.stem and log.duration == read_log(one).duration

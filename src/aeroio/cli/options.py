@@ -22,9 +22,10 @@ SessionOpt = Annotated[int | None, typer.Option(
 
 
 def read_input(path, fmt: str | None = None, max_imu_gap: float | None = None,
-               session: int | None = None, **kw):
+               session: int | None = None, parts: bool = False, **kw):
     """The flight log at ``path`` as every command reads it (``--format``, ``--max-imu-gap``,
-    ``--session``)."""
+    ``--session``); ``parts``: the list of the parts IMU gaps split it into
+    (:func:`aeroio.readers.read_parts`)."""
     from aeroio.errors import AeroioError
     from aeroio.log.clean import GapPolicy
     from aeroio.readers import read_log
@@ -38,6 +39,10 @@ def read_input(path, fmt: str | None = None, max_imu_gap: float | None = None,
         import dataclasses
 
         policy = dataclasses.replace(policy or GapPolicy(), imu=max_imu_gap)
+    if parts:
+        from aeroio.readers import read_parts
+
+        return read_parts(path, fmt, policy=policy, session=session, **kw)
     return read_log(path, fmt, policy=policy, session=session, **kw)
 
 

@@ -57,16 +57,30 @@ def run_cmd(
 
     ckpt = resolve(model) if velocity_source == "network" else None
     cfg = filter_settings(ckpt)
+    from aeroio.models.inference import Predictor
+
+    opts = dict(source=velocity_source, gt_sigma=gt_sigma, seed=seed,
+                start_position=start_position, start_velocity=start_velocity,
+                start_yaw=start_yaw)
+    flights = read_input(log, fmt, max_imu_gap, session, parts=True)
+    if len(flights) > 1:
+        typer.echo(f"{log}: IMU gaps split the log into {len(flights)} parts; each is run on its "
+                   f"own and written as {', '.join(f.name for f in flights)}")
+    predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
+    for flight in flights:
+        _run_one(flight, predictor, cfg, init, opts, output, mcap)
+
+
+def _run_one(flight, predictor, cfg, init, opts: dict, output: Path, mcap: bool) -> None:
+    """``aeroio run`` over one log (or one part of a split log)."""
+    from aeroio.errors import AeroioError
     from aeroio.eval.metrics import compute
     from aeroio.filter.pipeline import OdometryOptions, run_odometry
     from aeroio.log.types import reference_kind
-    from aeroio.models.inference import Predictor
 
-    flight = read_input(log, fmt, max_imu_gap, session)
     if init is None:
         init = InitMode.gt if flight.gt is not None else InitMode.static
         if flight.gt is None:
-            from aeroio.errors import AeroioError
             from aeroio.filter.init import static_start
 
             try:
@@ -82,16 +96,13 @@ def run_cmd(
         elif reference_kind(flight.source) != "mocap":
             typer.echo("  (starting from the flight controller's attitude estimate: the log has "
                        "no attitude truth)")
-    opts = OdometryOptions(init=init, source=velocity_source, gt_sigma=gt_sigma, seed=seed,
-                           start_position=start_position, start_velocity=start_velocity,
-                           start_yaw=start_yaw)
-    predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
+    odo = OdometryOptions(init=init, **opts)
     if (predictor is not None and predictor.cfg.uses_rotors and flight.rotors is not None
             and flight.rotors.collective and predictor.trained_collective is False):
         typer.echo("  warning: this model was trained on per-motor rotor speeds and the log has "
                    "only a collective one (equal columns): expect poor velocity; a model "
                    "trained on collective data fits better (`aeroio models`)", err=True)
-    res, meas = run_odometry(flight, opts, cfg, predictor)
+    res, meas = run_odometry(flight, odo, cfg, predictor)
     files = res.write(output, flight.name)
     if mcap:
         from aeroio.eval.mcap import write_mcap
@@ -107,8 +118,6 @@ def run_cmd(
                    err=True)
     if flight.gt is not None:
         align = "none" if init == "gt" else "yaw"  # heading is unobservable without GT
-        from aeroio.errors import AeroioError
-
         try:
             m = compute(res.t, res.p, res.v, flight.gt, res.q, align=align)
         except AeroioError as e:

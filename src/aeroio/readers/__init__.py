@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -169,4 +170,57 @@ def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | 
     return _reader(fmt)(path, policy=policy)
 
 
-__all__ = ["FORMATS", "detect_format", "read_log"]
+SPLIT_NOTE = "split the log into"
+"""Words of the repair a reader records when IMU gaps split a log (``base.longest_imu_part``)."""
+MIN_PART = 2.0
+"""s: parts of a split log shorter than this are not run."""
+
+
+def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path | None = None,
+               policy: GapPolicy | None = None, session: int | None = None) -> list[FlightLog]:
+    """Every part of a log that IMU gaps over the limit split (flight-controller logs: a
+    logging resume, several sessions in one ``.bin``), as one :class:`FlightLog` each, named
+    ``NAME.seg1``, ``NAME.seg2``, … (parts under :data:`MIN_PART` s left out). A log in one
+    piece is ``[the log]``, exactly as :func:`read_log` reads it."""
+    import dataclasses
+
+    import numpy as np
+
+    from aeroio.log.clean import check_gaps
+    from aeroio.readers.base import fc_policy
+
+    log = read_log(path, fmt, mapping=mapping, policy=policy, session=session)
+    if not any(SPLIT_NOTE in r for r in log.repairs):
+        return [log]
+    limits = fc_policy(policy)
+    whole = read_log(path, fmt, mapping=mapping, session=session,
+                     policy=dataclasses.replace(limits, imu=1e9, gt=1e9))
+    t = whole.imu.t
+    edges = np.concatenate([[0], np.flatnonzero(np.diff(t) > limits.imu) + 1, [t.size]])
+    parts: list[FlightLog] = []
+    for a, b in itertools.pairwise(edges):
+        t_a, t_b = float(t[a]), float(t[b - 1])
+        if t_b - t_a < MIN_PART:
+            continue
+        part = whole.replace(gt=None).crop(t_a, t_b)
+        notes = [f"part {len(parts) + 1} of the log split at IMU gaps over "
+                 f"{limits.imu * 1e3:.0f} ms: {t_a:.3f}..{t_b:.3f} s",
+                 *check_gaps("imu", part.imu.t, log.origin, limits)]
+        if whole.gt is not None:
+            keep = (whole.gt.t >= t_a) & (whole.gt.t <= t_b)
+            try:
+                if keep.sum() < 2:
+                    raise LogError("no reference in this part", file=log.origin, stream="gt")
+                gt = dataclasses.replace(whole.gt, **{k: getattr(whole.gt, k)[keep]
+                                                      for k in ("t", "p", "q", "v")})
+                check_gaps("gt", gt.t, log.origin, limits)
+                part = part.replace(gt=gt)
+            except LogError as e:
+                notes.append(f"gt: {e.problem}: this part runs without a reference")
+        kept = tuple(r for r in part.repairs if not r.startswith("imu:"))
+        parts.append(part.replace(name=f"{log.name}.seg{len(parts) + 1}",
+                                  repairs=(*kept, *notes)))
+    return parts or [log]
+
+
+__all__ = ["FORMATS", "detect_format", "read_log", "read_parts"]
