@@ -94,3 +94,21 @@ def test_run_writes_one_output_set_per_part_of_a_split_log(shared_data, tmp_path
     one = shared_data / "fc" / "px4" / "ascend_cubeorange_quad_climb_gps.ulg"
     (log,) = read_parts(one)
     assert log.name == one.stem and log.duration == read_log(one).duration
+
+
+def test_every_indiflight_log_passes_the_checks_and_a_flipped_gyro_fails(shared_data):
+    """Relayed 16–24 Hz mocap is judged on its attitude rate against the gyroscope (its twice
+    differentiated position disagrees with the IMU in throws even on correct logs); an axis
+    flipped by a reader still fails."""
+    from aeroio.log.checks import check_conventions
+    from aeroio.log.types import Imu
+
+    for f, log in fc_logs(shared_data, "indiflight", "*.BFL", 21, "betaflight"):
+        rep = check_conventions(log)
+        assert rep.passed, (f.name, rep.problems())
+        assert rep.rate_correlation is not None and np.all(rep.rate_correlation > 0.6), f.name
+    flip = np.diag([1.0, -1.0, 1.0])
+    bad = log.replace(imu=Imu(log.imu.t, log.imu.acc @ flip, log.imu.gyr @ flip))
+    rep = check_conventions(bad)
+    assert not rep.passed and rep.rate_correlation[1] < -0.5
+    assert any("attitude rate and gyroscope disagree on y" in p for p in rep.problems())

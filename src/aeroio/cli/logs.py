@@ -99,8 +99,13 @@ def summary(log) -> list[str]:
     if rep.accel_correlation is not None:
         c = rep.accel_correlation
         lines.append(f"  GT/IMU accel    correlation x {c[0]:.3f}  y {c[1]:.3f}  z {c[2]:.3f}"
-                     + ("  (informational: the reference is the FC's estimate)"
-                        if rep.min_correlation is None else ""))
+                     + ("" if rep.min_correlation is not None else
+                        "  (informational: the reference is the FC's estimate)"
+                        if rep.rate_correlation is None else
+                        "  (informational: a slow reference; judged on the attitude rate)"))
+    if rep.rate_correlation is not None:
+        r = rep.rate_correlation
+        lines.append(f"  GT rate/gyro    correlation x {r[0]:.3f}  y {r[1]:.3f}  z {r[2]:.3f}")
     lines.append("  checks          " + ("pass" if rep.passed else "FAIL"))
     lines += [f"    - {p}" for p in rep.problems()]
     lines += [f"  conversion      {c if len(c) < 160 else c[:157] + '...'}"

@@ -23,9 +23,17 @@ HOVER_TOL = 0.5
 """m/s²: allowed distance of the near-hover mean specific force on body z from 9.81."""
 MIN_CORRELATION = 0.9
 """Minimum per-axis correlation between GT and IMU-derived world acceleration."""
-SLOW_REFERENCE = (30.0, 0.75)
-"""A reference slower than this (Hz; motion capture relayed through a flight controller at
-~16 Hz, held and delayed) fails only below this correlation."""
+SLOW_REFERENCE = 30.0
+"""Hz: a reference slower than this (motion capture relayed through a flight controller at
+16–24 Hz, held between updates) cannot be differentiated twice into a trustworthy acceleration:
+in throws and high-thrust recoveries its 1 Hz acceleration disagrees with the IMU's by a factor
+of two on correct logs (Indiflight LOG00276: y correlation −0.60, while its attitude rate matches
+the gyroscope at 0.80–0.96). For it the acceleration correlation is shown, and the frame is
+judged on the attitude rate instead (:func:`rate_correlation`)."""
+MIN_RATE_CORRELATION = 0.5
+"""Minimum per-axis correlation between the reference's attitude rate and the gyroscope (slow
+references; every shared Indiflight log scores 0.63–0.98, a flipped axis about −0.9, swapped
+axes about 0)."""
 MIN_EXCITATION = 0.1
 """m/s²: below this GT acceleration std an axis is judged by its mean offset, not correlation."""
 ROTOR_RANGE = (50.0, 6000.0)
@@ -48,6 +56,9 @@ class ConventionReport:
     """Correlation below which an axis fails; None: informational only (the reference is a
     flight controller's own estimate, which may be wrong itself)."""
     rotor_percentiles: tuple[float, float] | None = None
+    rate_correlation: np.ndarray | None = None
+    """(3,) per-axis correlation of the reference's attitude rate with the gyroscope; computed
+    for slow references only (None otherwise)."""
     """(1st, 99th) percentile of rotor speed while the motors spin (every motor above a quarter
     of the 99th percentile: stopped motors before arming or after landing, and the ramps from
     them, say nothing about the unit), rad/s; None without rotor telemetry or spinning."""
@@ -74,6 +85,12 @@ class ConventionReport:
                 elif self.min_correlation is not None and not c > self.min_correlation:
                     out.append(f"GT and IMU world acceleration disagree on {axis} "
                                f"(correlation {c:.2f} < {self.min_correlation}): frame or sign "
+                               "error")
+        if self.rate_correlation is not None:
+            for axis, c in zip("xyz", self.rate_correlation, strict=True):
+                if not c > MIN_RATE_CORRELATION:
+                    out.append(f"reference attitude rate and gyroscope disagree on {axis} "
+                               f"(correlation {c:.2f} < {MIN_RATE_CORRELATION}): frame or sign "
                                "error")
         if self.rotor_percentiles is not None:
             lo, hi = self.rotor_percentiles
@@ -117,11 +134,30 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         if spin.size:
             rotor = (float(np.percentile(spin, 1)), float(np.percentile(spin, 99)))
     need: float | None = MIN_CORRELATION
+    rates = None
     if reference_kind(log.source) != "mocap":  # the attitude is the FC's own estimate
         need = None
-    elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE[0]:
-        need = SLOW_REFERENCE[1]
-    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, need, rotor)
+    elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE:
+        need = None
+        rates = rate_correlation(log)
+    return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, need, rotor,
+                            rates)
+
+
+def rate_correlation(log: FlightLog) -> np.ndarray:
+    """(3,) per-axis correlation between the body rate between consecutive reference attitudes,
+    Log(R_kᵀ R_k+1) / Δt, and the gyroscope's mean over the same interval (``log`` needs ground
+    truth)."""
+    g = log.require_gt("the attitude-rate check")
+    rel = (Rotation.from_quat(g.q[:-1]).inv() * Rotation.from_quat(g.q[1:])).as_rotvec()
+    rate = rel / np.diff(g.t)[:, None]
+    t = log.imu.t
+    cum = np.concatenate([np.zeros((1, 3)),
+                          np.cumsum(log.imu.gyr[:-1] * np.diff(t)[:, None], axis=0)])
+    a, b = np.searchsorted(t, g.t[:-1]), np.searchsorted(t, g.t[1:])
+    ok = (b > a) & (b < t.size)
+    gyro = (cum[b[ok]] - cum[a[ok]]) / (t[b[ok]] - t[a[ok]])[:, None]
+    return np.array([np.corrcoef(gyro[:, j], rate[ok][:, j])[0, 1] for j in range(3)])
 
 
 SPINNING = 0.25
