@@ -128,16 +128,12 @@ def _read_native_checked(path: str | Path, policy: GapPolicy | None = None) -> F
     another tool, or edited, may have holes that no reader ever checked)."""
     from aeroio.log.clean import check_gaps
     from aeroio.log.native import read_native
-    from aeroio.readers.base import FC_SOURCES, fc_policy, mocap_policy, slow_stream_policy
+    from aeroio.readers.base import reader_policy, slow_stream_policy
 
     log = read_native(path)
     # the policy its reader applied: a converted flight-controller log keeps its bridged
     # dropouts, slow streams (2 Hz GPS, 4 Hz ESC telemetry) and held mocap
-    if log.source in FC_SOURCES:
-        policy = fc_policy(policy)
-    if log.source in ("blackbox", "crazyflie"):
-        policy = mocap_policy(policy)[0]
-    policy = policy or GapPolicy()
+    policy = reader_policy(log.source, policy)
     for stream, s in log.streams().items():
         if stream != "imu" and s.t.size > 2:
             policy = slow_stream_policy(policy, stream, s.t)
@@ -170,8 +166,6 @@ def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | 
     return _reader(fmt)(path, policy=policy)
 
 
-SPLIT_NOTE = "split the log into"
-"""Words of the repair a reader records when IMU gaps split a log (``base.longest_imu_part``)."""
 MIN_PART = 2.0
 """s: parts of a split log shorter than this are not run."""
 
@@ -187,12 +181,12 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
     import numpy as np
 
     from aeroio.log.clean import check_gaps
-    from aeroio.readers.base import fc_policy
+    from aeroio.readers.base import SPLIT_NOTE, reader_policy, slow_stream_policy
 
     log = read_log(path, fmt, mapping=mapping, policy=policy, session=session)
     if not any(SPLIT_NOTE in r for r in log.repairs):
         return [log]
-    limits = fc_policy(policy)
+    limits = reader_policy(log.source, policy)
     whole = read_log(path, fmt, mapping=mapping, session=session,
                      policy=dataclasses.replace(limits, imu=1e9, gt=1e9))
     t = whole.imu.t
@@ -213,7 +207,7 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
                     raise LogError("no reference in this part", file=log.origin, stream="gt")
                 gt = dataclasses.replace(whole.gt, **{k: getattr(whole.gt, k)[keep]
                                                       for k in ("t", "p", "q", "v")})
-                check_gaps("gt", gt.t, log.origin, limits)
+                check_gaps("gt", gt.t, log.origin, slow_stream_policy(limits, "gt", gt.t))
                 part = part.replace(gt=gt)
             except LogError as e:
                 notes.append(f"gt: {e.problem}: this part runs without a reference")

@@ -74,6 +74,26 @@ def fc_policy(policy: GapPolicy | None) -> GapPolicy:
                                                        gt=LOGGER_DROPOUT + 0.1)
 
 
+MOCAP_RELAY_SOURCES = ("blackbox", "crazyflie")
+"""Readers whose reference is motion capture held by the flight controller between updates
+(held up to :data:`MOCAP_GAP`, :func:`mocap_policy`)."""
+
+
+def reader_policy(source: str, policy: GapPolicy | None) -> GapPolicy:
+    """The gap policy the reader of ``source`` logs holds them to, from the caller's (or
+    none): flight-controller logs bridge logger dropouts, relayed mocap its holds. Slow
+    streams are raised further per log (:func:`slow_stream_policy`)."""
+    if source in FC_SOURCES:
+        policy = fc_policy(policy)
+    if source in MOCAP_RELAY_SOURCES:
+        policy = mocap_policy(policy)[0]
+    return policy or GapPolicy()
+
+
+SPLIT_NOTE = "split the log into"
+"""Words of the repair :func:`longest_imu_part` records when IMU gaps split a log."""
+
+
 def longest_imu_part(t: np.ndarray, policy: GapPolicy, *, file: str
                      ) -> tuple[float, float, list[str]]:
     """Span (t_a, t_b) s of the longest run of IMU samples ``t`` without a gap above the
@@ -88,7 +108,7 @@ def longest_imu_part(t: np.ndarray, policy: GapPolicy, *, file: str
     longest = float(np.diff(t).max())
     return float(t[run.start]), float(t[run.stop - 1]), [
         f"imu: {cuts.size} gaps over the {policy.imu * 1e3:.0f} ms limit (longest "
-        f"{longest:.1f} s) split the log into {cuts.size + 1} parts ({parts}): read the longest, "
+        f"{longest:.1f} s) {SPLIT_NOTE} {cuts.size + 1} parts ({parts}): read the longest, "
         f"{t[run.start]:.1f}..{t[run.stop - 1]:.1f} s (--max-imu-gap bridges longer gaps)"]
 
 
@@ -272,6 +292,19 @@ def longest_run(t: np.ndarray, limit: float, *, stream: str) -> tuple[slice, lis
     return slice(a, b), [f"{stream}: the reference stops updating for more than {limit:g} s "
                          f"({cuts.size} times): kept its longest continuous part, "
                          f"{t[a]:.3f}..{t[b - 1]:.3f} s"]
+
+
+def held_mocap(t: np.ndarray, p: np.ndarray, held: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Rows (K,) of motion capture relayed by a flight controller that are real updates: where
+    ``held`` (N, k), the values the controller holds between updates, changes
+    (:func:`fresh_samples`), without position glitches (``p`` (N, 3) m,
+    :func:`drop_position_glitches`), within the longest run without a hold over
+    :data:`MOCAP_GAP` (:func:`longest_run`); and the repair sentences."""
+    idx = fresh_samples(held)
+    keep, notes = drop_position_glitches(t[idx], p[idx], stream="gt.p")
+    idx = idx[keep]
+    run, cut = longest_run(t[idx], MOCAP_GAP, stream="gt")
+    return idx[run], notes + cut
 
 
 VELOCITY_CUTOFF = 8.0

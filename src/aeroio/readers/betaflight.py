@@ -37,12 +37,9 @@ from aeroio.geometry import G0, RPM_TO_RAD_S, US_TO_S
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
-    MOCAP_GAP,
     build_log,
-    drop_position_glitches,
     fc_policy,
-    fresh_samples,
-    longest_run,
+    held_mocap,
     mocap_policy,
     ned_frd_to_enu_flu,
     ned_to_enu,
@@ -209,13 +206,9 @@ def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[s
         return None, [], []
     from scipy.spatial.transform import Rotation
 
-    new = fresh_samples(np.concatenate([pos, att], axis=1))
-    tc, p = t[new], ned_to_enu(pos[new] * 1e-3)
-    keep, notes = drop_position_glitches(tc, p, stream="gt.p")
-    tc, p, a = tc[keep], p[keep], att[new][keep] * 1e-3
-    run, cut = longest_run(tc, MOCAP_GAP, stream="gt")
-    tc, p, a = tc[run], p[run], a[run]
-    notes += cut
+    p_all = ned_to_enu(pos * 1e-3)
+    idx, notes = held_mocap(t, p_all, np.concatenate([pos, att], axis=1))
+    tc, p, a = t[idx], p_all[idx], att[idx] * 1e-3
     R = Rotation.from_euler("ZYX", a[:, ::-1]).as_matrix()  # yaw, pitch, roll of FRD in NED
     v = velocity_from_positions(tc, p)
     said = [f"ground truth: motion capture relayed to the FC (extPos mm NED, extAtt mrad ZYX), "

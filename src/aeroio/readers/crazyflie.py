@@ -28,11 +28,8 @@ from aeroio.geometry import RPM_TO_RAD_S
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
-    MOCAP_GAP,
     build_log,
-    drop_position_glitches,
-    fresh_samples,
-    longest_run,
+    held_mocap,
     mocap_policy,
     unit_quaternions,
     velocity_cutoff,
@@ -113,12 +110,8 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None) -> FlightL
     erpm, notes = _despike(erpm, t)
     p = np.stack([x["x_mocap"], x["y_mocap"], x["z_mocap"]], 1)
     ok = np.flatnonzero(np.all(np.isfinite(p), axis=1))
-    ok = ok[fresh_samples(p[ok])]  # the mocap is held between its updates
-    keep, glitch_notes = drop_position_glitches(t[ok], p[ok], stream="gt.p")
-    t_gt, p_gt, q_gt = t[ok][keep], p[ok][keep], q[ok][keep]
-    run, cut = longest_run(t_gt, MOCAP_GAP, stream="gt")
-    t_gt, p_gt, q_gt = t_gt[run], p_gt[run], q_gt[run]
-    glitch_notes += cut
+    idx, glitch_notes = held_mocap(t[ok], p[ok], p[ok])  # the mocap is held between updates
+    t_gt, p_gt, q_gt = t[ok][idx], p[ok][idx], q[ok][idx]
     v_gt = velocity_from_positions(t_gt, p_gt)
     conversions = [
         "t s; body FLU and world z up as logged",
