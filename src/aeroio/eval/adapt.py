@@ -66,14 +66,15 @@ def choose_reference(path: Path, fmt: str | None = None) -> tuple[str | None, Fl
     from aeroio.readers import detect_format, read_log
 
     fmt = fmt or detect_format(path)
-    log = read_log(path, fmt)
     gps = GPS_READER.get(fmt)
-    if gps is not None:
+    if gps is not None:  # the GPS reader needs everything the estimate's reader does
         try:
             return gps, read_log(path, gps), "the GPS receiver's velocity"
         except AeroioError as e:
             why = str(e).split(": ")[-1]
-            return fmt, log, f"the flight controller's estimate (no GPS velocity: {why})"
+            return fmt, read_log(path, fmt), (f"the flight controller's estimate (no GPS "
+                                              f"velocity: {why})")
+    log = read_log(path, fmt)
     if log.gt is None:
         raise AeroioError(f"{path}: no reference in the log (motion capture, GPS or the FC's "
                           "estimate): it cannot train a model")

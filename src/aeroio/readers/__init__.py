@@ -178,10 +178,8 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
     piece is ``[the log]``, exactly as :func:`read_log` reads it."""
     import dataclasses
 
-    import numpy as np
-
     from aeroio.log.clean import check_gaps
-    from aeroio.readers.base import SPLIT_NOTE, reader_policy, slow_stream_policy
+    from aeroio.readers.base import SPLIT_NOTE, reader_policy, run_edges, slow_stream_policy
 
     log = read_log(path, fmt, mapping=mapping, policy=policy, session=session)
     if not any(SPLIT_NOTE in r for r in log.repairs):
@@ -190,7 +188,7 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
     whole = read_log(path, fmt, mapping=mapping, session=session,
                      policy=dataclasses.replace(limits, imu=1e9, gt=1e9))
     t = whole.imu.t
-    edges = np.concatenate([[0], np.flatnonzero(np.diff(t) > limits.imu) + 1, [t.size]])
+    edges = run_edges(t, limits.imu)
     parts: list[FlightLog] = []
     for a, b in itertools.pairwise(edges):
         t_a, t_b = float(t[a]), float(t[b - 1])

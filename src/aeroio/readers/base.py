@@ -99,17 +99,17 @@ def longest_imu_part(t: np.ndarray, policy: GapPolicy, *, file: str
     """Span (t_a, t_b) s of the longest run of IMU samples ``t`` without a gap above the
     policy's IMU limit, and the sentence naming the parts when the log has several (logging
     resumed, or several sessions in one file)."""
-    run, _ = longest_run(t, policy.imu, stream="imu")
-    if run.start == 0 and run.stop == t.size:
+    edges = run_edges(t, policy.imu)
+    if edges.size == 2:
         return float(t[0]), float(t[-1]), []
-    cuts = np.flatnonzero(np.diff(t) > policy.imu) + 1
-    edges = np.concatenate([[0], cuts, [t.size]])
-    parts = ", ".join(f"{t[a]:.1f}..{t[b - 1]:.1f} s" for a, b in itertools.pairwise(edges))
+    k = int(np.argmax(np.diff(edges)))
+    a, b = int(edges[k]), int(edges[k + 1])
+    parts = ", ".join(f"{t[i]:.1f}..{t[j - 1]:.1f} s" for i, j in itertools.pairwise(edges))
     longest = float(np.diff(t).max())
-    return float(t[run.start]), float(t[run.stop - 1]), [
-        f"imu: {cuts.size} gaps over the {policy.imu * 1e3:.0f} ms limit (longest "
-        f"{longest:.1f} s) {SPLIT_NOTE} {cuts.size + 1} parts ({parts}): read the longest, "
-        f"{t[run.start]:.1f}..{t[run.stop - 1]:.1f} s (--max-imu-gap bridges longer gaps)"]
+    return float(t[a]), float(t[b - 1]), [
+        f"imu: {edges.size - 2} gaps over the {policy.imu * 1e3:.0f} ms limit (longest "
+        f"{longest:.1f} s) {SPLIT_NOTE} {edges.size - 1} parts ({parts}): read the longest, "
+        f"{t[a]:.1f}..{t[b - 1]:.1f} s (--max-imu-gap bridges longer gaps)"]
 
 
 def crop_streams(t_a: float, t_b: float, imu: tuple, rotors: tuple | None, gt: tuple | None
@@ -279,18 +279,23 @@ def mocap_policy(policy: GapPolicy | None) -> tuple[GapPolicy, list[str]]:
         f"mocap holds up to {MOCAP_GAP:g} s bridged by interpolation"]
 
 
+def run_edges(t: np.ndarray, limit: float) -> np.ndarray:
+    """Indices (P + 1,) that cut the samples ``t`` (K,) s into the P runs without a gap above
+    ``limit`` s: run k is ``t[edges[k]:edges[k + 1]]``."""
+    return np.concatenate([[0], np.flatnonzero(np.diff(t) > limit) + 1, [t.size]])
+
+
 def longest_run(t: np.ndarray, limit: float, *, stream: str) -> tuple[slice, list[str]]:
     """The slice of ``t`` (K,) s that is the longest run of samples without a gap above
     ``limit`` s, and the repair sentence when that drops any (a reference that loses track
     for longer has no truth there: it is cut, not interpolated)."""
-    cuts = np.flatnonzero(np.diff(t) > limit) + 1
-    if not cuts.size:
+    edges = run_edges(t, limit)
+    if edges.size == 2:
         return slice(0, t.size), []
-    edges = np.concatenate([[0], cuts, [t.size]])
     k = int(np.argmax(np.diff(edges)))
     a, b = int(edges[k]), int(edges[k + 1])
     return slice(a, b), [f"{stream}: the reference stops updating for more than {limit:g} s "
-                         f"({cuts.size} times): kept its longest continuous part, "
+                         f"({edges.size - 2} times): kept its longest continuous part, "
                          f"{t[a]:.3f}..{t[b - 1]:.3f} s"]
 
 
