@@ -20,8 +20,11 @@ MESSAGES = {
     "ESC": (11, "QBff", "TimeUS,Instance,RPM,RawRPM"),
     "XKF1": (12, "QBccCffffffff", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX"),
     "GPS": (13, "QBBIfffLLf", "TimeUS,I,Status,GMS,Spd,GCrs,VZ,Lat,Lng,Alt"),
+    "RCOU": (14, "QHHHHHHHHHHHHHH", "TimeUS," + ",".join(f"C{i}" for i in range(1, 15))),
+    "PARM": (15, "QNf", "TimeUS,Name,Value"),
 }
-STRUCT = {"Q": "Q", "B": "B", "f": "f", "c": "h", "C": "H", "I": "I", "L": "i"}
+STRUCT = {"Q": "Q", "B": "B", "f": "f", "c": "h", "C": "H", "I": "I", "L": "i", "H": "H",
+          "N": "16s"}
 SCALE = {"c": 100, "C": 100, "L": 1e7}
 
 
@@ -33,8 +36,8 @@ def _fmt_message(type_id, name, fmt, cols):
 
 def _data_message(name, values):
     type_id, fmt, _ = MESSAGES[name]
-    packed = [round(float(v) * SCALE[c]) if c in SCALE else (int(v) if c in "QBI" else float(v))
-              for c, v in zip(fmt, values, strict=True)]
+    packed = [v.encode() if c == "N" else round(float(v) * SCALE[c]) if c in SCALE
+              else (int(v) if c in "QBIH" else float(v)) for c, v in zip(fmt, values, strict=True)]
     return HEAD + bytes([type_id]) + struct.pack("<" + "".join(STRUCT[c] for c in fmt), *packed)
 
 
@@ -42,11 +45,15 @@ FRD = np.diag([1.0, -1.0, -1.0])
 NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
-def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True):
-    """``flight`` (aeroio conventions) as an ArduPilot log: FRD/NED, Euler degrees, µs."""
+def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, params=None):
+    """``flight`` (aeroio conventions) as an ArduPilot log: FRD/NED, Euler degrees, µs; ``pwm``
+    (N, k) µs at the IMU's times as RCOU C1..Ck every tenth sample (10 Hz), ``params`` as PARM
+    messages."""
     out = bytearray()
     for name, (tid, fmt, cols) in MESSAGES.items():
         out += _fmt_message(tid, name, fmt, cols)
+    for key, value in (params or {}).items():
+        out += _data_message("PARM", (1, key, value))
     t_us = np.round(flight.imu.t * 1e6 + 5e6)
     R = NED_ENU @ Rotation.from_quat(flight.gt.q).as_matrix() @ FRD
     ypr = Rotation.from_matrix(R).as_euler("ZYX", degrees=True)
@@ -61,6 +68,8 @@ def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True):
         if k % esc_every == 0 and "ESC" not in skip:
             for m in range(4):
                 out += _data_message("ESC", (t_us[k] + m, m, rpm[k, m], rpm[k, m]))
+        if pwm is not None and k % 10 == 0:
+            out += _data_message("RCOU", (t_us[k], *pwm[k], *[0] * (14 - pwm.shape[1])))
         if k % 2 == 0 and "XKF1" not in skip:
             out += _data_message("XKF1", (t_us[k], 0, ypr[k, 2], ypr[k, 1], yaw[k], *v[k], 0,
                                           *p[k], 0))
@@ -130,3 +139,26 @@ def test_garbage_and_truncated_dataflash(tmp_path, flight, capsys):
     (tmp_path / "cut.bin").write_bytes(raw[: len(raw) // 2 + 7])
     log = read_log(tmp_path / "cut.bin")  # what a cut log holds is read and checked
     assert 3.0 < log.duration < 6.0 and check_conventions(log).passed
+
+
+@pytest.mark.parametrize(("params", "lo", "hi"), [
+    ({"MOT_PWM_MIN": 1100.0, "MOT_PWM_MAX": 1900.0, "RC3_MIN": 1000.0, "RC3_MAX": 2000.0},
+     1100.0, 1900.0),
+    # MOT_PWM_MIN/MAX left at 0: ArduPilot takes the throttle channel's range
+    ({"MOT_PWM_MIN": 0.0, "MOT_PWM_MAX": 0.0, "RC3_MIN": 1092.0, "RC3_MAX": 1893.0},
+     1092.0, 1893.0),
+])
+def test_without_esc_telemetry_rcou_gives_the_motor_commands(tmp_path, flight, params, lo, hi):
+    """Four motor channels (stopped at 1000 µs, then moving) and a servo at 1500 µs: the motors
+    are the leading channels, as fractions of the motors' PWM range."""
+    n = flight.imu.t.size
+    motors = 1000.0 + np.round(700 * (0.5 + 0.4 * np.sin(0.01 * np.arange(n)[:, None]
+                                                          + np.arange(4))))
+    motors[:50] = 1000.0  # disarmed at the start
+    pwm = np.concatenate([motors, np.full((n, 1), 1500.0)], axis=1)
+    write_dataflash(flight, tmp_path / "cmd.bin", skip={"ESC"}, pwm=pwm, params=params)
+    log = read_log(tmp_path / "cmd.bin")
+    assert log.rotors.command and log.rotors.n_motors == 4
+    want = np.clip((motors[::10] - lo) / (hi - lo), 0.0, 1.0)
+    np.testing.assert_allclose(log.rotors.speed, want, atol=1e-12)
+    assert any(f"RCOU C1..C4 PWM µs over {lo:g}..{hi:g}" in c for c in log.conversions)

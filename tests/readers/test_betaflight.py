@@ -9,20 +9,23 @@ from aeroio.readers import detect_format, read_log
 from tests.conftest import analytic_log, varying_rotors
 
 
-def _write(path, flight, *, poles=12, acc_1g=4096, header=True, erpm=True):
+def _write(path, flight, *, poles=12, acc_1g=4096, header=True, erpm=True, motors=True):
     rpm = flight.rotors.speed * 60 / (2 * np.pi)
     cols = ["loopIteration", "time (us)", *[f"gyroADC[{i}]" for i in range(3)],
-            *[f"accSmooth[{i}]" for i in range(3)], *[f"motor[{i}]" for i in range(4)]]
+            *[f"accSmooth[{i}]" for i in range(3)]]
     data = [np.arange(flight.imu.t.size), np.round(flight.imu.t * 1e6 + 123),
-            *np.degrees(flight.imu.gyr).T, *(flight.imu.acc / 9.80665 * acc_1g).T,
-            *np.full((4, flight.imu.t.size), 1500)]
+            *np.degrees(flight.imu.gyr).T, *(flight.imu.acc / 9.80665 * acc_1g).T]
+    if motors:  # DShot values 158..2047, each motor its own constant
+        cols += [f"motor[{i}]" for i in range(4)]
+        data += [np.full(flight.imu.t.size, 400.0 + 300 * i) for i in range(4)]
     if erpm:
         cols += [f"eRPM[{i}]" for i in range(4)]
         data += [*(rpm * (poles / 2) / 100).T]
     lines = []
     if header:  # Blackbox Explorer's export: the log header as "key","value" rows
         lines += ['"Product","Blackbox flight data recorder by Nicholas Sherlock"',
-                  f'"motor_poles","{poles}"', f'"acc_1G","{acc_1g}"']
+                  f'"motor_poles","{poles}"', f'"acc_1G","{acc_1g}"',
+                  '"motorOutput","158,2047"']
     lines.append(",".join(cols))
     lines += [",".join(f"{x:.6f}" for x in row) for row in np.array(data).T]
     path.write_text("\n".join(lines) + "\n")
@@ -54,11 +57,22 @@ def test_decoder_export_without_header_uses_stated_defaults(tmp_path, flight):
     assert "motor_poles not in the log's header: assumed 14" in log.conversions
 
 
-def test_betaflight_without_rpm_reads_imu_only_and_says_so(tmp_path, flight):
+def test_betaflight_without_rpm_reads_the_motor_commands_and_says_so(tmp_path, flight):
     _write(tmp_path / "a.csv", flight, erpm=False)
     log = read_log(tmp_path / "a.csv")
-    assert log.rotors is None
+    assert log.rotors.command
+    want = (400.0 + 300 * np.arange(4) - 158) / (2047 - 158)  # over the header's motorOutput
+    np.testing.assert_allclose(log.rotors.speed, np.tile(want, (flight.imu.t.size, 1)),
+                               rtol=1e-9)
     assert any(c.startswith("no rotor speeds (no eRPM") for c in log.conversions)
+    assert any("motorOutput = 158,2047 from the log's header" in c for c in log.conversions)
+
+
+def test_betaflight_without_rpm_or_motors_reads_imu_only_and_says_so(tmp_path, flight):
+    _write(tmp_path / "a.csv", flight, erpm=False, motors=False)
+    log = read_log(tmp_path / "a.csv")
+    assert log.rotors is None
+    assert any(c.endswith(": IMU only") for c in log.conversions)
     np.testing.assert_allclose(log.imu.gyr, flight.imu.gyr, atol=1e-7)
 
 

@@ -166,7 +166,8 @@ def test_betaflight_sessions_and_units(shared_data):
     med = np.median(log.imu.acc, axis=0)
     assert 7.0 < med[2] < 15.0 and np.all(np.abs(med[:2]) < med[2] / 2), med
     bfl = shared_data / "fc" / "betaflight" / "hedlesschkn_LOG00001.BFL"
-    assert read_log(bfl).rotors is None
+    rotors = read_log(bfl).rotors  # no eRPM: the motor commands, over motorOutput 88..2047
+    assert rotors.command and rotors.n_motors == 4 and 0.0 <= rotors.speed.min()
 
 
 def test_a_unit_suffixed_csv_export_reads(shared_data):

@@ -73,6 +73,9 @@ def test_inspect_passes_every_fast_fc_log_and_recommends_a_model(shared_data, ca
     assert lines[-1].startswith(f"recommended model: {model} ")
     for stream in ("imu", "rotors", "gt"):
         assert any(line.startswith(f"  {stream} ") for line in lines), stream
+    if model == "airio-sim":  # no ESC telemetry in these: the motor commands, said as such
+        assert any(line.startswith("  motor command ") for line in lines), out
+        assert "motor commands, no rotor speeds" in lines[-1]
 
 
 def test_run_writes_one_output_set_per_part_of_a_split_log(shared_data, tmp_path, capsys):

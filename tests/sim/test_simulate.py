@@ -139,3 +139,38 @@ def test_rotor_dropouts_never_exceed_what_the_readers_bridge():
     gaps = np.diff(t_pkt)
     assert gaps.max() <= MAX_GAP + 1e-9 < GapPolicy().rotors
     assert np.mean(gaps > 0.015) > 0.2  # still plenty of losses and bursts
+
+
+def test_motor_commands_invert_the_motor_lag_in_closed_form():
+    from aeroio.sim.sensors import motor_commands
+
+    t = np.linspace(0.0, 2.0, 2001)
+    w = 1500.0 + 300.0 * np.sin(3.0 * t)[:, None] * np.ones(4)
+    u = motor_commands(t, w, 0.03, 3000.0)
+    want = (1500.0 + 300.0 * np.sin(3.0 * t) + 0.03 * 900.0 * np.cos(3.0 * t)) / 3000.0
+    np.testing.assert_allclose(u[1:-1, 0], want[1:-1], atol=1e-4)
+
+
+@pytest.mark.parametrize("platform", ["fpv5", "dido"])
+def test_simulated_commands_drive_the_true_rotor_speeds_through_the_lag(platform):
+    """The command stream, fed through the platform's first-order motor lag (an independent
+    discretisation), gives back the simulated rotor speeds."""
+    from scipy.signal import lfilter
+
+    cfg = SimConfig(platform=platform, duration=8.0, seed=3,
+                    trajectory=TrajectoryConfig(kind="random", max_speed=4.0),
+                    rotors=RotorConfig(command=True, rate=250.0, latency=0.0, drop_prob=0.0,
+                                       burst_rate=0.0))
+    log, truth = simulate(cfg)
+    quad = get_preset(platform)
+    assert log.rotors.command and 0.0 <= log.rotors.speed.min() <= log.rotors.speed.max() <= 1.0
+    assert 245 < 1 / np.median(np.diff(log.rotors.t)) < 255
+    dt = 1.0 / cfg.sim_rate
+    cmd = np.stack([np.interp(truth.t, log.rotors.t, log.rotors.speed[:, i]) for i in range(4)],
+                   axis=1) * quad.omega_max
+    a = dt / (quad.motor_tau + dt)  # backward Euler of ω̇ = (ω_cmd − ω)/τ
+    w = lfilter([a], [1.0, a - 1.0], cmd, axis=0, zi=(1 - a) * truth.state[:1, 13:17])[0]
+    spin = slice(int(0.5 * cfg.sim_rate), None)  # after the start transient
+    err = np.abs(w[spin] - truth.state[spin, 13:17])
+    # (without the lead τ ω̇ the error is 15–50× larger: median 0.2–0.3 %, max 0.8–1.8 %)
+    assert np.median(err) < 0.0005 * quad.hover_speed and err.max() < 0.003 * quad.hover_speed

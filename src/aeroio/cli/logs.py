@@ -82,7 +82,12 @@ def summary(log) -> list[str]:
     if log.gt is not None:
         speed = np.linalg.norm(log.gt.v, axis=1)
         lines.append(f"  speed           {speed.min():.2f} .. {speed.max():.2f} m/s")
-    if log.rotors is not None:
+    if log.rotors is not None and log.rotors.command:
+        r = log.rotors.speed
+        lines.append(f"  motor command   {r.min():.2f} .. {r.max():.2f} of full, "
+                     f"{log.rotors.n_motors} motors (no rotor speeds: the commands are the "
+                     "rotor input)")
+    elif log.rotors is not None:
         r = log.rotors.speed
         kind = " (collective: equal per-motor equivalent)" if log.rotors.collective else ""
         lines.append(f"  rotor speed     {r.min():.0f} .. {r.max():.0f} rad/s, "

@@ -26,6 +26,9 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of every random choice.")] = 0,
     imu_rate: Annotated[float, typer.Option(help="IMU output rate, Hz.")] = 200.0,
     rotor_rate: Annotated[float, typer.Option(help="Rotor telemetry rate, Hz.")] = 200.0,
+    rotor_command: Annotated[bool, typer.Option(
+        help="Log motor commands (fractions of full, 0..1) instead of rotor speeds, as logs "
+        "without ESC telemetry have.")] = False,
     wind: Annotated[tuple[float, float, float], typer.Option(
         help="Constant wind (x y z), m/s world.")] = (0.0, 0.0, 0.0),
 ) -> None:
@@ -49,6 +52,8 @@ def simulate(
     cfg = replace(cfg, imu=replace(cfg.imu, rate=imu_rate),
                   rotors=replace(cfg.rotors, rate=rotor_rate))
     cfg = with_platform(cfg)
+    if rotor_command:  # after the platform file's rotor model, which it modifies
+        cfg = replace(cfg, rotors=replace(cfg.rotors, command=True))
     with Progress(transient=True) as bar:
         bar.add_task(f"simulating {duration:.0f} s", total=None)
         log, _ = run(cfg)
@@ -66,6 +71,9 @@ def simulate_dataset(
     platform: Annotated[list[str] | None, typer.Option(
         help="Preset or platform file to draw from, repeatable (default: every preset).")] =
     None,
+    rotor_command: Annotated[bool, typer.Option(
+        help="Log motor commands (fractions of full, 0..1) instead of rotor speeds, as logs "
+        "without ESC telemetry have.")] = False,
 ) -> None:
     """Simulate many flights over all platforms and trajectory kinds with a 70/15/15
     train/val/test split; writes manifest.json with every flight's configuration."""
@@ -74,7 +82,8 @@ def simulate_dataset(
     from aeroio.sim.dataset import DatasetConfig
     from aeroio.sim.dataset import simulate_dataset as run
 
-    cfg = DatasetConfig(n_flights=n_flights, duration=duration, seed=seed)
+    cfg = DatasetConfig(n_flights=n_flights, duration=duration, seed=seed,
+                        rotor_command=rotor_command)
     if platform:
         from dataclasses import replace
 

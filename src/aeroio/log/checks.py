@@ -127,7 +127,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
         calm = score <= np.quantile(score, 0.05)
         corr = offset = None  # type: ignore[assignment]  # no ground truth: not checked
     rotor = None
-    if u.rotors is not None:
+    if u.rotors is not None and not u.rotors.command:  # commands: fractions, range checked
         # spinning: every motor above a quarter of the top speed (ramps from a stop excluded)
         w = u.rotors.speed
         spin = w[np.all(w > 0.25 * np.percentile(w, 99), axis=1)]

@@ -6,7 +6,7 @@ Layout (schema version 1)::
                              platform (JSON), conversions (JSON), repairs (JSON),
                              rotor_time_offset, R_body_imu (3,3), lever_arm (3,)
     /imu/t, acc, gyr
-    /rotors/t, speed  attrs: collective          (optional)
+    /rotors/t, speed  attrs: collective, command (optional)
     /gt/t, p, q, v    q in x,y,z,w order         (optional)
 """
 
@@ -52,6 +52,7 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
                 g.create_dataset(key, data=getattr(stream, key))
             if isinstance(stream, Rotors):
                 g.attrs["collective"] = bool(stream.collective)
+                g.attrs["command"] = bool(stream.command)
     tmp.replace(path)
     return path
 
@@ -104,7 +105,7 @@ def read_native(path: str | Path) -> FlightLog:
                     raise LogError(f"dataset holds {arr.dtype} values, not numbers", file=file,
                                    stream=f"{name}/{k}")
                 arrays[k] = arr.astype(np.float64)
-            extra = ({"collective": bool(g.attrs.get("collective", False))}
+            extra = ({k: bool(g.attrs.get(k, False)) for k in ("collective", "command")}
                      if name == "rotors" else {})
             streams[name] = cls(**arrays, **extra)
         meta = _metadata(f.attrs, file)

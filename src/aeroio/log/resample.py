@@ -43,7 +43,8 @@ def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
               interp_vectors(t, log.imu.t, log.imu.gyr))
     rotors = None
     if log.rotors is not None:
-        rotors = Rotors(t, interp_vectors(t, log.rotors.t, log.rotors.speed), log.rotors.collective)
+        rotors = Rotors(t, interp_vectors(t, log.rotors.t, log.rotors.speed),
+                        log.rotors.collective, log.rotors.command)
     gt = None
     if log.gt is not None:
         g = log.gt

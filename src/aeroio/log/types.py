@@ -13,6 +13,9 @@ Conventions (enforced on construction, see :meth:`FlightLog.__post_init__`):
 * rotor speeds: rad/s, one column per motor. ``Rotors.collective`` is True when the source only
   measured a collective quantity (Blackbird's thrust ∝ Σωᵢ²): every column then holds the
   equivalent equal per-motor speed sqrt(mean ωᵢ²), which preserves Σωᵢ².
+  ``Rotors.command`` is True when the source logged no rotor speed but the motor commands (the
+  ESC input as a fraction of its range, 0 = minimum, 1 = full): the columns then hold those
+  fractions, which lead the speeds by the motor lag.
 * ground truth (optional): position in ``W`` (m), attitude quaternion body→world in order
   **(x, y, z, w)** (scipy's order), velocity in ``W`` (m/s).
 """
@@ -28,6 +31,8 @@ import numpy as np
 from aeroio.errors import AeroioError, LogError
 from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
 
+COMMAND_TOL = 1e-6
+"""Motor commands may exceed 1 (full) by this much (rounding); more is a unit error."""
 _QUAT_NORM_TOL = 1e-2
 """Quaternions further than this from unit norm are rejected; closer ones are normalised."""
 
@@ -58,11 +63,13 @@ class Rotors:
     """Rotor-speed telemetry. ``t`` (M,) s; ``speed`` (M, n_motors) rad/s.
 
     ``collective``: the source measured only a collective quantity; columns then all hold the
-    equal per-motor speed sqrt(mean ωᵢ²) rad/s."""
+    equal per-motor speed sqrt(mean ωᵢ²) rad/s. ``command``: the source logged motor commands,
+    not speeds; columns then hold each ESC's input as a fraction of its range, 0..1 (no unit)."""
 
     t: np.ndarray
     speed: np.ndarray
     collective: bool = False
+    command: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t", _as_f64(self.t))
@@ -74,6 +81,11 @@ class Rotors:
     @property
     def n_motors(self) -> int:
         return int(self.speed.shape[1])
+
+    @property
+    def quantity(self) -> str:
+        """What the columns hold, in words (``rotor speed`` or ``motor command``)."""
+        return "motor command" if self.command else "rotor speed"
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,8 +228,14 @@ class FlightLog:
                                f"{n} motors", file=self.origin, stream="rotors.speed")
             neg = np.flatnonzero(np.any(self.rotors.speed < 0, axis=1))
             if neg.size:
-                raise LogError("negative rotor speed (expected rad/s magnitudes)",
+                want = "fractions 0..1" if self.rotors.command else "rad/s magnitudes"
+                raise LogError(f"negative {self.rotors.quantity} (expected {want})",
                                file=self.origin, stream="rotors.speed", index=int(neg[0]))
+            over = np.flatnonzero(np.any(self.rotors.speed > 1 + COMMAND_TOL, axis=1))
+            if self.rotors.command and over.size:
+                raise LogError(f"motor command {self.rotors.speed[over[0]].max():g} above full "
+                               "(expected fractions 0..1 of the ESC range)", file=self.origin,
+                               stream="rotors.speed", index=int(over[0]))
         if self.R_body_imu.shape != (3, 3) or not np.allclose(
             self.R_body_imu @ self.R_body_imu.T, np.eye(3), atol=1e-6
         ):

@@ -186,7 +186,7 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
         return [log]
     limits = reader_policy(log.source, policy)
     whole = read_log(path, fmt, mapping=mapping, session=session,
-                     policy=dataclasses.replace(limits, imu=1e9, gt=1e9))
+                     policy=dataclasses.replace(limits, imu=1e9, rotors=1e9, gt=1e9))
     t = whole.imu.t
     edges = run_edges(t, limits.imu)
     parts: list[FlightLog] = []
@@ -198,6 +198,13 @@ def read_parts(path: str | Path, fmt: str | None = None, *, mapping: str | Path 
         notes = [f"part {len(parts) + 1} of the log split at IMU gaps over "
                  f"{limits.imu * 1e3:.0f} ms: {t_a:.3f}..{t_b:.3f} s",
                  *check_gaps("imu", part.imu.t, log.origin, limits)]
+        if part.rotors is not None:  # the logger's gap beside the IMU's is cut off with it
+            try:
+                notes += check_gaps("rotors", part.rotors.t, log.origin,
+                                    slow_stream_policy(limits, "rotors", part.rotors.t))
+            except LogError as e:
+                part = part.replace(rotors=None)
+                notes.append(f"rotors: {e.problem}: this part runs without rotor input")
         if whole.gt is not None:
             keep = (whole.gt.t >= t_a) & (whole.gt.t <= t_b)
             try:

@@ -6,7 +6,10 @@ degrees (yaw-pitch-roll, FRD→NED).
 
 * IMU: ``IMU`` instance 0 (``I`` = 0; GyrX..Z rad/s, AccX..Z m/s²).
 * Rotor speeds: ``ESC`` (``Instance``, ``RPM``; |RPM| × 2π/60 → rad/s), one column per ESC
-  instance, each interpolated onto instance 0's times.
+  instance, each interpolated onto instance 0's times. Without ESC messages, the motor commands
+  (``Rotors.command``): ``RCOU`` ``C1..Cn`` PWM µs over ``MOT_PWM_MIN``..``MOT_PWM_MAX`` (when
+  0, ArduPilot's own fallback ``RC3_MIN``..``RC3_MAX``), for the leading channels that share a
+  stopped value and move.
 * Reference (``gt``): the EKF's own estimate ``XKF1`` (EKF3; ``NKF1`` for EKF2) of the lowest
   core: Roll/Pitch/Yaw, VN/VE/VD, PN/PE/PD; with format ``ardupilot-gps`` the ``GPS`` velocity
   (Spd, GCrs, VZ positive down) with that attitude and position. Not motion capture.
@@ -31,15 +34,17 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     build_log,
+    command_fraction,
     fc_policy,
     frd_to_flu,
+    motor_columns,
     ned_frd_to_enu_flu,
     ned_to_enu,
     require_imu_rate,
     slow_stream_policy,
 )
 
-TYPES = ("IMU", "ESC", "XKF1", "NKF1", "GPS")
+TYPES = ("IMU", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS")
 
 
 @contextlib.contextmanager
@@ -135,6 +140,26 @@ def _rotors(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray] | None:
     return t, np.stack(cols, axis=1) * RPM_TO_RAD_S
 
 
+def _commands(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """(t s, motor commands (M, n) 0..1, how) from ``RCOU``, or None without it."""
+    rows = msgs["RCOU"]
+    if len(rows) < 2:
+        return None
+    chans = [f"C{i}" for i in range(1, 15) if f"C{i}" in rows[0]]
+    x = _columns(rows, ("TimeUS", *chans), file, "RCOU")
+    n = motor_columns(x[:, 1:])
+    if n == 0:
+        return None
+    params = {r["Name"]: float(r["Value"]) for r in msgs["PARM"]}
+    lo, hi = params.get("MOT_PWM_MIN", 0.0), params.get("MOT_PWM_MAX", 0.0)
+    whence = "MOT_PWM_MIN/MAX"
+    if not (lo > 0 and hi > lo):
+        lo, hi, whence = params.get("RC3_MIN", 1000.0), params.get("RC3_MAX", 2000.0), \
+            "RC3_MIN/MAX (MOT_PWM_MIN/MAX unset)"
+    return x[:, 0] * US_TO_S, command_fraction(x[:, 1:n + 1], lo, hi), (
+        f"RCOU C1..C{n} PWM µs over {lo:g}..{hi:g} ({whence}) → 0..1")
+
+
 def _reference(msgs: dict, file: str, gps: bool) -> tuple[tuple, str]:
     name = "XKF1" if msgs["XKF1"] else "NKF1"
     rows = _first_instance(msgs[name], "C")
@@ -181,7 +206,13 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     if bad:
         conversions.append(f"skipped {bad} corrupt bytes between messages")
     rotors = _rotors(msgs, file)
-    if rotors is not None:
+    cmd = _commands(msgs, file) if rotors is None else None
+    if cmd is not None:
+        rotors = cmd[:2]
+        policy = slow_stream_policy(policy, "rotors", rotors[0])
+        conversions.append(f"no rotor speeds (ESC): motor commands from {cmd[2]}, logged at "
+                           f"{1 / np.median(np.diff(rotors[0])):.1f} Hz")
+    elif rotors is not None:
         policy = slow_stream_policy(policy, "rotors", rotors[0])
         conversions.append(f"rotor speeds from {rotors[1].shape[1]} ESC instances: |RPM| × "
                            f"2π/60 → rad/s, logged at {1 / np.median(np.diff(rotors[0])):.1f} Hz")
@@ -189,7 +220,7 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     policy = slow_stream_policy(policy, "gt", gt[0])
     conversions.append(what)
     return build_log(file=file, name=path.stem, source="ardupilot-gps" if gps else "ardupilot",
-                     imu=imu, rotors=rotors, gt=gt,
+                     imu=imu, rotors=rotors, command=cmd is not None, gt=gt,
                      platform=Platform("ArduPilot", n_motors=None if rotors is None
                                        else rotors[1].shape[1]),
                      conversions=conversions, policy=policy, split=True)

@@ -68,10 +68,10 @@ FC_SOURCES = ("px4", "px4-gps", "ardupilot", "ardupilot-gps", "blackbox")
 
 def fc_policy(policy: GapPolicy | None) -> GapPolicy:
     """The gap policy of a flight-controller log: the caller's, else IMU gaps up to
-    :data:`LOGGER_DROPOUT` bridged (and reference gaps up to a dropout plus the 10 Hz period of
-    a logged estimate: the logger drops every topic at once)."""
-    return policy if policy is not None else GapPolicy(imu=LOGGER_DROPOUT,
-                                                       gt=LOGGER_DROPOUT + 0.1)
+    :data:`LOGGER_DROPOUT` bridged (and reference and rotor gaps up to a dropout plus the 10 Hz
+    period of a logged estimate or motor output: the logger drops every topic at once)."""
+    slow = LOGGER_DROPOUT + 0.1
+    return policy if policy is not None else GapPolicy(imu=LOGGER_DROPOUT, rotors=slow, gt=slow)
 
 
 MOCAP_RELAY_SOURCES = ("blackbox", "crazyflie")
@@ -132,6 +132,7 @@ def build_log(
     imu: tuple[np.ndarray, np.ndarray, np.ndarray],
     rotors: tuple[np.ndarray, np.ndarray] | None = None,
     collective: bool = False,
+    command: bool = False,
     gt: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     platform: Platform | None = None,
     conversions: Sequence[str] = (),
@@ -143,8 +144,9 @@ def build_log(
     log. Arrays must already be in aeroio's units and frames:
 
     imu: (t (N,) s, acc (N,3) m/s² body FLU, gyr (N,3) rad/s body FLU);
-    rotors: (t (M,) s, speed (M,n) rad/s); gt: (t (K,) s, p (K,3) m world, q (K,4) xyzw, v (K,3)
-    m/s world). ``split``: IMU gaps over the policy's limit split the log and the longest part is
+    rotors: (t (M,) s, speed (M,n) rad/s, or with ``command`` motor commands 0..1); gt: (t (K,)
+    s, p (K,3) m world, q (K,4) xyzw, v (K,3) m/s world). ``split``: IMU gaps over the policy's
+    limit split the log and the longest part is
     read (flight-controller logs: logger resumes, several sessions in a file)."""
     policy = policy or GapPolicy()
     repairs: list[str] = []
@@ -167,7 +169,8 @@ def build_log(
     imu_s = Imu(**stream("imu", imu[0], acc=imu[1], gyr=imu[2]))
     rot_s = None
     if rotors is not None:
-        rot_s = Rotors(**stream("rotors", rotors[0], speed=rotors[1]), collective=collective)
+        rot_s = Rotors(**stream("rotors", rotors[0], speed=rotors[1]), collective=collective,
+                       command=command)
     gt_s = None
     if gt is not None:
         gt_s = GroundTruth(**stream("gt", gt[0], p=gt[1], q=gt[2], v=gt[3]))
@@ -190,6 +193,25 @@ def slow_stream_policy(policy: GapPolicy, stream: str, t: np.ndarray) -> GapPoli
     if limit > policy.limit(stream):
         return dataclasses.replace(policy, **{stream: limit})
     return policy
+
+
+def command_fraction(x: np.ndarray, lo: float | np.ndarray, hi: float | np.ndarray
+                     ) -> np.ndarray:
+    """Motor commands ``x`` (M, n) in the ESC protocol's units (PWM µs, DShot value, …) as
+    fractions of its range ``lo``..``hi`` (scalars or (n,)): (x − lo) / (hi − lo), clipped to
+    0..1 (below the minimum, a stopped or disarmed motor, is 0)."""
+    return np.clip((np.asarray(x, np.float64) - lo) / (np.asarray(hi) - lo), 0.0, 1.0)
+
+
+def motor_columns(x: np.ndarray) -> int:
+    """How many leading columns of output channels ``x`` (M, k) drive motors: those that share
+    the first channel's minimum (its stopped value) and change during the log; servo and unused
+    channels after them sit at other values. 0 when the first channel never changes."""
+    x = np.asarray(x, np.float64)
+    n = 0
+    while n < x.shape[1] and np.nanmin(x[:, n]) == np.nanmin(x[:, 0]) and np.ptp(x[:, n]) > 0:
+        n += 1
+    return n
 
 
 def require(cond: bool, problem: str, *, file: str, stream: str | None = None) -> None:

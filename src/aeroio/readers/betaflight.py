@@ -7,7 +7,9 @@ blackbox tools count) names another, and the conversions say which was read and 
 Units from the header: ``gyroADC`` × ``gyro_scale`` deg/s (÷ 10 with
 ``blackbox_high_resolution``), the accelerometer (``accUnfiltered`` when logged, else
 ``accSmooth``) ÷ ``acc_1G`` g; rotor speeds from Indiflight's ``omega[i]`` (rad/s) or
-Betaflight's ``eRPM[i]`` (eRPM/100, ``motor_poles``), one per ``motor[i]`` field. Motion capture
+Betaflight's ``eRPM[i]`` (eRPM/100, ``motor_poles``), one per ``motor[i]`` field; without them
+the motor commands ``motor[i]`` over the header's ``motorOutput`` range (``Rotors.command``).
+Motion capture
 relayed to the flight controller (Indiflight's ``extPos`` mm NED, ``extAtt`` mrad roll, pitch,
 yaw ZYX of the FRD body in NED) is the ground truth: it is held between mocap updates, so only
 the instants where it changes are kept, position glitches are dropped, and the velocity is the
@@ -38,6 +40,7 @@ from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     build_log,
+    command_fraction,
     fc_policy,
     held_mocap,
     mocap_policy,
@@ -53,6 +56,8 @@ if TYPE_CHECKING:
 
 DEFAULT_POLES = 14
 """Motor poles of a typical 5-inch motor (12N14P)."""
+DEFAULT_MOTOR_OUTPUT = (48.0, 2047.0)
+"""``motorOutput`` (stopped/idle, full) of DShot, the protocol of current Betaflight builds."""
 DEFAULT_ACC_1G = 2048
 """Accelerometer counts per g at ±16 g (MPU6000, ICM426xx, BMI270 in Betaflight)."""
 HEADER_SCAN = 400
@@ -99,7 +104,8 @@ _CSV_ACC = {"": "counts", "g": "g", "m/s/s": "m/s^2", "m/s^2": "m/s^2"}
 _CSV_TIME = {"": 1e-6, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
-def mapping(cols: list[str], poles: float, acc_1g: float, file: str) -> tuple[dict, str]:
+def mapping(cols: list[str], poles: float, acc_1g: float, file: str,
+            motor_output: tuple[float, float] = DEFAULT_MOTOR_OUTPUT) -> tuple[dict, str]:
     """The column mapping of a blackbox CSV export whose column row is ``cols`` (names with or
     without blackbox_decode's unit suffixes), and a sentence on the units found."""
     by_base = {_UNIT.sub("", c): c for c in cols}
@@ -121,10 +127,31 @@ def mapping(cols: list[str], poles: float, acc_1g: float, file: str) -> tuple[di
         "platform": {"name": "Betaflight"},
     }
     erpm = [by_base[f"eRPM[{i}]"] for i in range(8) if f"eRPM[{i}]" in by_base]
+    motors = [by_base[f"motor[{i}]"] for i in range(8) if f"motor[{i}]" in by_base]
     if erpm:
         m["rotors"] = {"speed": erpm, "unit": "erpm100", "poles": poles}
+    elif motors:
+        m["rotors"] = {"command": motors, "command_range": list(motor_output)}
     return m, (f"units from the column row: time {t_unit or 'us'}, gyro deg/s, acc "
                f"{a_unit or 'counts'}")
+
+
+def _motor_output(meta: dict[str, str], file: str) -> tuple[tuple[float, float], str]:
+    """The ``motorOutput`` range (stopped/idle, full) of the motor[] values, and whence."""
+    raw = meta.get("motorOutput")
+    if raw is None:
+        return DEFAULT_MOTOR_OUTPUT, ("motorOutput not in the log's header: assumed "
+                                      f"{DEFAULT_MOTOR_OUTPUT[0]:g},{DEFAULT_MOTOR_OUTPUT[1]:g} "
+                                      "(DShot)")
+    try:
+        lo, hi = (float(x) for x in raw.split(","))
+    except ValueError:
+        raise LogError(f"header value motorOutput = {raw!r} is not two numbers", file=file) \
+            from None
+    if not hi > lo:
+        raise LogError(f"header value motorOutput = {raw!r}: full must exceed its minimum",
+                       file=file)
+    return (lo, hi), f"motorOutput = {lo:g},{hi:g} from the log's header"
 
 
 def _number(meta: dict[str, str], key: str, default: float, file: str) -> tuple[float, str]:
@@ -141,7 +168,8 @@ def _number(meta: dict[str, str], key: str, default: float, file: str) -> tuple[
 
 
 NO_RPM = ("no rotor speeds (no eRPM or omega field: enable bidirectional DShot and the "
-          "blackbox's RPM field); IMU-only models only")
+          "blackbox's RPM field)")
+COMMANDS = "motor commands from motor[i]: (motor − low) / (full − low), clipped to 0..1"
 
 
 def read_betaflight(path: str | Path, policy: GapPolicy | None = None,
@@ -164,11 +192,13 @@ def read_betaflight(path: str | Path, policy: GapPolicy | None = None,
                        f"{HEADER_SCAN} lines", file=file)
     poles, said_p = _number(meta, "motor_poles", DEFAULT_POLES, file)
     acc_1g, said_a = _number(meta, "acc_1G", DEFAULT_ACC_1G, file)
-    m, said_u = mapping(_columns(path, row), poles, acc_1g, file)
+    motor_output, said_m = _motor_output(meta, file)
+    m, said_u = mapping(_columns(path, row), poles, acc_1g, file, motor_output)
     log = read_csv_mapped(path, m, policy, skiprows=row, source="betaflight")
     said = [said_u, said_a]
-    said += ([said_p, "eRPM/100 × 100 / (poles/2) × 2π/60 → rad/s"] if "rotors" in m
-             else [NO_RPM])
+    rotors = m.get("rotors", {})
+    said += ([said_p, "eRPM/100 × 100 / (poles/2) × 2π/60 → rad/s"] if "speed" in rotors
+             else [NO_RPM, f"{COMMANDS}; {said_m}"] if rotors else [f"{NO_RPM}: IMU only"])
     return log.replace(conversions=(*log.conversions, *said))
 
 
@@ -264,9 +294,10 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     if s.corrupt:
         conversions.append(f"{s.corrupt} corrupt frames skipped (decoding resumed at the next "
                            "intra frame)")
-    rotors = None
+    rotors, command = None, False
     omega = _fields(s, "omega[{}]", n_motors) if n_motors else None
     erpm = _fields(s, "eRPM[{}]", n_motors) if n_motors else None
+    motor = _fields(s, "motor[{}]", n_motors) if n_motors else None
     if omega is not None:
         rotors = (t, np.abs(omega))
         conversions.append(f"rotor speeds from omega[0..{n_motors - 1}] (rad/s as logged)")
@@ -274,8 +305,12 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
         poles, said_p = _number(h, "motor_poles", DEFAULT_POLES, file)
         rotors = (t, np.abs(erpm) * 100.0 / (poles / 2.0) * RPM_TO_RAD_S)
         conversions.append(f"rotor speeds from eRPM[i]/100 × 100 / (poles/2) × 2π/60; {said_p}")
+    elif motor is not None:
+        (lo, hi), said_m = _motor_output(h, file)
+        rotors, command = (t, command_fraction(motor, lo, hi)), True
+        conversions.append(f"{NO_RPM}: {COMMANDS}; {said_m}")
     else:
-        conversions.append(NO_RPM)
+        conversions.append(f"{NO_RPM}: IMU only")
     gt, said_gt, repairs = _mocap(s, t, file)
     conversions += said_gt
     policy = fc_policy(policy)
@@ -285,7 +320,8 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
     name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")
     log = build_log(file=file, name=path.stem, source="blackbox",
-                    imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors, gt=gt,
+                    imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors,
+                    command=command, gt=gt,
                     platform=Platform(name=name, n_motors=n_motors or None),
                     conversions=conversions, policy=policy, split=True)
     return log.replace(repairs=(*repairs, *log.repairs))

@@ -18,6 +18,9 @@ Example mapping (every key but ``[time]`` and ``[imu]`` optional)::
     unit = "rpm"              # "rad/s", "rpm", "krpm" or "erpm100" (eRPM/100, needs poles)
     collective = false
     time_offset = 0.0         # s, added to put rotor telemetry on the IMU clock
+    # without speeds, motor commands instead (kept as fractions of the ESC range, 0..1):
+    # command = ["pwm1", "pwm2", "pwm3", "pwm4"]
+    # command_range = [1000, 2000]   # the values of "minimum" and "full" (default [0, 1])
 
     [gt]
     p = ["px", "py", "pz"]
@@ -47,7 +50,7 @@ from aeroio.errors import LogError
 from aeroio.geometry import RPM_TO_RAD_S, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import build_log, read_csv_frame, unit_quaternions
+from aeroio.readers.base import build_log, command_fraction, read_csv_frame, unit_quaternions
 
 ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665, "counts": None}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
@@ -70,9 +73,9 @@ def load_mapping(path: str | Path) -> dict:
     return m
 
 
-_REQUIRED = {"time": ("column",), "imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q"),
+_REQUIRED = {"time": ("column",), "imu": ("acc", "gyr"), "rotors": (), "gt": ("p", "q"),
              "platform": ()}
-_COLUMNS = {"imu": ("acc", "gyr"), "rotors": ("speed",), "gt": ("p", "q", "v")}
+_COLUMNS = {"imu": ("acc", "gyr"), "rotors": ("speed", "command"), "gt": ("p", "q", "v")}
 _NUMBERS = {"time": ("scale",), "imu": ("acc_1g",), "rotors": ("time_offset", "poles"),
             "platform": ("mass",)}
 
@@ -98,6 +101,9 @@ def check_mapping(m: dict, file: str) -> None:
         for k in keys:
             if k not in table:
                 raise LogError(f"missing key {k!r}", file=file, stream=f"[{section}]")
+        if section == "rotors" and ("speed" in table) == ("command" in table):
+            raise LogError("needs one of 'speed' (rotor speeds) or 'command' (motor commands)",
+                           file=file, stream="[rotors]")
         for k in _COLUMNS.get(section, ()):
             if k in table and not (isinstance(table[k], list) and table[k]
                                    and all(isinstance(c, str) for c in table[k])):
@@ -119,6 +125,19 @@ def _choose(table: dict, key: str, options: dict, default: str, file: str, secti
         raise LogError(f"unknown {key} {value!r} (choose from {', '.join(options)})", file=file,
                        stream=f"[{section}]")
     return options[value]
+
+
+def _command_range(value: Any, file: str) -> tuple[float, float]:
+    """``command_range = [minimum, full]`` of a mapping, checked."""
+    try:
+        lo, hi = (float(x) for x in value)
+    except (TypeError, ValueError):
+        raise LogError(f"command_range must be two numbers [minimum, full], got {value!r}",
+                       file=file, stream="[rotors]") from None
+    if not hi > lo:
+        raise LogError(f"command_range full ({hi:g}) must exceed its minimum ({lo:g})",
+                       file=file, stream="[rotors]")
+    return lo, hi
 
 
 def _scale(table: dict, key: str, options: dict, default: str, file: str, section: str,
@@ -189,18 +208,25 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     extra: dict[str, Any] = {"R_body_imu": R}
 
     rotors = None
-    collective = False
+    collective = command = False
     if "rotors" in m:
         r = m["rotors"]
-        n = len(r.get("speed", []))
-        speed, rows_r = block("rotors", "speed", n)
+        command = "command" in r
+        key = "command" if command else "speed"
+        values, rows_r = block("rotors", key, len(r.get(key, [])))
         offset = float(r.get("time_offset", 0.0))
-        rotors = (t_all[rows_r] + offset,
-                  speed[rows_r] * _scale(r, "unit", ROTOR_UNITS, "rad/s", mfile, "rotors",
-                                         "poles", "motor poles"))
+        if command:
+            lo, hi = _command_range(r.get("command_range", [0.0, 1.0]), mfile)
+            values = command_fraction(values[rows_r], lo, hi)
+            conversions.append(f"motor commands: ({key} − {lo:g}) / ({hi:g} − {lo:g}), "
+                               "clipped to 0..1 (no rotor speeds)")
+        else:
+            values = values[rows_r] * _scale(r, "unit", ROTOR_UNITS, "rad/s", mfile, "rotors",
+                                             "poles", "motor poles")
+            conversions.append(f"rotor speed {r.get('unit', 'rad/s')} → rad/s")
+        rotors = (t_all[rows_r] + offset, values)
         collective = bool(r.get("collective", False))
         extra["rotor_time_offset"] = offset
-        conversions.append(f"rotor speed {r.get('unit', 'rad/s')} → rad/s")
 
     gt = None
     if "gt" in m:
@@ -228,7 +254,7 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     plat = m.get("platform", {})
     return build_log(
         file=file, name=path.stem, source=source, imu=(t_all[rows], acc, gyr), rotors=rotors,
-        collective=collective, gt=gt, conversions=conversions, policy=policy,
+        collective=collective, command=command, gt=gt, conversions=conversions, policy=policy,
         platform=Platform(name=str(plat.get("name", "unknown")), mass=plat.get("mass"),
                           n_motors=None if rotors is None else rotors[1].shape[1]),
         **extra,

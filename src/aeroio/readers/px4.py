@@ -10,6 +10,10 @@ swapped, z negated); quaternions ``q[0..3]`` are **w,x,y,z** FRD→NED.
 * Rotor speeds: ``esc_status`` ``esc[i].esc_rpm`` (|RPM| × 2π/60 → rad/s) for the slots below
   ``esc_count`` that ever report a speed. PX4 logs this topic at a few Hz by default; gaps up to
   2.5 of its nominal periods are bridged (noted), and ``aeroio inspect`` flags the rate.
+* Without speeds, the motor commands (``Rotors.command``): ``actuator_motors`` ``control[i]``
+  (0..1; NaN for a disarmed or unused motor → 0), else ``actuator_outputs`` instance 0
+  ``output[i]`` PWM µs over ``PWM_MAIN_MINi``..``PWM_MAIN_MAXi`` (else ``PWM_MAIN_MIN``/``MAX``,
+  else 1000..2000), for the leading channels that share a stopped value and move.
 * Reference (``gt``): ``vehicle_local_position_groundtruth`` + ``vehicle_attitude_groundtruth``
   (the simulator's truth) when present, else PX4's own estimate ``vehicle_local_position`` +
   ``vehicle_attitude`` (format ``px4``); with format ``px4-gps``, the GPS velocity
@@ -30,8 +34,10 @@ from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     SLOW_PERIODS,
     build_log,
+    command_fraction,
     fc_policy,
     frd_to_flu,
+    motor_columns,
     ned_frd_quat_to_enu_flu,
     ned_to_enu,
     require_imu_rate,
@@ -121,6 +127,39 @@ def _rotors(topics: dict, file: str) -> tuple[np.ndarray, np.ndarray, list[int]]
     return esc["timestamp"].astype(np.float64) * US_TO_S, rpm * RPM_TO_RAD_S, slots
 
 
+def _pwm_range(params: dict, i: int) -> tuple[float, float]:
+    """PWM µs of a stopped and a full motor on main output ``i`` (0-based) from the log's
+    parameters."""
+    out = []
+    for key, default in (("MIN", 1000.0), ("MAX", 2000.0)):
+        v = params.get(f"PWM_MAIN_{key}{i + 1}", -1)
+        v = v if v > 0 else params.get(f"PWM_MAIN_{key}", -1)
+        out.append(float(v) if v > 0 else default)
+    return out[0], out[1]
+
+
+def _commands(topics: dict, params: dict) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """(t s, motor commands (M, n) 0..1, where from) or None without a motor-output topic."""
+    am = topics.get("actuator_motors")
+    if am is not None and am["timestamp"].size >= 2:
+        cols = [k for k in (f"control[{i}]" for i in range(16))
+                if k in am and np.any(np.isfinite(am[k]))]
+        if cols:
+            x = np.nan_to_num(_fields(am, cols), nan=0.0)
+            return _time(am), np.clip(x, 0.0, 1.0), (
+                f"actuator_motors control[0..{len(cols) - 1}] (0..1; NaN → 0)")
+    ao = topics.get("actuator_outputs")
+    if ao is None or ao["timestamp"].size < 2:
+        return None
+    x = _fields(ao, [k for k in (f"output[{i}]" for i in range(16)) if k in ao])
+    n = motor_columns(x)
+    if n == 0:
+        return None
+    lo, hi = np.array([_pwm_range(params, i) for i in range(n)]).T
+    return _time(ao), command_fraction(x[:, :n], lo, hi), (
+        f"actuator_outputs output[0..{n - 1}] PWM µs over {lo.min():g}..{hi.max():g} → 0..1")
+
+
 def _reference(topics: dict, file: str, gps: bool) -> tuple[tuple, str]:
     """(t, p ENU, q x,y,z,w FLU→ENU, v ENU) and what it is, in words."""
     truth = ("vehicle_local_position_groundtruth" in topics
@@ -181,8 +220,16 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
     policy = fc_policy(policy)
     conversions = [f"IMU from {imu_topic}: µs → s; body FRD → FLU (y, z negated)"]
     rot = _rotors(topics, file)
-    rotors = None
-    if rot is not None:
+    rotors, command = None, False
+    cmd = None if rot is not None else _commands(topics, ulog.initial_parameters)
+    if cmd is not None:
+        t_c, u, said = cmd
+        command = True
+        conversions.append(f"no rotor speeds (esc_status): motor commands from {said}, logged "
+                           f"at {1 / float(np.median(np.diff(t_c))):.1f} Hz")
+        policy = slow_stream_policy(policy, "rotors", t_c)
+        rotors = (t_c, u)
+    elif rot is not None:
         t_r, speed, slots = rot
         period = float(np.median(np.diff(t_r)))
         conversions.append(f"rotor speeds from esc_status slots {slots}: |esc_rpm| × 2π/60 → "
@@ -199,9 +246,10 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
     policy = slow_stream_policy(policy, "gt", gt[0])
     name = path.stem
     return build_log(file=file, name=name, source="px4-gps" if gps else "px4",
-                     imu=(t, frd_to_flu(acc), frd_to_flu(gyr)), rotors=rotors, gt=gt,
+                     imu=(t, frd_to_flu(acc), frd_to_flu(gyr)), rotors=rotors,
+                     command=command, gt=gt,
                      platform=Platform(name=ulog.msg_info_dict.get("sys_name", "PX4"),
-                                       n_motors=None if rot is None else len(rot[2])),
+                                       n_motors=None if rotors is None else rotors[1].shape[1]),
                      conversions=conversions, policy=policy, split=True)
 
 

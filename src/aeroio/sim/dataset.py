@@ -18,6 +18,10 @@ from aeroio.sim.routes import flight_time, load_routes, pace
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
 from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
 
+COMMAND_RATES = (10.0, 50.0, 250.0)
+"""Hz: motor-command log rates of a command data set's flights, cycled (PX4 and ArduPilot log
+their motor outputs at 10 Hz by default, a blackbox at a fraction of its loop rate)."""
+
 
 @dataclass(frozen=True)
 class DatasetConfig:
@@ -41,6 +45,10 @@ class DatasetConfig:
     flights fly pieces of the logs' own routes (no longer than a whole route takes)."""
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     """Fractions of flights for train / val / test."""
+    rotor_command: bool = False
+    """Log the motor commands instead of rotor speeds (:class:`RotorConfig` ``command``), to
+    pretrain models for logs without ESC telemetry, at a rate cycled through
+    :data:`COMMAND_RATES`."""
 
 
 def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
@@ -91,6 +99,9 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
             sim = replace(sim, aero=d.aero, imu=d.imu, rotors=d.rotors,
                           force_offset=None if model.randomise.force_offset == 0
                           else d.force_offset)
+        if cfg.rotor_command:
+            sim = replace(sim, rotors=replace(sim.rotors, command=True,
+                                              rate=COMMAND_RATES[i % len(COMMAND_RATES)]))
         rank = int(np.flatnonzero(order == i)[0])
         split = "train" if rank < n_train else "val" if rank < n_train + n_val else "test"
         out.append((split, sim))

@@ -86,6 +86,10 @@ class RotorConfig:
     collective: bool = False
     """Report only the collective speed sqrt(mean ωᵢ²) in every column (as Blackbird's logs,
     whose rotor input comes from the total thrust)."""
+    command: bool = False
+    """Report the motor commands instead of speeds (no ESC telemetry, as most PX4, ArduPilot
+    and Betaflight logs): ω_cmd / ω_max, the ESC input as a fraction of full (0..1), which the
+    motor follows with its lag (:func:`motor_commands`), in steps of 1/1000 (a PWM µs)."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +160,19 @@ def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.n
     return t_out, out[0], out[1], ImuTruthBiases(*biases)
 
 
+COMMAND_STEP = 1e-3
+"""Resolution of a simulated motor command (1 µs of a 1000 µs PWM range)."""
+
+
+def motor_commands(t: np.ndarray, omega: np.ndarray, tau: float, omega_max: float) -> np.ndarray:
+    """The commands (N, 4), fractions of full, that drove the rotor speeds ``omega`` (N, 4)
+    rad/s at times ``t`` (N,) s through the first-order motor lag of time constant ``tau`` s
+    (:mod:`.dynamics`: ω̇ = (ω_cmd − ω)/τ, so ω_cmd = ω + τ ω̇), over ``omega_max`` rad/s,
+    clipped to 0..1."""
+    w_cmd = omega + tau * np.gradient(omega, t, axis=0)
+    return np.clip(w_cmd / omega_max, 0.0, 1.0)
+
+
 MAX_GAP = 0.2
 """s: the longest rotor-telemetry dropout simulated (below the readers' 0.25 s bridging limit,
 :class:`aeroio.log.clean.GapPolicy`)."""
@@ -163,15 +180,17 @@ MAX_GAP = 0.2
 
 def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.random.Generator
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s: stamped at t, holding the
-    speed at t − latency (within the truth's span), eRPM-quantised, with random packet loss
-    and burst dropouts."""
+    """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s (with ``cfg.command``, the
+    motor commands 0..1): stamped at t, holding the value at t − latency (within the truth's
+    span), quantised (eRPM steps, or :data:`COMMAND_STEP`), with random packet loss and burst
+    dropouts."""
     t_pkt = np.arange(t[0] + max(cfg.latency, 0.0), t[-1] + min(cfg.latency, 0.0) + TIME_TOL,
                       1.0 / cfg.rate)
     meas = interp_vectors(t_pkt - cfg.latency, t, omega)
     if cfg.collective:
         meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)
-    step = cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60  # rad/s per eRPM step
+    step = (COMMAND_STEP if cfg.command  # rad/s per eRPM step, or one PWM µs of a command
+            else cfg.erpm_step / cfg.pole_pairs * 2 * np.pi / 60)
     meas = np.round(meas / step) * step
     keep = rng.random(t_pkt.size) >= cfg.drop_prob
     n_burst = rng.poisson(cfg.burst_rate * (t[-1] - t[0]))

@@ -15,7 +15,15 @@ from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
 from aeroio.sim import dynamics
 from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.platform import load_platform
-from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig, ground_truth, imu, rotor_telemetry
+from aeroio.sim.sensors import (
+    GtConfig,
+    ImuConfig,
+    RotorConfig,
+    ground_truth,
+    imu,
+    motor_commands,
+    rotor_telemetry,
+)
 from aeroio.sim.trajectories import TrajectoryConfig, reference
 
 GAINS = np.array([4.0, 6.0, 3.5, 4.5, 12.0, 40.0])
@@ -133,14 +141,17 @@ def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     ratio = np.sqrt(np.mean(X[:, 13:17] ** 2, axis=1)) / quad.hover_speed
     t_imu, acc, gyr, bias = imu(t, F, X[:, 10:13], ratio, cfg.imu, rng)
-    t_rot, rot = rotor_telemetry(t, X[:, 13:17], cfg.rotors, rng)
+    rotor = X[:, 13:17]
+    if cfg.rotors.command:
+        rotor = motor_commands(t, rotor, quad.motor_tau, quad.omega_max)
+    t_rot, rot = rotor_telemetry(t, rotor, cfg.rotors, rng)
     t_gt, p, q, v = ground_truth(t, X[:, 0:3], X[:, 6:10], X[:, 3:6], cfg.gt, rng)
     name = f"sim-{Path(cfg.platform).stem}-{cfg.trajectory.kind}"
     if cfg.trajectory.level:
         name += f"-{cfg.trajectory.level}"
     log = FlightLog(
         name=f"{name}-s{cfg.seed}", imu=Imu(t_imu, acc, gyr),
-        rotors=Rotors(t_rot, rot, collective=cfg.rotors.collective),
+        rotors=Rotors(t_rot, rot, collective=cfg.rotors.collective, command=cfg.rotors.command),
         gt=GroundTruth(t_gt, p, q, v), source="sim", origin="<simulation>",
         platform=Platform(name=quad.name, mass=quad.mass, n_motors=4),
         rotor_time_offset=0.0, conversions=(f"simulated: {cfg.to_json()}",),
