@@ -40,6 +40,13 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/aiio-sim aiio-sim "AI-IO pretrained on simulated flights"
 	$(BIN)/python -m aeroio.train.ship runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.train.ship runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
+	$(BIN)/aeroio tune -m aiio-sim
+	$(BIN)/aeroio simulate-dataset -o runs/simdata-cmd --n-flights 64 --duration 60 --seed 7 \
+	    --workers 2 --rotor-command
+	$(BIN)/aeroio train configs/pretrain-sim-cmd-collective.toml -o runs/aiio-sim-cmd-collective
+	$(BIN)/python -m aeroio.train.ship runs/aiio-sim-cmd-collective aiio-sim-cmd \
+	    "AI-IO, collective motor-command input (any motor count), simulated command flights (10/50/250 Hz), from scratch"
+	$(BIN)/aeroio tune -m aiio-sim-cmd
 	$(MAKE) real-model NAME=aiio-blackbird CONFIG=configs/blackbird.toml \
 	    NOTE="AI-IO on Blackbird clover+egg train (collective rotor input), ensemble of 2 seeds"
 	$(MAKE) real-model NAME=aiio-dido CONFIG=configs/dido.toml \

@@ -59,8 +59,9 @@ def vehicles() -> dict:
     return out
 
 
-def adapt_proxy() -> dict:
-    """adapt on the first 70 % of log61, scored on its last 30 % against the GPS receiver."""
+def adapt_proxy(start: str | None = None) -> dict:
+    """adapt on the first 70 % of log61, scored on its last 30 % against the GPS receiver
+    (``start``: adapt's ``--start``, default its own choice)."""
     import numpy as np
     import pandas as pd
 
@@ -75,7 +76,8 @@ def adapt_proxy() -> dict:
         first = write_native(gps.crop(gps.imu.t[0], cut), tmp / "log61-first70.h5")
         last = write_native(gps.crop(cut, gps.imu.t[-1]), tmp / "log61-last30.h5")
         t0 = time.perf_counter()
-        _cli("adapt", str(first), "-o", str(tmp / "m"), "--name", "fsyr")
+        _cli("adapt", str(first), "-o", str(tmp / "m"), "--name", "fsyr",
+             *(["--start", start] if start else []))
         took = time.perf_counter() - t0
         _cli("run", str(last), "-m", str(tmp / "m" / "fsyr.pt"), "-o", str(tmp / "run"))
         v = pd.read_csv(next((tmp / "run").glob("*.velocity.csv")))

@@ -47,7 +47,7 @@ def test_logs_without_rotor_speeds_start_from_the_imu_only_model(vehicle_logs):
 
     log = read_native(vehicle_logs[0])
     model, why = choose_start([log.replace(rotors=None)])
-    assert model == "airio-sim" and "no rotor speeds" in why
+    assert model == "airio-sim" and "no usable rotor input" in why
     eight = log.replace(rotors=log.rotors.__class__(log.rotors.t,
                                                     log.rotors.speed[:, [0, 1, 2, 3] * 2]),
                         platform=log.platform.__class__(name="octo"))
@@ -77,3 +77,38 @@ def test_adapt_the_fsyr_octocopter_against_its_gps(shared_data, tmp_path):
     fmt, log, why = choose_reference(f)
     assert fmt == "px4-gps" and why == "the GPS receiver's velocity"
     assert choose_start([log])[0] == "airio-sim"
+
+
+def test_a_start_that_does_not_take_the_logs_rotor_input_is_one_line(vehicle_logs):
+    from aeroio.eval.adapt import check_start
+    from aeroio.log.native import read_native
+    from aeroio.log.types import Rotors
+
+    log = read_native(vehicle_logs[0])
+    assert check_start("aiio-sim", [log])[1] == "given (--start)"
+    assert check_start("airio-sim", [log.replace(rotors=None)])[1] == "given (--start)"
+    commands = log.replace(rotors=Rotors(log.rotors.t, log.rotors.speed / 4000.0, command=True))
+    with pytest.raises(AeroioError, match=r"--start aiio-sim: it takes rotor speeds and .*"
+                       r"flight0\.h5 has motor commands"):
+        check_start("aiio-sim", [commands])
+    with pytest.raises(AeroioError, match="has none"):
+        check_start("aiio-sim", [log.replace(rotors=None)])
+    six = log.replace(rotors=Rotors(log.rotors.t, log.rotors.speed[:, [0, 1, 2, 3, 0, 1]]),
+                      platform=log.platform.__class__(name="hexa"))
+    with pytest.raises(AeroioError, match=r"it takes 4 motors and .* has 6"):
+        check_start("aiio-sim", [six])
+    with pytest.raises(AeroioError, match="no such checkpoint file or shipped model"):
+        check_start("nope", [log])
+
+
+def test_motor_commands_start_from_the_imu_only_network_and_say_how_to_try_the_other(
+        vehicle_logs):
+    from aeroio.log.native import read_native
+    from aeroio.log.types import Rotors
+
+    log = read_native(vehicle_logs[0])
+    cmd = log.replace(rotors=Rotors(log.rotors.t, log.rotors.speed / 4000.0, command=True))
+    model, why = choose_start([cmd])
+    assert model == "airio-sim" and "--start aiio-sim-cmd" in why
+    model, why = choose_start([cmd, log])  # speeds in one, commands in the other
+    assert model == "airio-sim" and "one kind in all" in why

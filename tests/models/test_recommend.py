@@ -33,3 +33,15 @@ def test_no_or_stationary_rotors_get_the_imu_only_network():
     assert recommend(_log("px4", rotors=None), SHIPPED).model == "airio-sim"
     rec = recommend(_log("blackbox", "Indiflight", rotors=0.0), SHIPPED)
     assert rec.model == "airio-sim" and "stationary" in rec.why
+
+
+def test_motor_commands_get_the_imu_only_network_and_say_why():
+    log = _log("px4")
+    cmd = log.replace(rotors=Rotors(log.imu.t, np.full((log.imu.t.size, 4), 0.5), command=True))
+    rec = recommend(cmd, [*SHIPPED, "aiio-sim-cmd"])
+    assert rec.model == "airio-sim" and rec.why.startswith("motor commands, no rotor speeds")
+    idle = cmd.replace(rotors=Rotors(log.imu.t, np.full((log.imu.t.size, 4), 0.01), command=True))
+    assert "never lift" in recommend(idle, SHIPPED).why
+    # 0.5 of full would be a stationary 0.5 rad/s as a speed: the kind decides the threshold
+    still = log.replace(rotors=Rotors(log.imu.t, np.full((log.imu.t.size, 4), 0.5)))
+    assert "stationary" in recommend(still, SHIPPED).why

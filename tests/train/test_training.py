@@ -312,3 +312,48 @@ def test_choices_are_enums_in_memory_and_plain_strings_when_saved():
                                  ).window_mode == "offline"
     with pytest.raises(AeroioError, match="data mode 'online' contradicts model dense"):
         TrainConfig.from_dict({"model": "aiio-offline", "data": {"mode": "online"}})
+
+
+def _as_commands(seqs):
+    """The sequences with motor commands (speed / 3000 rad/s, 0..1) as their rotor input."""
+    return [replace(s, rotor=np.clip(s.rotor / 3000.0, 0.0, 1.0), command=True) for s in seqs]
+
+
+def test_fine_tuning_a_speed_model_on_motor_commands_takes_their_statistics(tmp_path, data):
+    """Speeds ↔ commands: the weights start from the checkpoint, the frozen rotor statistics
+    are the new data's (the old ones would map every command to one constant z-score), the
+    start is no candidate, and the checkpoint says what its rotor input is."""
+    from aeroio.models.inference import Predictor
+
+    train(SMALL, tmp_path / "pre", data=data)
+    cmd = {k: _as_commands(v) for k, v in data.items()}
+    res = train(replace(SMALL, epochs=2, nll_from_epoch=1, lr=0.0), tmp_path / "ft", data=cmd,
+                init_from=tmp_path / "pre" / "best.pt")
+    assert res.history[0]["epoch"] == 1  # no epoch-0 candidate
+    a, b = _weights(tmp_path / "pre" / "best.pt"), _weights(tmp_path / "ft" / "last.pt")
+    u2 = np.concatenate([s.rotor for s in cmd["train"]]) ** 2
+    np.testing.assert_allclose(b["rotor_norm.mean"].numpy(), u2.mean(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(b["rotor_norm.std"].numpy(), u2.std(axis=0), rtol=1e-4)
+    assert all(torch.equal(a[k], b[k]) for k in a if not k.startswith("rotor_norm"))
+    ck = load_checkpoint(tmp_path / "ft" / "last.pt")
+    assert ck.data["rotor_command"] is True
+    assert load_checkpoint(tmp_path / "pre" / "best.pt").data["rotor_command"] is False
+    speed_model = Predictor.from_checkpoint(str(tmp_path / "pre" / "best.pt"))
+    with pytest.raises(AeroioError, match="this model takes rotor speeds and the log has motor "
+                       "commands"):
+        speed_model.predict(cmd["val"][0])
+    with pytest.raises(AeroioError, match="takes motor commands and the log has rotor speeds"):
+        Predictor.from_checkpoint(str(tmp_path / "ft" / "last.pt")).predict(data["val"][0])
+    with pytest.raises(AeroioError, match="some sequences have rotor speeds and others motor"):
+        train(SMALL, tmp_path / "mixed", data={"train": data["train"] + cmd["train"],
+                                               "val": data["val"], "test": []})
+
+
+def test_an_imu_only_start_stays_a_candidate_on_motor_command_data(tmp_path, data):
+    """The rotor input's kind concerns only networks that take it."""
+    airio = replace(SMALL, model=PRESET_MODELS["airio"])
+    train(airio, tmp_path / "pre", data=data)
+    cmd = {k: _as_commands(v) for k, v in data.items()}
+    res = train(replace(airio, epochs=1, nll_from_epoch=1), tmp_path / "ft", data=cmd,
+                init_from=tmp_path / "pre" / "best.pt")
+    assert res.history[0]["epoch"] == 0 and res.history[0]["loss_kind"] == "init"

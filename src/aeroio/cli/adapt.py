@@ -26,6 +26,9 @@ def adapt(
         "filter.")] = _D.held_back,
     lr: Annotated[float, typer.Option(help="Adam learning rate.")] = _D.lr,
     seed: Annotated[int, typer.Option(help="Seed of the fine-tuning.")] = _D.seed,
+    start: Annotated[str | None, typer.Option(
+        help="Model to fine-tune (a shipped name or a checkpoint file); default: chosen from "
+        "the logs (stated).")] = _D.start,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
@@ -36,7 +39,8 @@ def adapt(
 
     from aeroio.eval.adapt import adapt as run
 
-    cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed)
+    cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
+                      start=start)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:
         task = bar.add_task("reading", total=None)

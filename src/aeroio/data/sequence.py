@@ -40,6 +40,8 @@ class Sequence:
     has_gt: bool
     target_ok: np.ndarray | None = None
     target_var: np.ndarray | None = None
+    command: bool = False
+    """``rotor`` holds motor commands (fractions of full), not speeds (``Rotors.command``)."""
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -62,7 +64,8 @@ class Sequence:
             x = getattr(self, k)
             kw[k] = None if x is None else x[start:stop]
         return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
-                        collective=self.collective, has_gt=self.has_gt, **kw)
+                        collective=self.collective, has_gt=self.has_gt, command=self.command,
+                        **kw)
 
 
 def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Sequence:
@@ -72,9 +75,9 @@ def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Se
     u = resample(log, rate)
     n = u.imu.t.size
     if u.rotors is not None:
-        rotor, has_rot, coll = u.rotors.speed, True, u.rotors.collective
+        rotor, has_rot, coll, cmd = u.rotors.speed, True, u.rotors.collective, u.rotors.command
     else:
-        rotor, has_rot, coll = np.zeros((n, 4)), False, False
+        rotor, has_rot, coll, cmd = np.zeros((n, 4)), False, False, False
     if u.gt is not None:
         q, v_w, p = u.gt.q, u.gt.v, u.gt.p
         v_b = Rotation.from_quat(q).inv().apply(v_w)
@@ -83,4 +86,4 @@ def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Se
         v_w = v_b = p = np.zeros((n, 3))
     return Sequence(name=log.name, rate=rate, t=u.imu.t, acc=u.imu.acc, gyr=u.imu.gyr,
                     rotor=np.ascontiguousarray(rotor), q=q, v_w=v_w, v_b=v_b, p=p,
-                    has_rotors=has_rot, collective=coll, has_gt=u.gt is not None)
+                    has_rotors=has_rot, collective=coll, has_gt=u.gt is not None, command=cmd)

@@ -91,6 +91,12 @@ class WindowSet:
         self.usable = usable
         self.collective = any(s.collective for s in usable)
         self.has_rotors = all(s.has_rotors for s in usable)
+        kinds = {s.command for s in usable if s.has_rotors}
+        if len(kinds) > 1:
+            raise AeroioError("some sequences have rotor speeds and others motor commands: a "
+                              "network takes one rotor input (train them apart)")
+        self.command = kinds == {True}
+        """The rotor input is motor commands (fractions of full), not speeds."""
 
     def __len__(self) -> int:
         return int(self.ends.size)

@@ -4,9 +4,11 @@
    receiver's velocity (PX4 ``sensor_gps``, ArduPilot ``GPS``), the flight controller's fused
    estimate. Each choice is stated.
 2. Pick the start: the shipped model for this vehicle when aeroio has one
-   (:mod:`aeroio.models.recommend`), else the simulation-pretrained AI-IO network when every
-   log has rotor speeds of as many motors as it takes, else the IMU-only AirIO-style network
-   (an octocopter, or logs without ESC telemetry). Stated.
+   (:mod:`aeroio.models.recommend`), else the simulation-pretrained AI-IO network for the logs'
+   rotor speeds when it takes their motor count, else the IMU-only AirIO-style network — also
+   for the motor commands of logs without ESC telemetry, which fine-tuned from the network
+   pretrained on simulated commands did worse on the FSYR octocopter (``start`` overrides).
+   Stated.
 3. Fine-tune it on the first ``1 - held_back`` of every log (the pretrained network competes as
    epoch 0, so the result is never worse on the held-back part than the start).
 4. Tune the filter on the held-back part (never on training data) and write
@@ -49,6 +51,9 @@ class AdaptConfig:
     """Adam learning rate."""
     seed: int = 0
     """Seed of the fine-tuning."""
+    start: str | None = None
+    """Model to fine-tune (a shipped name or a checkpoint file); default: chosen from the logs
+    (stated)."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.epochs, int) and self.epochs >= 1):
@@ -82,22 +87,62 @@ def choose_reference(path: Path, fmt: str | None = None) -> tuple[str | None, Fl
 
 
 def choose_start(logs: list[FlightLog]) -> tuple[str, str]:
-    """The shipped model to fine-tune and why."""
+    """The shipped model to fine-tune and why: the recommended one (:mod:`.recommend`) when it
+    takes every log's rotor speeds, else the simulation-pretrained one when it takes their
+    motor count, else the IMU-only network (motor commands included: module docstring)."""
     from aeroio.models.checkpoint import load_checkpoint
-    from aeroio.models.recommend import IMU_ONLY, WITH_ROTORS, recommend, rotors_usable
+    from aeroio.models.recommend import (
+        IMU_ONLY,
+        WITH_COMMANDS,
+        WITH_ROTORS,
+        recommend,
+        rotors_usable,
+    )
     from aeroio.models.shipped import available, shipped_checkpoint
 
     names = available()
+    kinds = {g.rotors.command for g in logs if g.rotors is not None}
+    if not all(rotors_usable(g) for g in logs) or len(kinds) != 1:
+        return IMU_ONLY, ("no usable rotor input in every log (rotor speeds or motor commands, "
+                          "one kind in all): the IMU-only network")
+    if kinds.pop():
+        return IMU_ONLY, ("motor commands, no rotor speeds: the IMU-only network (fine-tuned "
+                          f"from {WITH_COMMANDS} the FSYR octocopter scored worse, "
+                          f"docs/results.md; --start {WITH_COMMANDS} tries it)")
     rec = recommend(logs[0], names)
-    if rec.model != IMU_ONLY and all(rotors_usable(g) for g in logs):
-        model = rec.model if rec.model in names else WITH_ROTORS
-        n = load_checkpoint(shipped_checkpoint(model)).model_config.n_motors
-        if all(g.rotors is not None and g.rotors.n_motors == n for g in logs):
-            return model, rec.why
-        motors = sorted({g.rotors.n_motors for g in logs if g.rotors is not None})
-        return IMU_ONLY, (f"{'/'.join(map(str, motors))} motors: no pretrained model takes "
-                          f"that many rotor inputs ({model} takes {n}), so the IMU-only network")
-    return IMU_ONLY, "no rotor speeds in every log: the IMU-only network"
+    cands = [(rec.model, rec.why)] if rec.model != IMU_ONLY else []
+    cands.append((WITH_ROTORS, "the simulation-pretrained network"))
+    motors = sorted({g.rotors.n_motors for g in logs if g.rotors is not None})
+    for model, why in cands:
+        if model not in names:
+            continue
+        cfg = load_checkpoint(shipped_checkpoint(model)).model_config
+        if not cfg.per_motor or motors == [cfg.n_motors]:
+            return model, why
+    return IMU_ONLY, (f"{'/'.join(map(str, motors))} motors: no pretrained model takes that "
+                      "many rotor speeds, so the IMU-only network")
+
+
+def check_start(start: str, logs: list[FlightLog]) -> tuple[Path, str]:
+    """The checkpoint of a start the user named, checked against the logs' rotor input."""
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.shipped import resolve
+
+    path = resolve(start)
+    ck = load_checkpoint(path)
+    cfg = ck.model_config
+    if cfg.uses_rotors:
+        want = bool(ck.data.get("rotor_command", False))
+        what = ("motor commands", "rotor speeds")
+        for g in logs:
+            if g.rotors is None or g.rotors.command != want:
+                have = "none" if g.rotors is None else what[not g.rotors.command]
+                raise AeroioError(f"--start {start}: it takes {what[not want]} and "
+                                  f"{g.origin} has {have}")
+            if cfg.per_motor and g.rotors.n_motors != cfg.n_motors:
+                raise AeroioError(f"--start {start}: it takes {cfg.n_motors} motors and "
+                                  f"{g.origin} has {g.rotors.n_motors}")
+    return path, "given (--start)"
 
 
 def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: str | None = None,
@@ -128,9 +173,13 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
         raise AeroioError(f"the held-back parts ({cfg.held_back:g} of each log, at most "
                           f"{longest:.1f} s) are shorter than {MIN_HELD_BACK:g} s, too short to "
                           "choose on: give longer logs or a larger --held-back")
-    start, why = choose_start(logs)
+    if cfg.start is not None:
+        base, why = check_start(cfg.start, logs)
+        start = cfg.start
+    else:
+        start, why = choose_start(logs)
+        base = shipped_checkpoint(start)
     say(f"start: {start} ({why})")
-    base = shipped_checkpoint(start)
     tc = TrainConfig.of(load_checkpoint(base))
     kinds = {reference_kind(g.source) for g in logs}
     if len(kinds) > 1:
@@ -143,6 +192,9 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
                       rate=tc.data.rate, root="/",
                       reference=ReferenceConfig(source=ReferenceSource(kind), latency=auto,
                                                 noise=auto))
+    if not tc.model.per_motor and logs[0].rotors is not None:  # a collective input: any count
+        tc = dataclasses.replace(tc, model=dataclasses.replace(
+            tc.model, n_motors=logs[0].rotors.n_motors))
     tcfg = dataclasses.replace(tc, data=data, epochs=cfg.epochs, nll_from_epoch=1,
                                nll_mode=NllMode.detached, lr=cfg.lr,
                                lr_schedule=LrSchedule.none,

@@ -128,7 +128,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     if tc.model.target != Target.v_b:
         raise AeroioError(f"{checkpoint}: tune needs a body-velocity model (this one predicts "
                           f"{tc.model.target})")
-    pred = Predictor(ck.model(), tc.model)
+    pred = Predictor.from_checkpoint(str(checkpoint))
     d = tc.data
     root = Path(d.root)
     split = split_logs(d.sources, d.fractions, d.rate, root, (tcfg.split, "train"),

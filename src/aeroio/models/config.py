@@ -145,6 +145,12 @@ class ModelConfig:
     def uses_rotors(self) -> bool:
         return self.kind == "imo" or (self.kind == "aiio" and self.rotor_input != "none")
 
+    @property
+    def per_motor(self) -> bool:
+        """Whether the network has one rotor input per motor (so only fits ``n_motors``); a
+        collective input (the mean of the squares) fits any motor count."""
+        return self.kind == "aiio" and self.rotor_input == "per-motor"
+
 
 PRESET_MODELS = {
     "aiio": ModelConfig(),

@@ -29,12 +29,14 @@ class Predictor:
     """A network with the window length and rate taken from its checkpoint, never constants."""
 
     def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu",
-                 trained_collective: bool | None = None) -> None:
+                 trained_collective: bool | None = None, trained_command: bool = False) -> None:
         self.net = net.to(device).eval()
         self.cfg = model_cfg
         self.device = torch.device(device)
         self.trained_collective = trained_collective
         """Whether the training flights had only collective rotor data (None: unknown)."""
+        self.trained_command = trained_command
+        """Whether the rotor input it was trained on is motor commands, not speeds."""
 
     @staticmethod
     def from_checkpoint(path: str, device: str = "cpu") -> Predictor:
@@ -47,7 +49,8 @@ class Predictor:
             # motors were measured on per-motor data
             m = ck.data["rotor_stats"]["mean"]
             coll = None if len(set(round(x, 3) for x in m)) == 1 else False
-        return Predictor(ck.model(device), ck.model_config, device, coll)
+        return Predictor(ck.model(device), ck.model_config, device, coll,
+                         bool(ck.data.get("rotor_command", False)))
 
     @property
     def rate(self) -> float:
@@ -65,7 +68,12 @@ class Predictor:
                               f"{self.rate} Hz")
         if self.cfg.uses_rotors and not seq.has_rotors:
             raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
-        if self.cfg.uses_rotors and seq.rotor.shape[1] != self.cfg.n_motors:
+        if self.cfg.uses_rotors and seq.command != self.trained_command:
+            what = ("motor commands", "rotor speeds")
+            raise AeroioError(f"{seq.name}: this model takes {what[not self.trained_command]} "
+                              f"and the log has {what[not seq.command]} (`aeroio inspect` "
+                              "recommends one that fits)")
+        if self.cfg.per_motor and seq.rotor.shape[1] != self.cfg.n_motors:
             raise AeroioError(f"{seq.name}: the log has {seq.rotor.shape[1]} rotors, the model "
                               f"was trained for {self.cfg.n_motors}")
         ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))

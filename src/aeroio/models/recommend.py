@@ -1,6 +1,9 @@
 """Which shipped model suits a flight log: the model trained on the log's vehicle when aeroio
 ships one, else the simulation-pretrained AI-IO network when the log has rotor speeds, else the
-IMU-only AirIO-style baseline."""
+IMU-only AirIO-style baseline — also for the motor commands of a log without ESC telemetry:
+on the shared real PX4 flights the network pretrained on simulated commands
+(:data:`WITH_COMMANDS`) does worse than the IMU-only one, before fine-tuning and after
+(docs/results.md)."""
 
 from __future__ import annotations
 
@@ -12,6 +15,8 @@ from aeroio.log.types import FlightLog
 
 STILL_ROTORS = 10.0
 """rad/s: rotor telemetry that never exceeds this is stationary (no usable speed)."""
+STILL_COMMAND = 0.05
+"""Motor commands that never exceed this fraction of full never lift the vehicle."""
 
 VEHICLE_MODELS = {"indiflight": "aiio-indiflight", "crazyflie": "aiio-crazyflie",
                   "dido": "aiio-dido", "blackbird": "aiio-blackbird",
@@ -20,6 +25,9 @@ VEHICLE_MODELS = {"indiflight": "aiio-indiflight", "crazyflie": "aiio-crazyflie"
 """Vehicle (log source, or the firmware of a blackbox log) → the shipped model trained on it."""
 WITH_ROTORS = "aiio-sim"
 """The model for an unknown vehicle with rotor speeds (simulation-pretrained AI-IO)."""
+WITH_COMMANDS = "aiio-sim-cmd"
+"""AI-IO pretrained on simulated motor commands: a start to fine-tune from (``aeroio adapt
+--start``), not recommended on its own (module docstring)."""
 IMU_ONLY = "airio-sim"
 """The model for a log without rotor speeds (AirIO-style, IMU only)."""
 
@@ -40,19 +48,30 @@ def vehicle(log: FlightLog) -> str:
 
 
 def rotors_usable(log: FlightLog) -> bool:
-    """Whether the log has rotor telemetry that ever turns."""
-    return log.rotors is not None and float(np.max(log.rotors.speed)) > STILL_ROTORS
+    """Whether the log has rotor telemetry that ever turns (or motor commands that ever lift)."""
+    if log.rotors is None:
+        return False
+    still = STILL_COMMAND if log.rotors.command else STILL_ROTORS
+    return float(np.max(log.rotors.speed)) > still
+
+
+ADAPT = "for accuracy, one for this vehicle: aeroio adapt LOG... -o DIR"
 
 
 def recommend(log: FlightLog, available: list[str]) -> Recommendation:
     """The shipped model (among ``available``) to run ``log`` with, and why."""
     own = VEHICLE_MODELS.get(vehicle(log))
-    if own in available and (rotors_usable(log) or own == IMU_ONLY):
+    command = log.rotors is not None and log.rotors.command
+    if own in available and ((rotors_usable(log) and not command) or own == IMU_ONLY):
         return Recommendation(own, f"trained on this vehicle ({vehicle(log)})")
-    if rotors_usable(log):
+    if rotors_usable(log) and not command:
         return Recommendation(WITH_ROTORS, "rotor speeds, vehicle without a model of its own: "
-                              "the simulation-pretrained network (for accuracy, one for this "
-                              "vehicle: aeroio adapt LOG... -o DIR)")
-    why = ("rotor telemetry present but stationary" if log.rotors is not None
-           else "no rotor speeds")
+                              f"the simulation-pretrained network ({ADAPT})")
+    if command:
+        why = (f"motor commands, no rotor speeds (the network pretrained on simulated commands "
+               f"does worse on real flights; {ADAPT})" if rotors_usable(log)
+               else "motor commands that never lift")
+    else:
+        why = ("rotor telemetry present but stationary" if log.rotors is not None
+               else "no rotor speeds")
     return Recommendation(IMU_ONLY, f"{why}: the IMU-only network")

@@ -38,6 +38,7 @@ def combine(checkpoints: Sequence[str | Path], out: str | Path, note: str = "") 
                "data_hash": cks[0].data["data_hash"], "history": cks[0].data.get("history", []),
                "best_val_rmse": None, "best_epoch": None,
                "rotor_collective": cks[0].data.get("rotor_collective"),
+               "rotor_command": cks[0].data.get("rotor_command", False),
                "ensemble": [{"checkpoint": str(c.path), "seed": c.data["config"]["seed"],
                              "epoch": c.data["epoch"],
                              "best_val_rmse": c.data.get("best_val_rmse")} for c in cks],

@@ -248,7 +248,7 @@ class Trainer:
         wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.window_mode)
         self.train_w = WindowSet(seqs["train"], wcfg)
         self.val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
-        if cfg.model.n_motors != self.train_w.n_motors:
+        if cfg.model.per_motor and cfg.model.n_motors != self.train_w.n_motors:
             raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
                               f"{self.train_w.n_motors}")
         if cfg.model.uses_rotors and not self.train_w.has_rotors:
@@ -273,6 +273,12 @@ class Trainer:
             src = load_checkpoint(init_from).data
             load_weights(self.net, src["model_state"], str(init_from))
             self.init_candidate = _sigma_trained(src)
+            if cfg.model.uses_rotors and bool(src.get("rotor_command", False)) \
+                    != self.train_w.command:
+                # another rotor input (speeds ↔ commands): its z-scores start from the same
+                # weights, but under this data's statistics; the start is no candidate
+                _renormalise_rotors(self.net, self.rotor_mean, self.rotor_std)
+                self.init_candidate = False
         self.ema = None
         if cfg.ema_decay:
             from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
@@ -384,6 +390,7 @@ class Trainer:
                    "rotor_stats": {"mean": self.rotor_mean.tolist(),
                                    "std": self.rotor_std.tolist()},
                    "rotor_collective": bool(all(s.collective for s in self.seqs["train"])),
+                   "rotor_command": self.train_w.command,
                    "reference_fits": self.fits}
         if self.ema is not None:
             payload["raw_state"] = self.net.state_dict()
@@ -463,6 +470,20 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False,
     every training step (run_* count over all ``cfg.epochs``). See :class:`Trainer`."""
     return Trainer(cfg, out_dir, resume=resume, init_from=init_from, data=data,
                    progress=progress).run(max_epochs)
+
+
+def _renormalise_rotors(net: torch.nn.Module, mean: np.ndarray, std: np.ndarray) -> None:
+    """Set the frozen rotor statistics of ``net`` (its ``rotor_norm``) to ``mean``, ``std``."""
+    norm = getattr(net, "rotor_norm", None)
+    if norm is None:
+        return
+    k = norm.mean.numel()
+    m = torch.as_tensor(mean, dtype=torch.float32)
+    s = torch.as_tensor(std, dtype=torch.float32)
+    if k == 1 and m.numel() != 1:
+        m, s = m.mean().reshape(1), s.mean().reshape(1)
+    norm.mean.copy_(m.reshape(k))
+    norm.std.copy_(s.reshape(k))
 
 
 def _write_metrics(path: Path, history: list[dict]) -> None:

@@ -24,7 +24,7 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
     run_dir = Path(run_dir)
     ck = load_checkpoint(run_dir / which)
     keep = ("config", "model_state", "epoch", "data_hash", "best_val_rmse", "best_epoch",
-            "history", "rotor_stats", "rotor_collective", "ensemble")
+            "history", "rotor_stats", "rotor_collective", "rotor_command", "ensemble")
     d = shipped.weights_dir()
     d.mkdir(parents=True, exist_ok=True)
     payload = {k: ck.data[k] for k in keep if k in ck.data}
