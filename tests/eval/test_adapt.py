@@ -3,6 +3,7 @@ reference and the start are chosen and said, the model and its filter settings a
 ``aeroio run -m DIR/NAME.pt`` uses them."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -112,3 +113,39 @@ def test_motor_commands_start_from_the_imu_only_network_and_say_how_to_try_the_o
     assert model == "airio-sim" and "--start aiio-sim-cmd" in why
     model, why = choose_start([cmd, log])  # speeds in one, commands in the other
     assert model == "airio-sim" and "one kind in all" in why
+
+
+def test_simulate_pretrains_on_the_platform_fitted_to_the_training_parts(vehicle_logs,
+                                                                         tmp_path, monkeypatch):
+    """--simulate: the platform is fitted on the first 85 % of each log only (the held-back part
+    chooses the epoch and tunes the filter, unseen), its simulated flights pretrain the start,
+    and the fine-tuning starts from that pretraining."""
+    import aeroio.train.loop as loop
+    from aeroio.eval.adapt_sim import SimPretrain
+    from aeroio.log.native import read_native
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.sim.platform import load_platform
+
+    starts, real_train = [], loop.train
+    monkeypatch.setattr(loop, "train", lambda cfg, out, **kw: (
+        starts.append(kw.get("init_from")), real_train(cfg, out, **kw))[1])
+    said = []
+    cfg = AdaptConfig(name="quad", epochs=1, simulate=True,
+                      sim=SimPretrain(flights=7, epochs=1, windows=256))
+    monkeypatch.chdir(tmp_path)  # an output folder given relative to where the user is
+    ckpt = adapt(vehicle_logs, Path("."), cfg, say=said.append)
+    assert any(s.startswith("platform fitted on the training parts") for s in said)
+    model = load_platform(str(tmp_path / "quad-platform.toml"))[1]
+    logs = [read_native(p) for p in vehicle_logs]
+    assert model.fit["seconds"] == pytest.approx(sum(0.85 * g.duration for g in logs), rel=0.02)
+    assert len(list((tmp_path / "quad-sim").glob("*/*.h5"))) == 7
+    # pretraining starts from aiio-sim, the fine-tuning from the pretraining's best epoch
+    assert [Path(s).name for s in starts] == ["aiio-sim.pt", "best.pt"]
+    assert Path(starts[1]).resolve().parent == tmp_path / "quad-sim-run"
+    run = load_checkpoint(tmp_path / "quad-run" / "best.pt")
+    assert run.data["history"][0]["loss_kind"] == "init"  # the pretrained start competes
+    record = json.loads((tmp_path / "quad.adapt.json").read_text())
+    assert record["start"] == "aiio-sim pretrained on the fitted platform"
+    assert record["adapt"]["sim"]["flights"] == 7 and ckpt.exists()
+    with pytest.raises(AeroioError, match="--sim-flights must be an integer ≥ 7"):
+        SimPretrain(flights=3)

@@ -113,3 +113,16 @@ def test_commands_above_full_are_a_unit_error_and_the_kind_survives_a_file(tmp_p
     back = read_native(write_native(log, tmp_path / "c.h5"))
     assert back.rotors.command and not back.rotors.collective
     np.testing.assert_array_equal(back.rotors.speed, log.rotors.speed)
+
+
+def test_crazyflie_commands_follow_its_measured_rotor_speeds(shared_data):
+    """The benchmark logs both: each motor's command m*_thrust (format crazyflie-cmd) moves with
+    the speed its ESC reports (eRPM), as a command must."""
+    f = shared_data / "fc" / "crazyflie" / "train_square_20251017_run1.parquet"
+    cmd, speed = read_log(f, "crazyflie-cmd"), read_log(f)
+    assert cmd.rotors.command and not speed.rotors.command and cmd.source == "crazyflie"
+    assert 0.1 < cmd.rotors.speed.min() and cmd.rotors.speed.max() <= 1.0
+    np.testing.assert_array_equal(cmd.rotors.t, speed.rotors.t)
+    for i in range(4):
+        assert np.corrcoef(cmd.rotors.speed[:, i], speed.rotors.speed[:, i])[0, 1] > 0.6
+    assert "motor commands: m1..m4_thrust" in " ".join(cmd.conversions)

@@ -29,6 +29,14 @@ def adapt(
     start: Annotated[str | None, typer.Option(
         help="Model to fine-tune (a shipped name or a checkpoint file); default: chosen from "
         "the logs (stated).")] = _D.start,
+    simulate: Annotated[bool, typer.Option(
+        help="Pretrain the start on simulated flights of the platform fitted to the logs' "
+        "training parts first (a vehicle unlike any pretrained one; needs rotor speeds).")] =
+    _D.simulate,
+    sim_flights: Annotated[int, typer.Option(
+        help="Simulated 60 s flights with --simulate.")] = _D.sim.flights,
+    sim_epochs: Annotated[int, typer.Option(
+        help="Pretraining epochs on them.")] = _D.sim.epochs,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
@@ -38,9 +46,11 @@ def adapt(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from aeroio.eval.adapt import adapt as run
+    from aeroio.eval.adapt_sim import SimPretrain
 
     cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
-                      start=start)
+                      start=start, simulate=simulate,
+                      sim=SimPretrain(flights=sim_flights, epochs=sim_epochs))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:
         task = bar.add_task("reading", total=None)

@@ -9,6 +9,8 @@
    for the motor commands of logs without ESC telemetry, which fine-tuned from the network
    pretrained on simulated commands did worse on the FSYR octocopter (``start`` overrides).
    Stated.
+   With ``simulate``, first pretrain it on simulated flights of the platform fitted to the
+   logs' training parts (:mod:`.adapt_sim`).
 3. Fine-tune it on the first ``1 - held_back`` of every log (the pretrained network competes as
    epoch 0, so the result is never worse on the held-back part than the start).
 4. Tune the filter on the held-back part (never on training data) and write
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aeroio.errors import AeroioError
+from aeroio.eval.adapt_sim import SimPretrain
 from aeroio.log.types import FlightLog, reference_kind
 from aeroio.train.sources import GPS_READER
 
@@ -54,6 +57,11 @@ class AdaptConfig:
     start: str | None = None
     """Model to fine-tune (a shipped name or a checkpoint file); default: chosen from the logs
     (stated)."""
+    simulate: bool = False
+    """Pretrain the start on simulated flights of the platform fitted to the logs' training
+    parts first (a vehicle unlike any pretrained one; needs rotor speeds)."""
+    sim: SimPretrain = dataclasses.field(default_factory=SimPretrain)
+    """How ``simulate`` pretrains."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.epochs, int) and self.epochs >= 1):
@@ -180,12 +188,19 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
         start, why = choose_start(logs)
         base = shipped_checkpoint(start)
     say(f"start: {start} ({why})")
-    tc = TrainConfig.of(load_checkpoint(base))
     kinds = {reference_kind(g.source) for g in logs}
     if len(kinds) > 1:
         raise AeroioError(f"the logs have different references ({', '.join(sorted(kinds))}): "
                           "adapt them separately, or convert them to one kind")
     kind = kinds.pop()
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.simulate:
+        from aeroio.eval.adapt_sim import pretrain_on_fitted_platform
+
+        base = pretrain_on_fitted_platform(logs, Path(base), out, cfg.name, cfg.held_back,
+                                           cfg.seed, cfg.sim, say, progress)
+        start = f"{start} pretrained on the fitted platform"
+    tc = TrainConfig.of(load_checkpoint(base))
     # a GPS receiver lags and is noisy: both are estimated per log and carried in training
     auto = "auto" if kind == "gps-receiver" else 0.0
     data = DataConfig(sources=tuple(sources), fractions=(1 - cfg.held_back, cfg.held_back, 0.0),
@@ -199,7 +214,6 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
                                nll_mode=NllMode.detached, lr=cfg.lr,
                                lr_schedule=LrSchedule.none,
                                seed=cfg.seed, max_windows_per_epoch=None, threads=1)
-    out.mkdir(parents=True, exist_ok=True)
     res = train(tcfg, out / f"{cfg.name}-run", init_from=base, progress=progress)
     say(f"fine-tuned {cfg.epochs} epochs: held-back network RMSE {res.best_val_rmse:.3f} m/s "
         f"(epoch {res.best_epoch}; epoch 0 is {start} itself)")

@@ -17,7 +17,8 @@ HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 """First bytes of every HDF5 file (a native file is one, under any name)."""
 
 FORMATS = ("native", "dido", "blackbird", "neurobem-mat", "neurobem-csv", "rosbag", "px4",
-           "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "crazyflie", "csv")
+           "px4-gps", "ardupilot", "ardupilot-gps", "betaflight", "crazyflie", "crazyflie-cmd",
+           "csv")
 
 
 def _hdf5_keys(path: Path) -> set[str] | None:
@@ -116,6 +117,8 @@ def _reader(fmt: str) -> Callable[..., FlightLog]:
         from aeroio.readers.betaflight import read_betaflight as r
     elif fmt == "crazyflie":
         from aeroio.readers.crazyflie import read_crazyflie as r
+    elif fmt == "crazyflie-cmd":
+        from aeroio.readers.crazyflie import read_crazyflie_commands as r
     elif fmt == "ardupilot-gps":
         from aeroio.readers.ardupilot import read_ardupilot_gps as r
     else:

@@ -12,6 +12,9 @@ up, as aeroio's.
   Telemetry spikes (the benchmark's logs hold values of 1.9 M and 6.0 M eRPM) are samples above
   :data:`SPIKE_FACTOR` times the log's 99th percentile; they are replaced by interpolation and
   the repair is recorded.
+* Format ``crazyflie-cmd``: the motor commands ``m1..m4_thrust`` (fractions of full, 0..1) as
+  the rotor input instead (``Rotors.command``), to train and compare a command network on a
+  real vehicle that logs both.
 * Reference: motion-capture position ``x/y/z_mocap`` m with glitches (isolated jumps of up to
   1 m) dropped; velocity from a smoothing spline through it; attitude from the onboard estimate
   (the mocap quaternion columns are empty), which is fused with the mocap.
@@ -39,6 +42,8 @@ from aeroio.readers.base import (
 COLUMNS = ("t", "ax", "ay", "az", "wx", "wy", "wz", "qx", "qy", "qz", "qw", "x_mocap", "y_mocap",
            "z_mocap", "m1_erpm", "m2_erpm", "m3_erpm", "m4_erpm")
 """The columns read (and those that identify the format)."""
+COMMANDS = ("m1_thrust", "m2_thrust", "m3_thrust", "m4_thrust")
+"""The motor-command columns (format ``crazyflie-cmd``)."""
 POLE_PAIRS = 6
 """The Crazyflie 2.1 Brushless motors' pole pairs."""
 SPIKE_FACTOR = 3.0
@@ -74,8 +79,10 @@ def _despike(speed: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, list[str]]:
                  f"eRPM, above {SPIKE_FACTOR:g}× the 99th percentile) replaced by interpolation"]
 
 
-def read_crazyflie(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
-    """Read one benchmark run (see the module docstring)."""
+def read_crazyflie(path: str | Path, policy: GapPolicy | None = None, *,
+                   command: bool = False) -> FlightLog:
+    """Read one benchmark run (see the module docstring); ``command``: the motor commands are
+    the rotor input instead of the eRPM."""
     from scipy.spatial.transform import Rotation
 
     path = Path(path)
@@ -85,13 +92,14 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None) -> FlightL
     names = _schema(path)
     if names is None:
         raise LogError("not a readable parquet file (truncated or wrong format)", file=file)
-    missing = [c for c in COLUMNS if c not in names]
+    cols = COLUMNS + (COMMANDS if command else ())
+    missing = [c for c in cols if c not in names]
     if missing:
         raise LogError(f"not a Crazyflie benchmark log: no column {missing[0]!r}", file=file)
     import pandas as pd
 
-    df = pd.read_parquet(path, columns=list(COLUMNS))
-    x = {c: df[c].to_numpy(dtype=np.float64) for c in COLUMNS}
+    df = pd.read_parquet(path, columns=list(cols))
+    x = {c: df[c].to_numpy(dtype=np.float64) for c in cols}
     t = x["t"]
     q = unit_quaternions(np.stack([x[c] for c in ("qx", "qy", "qz", "qw")], 1), file=file,
                          stream="qx..qw")
@@ -124,9 +132,24 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None) -> FlightL
         "smoothing spline through it, attitude from the onboard estimate (mocap-fused; the log "
         "has no mocap attitude)",
     ]
+    rotors = (t, erpm * RPM_TO_RAD_S / POLE_PAIRS)
+    if command:
+        u = np.stack([x[c] for c in COMMANDS], 1)
+        bad = np.flatnonzero(~np.all(np.isfinite(u), axis=1))
+        if bad.size:
+            raise LogError("non-finite value", file=file, stream="m1..m4_thrust",
+                           index=int(bad[0]))
+        rotors, notes = (t, u), []
+        conversions[2] = "motor commands: m1..m4_thrust (fractions of full, as logged)"
     policy, said_gap = mocap_policy(policy)
     log = build_log(file=file, name=path.stem, source="crazyflie", imu=(t, acc, gyr),
-                    rotors=(t, erpm * RPM_TO_RAD_S / POLE_PAIRS), gt=(t_gt, p_gt, q_gt, v_gt),
+                    rotors=rotors, command=command, gt=(t_gt, p_gt, q_gt, v_gt),
                     platform=Platform(name="Crazyflie 2.1 Brushless", n_motors=4),
                     conversions=conversions + said_gap, policy=policy)
     return log.replace(repairs=(*log.repairs, *notes, *glitch_notes))
+
+
+def read_crazyflie_commands(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:
+    """:func:`read_crazyflie` with the motor commands as the rotor input (format
+    ``crazyflie-cmd``)."""
+    return read_crazyflie(path, policy, command=True)
