@@ -124,3 +124,21 @@ def test_bad_streaming_input_is_rejected(clean_log, checkpoints):
         odo.add_imu(0.1, np.array([np.nan, 0, 0]), np.zeros(3))
     with pytest.raises(AeroioError, match="finite and ≥ 0"):
         odo.add_rotor(0.1, np.array([-1.0, 0, 0, 0]))
+
+
+def test_a_command_model_refuses_speeds_in_its_rotor_packets(clean_log, tmp_path):
+    """A model trained on motor commands, streamed and exported: a packet above full (rad/s
+    sent to it) is one line, a command passes."""
+    from aeroio.errors import AeroioError
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.realtime.backends import OnnxBackend
+    from aeroio.realtime.export import export_onnx
+
+    ck = shipped_checkpoint("aiio-sim-cmd")
+    odo = _odo(ck, clean_log)
+    assert odo.backend.command and not TorchBackend.from_checkpoint(
+        shipped_checkpoint("aiio-sim")).command
+    odo.add_rotor(0.1, np.full(4, 0.6))
+    with pytest.raises(AeroioError, match="1500 above full: this model takes motor commands"):
+        odo.add_rotor(0.2, np.full(4, 1500.0))
+    assert OnnxBackend(export_onnx(ck, tmp_path / "cmd.onnx")).command

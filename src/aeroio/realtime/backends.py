@@ -15,9 +15,11 @@ INPUTS = ("acc", "gyr", "rotor", "q")
 
 class Backend(Protocol):
     """``predict`` takes float32 arrays acc, gyr (B, L, 3), rotor (B, L, n), q (B, L, 4) and returns
-    mean (B, 3) and σ (B, 3) as float64."""
+    mean (B, 3) and σ (B, 3) as float64; ``command``: the rotor input it was trained on is motor
+    commands (fractions 0..1 of full), not speeds."""
 
     cfg: ModelConfig
+    command: bool
 
     def predict(self, acc: np.ndarray, gyr: np.ndarray, rotor: np.ndarray,
                 q: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
@@ -26,8 +28,8 @@ class Backend(Protocol):
 class TorchBackend:
     """The PyTorch network (CPU by default; ``threads`` intra-op threads)."""
 
-    def __init__(self, net, cfg: ModelConfig, device: str = "cpu", threads: int | None = 1
-                 ) -> None:
+    def __init__(self, net, cfg: ModelConfig, device: str = "cpu", threads: int | None = 1,
+                 command: bool = False) -> None:
         import torch
 
         if threads:
@@ -36,6 +38,7 @@ class TorchBackend:
         self.net = net.to(device).eval()
         self.cfg = cfg
         self.device = device
+        self.command = command
 
     @staticmethod
     def from_checkpoint(path: str | Path, device: str = "cpu", threads: int | None = 1
@@ -43,7 +46,8 @@ class TorchBackend:
         from aeroio.models.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
-        return TorchBackend(ck.model(device), ck.model_config, device, threads)
+        return TorchBackend(ck.model(device), ck.model_config, device, threads,
+                            bool(ck.data.get("rotor_command", False)))
 
     def predict(self, acc: np.ndarray, gyr: np.ndarray, rotor: np.ndarray, q: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -77,6 +81,7 @@ class OnnxBackend:
         if "aeroio_model_config" not in meta:
             raise AeroioError(f"{path}: not an aeroio export (no model configuration inside)")
         self.cfg = ModelConfig(**json.loads(meta["aeroio_model_config"]))
+        self.command = meta.get("aeroio_rotor_command") == "true"
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1

@@ -63,6 +63,9 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
     meta.key, meta.value = "aeroio_model_config", json.dumps(asdict(cfg))
     src = model.metadata_props.add()
     src.key, src.value = "aeroio_checkpoint", str(checkpoint)
+    kind = model.metadata_props.add()  # what the rotor input is: speeds or motor commands
+    kind.key = "aeroio_rotor_command"
+    kind.value = "true" if ck.data.get("rotor_command", False) else "false"
     onnx.save(model, str(output))
     return output
 

@@ -30,6 +30,7 @@ from aeroio.filter.config import FilterConfig
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
 from aeroio.geometry import TIME_TOL
+from aeroio.log.types import COMMAND_TOL
 from aeroio.models.config import Target
 from aeroio.realtime.backends import Backend
 from aeroio.realtime.grid import InputGrid, RotorPolicy
@@ -118,6 +119,9 @@ class Odometry:
         lo, hi = speed.min(), speed.max()  # NaN makes both comparisons false
         if not lo >= 0 or not math.isfinite(hi):
             raise AeroioError(f"rotor packet at t={t:.6f} s: speeds must be finite and ≥ 0")
+        if getattr(self.backend, "command", False) and hi > 1.0 + COMMAND_TOL:
+            raise AeroioError(f"rotor packet at t={t:.6f} s: {hi:g} above full: this model "
+                              "takes motor commands (fractions 0..1 of full), not speeds")
         if hi > MAX_ROTOR_SPEED:
             raise AeroioError(f"rotor packet at t={t:.6f} s: {hi:.0f} rad/s is beyond "
                               f"any rotor ({MAX_ROTOR_SPEED:.0f} rad/s; RPM sent as rad/s?)")
