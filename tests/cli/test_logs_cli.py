@@ -75,3 +75,17 @@ def test_fit_aero_prints_units_and_marks_terms_at_their_bound(tmp_path, sim_file
     rows = [line for line in out.splitlines() if line.strip()[:2] in ("x ", "y ", "z ")]
     assert len(rows) == 3
     assert ("0*" in out) == ("held at its bound" in out)
+
+
+def test_no_command_offers_a_doubled_negative_flag():
+    """typer makes ``--no-X`` of a flag named ``no_X`` unless it is given one name: every
+    command's help is free of ``--no-no-``."""
+    import typer.main
+
+    from aeroio.cli.app import app
+
+    click_app = typer.main.get_command(app)
+    for name, cmd in click_app.commands.items():
+        for param in cmd.params:
+            names = [*getattr(param, "opts", []), *getattr(param, "secondary_opts", [])]
+            assert not any(n.startswith("--no-no-") for n in names), (name, names)

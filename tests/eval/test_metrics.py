@@ -122,3 +122,16 @@ def test_no_overlap_is_one_line():
     gt = _gt(T=10.0)
     with pytest.raises(AeroioError, match="do not overlap"):
         compute(gt.t + 100.0, gt.p, gt.v, gt)
+
+
+def test_attitude_error_is_the_rms_angle():
+    """Estimate attitudes off the truth by known angles about varying axes: the metric is
+    sqrt(mean(angle²)) in degrees, not the mean angle."""
+    gt = _gt(T=4.0)
+    angles = np.linspace(0.0, 0.3, gt.t.size) ** 2 * 10  # 0 .. 0.9 rad, unevenly spread
+    axes = Rotation.from_rotvec(np.outer(gt.t, [0.3, -0.5, 0.8])).apply([1.0, 0.0, 0.0])
+    err = Rotation.from_rotvec(axes * angles[:, None])
+    q = (err * Rotation.from_quat(gt.q)).as_quat()
+    m = compute(gt.t, gt.p, gt.v, gt, q=q)
+    assert m.att_deg == pytest.approx(np.degrees(np.sqrt(np.mean(angles**2))), rel=1e-9)
+    assert m.att_deg > 1.1 * np.degrees(np.mean(angles))  # the mean angle is another number

@@ -171,3 +171,42 @@ def test_preintegration_of_an_exact_imu_reproduces_the_analytic_flight(circle_lo
     t, q, v, p = preintegration(log, from_ground_truth(log))
     m = compute(t, p, v, log.gt, q)
     assert m.ate < 0.05 and m.ave < 0.02 and m.att_deg < 0.1, m
+
+
+def test_an_attitude_network_without_a_reference_gets_the_gyro_strapdown_not_the_identity():
+    """AirIO-style networks take the attitude: a log without a reference feeds them the
+    gyroscope integrated from the filter's start (here the true start attitude), which on a
+    simulated flight stays close to the truth, where the identity would be far off."""
+    from scipy.spatial.transform import Rotation
+
+    from aeroio.data.sequence import from_log
+    from aeroio.errors import AeroioError
+    from aeroio.filter.sources import network
+    from aeroio.geometry import integrate_gyro
+    from aeroio.models.inference import Predictor
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    log = simulate(SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=12, seed=5))[0]
+    pred = Predictor.from_checkpoint(str(shipped_checkpoint("airio-sim")))
+    bare = log.replace(gt=None)
+    with pytest.raises(AeroioError, match="takes the attitude and the log has no reference"):
+        network(bare, pred)
+    t0 = 2.0
+    q0 = log.gt.at(t0)[1][0]
+    got = network(bare, pred, start=(t0, q0, None))
+    truth = network(log, pred)  # the reference's attitude
+    np.testing.assert_array_equal(got.t, truth.t)
+    off = np.sqrt(np.mean(np.sum((got.z - truth.z) ** 2, axis=1)))
+    seq = from_log(bare, pred.rate, require_gt=False)  # identity attitude over every window
+    p_id = pred.predict(seq, stride=5)
+    off_identity = np.sqrt(np.mean(np.sum((p_id.mean - truth.z) ** 2, axis=1)))
+    assert off < 0.2 * off_identity, (off, off_identity)
+    # the strapdown itself, against scipy's rotation composition
+    k = int(np.argmin(np.abs(seq.t - t0)))
+    q = integrate_gyro(seq.t, seq.gyr, k, q0)
+    R = Rotation.from_quat(q0)
+    for j in range(k + 1, min(k + 50, seq.t.size)):
+        R = R * Rotation.from_rotvec(seq.gyr[j] * (seq.t[j] - seq.t[j - 1]))
+    assert (Rotation.from_quat(q[j]) * R.inv()).magnitude() < 1e-12

@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 import torch
 
@@ -94,3 +95,21 @@ def test_model_sizes_are_bounded_before_anything_is_allocated(field, value):
     want = rf"model {field} must be an integer in 1\.\.{LIMITS[field]}"
     with pytest.raises(AeroioError, match=want):
         ModelConfig(**{field: value})
+
+
+@pytest.mark.parametrize("collective", [False, True])
+def test_rotor_normalisation_uses_the_frozen_statistics_not_the_windows(collective):
+    """(ω² − frozen mean) / frozen std, computed in numpy: a window whose own mean differs from
+    the training mean (constant here, and one per motor) keeps that offset."""
+    from aeroio.models.aiio import RotorNorm
+
+    mean, std = np.array([1.0e6, 1.2e6, 1.4e6, 1.6e6]), np.array([2.0e5, 3.0e5, 4.0e5, 5.0e5])
+    norm = RotorNorm(4, collective, torch.tensor(mean), torch.tensor(std))
+    w = np.tile([900.0, 1000.0, 1100.0, 1300.0], (2, 50, 1))  # (B, L, n) rad/s
+    w[1] *= 1.1
+    got = norm(torch.tensor(w, dtype=torch.float32)).numpy()
+    w2 = w**2
+    want = ((w2.mean(axis=-1, keepdims=True) - mean.mean()) / std.mean() if collective
+            else (w2 - mean) / std)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    assert np.abs(got).max() > 0.1  # a per-window re-centring would give zeros here

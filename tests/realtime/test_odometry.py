@@ -142,3 +142,40 @@ def test_a_command_model_refuses_speeds_in_its_rotor_packets(clean_log, tmp_path
     with pytest.raises(AeroioError, match="1500 above full: this model takes motor commands"):
         odo.add_rotor(0.2, np.full(4, 1500.0))
     assert OnnxBackend(export_onnx(ck, tmp_path / "cmd.onnx")).command
+
+
+def _shipped_aiio_models():
+    """The shipped AI-IO models. The baselines are left out: IMO's predicts displacement (no
+    filter), and the AirIO-style network reads the reference's attitude offline (the benchmark
+    protocol) but the filter's when streaming, so the two differ by design."""
+    import json
+
+    from aeroio.models.shipped import available, weights_dir
+
+    return [n for n in available()
+            if json.loads((weights_dir() / f"{n}.json").read_text())["model"]["kind"] == "aiio"]
+
+
+@pytest.mark.parametrize("name", _shipped_aiio_models())
+def test_streaming_equals_offline_under_each_shipped_models_own_settings(clean_log, name):
+    """The settings that ship (tuned meas_scale, σ calibration, noises) act in both paths; the
+    default FilterConfig() would hide a calibration that only one of them applies."""
+    from aeroio.filter.settings import filter_config
+    from aeroio.log.types import Rotors
+    from aeroio.models.shipped import shipped_checkpoint
+
+    ck = shipped_checkpoint(name)
+    cfg = filter_config(ck)
+    log = clean_log
+    pred = Predictor.from_checkpoint(str(ck))
+    if pred.trained_command:  # the command model streams commands
+        log = log.replace(rotors=Rotors(log.rotors.t, log.rotors.speed / 3400.0, command=True))
+    res, meas = run_odometry(log, OdometryOptions(), cfg, pred)
+    odo = Odometry(TorchBackend.from_checkpoint(ck), cfg, init=from_ground_truth(log, log.t0))
+    states = replay_log(odo, log)
+    np.testing.assert_array_equal([s.t for s in states], res.t)
+    # float32 networks batched differently (ensembles, the GRU) agree to ~1e-6 relative; a
+    # setting applied in one path only moves the estimate by centimetres or more
+    assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-4
+    assert np.abs(np.array([s.v for s in states]) - res.v).max() < 1e-4
+    np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)

@@ -32,7 +32,8 @@ def evaluate(
     Path("out/evaluate"),
     fmt: FormatOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures.")] = True,
-    no_preintegration: Annotated[bool, typer.Option(help="Leave out IMU preintegration.")] = False,
+    no_preintegration: Annotated[bool, typer.Option(
+        "--no-preintegration", help="Leave out IMU preintegration.")] = False,
     min_duration: Annotated[float, typer.Option(
         help="Skip (and say so) logs shorter than this after --part, s.")] = 2.0,
     part: Annotated[tuple[float, float] | None, typer.Option(

@@ -135,8 +135,11 @@ def models_cmd() -> None:
         m = r.get("model", {})
         rmse = r.get("val_velocity_rmse")
         tuned = r.get("tune", {}).get("mean")
+        data = (" motor commands" if r.get("rotor_command") else
+                " (trained on collective data: equal columns)" if r.get("rotor_collective")
+                and m.get("rotor_input") == "per-motor" else "")
         line = (f"{name}{' (default)' if name == DEFAULT else ''}: {m.get('kind', '?')}, rotor "
-                f"input {m.get('rotor_input', '?')}"
+                f"input {m.get('rotor_input', '?')}{data}"
                 + (f", physics {m['physics']}" if m.get("physics", "none") != "none" else "")
                 + (f", ensemble of {m['members']}" if m.get("members", 1) > 1 else ""))
         typer.echo(line)

@@ -63,12 +63,14 @@ def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None
 
 
 def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,
-                 t_start: float | None = None) -> Measurements:
+                 init: InitialState | None = None) -> Measurements:
     if opts.source == VelocitySource.gt_noisy:
-        return gt_noisy(log, cfg.update_rate, opts.gt_sigma, opts.seed, t_start)
+        return gt_noisy(log, cfg.update_rate, opts.gt_sigma, opts.seed,
+                        None if init is None else init.t)
     if predictor is None:
         raise AeroioError("--velocity-source network needs --model CHECKPOINT")
-    return network(log, predictor, cfg.update_rate)
+    return network(log, predictor, cfg.update_rate,
+                   None if init is None else (init.t, init.q, init.bg))
 
 
 def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
@@ -78,5 +80,5 @@ def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
     is full (before that there is nothing to fuse: the paper propagates only)."""
     start = log.t0 + opts.warmup
     init = initial_state(log, opts, start)
-    meas = measurements(log, opts, cfg, predictor, init.t)
+    meas = measurements(log, opts, cfg, predictor, init)
     return run_filter(log, meas, init, cfg), meas

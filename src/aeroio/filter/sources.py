@@ -30,11 +30,19 @@ def gt_noisy(log: FlightLog, rate: float = 20.0, sigma: float = 0.1, seed: int =
                         source=f"gt-noisy σ={sigma}")
 
 
-def network(log: FlightLog, predictor, rate: float = 20.0) -> Measurements:
+def network(log: FlightLog, predictor, rate: float = 20.0,
+            start: tuple[float, np.ndarray, np.ndarray | None] | None = None) -> Measurements:
     """The network's body velocity and Σ = diag(σ²) at ``rate`` Hz: windows end every
     model_rate / rate samples on the model's grid, and each measurement carries the timestamp of
-    its window's last sample."""
+    its window's last sample.
+
+    A network that takes the attitude (AirIO-style) gets the reference's; a log without one
+    gets the gyroscope's strapdown from the filter's start ``start`` = (t s, q x,y,z,w, gyro
+    bias rad/s or None) — never the identity."""
+    import dataclasses
+
     from aeroio.data.sequence import from_log
+    from aeroio.geometry import integrate_gyro
 
     if predictor.cfg.target != Target.v_b:
         raise AeroioError("the EKF takes body-velocity networks; this model predicts "
@@ -43,6 +51,15 @@ def network(log: FlightLog, predictor, rate: float = 20.0) -> Measurements:
     if abs(stride - round(stride)) > 1e-9 or stride < 1:
         raise AeroioError(f"update rate {rate} Hz must divide the model rate {predictor.rate} Hz")
     seq = from_log(log, predictor.rate, require_gt=False)
+    if predictor.cfg.uses_attitude and log.gt is None:
+        if start is None:
+            raise AeroioError(f"{log.origin}: this network takes the attitude and the log has "
+                              "no reference: give the filter's start")
+        t0, q0, bg = start
+        anchor = int(np.argmin(np.abs(seq.t - t0)))
+        gyr = seq.gyr - (0.0 if bg is None else np.asarray(bg, np.float64))
+        seq = dataclasses.replace(seq, q=integrate_gyro(seq.t, np.ascontiguousarray(gyr), anchor,
+                                                        np.asarray(q0, np.float64)))
     pred = predictor.predict(seq, stride=round(stride))
     Sigma = np.einsum("ni,ij->nij", pred.sigma**2, np.eye(3))
     return Measurements(pred.t, pred.mean, Sigma, source="network")

@@ -52,6 +52,8 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
     full = TrainConfig.of(ck).to_dict()  # defaults filled in for options newer than the run
     rec["recipe"] = {k: full[k] for k in recipe}
     rec["trained_against"] = describe(TrainConfig.of(ck).data.reference)
+    rec["rotor_collective"] = bool(ck.data.get("rotor_collective"))  # what the rotor input was
+    rec["rotor_command"] = bool(ck.data.get("rotor_command", False))
     if "ensemble" in ck.data:
         rec["ensemble"] = ck.data["ensemble"]
     rmse = _split_rmse(ck)
