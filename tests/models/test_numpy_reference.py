@@ -1,9 +1,10 @@
 """Every shipped AI-IO network recomputed for one window by a plain-numpy implementation of the
 architecture written from the paper's description (per-modality 1-D convolution → sinusoidal
-positional encoding → post-LN transformer encoder → linear heads on the last token; deep
-ensembles as the mixture of their members), from the checkpoint's raw weights — not against
-stored outputs."""
+positional encoding → post-LN transformer encoder → linear heads on the last token; the
+rotor-drag residual of ``physics = "drag-residual"``; deep ensembles as the mixture of their
+members), from the checkpoint's raw weights — not against stored outputs."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -67,6 +68,11 @@ def _aiio(s, cfg, acc, gyr, rotor, p=""):
     mean = s[p + "head_v.weight"] @ last + s[p + "head_v.bias"]
     logsig = np.maximum(s[p + "head_sigma.weight"] @ last + s[p + "head_sigma.bias"],
                         cfg["logsig_min"])
+    if cfg["physics"] == "drag-residual":  # v_drag = −(mean ã − b) / (c · mean ω²), body x, y
+        k = cfg["drag_samples"]
+        a = acc[-k:, :2].mean(axis=0)
+        w2m = max((rotor[-k:] ** 2).mean(), 1.0)
+        mean[:2] += -(a - s[p + "drag.b"]) / (s[p + "drag.c"] * w2m)
     return mean, logsig
 
 
@@ -74,7 +80,7 @@ def _models():
     out = []
     for n in available():
         m = json.loads((weights_dir() / f"{n}.json").read_text())["model"]
-        if m["kind"] == "aiio" and m["backbone"] == "transformer" and m["physics"] == "none":
+        if m["kind"] == "aiio" and m["backbone"] == "transformer":
             out.append(n)
     return out
 
@@ -82,7 +88,7 @@ def _models():
 @pytest.mark.parametrize("name", _models())
 def test_shipped_network_equals_a_numpy_reimplementation(name):
     ck = load_checkpoint(shipped_checkpoint(name))
-    cfg = json.loads(json.dumps(ck.data["config"]))["model"]
+    cfg = dataclasses.asdict(ck.model_config)  # defaults filled in for older checkpoints
     state = {k: v.double().numpy() for k, v in ck.data["model_state"].items()}
     rng = np.random.default_rng(7)
     L, n = cfg["window"], cfg["n_motors"]
