@@ -179,3 +179,43 @@ def test_streaming_equals_offline_under_each_shipped_models_own_settings(clean_l
     assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-4
     assert np.abs(np.array([s.v for s in states]) - res.v).max() < 1e-4
     np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
+
+
+def test_an_attitude_network_streams_one_attitude_per_window_sample():
+    """The AirIO-style network was trained on the attitude of every sample: streaming gives it
+    the filter's attitude at the window's end carried back over the window by the gyroscope.
+    On a turning flight the attitudes within a window follow the truth's rotation within 3°,
+    where one attitude for the whole window would be tens of degrees off at its start."""
+    from scipy.spatial.transform import Rotation
+
+    from aeroio.filter.settings import filter_config
+    from aeroio.models.shipped import shipped_checkpoint
+
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="manual", level="medium"), duration=8,
+                    seed=4)
+    log = simulate(cfg)[0]
+    ck = shipped_checkpoint("airio-sim")
+    backend = TorchBackend.from_checkpoint(ck)
+    seen = []
+    predict = backend.predict
+
+    def recording(acc, gyr, rot, q):
+        seen.append(q[0].astype(np.float64).copy())
+        return predict(acc, gyr, rot, q)
+
+    backend.predict = recording
+    odo = Odometry(backend, filter_config(ck), init=from_ground_truth(log, log.t0))
+    replay_log(odo, log)
+    assert len(seen) == len(odo.measurements) > 50
+    L, rate = backend.cfg.window, backend.cfg.rate
+    worst, spread = 0.0, 0.0
+    for q, (tau, *_rest) in zip(seen, odo.measurements, strict=True):
+        t = tau + (np.arange(L) - (L - 1)) / rate
+        truth = Rotation.from_quat(log.gt.at(t)[1])
+        est = Rotation.from_quat(q)
+        # each sample's attitude relative to the window's end, against the truth's
+        rel_est, rel_true = est[-1].inv() * est, truth[-1].inv() * truth
+        worst = max(worst, np.degrees((rel_est * rel_true.inv()).magnitude()).max())
+        spread = max(spread, np.degrees(rel_true.magnitude()).max())
+    # (the 100 Hz gyroscope integrated over 1 s: 1.9° at worst here; one attitude: 31.6°)
+    assert worst < 3.0 and spread > 20.0, (worst, spread)

@@ -24,12 +24,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
-from aeroio.geometry import TIME_TOL
+from aeroio.geometry import TIME_TOL, integrate_gyro
 from aeroio.log.types import COMMAND_TOL
 from aeroio.models.config import Target
 from aeroio.realtime.backends import Backend
@@ -202,8 +203,12 @@ class Odometry:
             self.health.skip()
             return
         acc, gyr, rot, held = win
-        if self.backend.cfg.uses_attitude:  # the filter's attitude over the window
-            self._q[:] = f.state.q
+        if self.backend.cfg.uses_attitude:  # the filter's attitude at τ, carried back over the
+            # window by its bias-corrected gyroscope (the network saw one attitude per sample)
+            R, bg = f.attitude_at(tau)
+            t_win = tau + (np.arange(L) - (L - 1)) / self.rate
+            self._q[0] = integrate_gyro(t_win, np.asarray(gyr, np.float64) - bg, L - 1,
+                                        Rotation.from_matrix(R).as_quat())
         mean, sigma = self.backend.predict(acc[None], gyr[None], rot[None], self._q)
         Sigma = self.cfg.measurement_cov(np.diag(sigma[0] ** 2))
         st = f.apply_at(tau, mean[0], Sigma)

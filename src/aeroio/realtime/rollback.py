@@ -50,6 +50,12 @@ class RollbackFilter:
         """Oldest time a measurement can still be applied at, s."""
         return float(self._t[0])
 
+    def attitude_at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """R (3, 3) body→world and the gyroscope bias (3,) rad/s of the posterior at the last
+        IMU sample at or before τ s (within the history)."""
+        j = max(int(np.searchsorted(self._t[:self._n], tau + TIME_TOL, side="right")) - 1, 0)
+        return self._X[j, 0:9].reshape(3, 3), self._X[j, 18:21]
+
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         """Propagate to ``t`` with the previous sample held (as offline) and store the sample."""
         n = self._n - 1
