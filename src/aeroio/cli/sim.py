@@ -182,22 +182,17 @@ def fit_platform_cmd(
     """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
     aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
     ground-truth rate and noise — and write it as a platform file for `simulate --platform`."""
-    import dataclasses
-
     from aeroio.geometry import RPM_TO_RAD_S
     from aeroio.readers import read_log
-    from aeroio.sim.identify import HEADING_LOCK, fit_platform
+    from aeroio.sim.identify import HEADING_LOCK, save_fitted_platform
     from aeroio.sim.params import get_preset
-    from aeroio.sim.routes import extract_routes, save_routes
 
     get_preset(base)
     flights = [read_log(p, fmt) for p in logs]
     if first < 1.0:
         flights = [g.crop(g.t0, g.t0 + first * g.duration) for g in flights]
-    m = fit_platform(flights, base)
-    routes = save_routes(output.with_suffix(".routes.npz"), extract_routes(flights))
-    m = dataclasses.replace(m, randomise=dataclasses.replace(m.randomise, routes=str(routes)))
-    m.save(output)
+    m = save_fitted_platform(flights, base, output)
+    routes = m.randomise.routes
     a, i, r, f = m.aero, m.imu, m.rotors, m.fit
     part = "" if first == 1.0 else f" (the first {100 * first:.0f} % of each)"
     logs_n = f"{len(flights)} log{'s' if len(flights) != 1 else ''}"

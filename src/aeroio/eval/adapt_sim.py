@@ -58,8 +58,7 @@ def pretrain_on_fitted_platform(logs: list[FlightLog], start: Path, out: Path, n
     simulated val flights). Needs rotor speeds and a reference in every log."""
     from aeroio.models.checkpoint import load_checkpoint
     from aeroio.sim.dataset import DatasetConfig, simulate_dataset
-    from aeroio.sim.identify import fit_platform
-    from aeroio.sim.routes import extract_routes, save_routes
+    from aeroio.sim.identify import save_fitted_platform
     from aeroio.train.config import DataConfig, LrSchedule, NllMode, TrainConfig
     from aeroio.train.loop import train
     from aeroio.train.sources import Source
@@ -68,12 +67,8 @@ def pretrain_on_fitted_platform(logs: list[FlightLog], start: Path, out: Path, n
         if g.rotors is None or g.rotors.command:
             raise AeroioError(f"--simulate: {g.origin} has no rotor speeds (the platform's "
                               "aerodynamics are fitted from them)")
-    parts = training_parts(logs, held_back)
-    model = fit_platform(parts, BASE_PRESET)
-    routes = save_routes(out / f"{name}-platform.routes.npz", extract_routes(parts))
-    model = dataclasses.replace(model, randomise=dataclasses.replace(model.randomise,
-                                                                     routes=str(routes)))
-    platform = model.save(out / f"{name}-platform.toml")
+    platform = out / f"{name}-platform.toml"
+    model = save_fitted_platform(training_parts(logs, held_back), BASE_PRESET, platform)
     r2 = model.fit["aero_r2"]
     say(f"platform fitted on the training parts: {platform} (equation (2) R² x {r2[0]:.2f} "
         f"y {r2[1]:.2f} z {r2[2]:.2f}; rotor latency {1e3 * model.rotors.latency:+.1f} ms)")

@@ -48,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from scipy.signal import welch
@@ -278,6 +279,21 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
                          omega_min=float(min(0.9 * np.percentile(spin_all, 0.5), q.omega_min)),
                          omega_max=float(max(1.1 * np.percentile(spin_all, 99.5), q.omega_max)),
                          imu=imu, rotors=rotors, gt=gt, randomise=envelope, fit=fit)
+
+
+def save_fitted_platform(logs: Sequence[FlightLog], base: str, output: str | Path
+                         ) -> PlatformModel:
+    """:func:`fit_platform` of ``logs`` written as the platform file ``output`` (TOML), with the
+    logs' routes beside it (``output`` with suffix ``.routes.npz``) for the simulated flights
+    that replay them; returns the model as saved."""
+    from aeroio.sim.routes import extract_routes, save_routes
+
+    output = Path(output)
+    m = fit_platform(logs, base)
+    routes = save_routes(output.with_suffix(".routes.npz"), extract_routes(list(logs)))
+    m = dataclasses.replace(m, randomise=dataclasses.replace(m.randomise, routes=str(routes)))
+    m.save(output)
+    return m
 
 
 def spectrum_match(real: Sequence[FlightLog], sim: FlightLog,
