@@ -203,6 +203,22 @@ def command_fraction(x: np.ndarray, lo: float | np.ndarray, hi: float | np.ndarr
     return np.clip((np.asarray(x, np.float64) - lo) / (np.asarray(hi) - lo), 0.0, 1.0)
 
 
+def command_range(value: Any, what: str, *, file: str, stream: str | None = None
+                  ) -> tuple[float, float]:
+    """The (minimum, full) of a motor-command range given as two numbers (a mapping's list, a
+    header's split string); a :class:`LogError` naming ``what`` unless they are two numbers
+    with full above the minimum."""
+    try:
+        lo, hi = (float(x) for x in value)
+    except (TypeError, ValueError):
+        raise LogError(f"{what} must be two numbers [minimum, full], got {value!r}", file=file,
+                       stream=stream) from None
+    if not hi > lo:
+        raise LogError(f"{what} full ({hi:g}) must exceed its minimum ({lo:g})", file=file,
+                       stream=stream)
+    return lo, hi
+
+
 def motor_columns(x: np.ndarray) -> int:
     """How many leading columns of output channels ``x`` (M, k) drive motors: those that share
     the first channel's minimum (its stopped value) and change during the log; servo and unused

@@ -41,6 +41,7 @@ from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
     build_log,
     command_fraction,
+    command_range,
     fc_policy,
     held_mocap,
     mocap_policy,
@@ -143,14 +144,7 @@ def _motor_output(meta: dict[str, str], file: str) -> tuple[tuple[float, float],
         return DEFAULT_MOTOR_OUTPUT, ("motorOutput not in the log's header: assumed "
                                       f"{DEFAULT_MOTOR_OUTPUT[0]:g},{DEFAULT_MOTOR_OUTPUT[1]:g} "
                                       "(DShot)")
-    try:
-        lo, hi = (float(x) for x in raw.split(","))
-    except ValueError:
-        raise LogError(f"header value motorOutput = {raw!r} is not two numbers", file=file) \
-            from None
-    if not hi > lo:
-        raise LogError(f"header value motorOutput = {raw!r}: full must exceed its minimum",
-                       file=file)
+    lo, hi = command_range(raw.split(","), "header value motorOutput", file=file)
     return (lo, hi), f"motorOutput = {lo:g},{hi:g} from the log's header"
 
 

@@ -50,7 +50,13 @@ from aeroio.errors import LogError
 from aeroio.geometry import RPM_TO_RAD_S, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
-from aeroio.readers.base import build_log, command_fraction, read_csv_frame, unit_quaternions
+from aeroio.readers.base import (
+    build_log,
+    command_fraction,
+    command_range,
+    read_csv_frame,
+    unit_quaternions,
+)
 
 ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665, "counts": None}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
@@ -125,19 +131,6 @@ def _choose(table: dict, key: str, options: dict, default: str, file: str, secti
         raise LogError(f"unknown {key} {value!r} (choose from {', '.join(options)})", file=file,
                        stream=f"[{section}]")
     return options[value]
-
-
-def _command_range(value: Any, file: str) -> tuple[float, float]:
-    """``command_range = [minimum, full]`` of a mapping, checked."""
-    try:
-        lo, hi = (float(x) for x in value)
-    except (TypeError, ValueError):
-        raise LogError(f"command_range must be two numbers [minimum, full], got {value!r}",
-                       file=file, stream="[rotors]") from None
-    if not hi > lo:
-        raise LogError(f"command_range full ({hi:g}) must exceed its minimum ({lo:g})",
-                       file=file, stream="[rotors]")
-    return lo, hi
 
 
 def _scale(table: dict, key: str, options: dict, default: str, file: str, section: str,
@@ -216,7 +209,8 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
         values, rows_r = block("rotors", key, len(r.get(key, [])))
         offset = float(r.get("time_offset", 0.0))
         if command:
-            lo, hi = _command_range(r.get("command_range", [0.0, 1.0]), mfile)
+            lo, hi = command_range(r.get("command_range", [0.0, 1.0]), "command_range",
+                                   file=mfile, stream="[rotors]")
             values = command_fraction(values[rows_r], lo, hi)
             conversions.append(f"motor commands: ({key} − {lo:g}) / ({hi:g} − {lo:g}), "
                                "clipped to 0..1 (no rotor speeds)")
