@@ -195,37 +195,20 @@ def matrix_to_quat(R):
     return q / np.sqrt(np.sum(q * q))
 
 
-@njit(cache=True)
-def _quat_mul(a, b):
-    """a ⊗ b of x,y,z,w quaternions (composition of rotations: b first)."""
-    ax, ay, az, aw = a[0], a[1], a[2], a[3]
-    bx, by, bz, bw = b[0], b[1], b[2], b[3]
-    return np.array([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz])
-
 
 @njit(cache=True)
-def _quat_exp(phi):
-    """Exp of a rotation vector (3,) rad as an x,y,z,w quaternion."""
-    a = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    s = 0.5 - a * a / 48.0 if a < 1e-5 else np.sin(0.5 * a) / a
-    return np.array([s * phi[0], s * phi[1], s * phi[2], np.cos(0.5 * a)])
-
-
-@njit(cache=True)
-def integrate_gyro(t, gyr, anchor, q0):
+def integrate_gyro(t, gyr, anchor, R0):
     """(N, 4) body→world attitudes x,y,z,w at ``t`` (N,) s by strapdown of the body rates ``gyr``
-    (N, 3) rad/s alone, equal to ``q0`` at sample ``anchor``: q_k = q_{k−1} ⊗ Exp(ω_k Δt_k)
-    after it and the inverse steps before it."""
+    (N, 3) rad/s alone, equal to the rotation ``R0`` (3, 3) at sample ``anchor``:
+    R_k = R_{k−1} Exp(ω_k Δt_k) after it and the inverse steps before it."""
     n = t.size
-    out = np.empty((n, 4))
-    out[anchor] = q0 / np.sqrt(np.sum(q0 * q0))
+    R = np.empty((n, 3, 3))
+    R[anchor] = R0
     for k in range(anchor + 1, n):
-        q = _quat_mul(out[k - 1], _quat_exp(gyr[k] * (t[k] - t[k - 1])))
-        out[k] = q / np.sqrt(np.sum(q * q))
+        R[k] = mm3(R[k - 1], exp_so3(gyr[k] * (t[k] - t[k - 1])))
     for k in range(anchor - 1, -1, -1):
-        q = _quat_mul(out[k + 1], _quat_exp(-gyr[k + 1] * (t[k + 1] - t[k])))
-        out[k] = q / np.sqrt(np.sum(q * q))
+        R[k] = mm3(R[k + 1], exp_so3(-gyr[k + 1] * (t[k + 1] - t[k])))
+    out = np.empty((n, 4))
+    for k in range(n):
+        out[k] = matrix_to_quat(R[k])
     return out

@@ -205,7 +205,7 @@ def test_an_attitude_network_without_a_reference_gets_the_gyro_strapdown_not_the
     assert off < 0.2 * off_identity, (off, off_identity)
     # the strapdown itself, against scipy's rotation composition
     k = int(np.argmin(np.abs(seq.t - t0)))
-    q = integrate_gyro(seq.t, seq.gyr, k, q0)
+    q = integrate_gyro(seq.t, seq.gyr, k, Rotation.from_quat(q0).as_matrix())
     R = Rotation.from_quat(q0)
     for j in range(k + 1, min(k + 50, seq.t.size)):
         R = R * Rotation.from_rotvec(seq.gyr[j] * (seq.t[j] - seq.t[j - 1]))

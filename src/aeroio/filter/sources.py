@@ -58,8 +58,9 @@ def network(log: FlightLog, predictor, rate: float = 20.0,
         t0, q0, bg = start
         anchor = int(np.argmin(np.abs(seq.t - t0)))
         gyr = seq.gyr - (0.0 if bg is None else np.asarray(bg, np.float64))
+        R0 = Rotation.from_quat(q0).as_matrix()
         seq = dataclasses.replace(seq, q=integrate_gyro(seq.t, np.ascontiguousarray(gyr), anchor,
-                                                        np.asarray(q0, np.float64)))
+                                                        R0))
     pred = predictor.predict(seq, stride=round(stride))
     Sigma = np.einsum("ni,ij->nij", pred.sigma**2, np.eye(3))
     return Measurements(pred.t, pred.mean, Sigma, source="network")

@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
@@ -120,7 +119,7 @@ class Odometry:
         lo, hi = speed.min(), speed.max()  # NaN makes both comparisons false
         if not lo >= 0 or not math.isfinite(hi):
             raise AeroioError(f"rotor packet at t={t:.6f} s: speeds must be finite and ≥ 0")
-        if getattr(self.backend, "command", False) and hi > 1.0 + COMMAND_TOL:
+        if self.backend.command and hi > 1.0 + COMMAND_TOL:
             raise AeroioError(f"rotor packet at t={t:.6f} s: {hi:g} above full: this model "
                               "takes motor commands (fractions 0..1 of full), not speeds")
         if hi > MAX_ROTOR_SPEED:
@@ -208,7 +207,7 @@ class Odometry:
             R, bg = f.attitude_at(tau)
             t_win = tau + (np.arange(L) - (L - 1)) / self.rate
             self._q[0] = integrate_gyro(t_win, np.asarray(gyr, np.float64) - bg, L - 1,
-                                        Rotation.from_matrix(R).as_quat())
+                                        np.ascontiguousarray(R))
         mean, sigma = self.backend.predict(acc[None], gyr[None], rot[None], self._q)
         Sigma = self.cfg.measurement_cov(np.diag(sigma[0] ** 2))
         st = f.apply_at(tau, mean[0], Sigma)

@@ -50,10 +50,14 @@ class RollbackFilter:
         """Oldest time a measurement can still be applied at, s."""
         return float(self._t[0])
 
+    def _sample_at(self, tau: float) -> int:
+        """Index of the last stored IMU sample at or before τ s (the first one if none)."""
+        return max(int(np.searchsorted(self._t[:self._n], tau + TIME_TOL, side="right")) - 1, 0)
+
     def attitude_at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """R (3, 3) body→world and the gyroscope bias (3,) rad/s of the posterior at the last
         IMU sample at or before τ s (within the history)."""
-        j = max(int(np.searchsorted(self._t[:self._n], tau + TIME_TOL, side="right")) - 1, 0)
+        j = self._sample_at(tau)
         return self._X[j, 0:9].reshape(3, 3), self._X[j, 18:21]
 
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
@@ -66,7 +70,7 @@ class RollbackFilter:
         """Update with body velocity ``z`` (3,) m/s, covariance ``Sigma`` (3, 3) at time τ s
         (within the history); returns what became of it."""
         n = self._n
-        j = max(int(np.searchsorted(self._t[:n], tau + TIME_TOL, side="right")) - 1, 0)
+        j = self._sample_at(tau)
         c = self.cfg
         status, self.n_rejected = kernel.replay(
             self._X, self._P, self._t, self._acc, self._gyr, j, n, tau,

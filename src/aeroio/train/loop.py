@@ -477,13 +477,9 @@ def _renormalise_rotors(net: torch.nn.Module, mean: np.ndarray, std: np.ndarray)
     norm = getattr(net, "rotor_norm", None)
     if norm is None:
         return
-    k = norm.mean.numel()
-    m = torch.as_tensor(mean, dtype=torch.float32)
-    s = torch.as_tensor(std, dtype=torch.float32)
-    if k == 1 and m.numel() != 1:
-        m, s = m.mean().reshape(1), s.mean().reshape(1)
-    norm.mean.copy_(m.reshape(k))
-    norm.std.copy_(s.reshape(k))
+    fresh = type(norm)(len(mean), norm.collective, mean, std)  # RotorNorm reduces to its width
+    norm.mean.copy_(fresh.mean)
+    norm.std.copy_(fresh.std)
 
 
 def _write_metrics(path: Path, history: list[dict]) -> None:
