@@ -219,3 +219,21 @@ def test_an_attitude_network_streams_one_attitude_per_window_sample():
         spread = max(spread, np.degrees(rel_true.magnitude()).max())
     # (the 100 Hz gyroscope integrated over 1 s: 1.9° at worst here; one attitude: 31.6°)
     assert worst < 3.0 and spread > 20.0, (worst, spread)
+
+
+def test_a_network_without_rotor_input_streams_a_log_without_rotors(clean_log, checkpoints):
+    """A vehicle without ESC telemetry runs an IMU-only network: the stream must not wait for
+    rotor packets that never come, and it equals `aeroio run` on the same log (which has no
+    rotor stream, so both grids start with the IMU)."""
+    log = clean_log.replace(rotors=None)
+    ck = checkpoints["aiio-norotor"]
+    res, meas = run_odometry(log, OdometryOptions(), FilterConfig(),
+                             Predictor.from_checkpoint(str(ck)))
+    odo = _odo(ck, log)
+    states = replay_log(odo, log)
+    assert len(meas.t) > 100
+    np.testing.assert_array_equal([s.t for s in states], res.t)
+    assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-6
+    np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
+    # rotor packets of any motor count are not its input: ignored, not refused
+    odo.add_rotor(states[-1].t, np.ones(6))

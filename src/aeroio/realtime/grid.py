@@ -60,11 +60,13 @@ _STALE, _HELD = int(Point.STALE), int(Point.HELD)
 
 class InputGrid:
     """Network inputs on a uniform ``rate`` Hz grid (see the module docstring). ``origin`` s:
-    the grid's first point (default: the first time both streams exist). Grid values live in
-    preallocated float32 buffers, so that a window is a slice."""
+    the grid's first point (default: the first time both streams exist). ``fixed_rotor``
+    (n,): the rotor value of every grid point, for a network without rotor input (packets are
+    then not waited for, and the grid starts with the IMU). Grid values live in preallocated
+    float32 buffers, so that a window is a slice."""
 
     def __init__(self, rate: float, window: int, policy: RotorPolicy = RotorPolicy(),
-                 origin: float | None = None) -> None:
+                 origin: float | None = None, fixed_rotor: np.ndarray | None = None) -> None:
         self.rate = rate
         self.length = window
         """Window length, grid points."""
@@ -79,6 +81,9 @@ class InputGrid:
         self._acc = np.full((cap, 3), np.nan, dtype=np.float32)
         self._gyr = np.full((cap, 3), np.nan, dtype=np.float32)
         self._rotor: np.ndarray | None = None  # (cap, n) once the motor count is known
+        self._fixed = fixed_rotor
+        if fixed_rotor is not None:
+            self._rotor = np.tile(np.asarray(fixed_rotor, np.float32), (cap, 1))
         self._status = np.zeros(cap, dtype=np.int8)
         self._offset = 0  # absolute index of buffer row 0
         self._filled = 0  # absolute index of the first grid point without IMU values
@@ -96,6 +101,8 @@ class InputGrid:
     def add_rotor(self, t: float, speed: np.ndarray) -> bool:
         """Insert a packet by its timestamp; False when it comes after its time was closed
         (dropped). A repeated timestamp keeps the first packet."""
+        if self._fixed is not None:  # not an input of this network
+            return True
         if t <= self.closed_until:
             return False
         if self._rotor is None:
@@ -110,9 +117,9 @@ class InputGrid:
         """Fill and close what the data now allow (``final``: no more rotor packets will come);
         returns the absolute indices of the grid points closed by this call, in order."""
         if self.origin is None:
-            if not self.imu or not self._rot_t:
+            if not self.imu or (not self._rot_t and self._fixed is None):
                 return []
-            self.origin = max(self.imu[0][0], self._rot_t[0])
+            self.origin = max(self.imu[0][0], self._rot_t[0] if self._rot_t else -np.inf)
         t_now = self.imu[-1][0]
         while True:  # 1. IMU values at every grid point the IMU has passed
             tau = self.time(self._filled)
@@ -173,6 +180,8 @@ class InputGrid:
 
     def _imu_at(self, tau: float) -> tuple[np.ndarray | float, np.ndarray | float]:
         pts = self.imu
+        if len(pts) == 1 and abs(pts[0][0] - tau) <= TIME_TOL:  # the grid starts on it
+            return pts[0][1], pts[0][2]
         for n in range(len(pts) - 2, -1, -1):  # newest bracket first
             (t0, a0, g0), (t1, a1, g1) = pts[n], pts[n + 1]
             if t0 - TIME_TOL <= tau <= t1 + TIME_TOL:  # grid and IMU stamps differ by rounding
@@ -184,6 +193,8 @@ class InputGrid:
     def _rotor_at(self, tau: float, t_now: float, final: bool
                   ) -> tuple[np.ndarray | None, Point | None]:
         """Rotor value at grid time τ and its status (None: wait)."""
+        if self._fixed is not None:
+            return self._fixed, Point.MEASURED
         i = bisect.bisect_left(self._rot_t, tau)
         covered = bool(self._rot_t) and self._rot_t[-1] >= tau + self.policy.reorder - TIME_TOL
         timed_out = final or t_now - tau >= self.policy.hold

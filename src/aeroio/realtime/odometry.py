@@ -88,7 +88,9 @@ class Odometry:
         self.stride = round(stride)
         self.window = cfg.window
         self.rate = cfg.rate
-        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin)
+        # a network without rotor input runs on the IMU alone: rotor packets are not waited for
+        fixed = None if cfg.uses_rotors else np.zeros(cfg.n_motors)
+        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin, fixed)
         self._q = np.zeros((1, cfg.window, 4), dtype=np.float32)
         self._q[..., 3] = 1.0  # networks without attitude input get identity
         self._init: InitialState | None = None if isinstance(init, str) else init
@@ -108,7 +110,10 @@ class Odometry:
         return self._filter is not None
 
     def add_rotor(self, t: float, speed: np.ndarray) -> None:
-        """A rotor packet: ``speed`` (n,) rad/s measured at ``t`` (s, IMU clock)."""
+        """A rotor packet: ``speed`` (n,) rad/s measured at ``t`` (s, IMU clock). A network
+        without rotor input takes none (the packet is ignored)."""
+        if not self.backend.cfg.uses_rotors:
+            return
         speed = np.asarray(speed, dtype=np.float64)
         n = self.backend.cfg.n_motors
         if speed.shape != (n,):
