@@ -25,6 +25,8 @@ times of 1.6e9 s, so a tighter tolerance would compare rounding noise)."""
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 """Multiply revolutions per minute by this to get rad/s."""
+MILLI_G = 9.80665e-3
+"""m/s² per milli-g: standard gravity, as autopilots scale MAVLink's ``SCALED_IMU``."""
 US_TO_S = 1e-6
 """Multiply µs (flight-controller timestamps) by this to get s."""
 NS_TO_S = 1e-9

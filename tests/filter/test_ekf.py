@@ -197,11 +197,13 @@ def test_an_attitude_network_without_a_reference_gets_the_gyro_strapdown_not_the
     q0 = log.gt.at(t0)[1][0]
     got = network(bare, pred, start=(t0, q0, None))
     truth = network(log, pred)  # the reference's attitude
-    np.testing.assert_array_equal(got.t, truth.t)
-    off = np.sqrt(np.mean(np.sum((got.z - truth.z) ** 2, axis=1)))
+    after = truth.t >= t0  # a window ending before the filter's start has nothing to update
+    assert got.t[0] >= t0 and not after.all()
+    np.testing.assert_array_equal(got.t, truth.t[after])
+    off = np.sqrt(np.mean(np.sum((got.z - truth.z[after]) ** 2, axis=1)))
     seq = from_log(bare, pred.rate, require_gt=False)  # identity attitude over every window
     p_id = pred.predict(seq, stride=5)
-    off_identity = np.sqrt(np.mean(np.sum((p_id.mean - truth.z) ** 2, axis=1)))
+    off_identity = np.sqrt(np.mean(np.sum((p_id.mean - truth.z)[after] ** 2, axis=1)))
     assert off < 0.2 * off_identity, (off, off_identity)
     # the strapdown itself, against scipy's rotation composition
     k = int(np.argmin(np.abs(seq.t - t0)))

@@ -221,12 +221,28 @@ def test_an_attitude_network_streams_one_attitude_per_window_sample():
     assert worst < 3.0 and spread > 20.0, (worst, spread)
 
 
-def test_a_network_without_rotor_input_streams_a_log_without_rotors(clean_log, checkpoints):
+@pytest.fixture(scope="module")
+def norotor_checkpoint(tmp_path_factory, sim_sequences):
+    """A tiny AI-IO checkpoint without rotor input (one epoch, 32 windows)."""
+    from aeroio.data.splits import split_by_fraction
+    from aeroio.models.config import PRESET_MODELS
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import train
+
+    out = tmp_path_factory.mktemp("norotor")
+    cfg = TrainConfig(model=PRESET_MODELS["aiio-norotor"], epochs=1, batch_size=16,
+                      max_windows_per_epoch=32, threads=1)
+    train(cfg, out, data=split_by_fraction(sim_sequences, (0.7, 0.15, 0.15)))
+    return out / "best.pt"
+
+
+def test_a_network_without_rotor_input_streams_a_log_without_rotors(clean_log,
+                                                                   norotor_checkpoint):
     """A vehicle without ESC telemetry runs an IMU-only network: the stream must not wait for
     rotor packets that never come, and it equals `aeroio run` on the same log (which has no
     rotor stream, so both grids start with the IMU)."""
     log = clean_log.replace(rotors=None)
-    ck = checkpoints["aiio-norotor"]
+    ck = norotor_checkpoint
     res, meas = run_odometry(log, OdometryOptions(), FilterConfig(),
                              Predictor.from_checkpoint(str(ck)))
     odo = _odo(ck, log)

@@ -9,7 +9,16 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, filter_options
+from aeroio.cli.options import FormatOpt, field_docs, filter_options
+from aeroio.realtime.mavlink.options import OutputOptions
+
+MAVLINK = "MAVLink (docs/live.md)"
+PwmRangeOpt = Annotated[tuple[float, float], typer.Option(
+    help="µs: the motor outputs' PWM range (motor commands over MAVLink).",
+    rich_help_panel=MAVLINK)]
+
+
+OUTPUT_DOCS = field_docs(OutputOptions)
 
 
 def _backend_and_filter(model: str | None, filter_settings):
@@ -76,12 +85,32 @@ def replay(
     mcap: Annotated[Path | None, typer.Option(
         "--mcap", help="Also write the streamed estimate and the input streams as a ROS 2 bag "
         "(MCAP) folder for Foxglove/RViz.")] = None,
+    mavlink: Annotated[str | None, typer.Option(
+        "--mavlink", help="Instead: stream the log as an autopilot would, as MAVLink to this "
+        "URL (e.g. udpout:127.0.0.1:14550; with --realtime at the log's own rate), and count "
+        "the ODOMETRY that comes back.", rich_help_panel=MAVLINK)] = None,
+    stack: Annotated[str, typer.Option(
+        help="Autopilot to stream as with --mavlink: px4 (HIGHRES_IMU, ESC_STATUS) or ardupilot "
+        "(HIGHRES_IMU, ESC_TELEMETRY_1_TO_4).", rich_help_panel=MAVLINK)] = "px4",
+    pwm_range: PwmRangeOpt = (1000.0, 2000.0),
+    linger: Annotated[float, typer.Option(
+        help="With --mavlink: seconds to wait for ODOMETRY after the last message.",
+        rich_help_panel=MAVLINK)] = 1.0,
     filter_settings=None,
 ) -> None:
-    """Play a log through the streaming API, with a live status line and latency statistics."""
+    """Play a log through the streaming API, with a live status line and latency statistics;
+    or, with --mavlink, stream it to a MAVLink peer (`aeroio live --mavlink`)."""
     from aeroio.cli.options import require_positive
 
     require_positive(speed=speed)
+    if mavlink is not None:
+        from aeroio.cli.mavlink import replay_mavlink
+        from aeroio.readers import read_log
+
+        require_positive(linger=linger)
+        replay_mavlink(read_log(log, fmt), mavlink, stack, pwm_range,
+                       speed if realtime else None, linger)
+        return
     if init not in ("gt", "static"):
         raise typer.BadParameter(f"{init!r} is not one of gt, static", param_hint="--init")
     import numpy as np
@@ -137,9 +166,9 @@ def replay(
         typer.echo(f"  ATE {m.ate:.3f} m  RTE {m.rte:.3f} m  AVE {m.ave:.3f} m/s  "
                    f"attitude {m.att_deg:.2f}°")
     if output is not None:
-        output.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(output, np.array(rows)[:, :8], fmt="%.9f", header="t x y z qx qy qz qw")
-        typer.echo(f"  wrote {output}")
+        from aeroio.cli.mavlink import save_trajectory
+
+        save_trajectory(output, [r[:8] for r in rows])
     if mcap is not None and rows:
         from aeroio.eval.mcap import write_mcap
         from aeroio.filter.ekf import FilterResult, InitialState
@@ -160,16 +189,49 @@ def live(
     model: Annotated[str | None, typer.Option(
         "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
     timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Also write the states sent (TUM, aeroio's world frame).")] =
+    None,
+    mavlink: Annotated[str | None, typer.Option(
+        "--mavlink", help="Read the autopilot's MAVLink stream here instead (HIGHRES_IMU or "
+        "SCALED_IMU; ESC_TELEMETRY_1_TO_4 or ESC_STATUS, or SERVO_OUTPUT_RAW / "
+        "ACTUATOR_OUTPUT_STATUS for command models) and send ODOMETRY back: udpin:HOST:PORT, "
+        "udpout:HOST:PORT, tcp:HOST:PORT or DEVICE[,BAUD].", rich_help_panel=MAVLINK)] = None,
+    mavlink_out: Annotated[str | None, typer.Option(
+        "--mavlink-out", help="Send the odometry to this URL instead of back to the stream.",
+        rich_help_panel=MAVLINK)] = None,
+    odometry_frame: Annotated[str, typer.Option(
+        help=OUTPUT_DOCS["frame"], rich_help_panel=MAVLINK)] = "auto",
+    vision_messages: Annotated[bool, typer.Option(
+        help=OUTPUT_DOCS["vision"], rich_help_panel=MAVLINK)] = False,
+    system_id: Annotated[int | None, typer.Option(
+        help="The autopilot's MAVLink system id (default: the first that sends an IMU).",
+        rich_help_panel=MAVLINK)] = None,
+    pwm_range: PwmRangeOpt = (1000.0, 2000.0),
     filter_settings=None,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
-    newline-delimited JSON over UDP (see aeroio.realtime.udp). Starts with a static alignment
-    on the first still second."""
+    newline-delimited JSON over UDP (see aeroio.realtime.udp), or with --mavlink from and to an
+    autopilot (docs/live.md). Starts with a static alignment on the first still second."""
+    import numpy as np
+
     from aeroio.cli.options import host_port, require_positive
     from aeroio.realtime.odometry import Odometry
     from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, serve
 
     require_positive(timeout=timeout)
+    if mavlink is not None:
+        from aeroio.cli.mavlink import live_mavlink
+
+        if reply is not None:
+            raise typer.BadParameter("is for JSON lines; with --mavlink the odometry goes back "
+                                     "to the stream, or to --mavlink-out", param_hint="--reply")
+        backend, fcfg = _backend_and_filter(model, filter_settings)
+        live_mavlink(mavlink, mavlink_out, backend, fcfg, odometry_frame, vision_messages,
+                     system_id, pwm_range, timeout, output)
+        return
+    if mavlink_out is not None:
+        raise typer.BadParameter("needs --mavlink", param_hint="--mavlink-out")
     host, port = host_port(listen, "--listen")
     dest = host_port(reply, "--reply") if reply else None
     src = UdpJsonSource(host, port, timeout)
@@ -177,8 +239,10 @@ def live(
     backend, fcfg = _backend_and_filter(model, filter_settings)
     odo = Odometry(backend, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
+    rows: list = []
+    keep = (lambda s: rows.append(np.concatenate([[s.t], s.p, s.q]))) if output else None
     try:
-        stats = serve(odo, src, sink)
+        stats = serve(odo, src, sink, keep)
     finally:
         src.close()
         if sink:
@@ -189,3 +253,7 @@ def live(
         typer.echo(f"{h.updates} network updates ({h.rejected} gated, {h.recovered} gate "
                    f"recoveries, {h.skipped} skipped), {h.imu_gaps} IMU gaps, "
                    f"{h.late_dropped} late rotor packets")
+    if output is not None:
+        from aeroio.cli.mavlink import save_trajectory
+
+        save_trajectory(output, rows)

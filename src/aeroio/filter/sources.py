@@ -62,5 +62,9 @@ def network(log: FlightLog, predictor, rate: float = 20.0,
         seq = dataclasses.replace(seq, q=integrate_gyro(seq.t, np.ascontiguousarray(gyr), anchor,
                                                         R0))
     pred = predictor.predict(seq, stride=round(stride))
-    Sigma = np.einsum("ni,ij->nij", pred.sigma**2, np.eye(3))
-    return Measurements(pred.t, pred.mean, Sigma, source="network")
+    keep = slice(None)
+    if start is not None:  # a window ending before the filter starts has no state to update
+        # (the streaming filter skips it too)
+        keep = pred.t >= start[0] - TIME_TOL
+    Sigma = np.einsum("ni,ij->nij", pred.sigma[keep]**2, np.eye(3))
+    return Measurements(pred.t[keep], pred.mean[keep], Sigma, source="network")
