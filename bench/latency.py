@@ -25,6 +25,7 @@ class _Timed:
 
     def __init__(self, backend) -> None:
         self.backend, self.cfg, self.times = backend, backend.cfg, []
+        self.command = backend.command
 
     def predict(self, *x):
         t0 = time.perf_counter()

@@ -55,6 +55,17 @@ def test_matrix_to_quat_matches_scipy_up_to_sign(phi):
     assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
 
 
+@pytest.mark.parametrize("phi", CASES)
+def test_quat_to_matrix_matches_scipy_and_inverts_matrix_to_quat(phi):
+    from aeroio.geometry import matrix_to_quat, quat_to_matrix
+
+    q = Rotation.from_rotvec(phi).as_quat()
+    R = quat_to_matrix(q)
+    np.testing.assert_allclose(R, Rotation.from_quat(q).as_matrix(), atol=1e-14)
+    np.testing.assert_allclose(quat_to_matrix(-q), R, atol=1e-14)  # q and −q: one rotation
+    np.testing.assert_allclose(quat_to_matrix(matrix_to_quat(R)), R, atol=1e-14)
+
+
 @pytest.mark.parametrize("n", [2, 7, 500])
 def test_interp_vectors_matches_numpy_interp_to_the_bit(n):
     from aeroio.geometry import interp_vectors, lerp

@@ -198,6 +198,24 @@ def matrix_to_quat(R):
 
 
 
+@njit(cache=True, nogil=True)
+def quat_to_matrix(q):
+    """Unit quaternion (x, y, z, w) → rotation matrix (3, 3) (the inverse of
+    :func:`matrix_to_quat`)."""
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - z * w)
+    R[0, 2] = 2.0 * (x * z + y * w)
+    R[1, 0] = 2.0 * (x * y + z * w)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - x * w)
+    R[2, 0] = 2.0 * (x * z - y * w)
+    R[2, 1] = 2.0 * (y * z + x * w)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return R
+
+
 @njit(cache=True)
 def integrate_gyro(t, gyr, anchor, R0):
     """(N, 4) body→world attitudes x,y,z,w at ``t`` (N,) s by strapdown of the body rates ``gyr``

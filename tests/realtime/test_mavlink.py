@@ -27,7 +27,7 @@ from aeroio.realtime.mavlink.dialect import (
     mavlink,
     pack,
 )
-from aeroio.realtime.mavlink.encode import autopilot_messages, odometry_message
+from aeroio.realtime.mavlink.encode import autopilot_messages, odometry_message, vision_messages
 from aeroio.realtime.mavlink.link import (
     MavlinkSource,
     link_address,
@@ -161,6 +161,13 @@ def test_esc_telemetry_is_stamped_with_the_imu_sample_it_came_with():
     assert [e.t for e in rot] == [1.005, 1.010]
     np.testing.assert_allclose(rot[0].speed, 6000 * RPM_TO_RAD_S)
     assert isinstance(out[1], RotorEvent) and out[2].t == 1.005  # rotor first, as log_events
+    # a burst (a sender that fell behind): arrival says nothing, so the way the clear
+    # packets went, here with the sample after them
+    dec = MavlinkDecoder()
+    clear = [(imu[0], 0.0), (esc, 0.0049), (imu[1], 0.00491), (esc, 0.0099), (imu[2], 0.00991)]
+    burst = [(esc, 0.02), (imu[3], 0.02)]
+    out = [e for m, t in clear + burst for e in dec.decode(m, t)]
+    assert [e.t for e in out if isinstance(e, RotorEvent)] == [1.005, 1.010, 1.015]
     # without arrival times: the newest IMU time; before any IMU sample: dropped, counted
     dec = MavlinkDecoder(system=1)
     assert dec.decode(esc) == [] and dec.stats.unstamped == 1
@@ -218,6 +225,18 @@ def test_odometry_frames_in_closed_form():
     w, x, y, z = f.q
     yaw = Rotation.from_quat([x, y, z, w]).as_euler("ZYX", degrees=True)
     np.testing.assert_allclose(yaw, [-90.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_vision_messages_for_older_autopilots():
+    s = _state(P=np.diag(np.arange(1.0, 16.0)))
+    pos, speed = vision_messages(s, 7, "ned", 3)
+    assert pos.usec == speed.usec == 7 and pos.reset_counter == speed.reset_counter == 3
+    np.testing.assert_allclose([pos.x, pos.y, pos.z], [2.0, 1.0, -3.0])
+    np.testing.assert_allclose([pos.roll, pos.pitch, pos.yaw], 0.0, atol=1e-12)  # north
+    np.testing.assert_allclose([speed.x, speed.y, speed.z], [2.0, 0.0, 0.0], atol=1e-12)
+    # world (east, north, up) variances 4, 5, 6 of δv → north, east, down
+    np.testing.assert_allclose(np.reshape(speed.covariance, (3, 3)), np.diag([5.0, 4.0, 6.0]))
+    np.testing.assert_allclose(np.diag(_full(pos.covariance)), [8, 7, 9, 2, 1, 3])
 
 
 def _full(triu21):
@@ -305,6 +324,48 @@ def test_live_mavlink_equals_aeroio_run_over_loopback(flight):
     assert all(m.frame_id == mavlink.MAV_FRAME_LOCAL_NED and 0 <= m.quality <= 100 for m in got)
 
 
+class _Timed:
+    """A MAVLink source of a log's messages as an autopilot sends them in real time: real bytes,
+    each message arriving at its log time (a tick's rotor packet 10 µs before its IMU sample,
+    log_events' order)."""
+
+    def __init__(self, log, stack):
+        self.log, self.stack = log, stack
+        self.decoder = MavlinkDecoder()
+        self.stats = self.decoder.stats
+
+    def events(self):
+        tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        rx = mavlink.MAVLink(None)
+        for t, m in autopilot_messages(self.log, self.stack):
+            arrival = t - (1e-5 if m.get_type().startswith("ESC") else 0.0)
+            for msg in rx.parse_buffer(pack(m, tx)):
+                yield from self.decoder.decode(msg, arrival)
+
+
+def test_unstamped_esc_telemetry_in_real_time_equals_aeroio_run(flight):
+    """ArduPilot's ESC_TELEMETRY has no time: arriving with its IMU sample, each packet takes
+    that sample's time, and the odometry equals `aeroio run` as with PX4's stamped ESC_STATUS;
+    each ODOMETRY is stamped with the IMU time of the state it carries (a packet that waited for
+    the next sample must not lend that sample's time to the state before it)."""
+    log, _ = flight
+    res, meas, ck, cfg = _offline(log)
+    backend = load_backend(ck)
+    sent, msgs = [], []
+    stats = serve_mavlink(lambda: Odometry(backend, cfg, init="static"),
+                          _Timed(log, Stack.ardupilot),
+                          lambda buf: msgs.extend(mavlink.MAVLink(None).parse_buffer(buf)),
+                          OutputOptions(), on_sent=lambda s, u: sent.append((s.t, u)))
+    assert all(u == round(t * 1e6) for t, u in sent)
+    odo = [m for m in msgs if m.get_type() == "ODOMETRY"]
+    assert len(odo) == stats.sent == len(meas.t) + 1
+    assert odo[0].frame_id == mavlink.MAV_FRAME_LOCAL_FRD  # the ArduPilot heartbeat
+    at = {round(t * 1e6): i for i, t in enumerate(res.t)}
+    p = np.array([FRD_TO_FLU @ [m.x, m.y, m.z] for m in odo])
+    d = p - res.p[[at[m.time_usec] for m in odo]]
+    assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 1e-3
+
+
 def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
     """`aeroio live --mavlink` beside `aeroio replay --mavlink --stack ardupilot`: the peer's
     ArduPilot heartbeat selects the FRD frame; the states live writes are `aeroio run`'s
@@ -331,7 +392,7 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
     assert "MAV_FRAME_LOCAL_FRD" in text and "received" in text, text
     rows = np.loadtxt(out)
     res, meas, *_ = _offline(log)
-    assert len(rows) == len(meas.t) + 1
+    assert len(rows) >= 0.95 * len(meas.t)  # (how many depends on the stamps, see above)
     at = {round(t * 1e6): i for i, t in enumerate(res.t)}
     d = rows[:, 1:4] - res.p[[at[round(t * 1e6)] for t in rows[:, 0]]]
     assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 1.0

@@ -253,3 +253,27 @@ def test_a_network_without_rotor_input_streams_a_log_without_rotors(clean_log,
     np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
     # rotor packets of any motor count are not its input: ignored, not refused
     odo.add_rotor(states[-1].t, np.ones(6))
+
+
+def test_a_static_start_waits_for_the_first_still_second(checkpoints):
+    """A stream joined while the vehicle moves (here 2 s of shaking) starts once one second of
+    it is still (by the offline rule's thresholds, which let a last shaking sample in), with
+    the gyro bias of that second."""
+    from aeroio.geometry import G0
+
+    rng = np.random.default_rng(0)
+    odo = Odometry(TorchBackend.from_checkpoint(checkpoints["aiio"]), FilterConfig())
+    t = np.arange(0.0, 4.0, 0.005)
+    bias = np.array([0.01, -0.02, 0.005])
+    started, gyros = None, []
+    for ti in t:
+        moving = ti < 2.0
+        acc = np.array([0.0, 0.0, G0]) + (rng.normal(0, 3.0, 3) if moving else 0.0)
+        gyros.append(bias + (rng.normal(0, 1.0, 3) if moving else 0.0))
+        s = odo.add_imu(ti, acc, gyros[-1])
+        if s is not None and started is None:
+            started = s
+    assert 2.9 < started.t <= 3.0  # about 1 s after the shaking
+    second = (t >= started.t - 1.0 - 1e-9) & (t <= started.t)
+    np.testing.assert_allclose(started.bg, np.mean(np.array(gyros)[second], axis=0), atol=1e-12)
+    np.testing.assert_allclose(started.v, 0.0)

@@ -21,14 +21,16 @@ PwmRangeOpt = Annotated[tuple[float, float], typer.Option(
 OUTPUT_DOCS = field_docs(OutputOptions)
 
 
-def _backend_and_filter(model: str | None, filter_settings):
+def _backend_and_filter(model: str | None, filter_settings, kind: str = "torch"):
     """The backend for a shipped name, checkpoint or .onnx file, and its filter settings: the
     tuned ones (``X.json`` beside ``X.pt`` or ``X.onnx``) with the command's overrides."""
+    from aeroio.choices import parse_choice
     from aeroio.models.shipped import resolve
-    from aeroio.realtime.backends import load_backend
+    from aeroio.realtime.backends import BackendKind, load_backend
 
     path = resolve(model)
-    return load_backend(path), filter_settings(path)
+    return (load_backend(path, kind=parse_choice(BackendKind, kind, "--backend")),
+            filter_settings(path))
 
 
 @app.command()
@@ -208,6 +210,9 @@ def live(
         help="The autopilot's MAVLink system id (default: the first that sends an IMU).",
         rich_help_panel=MAVLINK)] = None,
     pwm_range: PwmRangeOpt = (1000.0, 2000.0),
+    backend: Annotated[str, typer.Option(
+        help="onnx: onnxruntime on the model's ONNX export (made once, then cached; the "
+        "fastest) or torch. An .onnx model always runs on onnxruntime.")] = "onnx",
     filter_settings=None,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
@@ -226,8 +231,8 @@ def live(
         if reply is not None:
             raise typer.BadParameter("is for JSON lines; with --mavlink the odometry goes back "
                                      "to the stream, or to --mavlink-out", param_hint="--reply")
-        backend, fcfg = _backend_and_filter(model, filter_settings)
-        live_mavlink(mavlink, mavlink_out, backend, fcfg, odometry_frame, vision_messages,
+        net, fcfg = _backend_and_filter(model, filter_settings, backend)
+        live_mavlink(mavlink, mavlink_out, net, fcfg, odometry_frame, vision_messages,
                      system_id, pwm_range, timeout, output)
         return
     if mavlink_out is not None:
@@ -236,8 +241,8 @@ def live(
     dest = host_port(reply, "--reply") if reply else None
     src = UdpJsonSource(host, port, timeout)
     sink = UdpJsonSink(*dest) if dest else None
-    backend, fcfg = _backend_and_filter(model, filter_settings)
-    odo = Odometry(backend, fcfg, init="static")
+    net, fcfg = _backend_and_filter(model, filter_settings, backend)
+    odo = Odometry(net, fcfg, init="static")
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
     rows: list = []
     keep = (lambda s: rows.append(np.concatenate([[s.t], s.p, s.q]))) if output else None

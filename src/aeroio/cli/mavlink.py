@@ -26,6 +26,7 @@ def live_mavlink(url: str, out_url: str | None, backend, fcfg, frame: str, visio
 
     from aeroio.choices import parse_choice
     from aeroio.realtime.mavlink.decode import MavlinkDecoder, RotorSource
+    from aeroio.realtime.mavlink.encode import odometry_message
     from aeroio.realtime.mavlink.link import (
         MavlinkSource,
         link_address,
@@ -34,7 +35,7 @@ def live_mavlink(url: str, out_url: str | None, backend, fcfg, frame: str, visio
         write,
     )
     from aeroio.realtime.mavlink.options import OdometryFrame, OutputOptions
-    from aeroio.realtime.odometry import Odometry
+    from aeroio.realtime.odometry import Odometry, warm_up
 
     options = OutputOptions(parse_choice(OdometryFrame, frame, "--odometry-frame"), vision)
     if system is not None and not 1 <= system <= 255:
@@ -43,12 +44,14 @@ def live_mavlink(url: str, out_url: str | None, backend, fcfg, frame: str, visio
     rotors = (RotorSource.none if not cfg.uses_rotors
               else RotorSource.command if backend.command else RotorSource.speed)
     decoder = MavlinkDecoder(rotors, cfg.n_motors, pwm_range, system)
+    # before the link opens, so that nothing queues behind the first update
+    odometry_message(warm_up(backend, fcfg), 0, np.zeros(3), "ned", 0, 100)
     conn = open_link(url, "--mavlink")
     back = open_link(out_url, "--mavlink-out") if out_url else conn
     source = MavlinkSource(conn, decoder, timeout)
     rows: list = []
     typer.echo(f"MAVLink on {link_address(conn)}: {rotors.value} rotor input "
-               f"({cfg.n_motors} motors); odometry to "
+               f"({cfg.n_motors} motors), network on {type(backend).__name__}; odometry to "
                f"{'the stream' if back is conn else out_url}")
     try:
         stats = serve_mavlink(

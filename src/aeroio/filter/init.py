@@ -3,6 +3,8 @@ and gyro bias from the first still second — no ground truth needed), or given 
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -82,21 +84,29 @@ def given(log: FlightLog, t: float | None = None, q: np.ndarray | None = None,
 
 class StaticStartBuffer:
     """A static start for streams: collects IMU samples until ``duration`` s are in, then gives
-    :func:`static_start` over them (the same rule as offline)."""
+    :func:`static_start` over them (the same rule as offline). While the vehicle is not still
+    (a stream joined in flight, or a hand-held start) the window slides on: the first still
+    ``duration`` s start it."""
 
     def __init__(self, duration: float = 1.0) -> None:
         self.duration = duration
-        self._t: list[float] = []
-        self._acc: list[np.ndarray] = []
-        self._gyr: list[np.ndarray] = []
+        self._t: deque[float] = deque()
+        self._acc: deque[np.ndarray] = deque()
+        self._gyr: deque[np.ndarray] = deque()
 
     def add(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> InitialState | None:
-        """The initial state once ``duration`` s are buffered (None before)."""
+        """The initial state once ``duration`` still s are buffered (None before)."""
         self._t.append(t)
         self._acc.append(acc)
         self._gyr.append(gyr)
+        while len(self._t) > 1 and t - self._t[1] >= self.duration:
+            for d in (self._t, self._acc, self._gyr):
+                d.popleft()
         if t - self._t[0] < self.duration:
             return None
         log = FlightLog("stream", Imu(np.array(self._t), np.array(self._acc),
                                       np.array(self._gyr)))
-        return static_start(log, self.duration)
+        try:
+            return static_start(log, self.duration)
+        except AeroioError:  # not still yet
+            return None

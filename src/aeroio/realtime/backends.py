@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Protocol
 
@@ -11,6 +12,15 @@ from aeroio.errors import AeroioError
 from aeroio.models.config import ModelConfig
 
 INPUTS = ("acc", "gyr", "rotor", "q")
+
+
+class BackendKind(StrEnum):
+    """What runs a checkpoint's network when streaming."""
+
+    onnx = "onnx"
+    """onnxruntime, on the checkpoint's ONNX export (made once and cached; the fastest)."""
+    torch = "torch"
+    """PyTorch (the arithmetic of `aeroio run`, to float32 rounding the same as onnx)."""
 
 
 class Backend(Protocol):
@@ -99,8 +109,15 @@ class OnnxBackend:
         return m.astype(np.float64), np.exp(s.astype(np.float64))
 
 
-def load_backend(path: str | Path, threads: int = 1) -> Backend:
-    """A checkpoint (.pt) → torch backend; an export (.onnx) → onnxruntime backend."""
+def load_backend(path: str | Path, threads: int = 1,
+                 kind: BackendKind = BackendKind.torch) -> Backend:
+    """An export (.onnx) → onnxruntime backend; a checkpoint (.pt) → torch backend, or with
+    ``kind`` onnx the onnxruntime backend of its cached export
+    (:func:`~aeroio.realtime.export.cached_export`)."""
     if str(path).endswith(".onnx"):
         return OnnxBackend(path, threads)
+    if kind == BackendKind.onnx:
+        from aeroio.realtime.export import cached_export
+
+        return OnnxBackend(cached_export(path), threads)
     return TorchBackend.from_checkpoint(path, threads=threads)

@@ -3,7 +3,9 @@ and a dynamic batch axis."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -98,3 +100,32 @@ def max_abs_difference(checkpoint: str | Path, onnx_path: str | Path, batch: int
     x = [a.astype(np.float32) for a in x]
     (m1, s1), (m2, s2) = tb.predict(*x), ob.predict(*x)
     return float(max(np.abs(m1 - m2).max(), np.abs(np.log(s1) - np.log(s2)).max()))
+
+
+def cache_dir() -> Path:
+    """Where exports made on the fly are kept: ``$XDG_CACHE_HOME/aeroio/onnx`` (default
+    ``~/.cache``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "aeroio" / "onnx"
+
+
+def cached_export(checkpoint: str | Path) -> Path:
+    """The ONNX export of ``checkpoint``, made on first use (a few seconds, checked against
+    torch) and kept in :func:`cache_dir` under the checkpoint's content hash, so that a live
+    session runs on onnxruntime without an explicit ``aeroio export``."""
+    from aeroio import __version__
+
+    checkpoint = Path(checkpoint)
+    key = hashlib.sha256(checkpoint.read_bytes() + f"{__version__}/{OPSET}".encode())
+    out = cache_dir() / f"{checkpoint.stem}-{key.hexdigest()[:16]}.onnx"
+    if out.is_file():
+        return out
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}.onnx")
+    export_onnx(checkpoint, tmp)
+    diff = max_abs_difference(checkpoint, tmp)
+    if not diff < 1e-3:
+        tmp.unlink(missing_ok=True)
+        raise AeroioError(f"{checkpoint}: the ONNX export differs from torch by {diff:.2g}")
+    tmp.replace(out)  # atomic: a concurrent session sees the whole file or none
+    return out
+

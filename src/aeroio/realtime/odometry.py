@@ -218,3 +218,20 @@ class Odometry:
         st = f.apply_at(tau, mean[0], Sigma)
         self.measurements.append((tau, mean[0].copy(), Sigma.copy(), int(st)))
         self.health.update(st, held)
+
+
+def warm_up(backend: Backend, filter_cfg: FilterConfig = FilterConfig()) -> State:
+    """Run a throwaway odometry over 2.5 s of a still vehicle (static start, then network
+    updates), so that the first updates of a live session do not pay for compiling the filter's
+    kernels, the backend's first call and lazy imports (about a second, which a live link would
+    otherwise queue behind). Returns its last state."""
+    from aeroio.geometry import G0
+
+    odo = Odometry(backend, filter_cfg, init="static")
+    n = backend.cfg.n_motors
+    speed = np.full(n, 0.5 if backend.command else 1000.0)
+    for t in np.arange(0.0, 2.5, 0.005):
+        odo.add_rotor(float(t), speed)
+        odo.add_imu(float(t), np.array([0.0, 0.0, G0]), np.zeros(3))
+    return odo.state()
+

@@ -1,18 +1,19 @@
 """What an autopilot streams → aeroio's sensor events (pure: MAVLink message objects in, events
 out; the link that carries the bytes is :mod:`aeroio.realtime.mavlink.link`).
 
-* **IMU:** ``HIGHRES_IMU`` (m/s², rad/s) or ``SCALED_IMU`` (mG, mrad/s), body FRD, turned into
+* **IMU:** ``HIGHRES_IMU`` (m/s², rad/s) or ``SCALED_IMU[2|3]`` (mG, mrad/s), body FRD, into
   the project's FLU. The decoder locks onto the first IMU it hears (system, component, message
   and instance); every other IMU is counted and ignored.
 * **Clock:** the autopilot's IMU time (``time_usec``, or ``time_boot_ms``). A jump back by
   more than :data:`RESTART_JUMP` is the autopilot restarting: a :class:`Restart` event.
 * **Rotor speeds:** ``ESC_TELEMETRY_1_TO_4`` / ``_5_TO_8`` (ArduPilot; RPM, no timestamp) or
   ``ESC_STATUS`` (PX4; RPM at its ``time_usec``, groups of four from ``index``). An
-  ``ESC_TELEMETRY`` packet is stamped with the time of an IMU sample that arrived with it: the
-  newest one before it, or the next one if that arrives sooner after it than the newest came
-  before (an autopilot sends a tick's messages together, in either order; the packet then
-  waits for that next IMU sample). Without arrival times, the newest IMU time. The network is
-  sensitive to this: rotor data 0.1 ms off in time moves a 10 s simulated flight by 1 cm.
+  ``ESC_TELEMETRY`` packet is stamped with the time of the IMU sample that arrived with it: the
+  newest one before it, or the next one if that arrives clearly sooner after it (an autopilot
+  sends a tick's messages together, in either order; the packet then waits for that next IMU
+  sample; in a burst, where arrival says nothing, the way the clear packets went). Without
+  arrival times, the newest IMU time. The network is sensitive to this: rotor data 0.1 ms
+  off in time moves a 10 s simulated flight by 1 cm.
 * **Motor commands** (for networks trained on them): ``SERVO_OUTPUT_RAW`` (ArduPilot; a 32-bit
   µs clock, unwrapped against the IMU's) or ``ACTUATOR_OUTPUT_STATUS`` (PX4), PWM µs over
   ``pwm_range`` → fractions 0..1 of full.
@@ -37,6 +38,7 @@ RESTART_JUMP = 1.0
 began again), not a packet out of order."""
 HIGHRES_ACC_GYR = 0b111111
 """``HIGHRES_IMU.fields_updated`` bits of the accelerometer and gyroscope axes."""
+IMU_MESSAGES = ("HIGHRES_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 SERVO_CLOCK = 1 << 32
 """``SERVO_OUTPUT_RAW.time_usec`` is 32 bits: it wraps after 71.6 minutes."""
 
@@ -139,6 +141,7 @@ class MavlinkDecoder:
         """MAV_AUTOPILOT of each system's HEARTBEAT."""
         self._seq: dict[tuple[int, int], int] = {}
         self._imu_arrival: float | None = None
+        self._pairing = 0  # > 0: ESC packets go with the IMU sample after them, < 0: before
         self._waiting: list[tuple[float, np.ndarray]] = []  # ESC_TELEMETRY: (arrival, rad/s)
         self._esc_low: np.ndarray | None = None  # ESC_TELEMETRY_1_TO_4 awaiting its 5_TO_8
         self._esc_groups: dict[int, dict[int, np.ndarray]] = {}  # ESC_STATUS by time, index
@@ -156,13 +159,13 @@ class MavlinkDecoder:
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
         if kind == "HEARTBEAT":
             self.autopilot[src] = msg.autopilot
-        if self.system is None and kind in ("HIGHRES_IMU", "SCALED_IMU"):
+        if self.system is None and kind in IMU_MESSAGES:
             self.system = src
         if self.system is None or src != self.system:
             self.stats.foreign += int(kind != "HEARTBEAT")
             return []
         self._sequence(src, comp, msg.get_seq())
-        if kind in ("HIGHRES_IMU", "SCALED_IMU"):
+        if kind in IMU_MESSAGES:
             return self._imu(kind, comp, msg)
         handler = {"ESC_TELEMETRY_1_TO_4": self._esc_telemetry,
                    "ESC_TELEMETRY_5_TO_8": self._esc_telemetry,
@@ -209,9 +212,7 @@ class MavlinkDecoder:
             out.append(Restart(usec * US_TO_S))
         for a, w in self._waiting:  # ESC packets between the newest IMU sample and this one
             assert self.imu_usec is not None and self._imu_arrival is not None
-            nearer_next = self._arrival is not None and \
-                self._arrival - a < a - self._imu_arrival
-            out += self._rotor(usec if nearer_next else self.imu_usec, w)
+            out += self._rotor(usec if self._pairs_next(a) else self.imu_usec, w)
         self._waiting = []
         self._imu_arrival = self._arrival
         self.imu_usec = usec
@@ -220,6 +221,22 @@ class MavlinkDecoder:
         return out
 
     # ------------------------------------------------------------------------------- rotors
+    def _pairs_next(self, arrival: float) -> bool:
+        """Whether an ESC packet that arrived at ``arrival``, between the newest IMU sample and
+        the one arriving now, goes with the one arriving now: the one it arrived clearly nearer
+        to (within a quarter of the other's distance); when a burst leaves it unclear (the
+        sender fell behind and sent several ticks at once), the way the clear packets went."""
+        if self._arrival is None or self._imu_arrival is None:
+            return False
+        before, after = arrival - self._imu_arrival, self._arrival - arrival
+        if after < 0.25 * before:
+            self._pairing = min(self._pairing + 1, 50)
+            return True
+        if before < 0.25 * after:
+            self._pairing = max(self._pairing - 1, -50)
+            return False
+        return self._pairing > 0
+
     def _rotor(self, usec: int | None, values: np.ndarray) -> list[Event | Restart]:
         if usec is None:
             self.stats.unstamped += 1

@@ -27,7 +27,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, RPM_TO_RAD_S, skew
+from aeroio.geometry import (
+    FRD_TO_FLU,
+    NED_TO_ENU,
+    RPM_TO_RAD_S,
+    matrix_to_quat,
+    quat_to_matrix,
+    skew,
+)
 from aeroio.log.types import FlightLog
 from aeroio.realtime.events import ImuEvent, log_events
 from aeroio.realtime.mavlink.decode import SERVO_CLOCK
@@ -47,9 +54,9 @@ def odometry_message(state, usec: int, gyr: np.ndarray, frame: str, reset_counte
     (µs, the autopilot's IMU clock); ``gyr`` (3,) rad/s body FLU, the newest gyro sample;
     ``frame`` "ned" or "frd"; ``quality`` 0..100 (−1: failed)."""
     L = LOCAL_FROM_WORLD[frame]
-    R = Rotation.from_quat(state.q).as_matrix()
+    R = quat_to_matrix(state.q)
     x, y, z = L @ state.p
-    qx, qy, qz, qw = Rotation.from_matrix(L @ R @ FRD_TO_FLU).as_quat()
+    qx, qy, qz, qw = matrix_to_quat(L @ R @ FRD_TO_FLU)
     vb = FLU_TO_FRD @ R.T @ state.v
     wb = FLU_TO_FRD @ (np.asarray(gyr, float) - state.bg)
     pose, vel = np.zeros((6, 15)), np.zeros((6, 15))
@@ -70,7 +77,7 @@ def vision_messages(state, usec: int, frame: str, reset_counter: int) -> list:
     without ``ODOMETRY`` support: position, roll/pitch/yaw (ZYX Euler of body FRD → local) and
     the local-frame velocity, with their covariances, in the same local frame."""
     L = LOCAL_FROM_WORLD[frame]
-    R = Rotation.from_quat(state.q).as_matrix()
+    R = quat_to_matrix(state.q)
     yaw, pitch, roll = Rotation.from_matrix(L @ R @ FRD_TO_FLU).as_euler("ZYX")
     x, y, z = L @ state.p
     J = np.zeros((6, 15))

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aeroio.errors import AeroioError
+from aeroio.geometry import US_TO_S
 from aeroio.realtime.events import Event, ImuEvent, RotorEvent
 from aeroio.realtime.mavlink.decode import LinkStats, MavlinkDecoder, Restart
 from aeroio.realtime.mavlink.dialect import mavlink, pack
@@ -215,7 +216,7 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
     quality = Quality()
     frame: str | None = None if options.frame == OdometryFrame.auto else options.frame.value
     reset, recovered, n_meas, skipped = 0, 0, 0, 0
-    gyr = np.zeros(3)
+    gyr, usec = np.zeros(3), 0
     t_sent = t_beat = t_status = -np.inf
 
     def out(msg) -> None:
@@ -231,7 +232,7 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
         try:
             if isinstance(ev, ImuEvent):
                 odo.add_imu(ev.t, ev.acc, ev.gyr)
-                gyr = ev.gyr
+                gyr, usec = ev.gyr, round(ev.t / US_TO_S)  # the autopilot's µs, exactly
             else:
                 assert isinstance(ev, RotorEvent)
                 odo.add_rotor(ev.t, ev.speed)
@@ -239,29 +240,29 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
             stats.rejected += 1
             stats.note(str(e))
             continue
-        if not odo.initialised or dec.imu_usec is None:
+        if not odo.initialised:
             continue
-        s = odo.state()
-        h = s.health
-        if s.t - t_beat >= 1.0:  # a companion's heartbeat, on the IMU clock
-            t_beat = s.t
+        t = usec * US_TO_S  # the filter's time: the newest IMU sample it took
+        if t - t_beat >= 1.0:  # a companion's heartbeat, on the IMU clock
+            t_beat = t
             packer.srcSystem = dec.system or 1
             out(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                 mavlink.MAV_STATE_ACTIVE, 3))
-        updated = len(odo.measurements) != n_meas or h.skipped != skipped
+        updated = len(odo.measurements) != n_meas or odo.health.skipped != skipped
         # an update waits up to the rotor hold for its telemetry: only a longer silence is a
         # stall that the fallback rate covers (else a state just before its update goes out)
-        if not updated and s.t - t_sent < 1.0 / options.rate + odo.policy.hold:
+        if not updated and t - t_sent < 1.0 / options.rate + odo.policy.hold:
             continue
-        n_meas, skipped, t_sent = len(odo.measurements), h.skipped, s.t
+        s = odo.state()
+        h = s.health
+        n_meas, skipped, t_sent = len(odo.measurements), h.skipped, t
         if h.recovered != recovered:
             reset, recovered = reset + h.recovered - recovered, h.recovered
         if frame is None:
             ardupilot = dec.autopilot.get(dec.system or 0) == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
             frame = "frd" if ardupilot else "ned"
         stats.frame = f"MAV_FRAME_LOCAL_{frame.upper()}"
-        usec = dec.imu_usec
         out(odometry_message(s, usec, gyr, frame, reset, quality.update(h, stats, s.t)))
         if options.vision:
             for m in vision_messages(s, usec, frame, reset):
