@@ -117,8 +117,7 @@ def sim_files(tmp_path_factory, sim_sequences):
 
 @pytest.fixture(scope="session")
 def checkpoints(tmp_path_factory, sim_sequences):
-    """Tiny trained checkpoints (one epoch, 32 windows) of AI-IO, the two baselines and AI-IO
-    without rotor input."""
+    """Tiny trained checkpoints (one epoch, 32 windows) of AI-IO and the two baselines."""
     from aeroio.data.splits import split_by_fraction
     from aeroio.models.config import PRESET_MODELS
     from aeroio.train.config import TrainConfig
@@ -127,7 +126,7 @@ def checkpoints(tmp_path_factory, sim_sequences):
     root = tmp_path_factory.mktemp("ck")
     data = split_by_fraction(sim_sequences, (0.7, 0.15, 0.15))
     out = {}
-    for name in ("aiio", "airio", "imo", "aiio-norotor"):
+    for name in ("aiio", "airio", "imo"):
         cfg = TrainConfig(model=PRESET_MODELS[name], epochs=1, batch_size=16,
                           max_windows_per_epoch=32, threads=1)
         train(cfg, root / name, data=data)

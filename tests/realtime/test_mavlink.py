@@ -366,6 +366,57 @@ def test_unstamped_esc_telemetry_in_real_time_equals_aeroio_run(flight):
     assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 1e-3
 
 
+class _Bytes:
+    """A MAVLink source of given byte strings, in order."""
+
+    def __init__(self, chunks):
+        self.chunks = chunks
+        self.decoder = MavlinkDecoder()
+        self.stats = self.decoder.stats
+
+    def events(self):
+        rx = mavlink.MAVLink(None)
+        rx.robust_parsing = True
+        for chunk in self.chunks:
+            for msg in rx.parse_buffer(chunk) or ():
+                yield from self.decoder.decode(msg)
+
+
+def test_a_stalling_reordering_corrupt_link_is_survived_and_reported_in_quality(flight):
+    """A link that stalls for 0.3 s (IMU time jumps), delivers two ESC packets swapped, a
+    corrupt packet and a foreign system's message keeps the session: all counted, the
+    odometry keeps coming, and ``quality`` drops after the stall, then recovers."""
+    log, _ = flight
+    tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    other = mavlink.MAVLink(None, srcSystem=9, srcComponent=1)
+    chunks = []
+    for t, m in autopilot_messages(log, Stack.px4):
+        if 4.0 < t < 4.3:
+            continue  # the stall: nothing of these 0.3 s arrives
+        chunks.append(pack(m, tx))
+    i = next(k for k, c in enumerate(chunks) if k > 1500 and c[7] == 0x23)  # an ESC_STATUS
+    j = next(k for k in range(i + 1, len(chunks)) if chunks[k][7] == 0x23)
+    chunks[i], chunks[j] = chunks[j], chunks[i]  # reordered ESC telemetry
+    chunks.insert(1000, b"\xfd\x09garbage-bytes")
+    chunks.insert(1200, pack(_highres(5_000_000), other))
+    ck = shipped_checkpoint()
+    cfg = filter_config(ck)
+    backend = load_backend(ck)
+    got = []
+    stats = serve_mavlink(lambda: Odometry(backend, cfg, init="static"), _Bytes(chunks),
+                          lambda buf: got.extend(mavlink.MAVLink(None).parse_buffer(buf)),
+                          OutputOptions())
+    odo = [m for m in got if m.get_type() == "ODOMETRY"]
+    # (the swapped packet passes the ones between: each of those arrives behind it; the
+    # garbage may take the next packet's first bytes with it)
+    assert stats.bad >= 1 and stats.foreign == 1 and stats.reordered == j - i
+    assert stats.lost <= 1 and stats.restarts == 0 and stats.sent == len(odo) > 100
+    q = {m.time_usec: m.quality for m in odo}
+    after = [v for u, v in q.items() if 4.3e6 < u < 5.3e6]
+    assert max(after) <= 50 and min(v for u, v in q.items() if u > 6.5e6) == 100
+    assert odo[-1].time_usec > 7.9e6  # to the end of the flight
+
+
 def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
     """`aeroio live --mavlink` beside `aeroio replay --mavlink --stack ardupilot`: the peer's
     ArduPilot heartbeat selects the FRD frame; the states live writes are `aeroio run`'s
