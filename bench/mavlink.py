@@ -30,9 +30,10 @@ def _one(path: Path, log, stack: str, res, expected: int) -> dict:
     assert live.stdout is not None
     first = live.stdout.readline()
     found = re.search(r"MAVLink on ([\d.]+:\d+)", first)
-    if not found:
+    ready = live.stdout.readline()  # the model is loaded and warm: start streaming now
+    if not found or "rotor input" not in ready:
         live.kill()
-        raise RuntimeError(f"aeroio live did not start: {first!r}")
+        raise RuntimeError(f"aeroio live did not start: {first!r} {ready!r}")
     sent_at: dict[int, float] = {}
 
     def stamped():

@@ -190,7 +190,9 @@ def live(
     reply: Annotated[str | None, typer.Option(help="HOST:PORT to send states to.")] = None,
     model: Annotated[str | None, typer.Option(
         "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
-    timeout: Annotated[float, typer.Option(help="Stop after this many idle seconds.")] = 10.0,
+    timeout: Annotated[float, typer.Option(
+        help="Stop after this many idle seconds (with --mavlink: once the stream has begun).")]
+    = 10.0,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Also write the states sent (TUM, aeroio's world frame).")] =
     None,
@@ -231,9 +233,9 @@ def live(
         if reply is not None:
             raise typer.BadParameter("is for JSON lines; with --mavlink the odometry goes back "
                                      "to the stream, or to --mavlink-out", param_hint="--reply")
-        net, fcfg = _backend_and_filter(model, filter_settings, backend)
-        live_mavlink(mavlink, mavlink_out, net, fcfg, odometry_frame, vision_messages,
-                     system_id, pwm_range, timeout, output)
+        live_mavlink(mavlink, mavlink_out,
+                     lambda: _backend_and_filter(model, filter_settings, backend),
+                     odometry_frame, vision_messages, system_id, pwm_range, timeout, output)
         return
     if mavlink_out is not None:
         raise typer.BadParameter("needs --mavlink", param_hint="--mavlink-out")

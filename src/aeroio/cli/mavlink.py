@@ -18,10 +18,13 @@ def save_trajectory(path: Path, rows: list) -> None:
     typer.echo(f"  wrote {path}")
 
 
-def live_mavlink(url: str, out_url: str | None, backend, fcfg, frame: str, vision: bool,
+def live_mavlink(url: str, out_url: str | None, load, frame: str, vision: bool,
                  system: int | None, pwm_range: PwmRange, timeout: float,
                  output: Path | None) -> None:
-    """Companion-computer odometry: an autopilot's IMU and ESC stream in, ODOMETRY back."""
+    """Companion-computer odometry: an autopilot's IMU and ESC stream in, ODOMETRY back.
+    ``load()`` gives the backend and filter settings; it runs once the link is open, so that
+    the kernel keeps what the autopilot sends while the model loads (an export on first use,
+    the warm-up) instead of dropping it."""
     import numpy as np
 
     from aeroio.choices import parse_choice
@@ -40,18 +43,24 @@ def live_mavlink(url: str, out_url: str | None, backend, fcfg, frame: str, visio
     options = OutputOptions(parse_choice(OdometryFrame, frame, "--odometry-frame"), vision)
     if system is not None and not 1 <= system <= 255:
         raise typer.BadParameter(f"must be 1..255, got {system}", param_hint="--system-id")
-    cfg = backend.cfg
-    rotors = (RotorSource.none if not cfg.uses_rotors
-              else RotorSource.command if backend.command else RotorSource.speed)
-    decoder = MavlinkDecoder(rotors, cfg.n_motors, pwm_range, system)
-    # before the link opens, so that nothing queues behind the first update
-    odometry_message(warm_up(backend, fcfg), 0, np.zeros(3), "ned", 0, 100)
     conn = open_link(url, "--mavlink")
-    back = open_link(out_url, "--mavlink-out") if out_url else conn
+    try:
+        back = open_link(out_url, "--mavlink-out") if out_url else conn
+        typer.echo(f"MAVLink on {link_address(conn)}")
+        backend, fcfg = load()
+        cfg = backend.cfg
+        rotors = (RotorSource.none if not cfg.uses_rotors
+                  else RotorSource.command if backend.command else RotorSource.speed)
+        decoder = MavlinkDecoder(rotors, cfg.n_motors, pwm_range, system)
+        # before the stream is read, so that nothing queues behind a first, compiling update
+        odometry_message(warm_up(backend, fcfg), 0, np.zeros(3), "ned", 0, 100)
+    except BaseException:
+        conn.close()
+        raise
     source = MavlinkSource(conn, decoder, timeout)
     rows: list = []
-    typer.echo(f"MAVLink on {link_address(conn)}: {rotors.value} rotor input "
-               f"({cfg.n_motors} motors), network on {type(backend).__name__}; odometry to "
+    typer.echo(f"  {rotors.value} rotor input ({cfg.n_motors} motors), network on "
+               f"{type(backend).__name__}; odometry to "
                f"{'the stream' if back is conn else out_url}")
     try:
         stats = serve_mavlink(

@@ -120,7 +120,8 @@ def link_address(conn) -> str:
 class MavlinkSource:
     """Events of a MAVLink link (a :class:`~aeroio.realtime.udp.SensorSource`, plus
     :class:`~aeroio.realtime.mavlink.decode.Restart`): bytes from the link, parsed and decoded
-    in arrival order until ``timeout`` s pass without data, or :meth:`stop`."""
+    in arrival order until ``timeout`` s pass without data once data has come (before that it
+    waits: aeroio may start before the autopilot), or :meth:`stop`."""
 
     def __init__(self, conn, decoder: MavlinkDecoder, timeout: float = 10.0) -> None:
         self.conn = conn
@@ -138,7 +139,7 @@ class MavlinkSource:
 
     def _receive(self, q: queue.Queue) -> None:
         fd = getattr(self.conn, "fd", None)
-        idle_since = time.monotonic()
+        idle_since = np.inf  # no timeout before the first data
         while not self._stop.is_set():
             try:
                 ready = select.select([fd], [], [], 0.1)[0] if fd is not None else [True]
