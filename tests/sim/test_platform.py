@@ -235,18 +235,25 @@ def test_a_data_set_of_a_platform_covers_its_envelope_and_records_each_flight(fi
 
 
 def test_the_noise_shape_of_the_logs_is_identified_and_simulated(tmp_path):
-    """A frame resonance (×3 amplitude around 30 Hz) in a simulated IMU is found by
-    fit-platform and reproduced by its platform; white noise of the same variance is not."""
+    """A frame resonance (×3 amplitude around 30 Hz) in a simulated IMU's x axis, and a z axis
+    10 dB quieter than x and y, are found by fit-platform, per axis, and reproduced by its
+    platform; white noise of the same variance is not."""
     freq = tuple(float(f) for f in np.linspace(0, 200, 81))
-    bump = tuple(float(1 + 2 * np.exp(-((f - 30) / 4) ** 2)) for f in freq)
+    bump = [float(1 + 2 * np.exp(-((f - 30) / 4) ** 2)) for f in freq]
+    flat = [1.0] * len(freq)
+    quiet = [10 ** (-10 / 20)] * len(freq)
     true = dataclasses.replace(TRUE, duration=40.0, imu=dataclasses.replace(
-        TRUE.imu, shape_freq=freq, acc_shape=bump, gyr_shape=bump))
+        TRUE.imu, shape_freq=freq, acc_shape=tuple(bump + flat + quiet),
+        gyr_shape=tuple(bump + flat + quiet)))
     log, _ = simulate(true)
     m = fit_platform([log], base="dido")
-    f, g = np.array(m.imu.shape_freq), np.array(m.imu.acc_shape)
-    peak, flat = g[np.abs(f - 30) < 2].mean(), g[(f > 60) & (f < 180)].mean()
-    assert peak / flat == pytest.approx(3.0, rel=0.2)
-    assert np.mean(g[f >= 6] ** 2) == pytest.approx(1.0, rel=1e-3)  # variance kept
+    f, g = np.array(m.imu.shape_freq), np.reshape(m.imu.acc_shape, (3, -1))
+    band = (f > 60) & (f < 180)
+    peak, level = g[0, np.abs(f - 30) < 2].mean(), g[:, band].mean(axis=1)
+    assert peak / level[0] == pytest.approx(3.0, rel=0.2)
+    assert 20 * np.log10(level[2] / level[1]) == pytest.approx(-10.0, abs=1.0)
+    assert level[0] == pytest.approx(level[1], rel=0.1)
+    assert np.mean(g[:, f >= 6] ** 2) == pytest.approx(1.0, rel=1e-3)  # variance kept
     shaped = simulate(with_platform(SimConfig(platform=str(m.save(tmp_path / "s.toml")),
                                               duration=40.0, seed=12)))[0]
     white = dataclasses.replace(m, imu=dataclasses.replace(m.imu, acc_shape=(), gyr_shape=()))
@@ -255,6 +262,8 @@ def test_the_noise_shape_of_the_logs_is_identified_and_simulated(tmp_path):
     assert spectrum_match([log], shaped)[3] < 1.5 < spectrum_match([log], plain)[3]
     with pytest.raises(AeroioError, match="one value ≥ 0 per increasing shape_freq"):
         ImuConfig(shape_freq=(0.0, 10.0), acc_shape=(1.0,))
+    with pytest.raises(AeroioError, match="three runs of them"):
+        ImuConfig(shape_freq=(0.0, 10.0), acc_shape=(1.0,) * 4)
 
 
 def _yaw_forward(offset: float | None, speed: float = 4.0, seed: int = 0) -> SimConfig:
@@ -344,3 +353,41 @@ def test_a_force_offset_of_the_vehicle_is_simulated_in_its_motion_not_its_accele
         4 * true.aero.alpha * w2 + 0.8, abs=0.25)
     with pytest.raises(AeroioError, match="force_offset must be three numbers"):
         PlatformModel(force_offset=(0.0, 1.0))  # type: ignore[arg-type]
+
+
+def test_a_noise_shape_per_axis_gives_each_axis_its_own_spectrum():
+    """Three runs of gains shape x, y and z apart (against the PSD of the shaped noise, by
+    Welch); one run shapes all axes alike."""
+    from scipy.signal import welch
+
+    from aeroio.sim.sensors import shape_noise
+
+    rng = np.random.default_rng(1)
+    noise = rng.normal(size=(200_000, 3))
+    freq = (0.0, 50.0, 100.0, 200.0)
+    per_axis = (1.0, 1.0, 1.0, 1.0) + (2.0, 2.0, 2.0, 2.0) + (1.0, 1.0, 0.1, 0.1)
+    out = shape_noise(noise, 400.0, freq, per_axis)
+    f, p = welch(out, fs=400.0, axis=0, nperseg=1024)
+    low, high = (f > 5) & (f < 40), (f > 110) & (f < 190)
+    np.testing.assert_allclose(p[low].mean(axis=0) / p[low, 0].mean(), [1.0, 4.0, 1.0],
+                               rtol=0.05)
+    assert p[high, 2].mean() / p[high, 0].mean() == pytest.approx(0.01, rel=0.1)
+    same = shape_noise(noise, 400.0, freq, per_axis[:4])
+    np.testing.assert_allclose(same, noise, atol=1e-9)  # gain 1 everywhere: unchanged
+
+
+def test_fit_platform_judges_its_noise_model_on_logs_held_back_in_turn():
+    """Two logs of one IMU: each held back is predicted by the other's noise model within a
+    dB on every axis. A second vehicle whose z axis is 10 dB quieter is 10 dB off on z, not on
+    x and y (in-sample, the fit would hide that)."""
+    freq = (0.0, 200.0)
+    quiet_z = dataclasses.replace(TRUE.imu, shape_freq=freq,
+                                  acc_shape=(1.0, 1.0, 1.0, 1.0, 0.316, 0.316))
+    a = simulate(dataclasses.replace(TRUE, duration=30.0, seed=21))[0]
+    b = simulate(dataclasses.replace(TRUE, duration=30.0, seed=22))[0]
+    c = simulate(dataclasses.replace(TRUE, duration=30.0, seed=23, imu=quiet_z))[0]
+    same = np.array(fit_platform([a, b], base="dido").fit["acc_spectrum_holdout_db"])
+    assert np.all(same < 1.0), same
+    other = np.array(fit_platform([a, c], base="dido").fit["acc_spectrum_holdout_db"])
+    assert np.all(other[:2] < 1.0) and other[2] == pytest.approx(10.0, abs=1.5), other
+    assert "acc_spectrum_holdout_db" not in fit_platform([a], base="dido").fit

@@ -206,6 +206,10 @@ def fit_platform_cmd(
                f"vibration {i.acc_vibration:.3g} m/s² at hover (R² {f['acc_noise_r2']:.2f}); "
                f"gyroscope {i.gyr_noise:.3g} rad/s/√Hz + {i.gyr_vibration:.3g} rad/s "
                f"(R² {f['gyr_noise_r2']:.2f})")
+    if "acc_spectrum_holdout_db" in f:
+        x, y, z = f["acc_spectrum_holdout_db"]
+        typer.echo(f"  IMU spectrum  each log held back in turn, against the noise model of "
+                   f"the others: mean |difference| 6–40 Hz x {x:.1f} y {y:.1f} z {z:.1f} dB")
     o, c = i.acc_offset, m.force_offset
     typer.echo(f"  offsets       eq. (2) + force offset ({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f}) "
                f"m/s² (the thrust map's constant); accelerometer against the motion "

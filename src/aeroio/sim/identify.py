@@ -140,17 +140,50 @@ SHAPE_SEGMENT = 256
 
 
 def _shape(hf: list[np.ndarray], rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """(frequencies Hz, |H|) of the residual above the low-pass: the square root of its mean
-    PSD over logs and axes, normalised to mean |H|² = 1 above 1.2 × the cutoff and 1 below
-    (where the residual is the low-pass's transition, not the sensor)."""
+    """(frequencies Hz (F,), |H| (3, F)) of the residual above the low-pass, per axis: the
+    square root of its mean PSD over logs, normalised to mean |H|² = 1 over the axes above
+    1.2 × the cutoff (so the axes keep their relative levels: DIDO's z is 15–20 dB quieter
+    than x/y at 20–40 Hz), and each axis's mean level below (where the residual is the
+    low-pass's transition, not the sensor)."""
     spectra = [welch(h, fs=rate, axis=0, nperseg=min(SHAPE_SEGMENT, h.shape[0]))
                for h in hf]
     f = spectra[0][0]
-    p = np.mean([np.interp(f, fi, pi.mean(axis=1)) for fi, pi in spectra], axis=0)
+    p = np.mean([np.stack([np.interp(f, fi, pi[:, k]) for k in range(3)])
+                 for fi, pi in spectra], axis=0)  # (3, F)
     band = f >= 1.2 * CUTOFF
-    g = np.ones_like(f)
-    g[band] = np.sqrt(p[band] / p[band].mean())
+    level = p[:, band].mean(axis=1, keepdims=True) / p[:, band].mean()  # (3, 1)
+    g = np.sqrt(np.where(band, p / p[:, band].mean(), level))
     return f, g
+
+
+HOLDOUT_BAND = (6.0, 40.0)
+"""Hz: where held-back logs judge the noise model (above the 5 Hz split, the rotor lines'
+band)."""
+
+
+def holdout_spectra(hf: list[np.ndarray], ratios: list[np.ndarray], rates: list[float]
+                    ) -> np.ndarray | None:
+    """(n_logs, 3) mean |difference| in dB over :data:`HOLDOUT_BAND`, per axis, between each
+    log's residual PSD (Welch, 2 s segments) and what the IMU noise model fitted on the *other*
+    logs predicts for it: white noise of variance ρ²·rate + s²·mean(r⁴) over its rotor-speed
+    ratios r, shaped by |H|² per axis (one-sided PSD 2σ²/rate·|H(f)|²). None for one log (a
+    model cannot be judged on the data it was fitted on)."""
+    if len(hf) < 2:
+        return None
+    out = []
+    for k, (h, r, rate) in enumerate(zip(hf, ratios, rates, strict=True)):
+        rest = [x for i, x in enumerate(hf) if i != k]
+        rho, vib, _ = _noise_fit(np.concatenate(rest),
+                                 np.concatenate([x for i, x in enumerate(ratios) if i != k]),
+                                 float(np.median([x for i, x in enumerate(rates) if i != k])))
+        f_model, g = _shape(rest, rate)
+        var = rho**2 * rate + vib**2 * np.mean(r**4)
+        f, p = welch(h, fs=rate, axis=0, nperseg=min(round(2 * rate), h.shape[0]))
+        sel = (f >= HOLDOUT_BAND[0]) & (f <= HOLDOUT_BAND[1])
+        pred = np.stack([2 * var / rate * np.interp(f[sel], f_model, g[a]) ** 2
+                         for a in range(3)], axis=1)
+        out.append(np.mean(np.abs(10 * np.log10(pred / p[sel])), axis=0))
+    return np.array(out)
 
 
 def _line(hf: np.ndarray, ratio: np.ndarray, rate: float) -> list[list[float]]:
@@ -189,9 +222,11 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     w_hover = float(np.sqrt(lift / (4 * aero.alpha))) if aero.alpha > 0 and lift > 0 else 1.0
     imu_rate = float(np.median([_rate(g.imu.t) for g in logs]))
     hf_a, hf_g, ratios, bias_a, bias_g, spin, drift, lines = [], [], [], [], [], [], [], []
+    rates = []
     for log in logs:
         u = resample(log, _rate(log.imu.t))
         rate = 1.0 / float(u.imu.t[1] - u.imu.t[0])
+        rates.append(rate)
         ugt = u.require_gt()
         R = Rotation.from_quat(ugt.q)
         f_gt = R.inv().apply(np.gradient(ugt.v, u.imu.t, axis=0) - GRAVITY)
@@ -222,8 +257,8 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         acc_bias_rw=acc_rw or base_imu.acc_bias_rw, gyr_bias_rw=gyr_rw or base_imu.gyr_bias_rw,
         acc_vibration=acc_vib, gyr_vibration=gyr_vib,
         shape_freq=tuple(round(float(x), 3) for x in f_shape),
-        acc_shape=tuple(round(float(x), 4) for x in acc_shape),
-        gyr_shape=tuple(round(float(x), 4) for x in gyr_shape),
+        acc_shape=tuple(round(float(x), 4) for x in acc_shape.ravel()),
+        gyr_shape=tuple(round(float(x), 4) for x in gyr_shape.ravel()),
         acc_bias0=_spread(np.array(bias_a)),
         acc_offset=(float(kin_bias[0]), float(kin_bias[1]), float(kin_bias[2])),
         gyr_bias0=float(np.sqrt(np.mean(np.square(bias_g)))))
@@ -271,6 +306,10 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     envelope = Randomisation(speed_max=round(float(np.percentile(speed, 99.5)), 2),
                              accel_max=round(float(np.percentile(accel, 99.5)), 2),
                              heading_offset=offset)
+    held = holdout_spectra(hf_a, ratios, rates)
+    if held is not None:  # each log judged by the noise model of the others
+        fit["acc_spectrum_holdout_db"] = np.round(held.mean(axis=0), 2).tolist()
+        fit["acc_spectrum_holdout_db_per_log"] = np.round(held, 2).tolist()
     fit["speed_max_m_s"] = envelope.speed_max
     fit["accel_max_m_s2"] = envelope.accel_max
     fit["heading_lock_r"] = round(r_heading, 3)

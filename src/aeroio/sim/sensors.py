@@ -51,17 +51,20 @@ class ImuConfig:
     """Frequencies, Hz, of the noise shapes below (empty: white noise and vibration)."""
     acc_shape: tuple[float, ...] = ()
     """Amplitude response |H(f)| applied to the accelerometer's noise and vibration at
-    ``shape_freq`` — the frame's resonances and rotor lines as the logs show them (mean |H|² 1
-    over the band, so the variance stays the fitted one)."""
+    ``shape_freq`` — the frame's resonances and rotor lines as the logs show them: one value
+    per frequency (all axes alike), or three runs of them (x, then y, then z: a frame shakes
+    differently along each axis). Mean |H|² is 1 over the band and the axes, so the variance
+    stays the fitted one."""
     gyr_shape: tuple[float, ...] = ()
     """The same for the gyroscope."""
 
     def __post_init__(self) -> None:
         n = len(self.shape_freq)
-        if len(self.acc_shape) not in (0, n) or len(self.gyr_shape) not in (0, n) or (
-                n and (np.any(np.diff(self.shape_freq) <= 0)
-                       or min(self.acc_shape + self.gyr_shape, default=0.0) < 0)):
-            raise AeroioError("IMU noise shapes need one value ≥ 0 per increasing shape_freq")
+        if len(self.acc_shape) not in (0, n, 3 * n) or len(self.gyr_shape) not in (0, n, 3 * n) \
+                or (n and (np.any(np.diff(self.shape_freq) <= 0)
+                           or min(self.acc_shape + self.gyr_shape, default=0.0) < 0)):
+            raise AeroioError("IMU noise shapes need one value ≥ 0 per increasing shape_freq "
+                              "(or three runs of them, one per axis)")
 
 
 @dataclass(frozen=True)
@@ -115,12 +118,14 @@ class ImuTruthBiases:
 def shape_noise(noise: np.ndarray, rate: float, freq: tuple[float, ...],
                 gain: tuple[float, ...]) -> np.ndarray:
     """(M, 3) noise sampled at ``rate`` Hz filtered to the amplitude response ``gain`` at
-    ``freq`` Hz (linear in between, held beyond), zero phase, by FFT."""
+    ``freq`` Hz (one run for all axes, or three: x, y, z; linear in between, held beyond),
+    zero phase, by FFT."""
     if not gain:
         return noise
     f = np.fft.rfftfreq(noise.shape[0], 1.0 / rate)
-    h = np.interp(f, np.asarray(freq), np.asarray(gain))
-    return np.fft.irfft(np.fft.rfft(noise, axis=0) * h[:, None], n=noise.shape[0], axis=0)
+    runs = np.reshape(gain, (-1, len(freq)))  # (1 or 3, F)
+    h = np.stack([np.interp(f, np.asarray(freq), g) for g in runs], axis=1)  # (f, 1 or 3)
+    return np.fft.irfft(np.fft.rfft(noise, axis=0) * h, n=noise.shape[0], axis=0)
 
 
 def imu(t: np.ndarray, f_body: np.ndarray, w_body: np.ndarray, rotor_ratio: np.ndarray,
