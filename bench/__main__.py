@@ -8,8 +8,8 @@ import os
 import platform
 import sys
 
-BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "accuracy",
-           "sim2real", "reference", "fc", "fuzz"]
+BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "precision",
+           "accuracy", "sim2real", "reference", "fc", "fuzz"]
 
 
 def machine() -> str:

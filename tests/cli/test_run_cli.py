@@ -20,6 +20,20 @@ def test_run_writes_trajectory_and_reports_metrics(tmp_path, sim_files, checkpoi
     assert "(network)" in capsys.readouterr().out
 
 
+def test_run_in_bf16_says_what_ran(tmp_path, sim_files, checkpoints, capsys):
+    from aeroio.models.inference import bf16_supported
+
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "-m", str(checkpoints["aiio"]), "--precision", "bf16",
+                 "-o", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    if bf16_supported():
+        assert "(network bf16)" in out
+    else:
+        assert "no bf16 units: the network runs in fp32" in out and "(network)" in out
+    assert main(["run", str(log), "--precision", "fp16"]) == 2
+
+
 def test_run_with_the_shipped_default_model_and_static_start(tmp_path, capsys):
     from aeroio.log.native import write_native
     from aeroio.sim.simulate import SimConfig, simulate

@@ -17,6 +17,7 @@ from aeroio.cli.options import (
     read_input,
 )
 from aeroio.filter.config import InitMode, VelocitySource
+from aeroio.models.precision import Precision
 
 GATED_WARN = 0.05
 """`aeroio run` warns when more than this fraction of the updates was gated."""
@@ -48,6 +49,10 @@ def run_cmd(
     mcap: Annotated[bool, typer.Option(
         "--mcap", help="Also write the estimate and the input streams as a ROS 2 bag (MCAP) "
         "for Foxglove/RViz: OUTPUT/NAME-mcap/.")] = False,
+    precision: Annotated[Precision, typer.Option(
+        help="The network's arithmetic: fp32, or bf16 where the CPU has bf16 units (about "
+        "1.3× faster; it moves AVE by up to 1.3 % and ATE by up to 7 % on the shared logs, "
+        "docs/results.md); fp32 on CPUs without them.")] = Precision.fp32,
     filter_settings=None,
 ) -> None:
     """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
@@ -66,7 +71,11 @@ def run_cmd(
     if len(flights) > 1:
         typer.echo(f"{log}: IMU gaps split the log into {len(flights)} parts; each is run on its "
                    f"own and written as {', '.join(f.name for f in flights)}")
-    predictor = Predictor.from_checkpoint(str(ckpt)) if ckpt is not None else None
+    predictor = (Predictor.from_checkpoint(str(ckpt), precision=precision)
+                 if ckpt is not None else None)
+    if predictor is not None and precision != predictor.precision:
+        typer.echo(f"  ({precision.value} asked, but this CPU has no {precision.value} units: "
+                   f"the network runs in {predictor.precision.value})")
     for flight in flights:
         _run_one(flight, predictor, cfg, init, opts, output, mcap)
 

@@ -43,5 +43,12 @@ class WindowNet(nn.Module):
         h = self.backbone(h, last_only=not self.cfg.dense)
         if not self.cfg.dense:
             h = h[:, -1]
+        if torch.is_autocast_enabled(h.device.type):  # reduced-precision inference: the heads
+            # stay float32, their outputs are the filter's measurements (bf16 keeps 3 digits)
+            with torch.autocast(h.device.type, enabled=False):
+                return self._heads(h.float())
+        return self._heads(h)
+
+    def _heads(self, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         hs = h.detach() if self.sigma_stop_grad else h
         return self.head_v(h), self.head_sigma(hs).clamp_min(self.cfg.logsig_min)

@@ -10,6 +10,7 @@ import torch
 from aeroio.data.sequence import Sequence
 from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
+from aeroio.models.precision import Precision
 
 
 @dataclass(frozen=True)
@@ -25,21 +26,38 @@ class Predictions:
     """Time spanned by one window (s): displacement / window_s is an average velocity."""
 
 
+def bf16_supported(device: str = "cpu") -> bool:
+    """Whether ``device`` runs bf16 matrix products natively (oneDNN's check on CPU)."""
+    if torch.device(device).type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
 class Predictor:
-    """A network with the window length and rate taken from its checkpoint, never constants."""
+    """A network with the window length and rate taken from its checkpoint, never constants.
+    ``precision`` bf16 falls back to fp32 where the device lacks bf16 units (``precision``
+    then says fp32: what ran)."""
 
     def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu",
-                 trained_collective: bool | None = None, trained_command: bool = False) -> None:
+                 trained_collective: bool | None = None, trained_command: bool = False,
+                 precision: Precision = Precision.fp32) -> None:
         self.net = net.to(device).eval()
         self.cfg = model_cfg
         self.device = torch.device(device)
+        self.precision = (Precision.bf16 if Precision(precision) == Precision.bf16
+                          and bf16_supported(device) else Precision.fp32)
+        """The precision the network runs in."""
         self.trained_collective = trained_collective
         """Whether the training flights had only collective rotor data (None: unknown)."""
         self.trained_command = trained_command
         """Whether the rotor input it was trained on is motor commands, not speeds."""
 
     @staticmethod
-    def from_checkpoint(path: str, device: str = "cpu") -> Predictor:
+    def from_checkpoint(path: str, device: str = "cpu",
+                        precision: Precision = Precision.fp32) -> Predictor:
         from aeroio.models.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
@@ -50,7 +68,7 @@ class Predictor:
             m = ck.data["rotor_stats"]["mean"]
             coll = None if len(set(round(x, 3) for x in m)) == 1 else False
         return Predictor(ck.model(device), ck.model_config, device, coll,
-                         bool(ck.data.get("rotor_command", False)))
+                         bool(ck.data.get("rotor_command", False)), precision)
 
     @property
     def rate(self) -> float:
@@ -78,11 +96,13 @@ class Predictor:
                               f"was trained for {self.cfg.n_motors}")
         ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))
         means, logs = [], []
+        bf16 = self.precision == Precision.bf16
         for i in range(0, len(ws), batch):
             b = ws.batch(np.arange(i, min(i + batch, len(ws))))
-            out = self.net(*(torch.from_numpy(b[k]).to(self.device) for k in
-                             ("acc", "gyr", "rotor", "q")))
-            m, s = out[0], out[1]
+            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16):
+                out = self.net(*(torch.from_numpy(b[k]).to(self.device) for k in
+                                 ("acc", "gyr", "rotor", "q")))
+            m, s = out[0].float(), out[1].float()
             if m.ndim == 3:  # offline (dense) models: take the last token online
                 m, s = m[:, -1], s[:, -1]
             means.append(m.cpu().numpy())
