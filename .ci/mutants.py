@@ -63,6 +63,16 @@ MUTANTS = [
     ("gate recovery never re-anchors", "filter/kernel.py",
      "if recover_after <= 0 or n_rejected + 1 < recover_after:", "if True:",
      "tests/filter/test_robust.py"),
+    ("MAVLink IMU left in FRD", "realtime/mavlink/decode.py",
+     "acc = FRD_TO_FLU @ (np.array", "acc = (np.array", "tests/realtime/test_mavlink.py"),
+    ("ODOMETRY velocity in the world frame, not the body's", "realtime/mavlink/encode.py",
+     "vb = FLU_TO_FRD @ R.T @ state.v", "vb = FLU_TO_FRD @ state.v",
+     "tests/realtime/test_mavlink.py"),
+    ("ODOMETRY stamped with an IMU sample not yet filtered", "realtime/mavlink/link.py",
+     "        t = usec * US_TO_S", "        usec = dec.imu_usec or 0\n        t = usec * US_TO_S",
+     "tests/realtime/test_mavlink.py"),
+    ("ESC_TELEMETRY never paired with the IMU sample after it", "realtime/mavlink/decode.py",
+     "if after < 0.25 * before:", "if False:", "tests/realtime/test_mavlink.py"),
 ]
 
 

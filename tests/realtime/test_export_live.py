@@ -221,3 +221,22 @@ tx.sendto(b'{{"type": "end"}}\\n', {tuple(src.address)!r})
     src.close()
     assert stats.ended_by == "end message"
     assert stats.imu == n, stats.summary()
+
+
+def test_a_checkpoint_is_exported_once_and_kept_by_its_content(tmp_path, checkpoints,
+                                                                 monkeypatch):
+    import shutil
+
+    from aeroio.realtime.backends import BackendKind, OnnxBackend, load_backend
+    from aeroio.realtime.export import cache_dir, cached_export
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    first = cached_export(checkpoints["aiio"])
+    assert first.parent == cache_dir() == tmp_path / "cache" / "aeroio" / "onnx"
+    stamp = first.stat().st_mtime_ns
+    assert cached_export(checkpoints["aiio"]) == first and first.stat().st_mtime_ns == stamp
+    copy = tmp_path / "copy.pt"  # the same content under another name: the same export
+    shutil.copy(checkpoints["aiio"], copy)
+    assert cached_export(copy) == first and len(list(cache_dir().glob("*.onnx"))) == 1
+    assert isinstance(load_backend(copy, kind=BackendKind.onnx), OnnxBackend)
+    assert isinstance(load_backend(copy), TorchBackend)

@@ -417,7 +417,7 @@ def test_a_stalling_reordering_corrupt_link_is_survived_and_reported_in_quality(
     assert odo[-1].time_usec > 7.9e6  # to the end of the flight
 
 
-def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
+def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys, monkeypatch):
     """`aeroio live --mavlink` beside `aeroio replay --mavlink --stack ardupilot`: the peer's
     ArduPilot heartbeat selects the FRD frame; the states live writes are `aeroio run`'s
     (ESC_TELEMETRY carries no time and replay feeds it as fast as the link goes, so each packet
@@ -425,6 +425,7 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
     import re
 
     log, path = flight
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # live's ONNX export
     out = tmp_path / "live.txt"
     codes = []
     live = threading.Thread(target=lambda: codes.append(main(
@@ -441,6 +442,7 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys):
     text = seen + capsys.readouterr().out
     assert codes == [0], text
     assert "MAV_FRAME_LOCAL_FRD" in text and "received" in text, text
+    assert "network on OnnxBackend" in text and list((tmp_path / "cache").rglob("*.onnx"))
     rows = np.loadtxt(out)
     res, meas, *_ = _offline(log)
     assert len(rows) >= 0.95 * len(meas.t)  # (how many depends on the stamps, see above)

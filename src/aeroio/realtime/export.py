@@ -118,8 +118,9 @@ def cached_export(checkpoint: str | Path) -> Path:
     checkpoint = Path(checkpoint)
     key = hashlib.sha256(checkpoint.read_bytes() + f"{__version__}/{OPSET}".encode())
     out = cache_dir() / f"{checkpoint.stem}-{key.hexdigest()[:16]}.onnx"
-    if out.is_file():
-        return out
+    known = sorted(cache_dir().glob(f"*-{key.hexdigest()[:16]}.onnx"))  # (any name)
+    if known:
+        return known[0]
     tmp = out.with_name(f".{out.stem}.{os.getpid()}.onnx")
     export_onnx(checkpoint, tmp)
     diff = max_abs_difference(checkpoint, tmp)
