@@ -19,6 +19,7 @@ from aeroio.models.inference import Predictor
 from aeroio.models.shipped import shipped_checkpoint
 from aeroio.realtime.backends import load_backend
 from aeroio.realtime.events import ImuEvent, RotorEvent
+from aeroio.realtime.export import cached_export
 from aeroio.realtime.health import Health
 from aeroio.realtime.mavlink.decode import MavlinkDecoder, Restart, RotorSource
 from aeroio.realtime.mavlink.dialect import (
@@ -425,7 +426,8 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys, monkeyp
     import re
 
     log, path = flight
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # live's ONNX export
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # live's ONNX export,
+    cached_export(shipped_checkpoint())  # made here: the exporter silences stdout meanwhile
     out = tmp_path / "live.txt"
     codes = []
     live = threading.Thread(target=lambda: codes.append(main(
@@ -438,10 +440,11 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys, monkeyp
     assert found, seen
     assert main(["replay", str(path), "--mavlink", f"udpout:{found[1]}", "--stack",
                  "ardupilot", "--linger", "1.0"]) == 0
+    replayed = capsys.readouterr().out
     live.join()
-    text = seen + capsys.readouterr().out
+    text = seen + replayed + capsys.readouterr().out
     assert codes == [0], text
-    assert "MAV_FRAME_LOCAL_FRD" in text and "received" in text, text
+    assert "MAV_FRAME_LOCAL_FRD" in text and "MAVLink messages (ardupilot)" in text, text
     assert "network on OnnxBackend" in text and list((tmp_path / "cache").rglob("*.onnx"))
     rows = np.loadtxt(out)
     res, meas, *_ = _offline(log)
@@ -467,3 +470,5 @@ def test_mavlink_options_that_do_not_go_together(capsys):
     assert main(["live", "--mavlink", "udpin:127.0.0.1:0", "--reply", "127.0.0.1:9"]) == 2
     assert main(["live", "--mavlink-out", "udpout:127.0.0.1:9"]) == 2
     assert "--mavlink-out" in capsys.readouterr().err
+    assert main(["live", "--mavlink", "udpin:127.0.0.1:0", "--timeout", "-1"]) == 2
+    assert "must be ≥ 0 (0: never)" in capsys.readouterr().err

@@ -191,7 +191,8 @@ def live(
     model: Annotated[str | None, typer.Option(
         "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
     timeout: Annotated[float, typer.Option(
-        help="Stop after this many idle seconds (with --mavlink: once the stream has begun).")]
+        help="Stop after this many idle seconds (with --mavlink: once the stream has begun; "
+        "0: never, as on a vehicle whose autopilot may reboot).")]
     = 10.0,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Also write the states sent (TUM, aeroio's world frame).")] =
@@ -226,8 +227,10 @@ def live(
     from aeroio.realtime.odometry import Odometry
     from aeroio.realtime.udp import UdpJsonSink, UdpJsonSource, serve
 
-    require_positive(timeout=timeout)
     if mavlink is not None:
+        if not timeout >= 0:
+            raise typer.BadParameter(f"must be ≥ 0 (0: never), got {timeout}",
+                                     param_hint="--timeout")
         from aeroio.cli.mavlink import live_mavlink
 
         if reply is not None:
@@ -239,6 +242,7 @@ def live(
         return
     if mavlink_out is not None:
         raise typer.BadParameter("needs --mavlink", param_hint="--mavlink-out")
+    require_positive(timeout=timeout)
     host, port = host_port(listen, "--listen")
     dest = host_port(reply, "--reply") if reply else None
     src = UdpJsonSource(host, port, timeout)

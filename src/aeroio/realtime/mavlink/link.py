@@ -121,7 +121,7 @@ class MavlinkSource:
     """Events of a MAVLink link (a :class:`~aeroio.realtime.udp.SensorSource`, plus
     :class:`~aeroio.realtime.mavlink.decode.Restart`): bytes from the link, parsed and decoded
     in arrival order until ``timeout`` s pass without data once data has come (before that it
-    waits: aeroio may start before the autopilot), or :meth:`stop`."""
+    waits: aeroio may start before the autopilot; 0: never), or :meth:`stop`."""
 
     def __init__(self, conn, decoder: MavlinkDecoder, timeout: float = 10.0) -> None:
         self.conn = conn
@@ -150,7 +150,7 @@ class MavlinkSource:
             if data:
                 idle_since = time.monotonic()
                 q.put((data, arrival))
-            elif time.monotonic() - idle_since > self.timeout:
+            elif self.timeout > 0 and time.monotonic() - idle_since > self.timeout:
                 self.stats.ended_by = "timeout"
                 break
         q.put(None)
