@@ -59,8 +59,9 @@ def live_mavlink(url: str, out_url: str | None, load, frame: str, vision: bool,
         raise
     source = MavlinkSource(conn, decoder, timeout)
     rows: list = []
-    typer.echo(f"  {rotors.value} rotor input ({cfg.n_motors} motors), network on "
-               f"{type(backend).__name__}; odometry to "
+    kind = ("no rotor input (IMU only)" if rotors == RotorSource.none
+            else f"{rotors.value} rotor input ({cfg.n_motors} motors)")
+    typer.echo(f"  {kind}, network on {type(backend).__name__}; odometry to "
                f"{'the stream' if back is conn else out_url}")
     try:
         stats = serve_mavlink(
