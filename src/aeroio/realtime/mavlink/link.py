@@ -216,7 +216,7 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
     packer = mavlink.MAVLink(None, srcSystem=1, srcComponent=AEROIO_COMPONENT)
     quality = Quality()
     frame: str | None = None if options.frame == OdometryFrame.auto else options.frame.value
-    reset, recovered, n_meas, skipped = 0, 0, 0, 0
+    reset, recovered, scheduled = 0, 0, 0
     gyr, usec = np.zeros(3), 0
     t_sent = t_beat = t_status = -np.inf
 
@@ -227,7 +227,7 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
     for ev in source.events():
         if isinstance(ev, Restart):
             odo, quality = make_odometry(), Quality()
-            reset, recovered, n_meas, skipped = reset + 1, 0, 0, 0
+            reset, recovered, scheduled = reset + 1, 0, 0
             t_sent = t_beat = t_status = -np.inf
             continue
         try:
@@ -250,21 +250,23 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
             out(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                 mavlink.MAV_STATE_ACTIVE, 3))
-        updated = len(odo.measurements) != n_meas or odo.health.skipped != skipped
+        m = odo.health  # network updates run (accepted or gated) or skipped so far
+        updated = m.updates + m.rejected + m.skipped != scheduled
         # an update waits up to the rotor hold for its telemetry: only a longer silence is a
         # stall that the fallback rate covers (else a state just before its update goes out)
         if not updated and t - t_sent < 1.0 / options.rate + odo.policy.hold:
             continue
         s = odo.state()
         h = s.health
-        n_meas, skipped, t_sent = len(odo.measurements), h.skipped, t
+        scheduled, t_sent = m.updates + m.rejected + m.skipped, t
         if h.recovered != recovered:
             reset, recovered = reset + h.recovered - recovered, h.recovered
         if frame is None:
             ardupilot = dec.autopilot.get(dec.system or 0) == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
             frame = "frd" if ardupilot else "ned"
         stats.frame = f"MAV_FRAME_LOCAL_{frame.upper()}"
-        out(odometry_message(s, usec, gyr, frame, reset, quality.update(h, stats, s.t)))
+        q = quality.update(h, stats, s.t)
+        out(odometry_message(s, usec, gyr, frame, reset, q))
         if options.vision:
             for m in vision_messages(s, usec, frame, reset):
                 out(m)
@@ -273,7 +275,7 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
             on_sent(s, usec)
         if on_status is not None and s.t - t_status >= 5.0:
             t_status = s.t
-            on_status(f"t {s.t:9.2f} s  quality {quality.update(h, stats, s.t):3d}  updates "
+            on_status(f"t {s.t:9.2f} s  quality {q:3d}  updates "
                       f"{h.updates} gated {h.rejected} skipped {h.skipped}  IMU gaps "
                       f"{h.imu_gaps}  lost {stats.lost} bad {stats.bad} floods {stats.floods}")
     if odo.initialised:
