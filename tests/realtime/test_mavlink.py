@@ -367,6 +367,55 @@ def test_unstamped_esc_telemetry_in_real_time_equals_aeroio_run(flight):
     assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 1e-3
 
 
+def test_a_serial_link_carries_the_stream_and_the_odometry(flight):
+    """A serial device (a pseudo-terminal here; pyserial opens it raw) as DEVICE,BAUD: the
+    autopilot's bytes in, ODOMETRY out on the same line, as on a companion's UART."""
+    import os
+    import select
+
+    log, _ = flight
+    res, meas, ck, cfg = _offline(log)
+    master, slave = os.openpty()
+    conn = open_link(f"{os.ttyname(slave)},921600")
+    tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    stream = b"".join(pack(m, tx) for _, m in autopilot_messages(log, Stack.px4))
+    back = bytearray()
+    done = threading.Event()
+
+    def autopilot():  # writes the stream (the pty's buffer paces it) and reads what comes
+        sent = 0  # back, until aeroio has finished and nothing is left to read
+        while True:
+            readable, writable, _ = select.select([master], [master] if sent < len(stream)
+                                                  else [], [], 0.05)
+            if readable:
+                back.extend(os.read(master, 65536))
+            elif done.is_set():
+                return
+            if writable:
+                sent += os.write(master, stream[sent:sent + 4096])
+
+    peer = threading.Thread(target=autopilot)
+    peer.start()
+    backend = load_backend(ck)
+    try:
+        stats = serve_mavlink(lambda: Odometry(backend, cfg, init="static"),
+                              MavlinkSource(conn, MavlinkDecoder(), timeout=1.0),
+                              lambda buf: write(conn, buf), OutputOptions())
+    finally:
+        done.set()
+    peer.join()
+    conn.close()
+    os.close(master)
+    odo = [m for m in mavlink.MAVLink(None).parse_buffer(bytes(back)) or ()
+           if m.get_type() == "ODOMETRY"]
+    assert stats.bad == 0 and stats.imu == log.imu.t.size
+    assert len(odo) == stats.sent == len(meas.t) + 1
+    at = {round(t * 1e6): i for i, t in enumerate(res.t)}
+    d = np.array([NED_TO_ENU @ [m.x, m.y, m.z] for m in odo]) - \
+        res.p[[at[m.time_usec] for m in odo]]
+    assert np.sqrt(np.mean(np.sum(d**2, axis=1))) < 1e-3
+
+
 class _Bytes:
     """A MAVLink source of given byte strings, in order."""
 
