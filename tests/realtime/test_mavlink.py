@@ -521,3 +521,6 @@ def test_mavlink_options_that_do_not_go_together(capsys):
     assert "--mavlink-out" in capsys.readouterr().err
     assert main(["live", "--mavlink", "udpin:127.0.0.1:0", "--timeout", "-1"]) == 2
     assert "must be ≥ 0 (0: never)" in capsys.readouterr().err
+    for extra in (["-o", "x.txt"], ["-m", "aiio-sim"], ["--init", "static"]):
+        assert main(["replay", "no.h5", "--mavlink", "udpout:127.0.0.1:9", *extra]) == 2
+        assert "does not apply with --mavlink" in capsys.readouterr().err

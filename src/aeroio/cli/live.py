@@ -109,6 +109,11 @@ def replay(
         from aeroio.cli.mavlink import replay_mavlink
         from aeroio.readers import read_log
 
+        for given, hint in ((model, "--model"), (output, "--output"), (mcap, "--mcap"),
+                            (init != "gt" or None, "--init")):
+            if given is not None:
+                raise typer.BadParameter("does not apply with --mavlink: the peer runs the "
+                                         "odometry", param_hint=hint)
         require_positive(linger=linger)
         replay_mavlink(read_log(log, fmt), mavlink, stack, pwm_range,
                        speed if realtime else None, linger)
