@@ -227,7 +227,6 @@ def test_a_checkpoint_is_exported_once_and_kept_by_its_content(tmp_path, checkpo
                                                                  monkeypatch):
     import shutil
 
-    from aeroio.realtime.backends import BackendKind, OnnxBackend, load_backend
     from aeroio.realtime.export import cache_dir, cached_export
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
@@ -238,5 +237,5 @@ def test_a_checkpoint_is_exported_once_and_kept_by_its_content(tmp_path, checkpo
     copy = tmp_path / "copy.pt"  # the same content under another name: the same export
     shutil.copy(checkpoints["aiio"], copy)
     assert cached_export(copy) == first and len(list(cache_dir().glob("*.onnx"))) == 1
-    assert isinstance(load_backend(copy, kind=BackendKind.onnx), OnnxBackend)
+    assert isinstance(load_backend(first), OnnxBackend)
     assert isinstance(load_backend(copy), TorchBackend)

@@ -29,8 +29,12 @@ def _backend_and_filter(model: str | None, filter_settings, kind: str = "torch")
     from aeroio.realtime.backends import BackendKind, load_backend
 
     path = resolve(model)
-    return (load_backend(path, kind=parse_choice(BackendKind, kind, "--backend")),
-            filter_settings(path))
+    net = path
+    if parse_choice(BackendKind, kind, "--backend") == BackendKind.onnx and path.suffix != ".onnx":
+        from aeroio.realtime.export import cached_export
+
+        net = cached_export(path)  # made once, then kept
+    return load_backend(net), filter_settings(path)
 
 
 @app.command()

@@ -109,15 +109,9 @@ class OnnxBackend:
         return m.astype(np.float64), np.exp(s.astype(np.float64))
 
 
-def load_backend(path: str | Path, threads: int = 1,
-                 kind: BackendKind = BackendKind.torch) -> Backend:
-    """An export (.onnx) → onnxruntime backend; a checkpoint (.pt) → torch backend, or with
-    ``kind`` onnx the onnxruntime backend of its cached export
-    (:func:`~aeroio.realtime.export.cached_export`)."""
+def load_backend(path: str | Path, threads: int = 1) -> Backend:
+    """An export (.onnx) → onnxruntime backend; a checkpoint (.pt) → torch backend (for
+    onnxruntime on a checkpoint, load its :func:`~aeroio.realtime.export.cached_export`)."""
     if str(path).endswith(".onnx"):
         return OnnxBackend(path, threads)
-    if kind == BackendKind.onnx:
-        from aeroio.realtime.export import cached_export
-
-        return OnnxBackend(cached_export(path), threads)
     return TorchBackend.from_checkpoint(path, threads=threads)
