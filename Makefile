@@ -41,6 +41,7 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.train.ship runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
 	$(BIN)/aeroio tune -m aiio-sim
+	$(BIN)/python -m aeroio.realtime.export aiio-sim  # live needs no export on first use
 	$(BIN)/aeroio simulate-dataset -o runs/simdata-cmd --n-flights 64 --duration 60 --seed 7 \
 	    --workers 2 --rotor-command
 	$(BIN)/aeroio train configs/pretrain-sim-cmd-collective.toml -o runs/aiio-sim-cmd-collective

@@ -239,3 +239,21 @@ def test_a_checkpoint_is_exported_once_and_kept_by_its_content(tmp_path, checkpo
     assert cached_export(copy) == first and len(list(cache_dir().glob("*.onnx"))) == 1
     assert isinstance(load_backend(first), OnnxBackend)
     assert isinstance(load_backend(copy), TorchBackend)
+
+
+def test_the_default_model_ships_with_its_export(tmp_path, monkeypatch):
+    """Live sessions of the default model need no export on first use: the shipped export
+    holds exactly its weights (re-made by `python -m aeroio.realtime.export aiio-sim` whenever
+    aiio-sim is retrained) and agrees with torch."""
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.realtime.export import cached_export, max_abs_difference, shipped_export
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    ck = shipped_checkpoint()
+    path = shipped_export(ck)
+    assert path is not None and path == ck.with_suffix(".onnx")
+    assert cached_export(ck) == path and not (tmp_path / "cache").exists()
+    assert max_abs_difference(ck, path) < 1e-4
+    other = tmp_path / "aiio-sim.pt"  # other weights under the same name: not that export
+    other.write_bytes(ck.read_bytes() + b"\0")
+    assert shipped_export(other) is None

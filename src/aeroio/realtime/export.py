@@ -68,8 +68,30 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
     kind = model.metadata_props.add()  # what the rotor input is: speeds or motor commands
     kind.key = "aeroio_rotor_command"
     kind.value = "true" if ck.data.get("rotor_command", False) else "false"
+    sha = model.metadata_props.add()  # which weights, whatever the file is called
+    sha.key, sha.value = "aeroio_checkpoint_sha256", _sha256(checkpoint)
     onnx.save(model, str(output))
     return output
+
+
+def _sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def shipped_export(checkpoint: str | Path) -> Path | None:
+    """The export shipped beside a shipped checkpoint (``weights/NAME.onnx``, made by
+    ``python -m aeroio.realtime.export NAME``), if it holds exactly these weights."""
+    import onnx
+
+    from aeroio.models.shipped import weights_dir
+
+    checkpoint = Path(checkpoint)
+    path = weights_dir() / f"{checkpoint.stem}.onnx"
+    if not path.is_file():
+        return None
+    meta = {p.key: p.value for p in onnx.load(str(path), load_external_data=False)
+            .metadata_props}
+    return path if meta.get("aeroio_checkpoint_sha256") == _sha256(checkpoint) else None
 
 
 def input_dims(path: str | Path) -> dict[str, list[int | str]]:
@@ -110,12 +132,16 @@ def cache_dir() -> Path:
 
 
 def cached_export(checkpoint: str | Path) -> Path:
-    """The ONNX export of ``checkpoint``, made on first use (a few seconds, checked against
-    torch) and kept in :func:`cache_dir` under the checkpoint's content hash, so that a live
-    session runs on onnxruntime without an explicit ``aeroio export``."""
+    """The ONNX export of ``checkpoint``: the one shipped beside it (:func:`shipped_export`),
+    else one made on first use (a few seconds, checked against torch) and kept in
+    :func:`cache_dir` under the checkpoint's content hash, so that a live session runs on
+    onnxruntime without an explicit ``aeroio export``."""
     from aeroio import __version__
 
     checkpoint = Path(checkpoint)
+    shipped = shipped_export(checkpoint)
+    if shipped is not None:  # the default model's export ships with it
+        return shipped
     key = hashlib.sha256(checkpoint.read_bytes() + f"{__version__}/{OPSET}".encode())
     out = cache_dir() / f"{checkpoint.stem}-{key.hexdigest()[:16]}.onnx"
     known = sorted(cache_dir().glob(f"*-{key.hexdigest()[:16]}.onnx"))  # (any name)
@@ -130,3 +156,23 @@ def cached_export(checkpoint: str | Path) -> Path:
     tmp.replace(out)  # atomic: a concurrent session sees the whole file or none
     return out
 
+
+def ship_export(name: str) -> Path:
+    """Export the shipped model ``name`` beside its checkpoint (``weights/NAME.onnx``), checked
+    against torch, so that live sessions need no export on first use."""
+    from aeroio.models.shipped import shipped_checkpoint
+
+    ck = shipped_checkpoint(name)
+    out = export_onnx(ck, ck.with_suffix(".onnx"))
+    diff = max_abs_difference(ck, out)
+    if not diff < 1e-3:
+        out.unlink()
+        raise AeroioError(f"{name}: the ONNX export differs from torch by {diff:.2g}")
+    return out
+
+
+if __name__ == "__main__":  # python -m aeroio.realtime.export NAME [NAME ...]
+    import sys
+
+    for n in sys.argv[1:]:
+        print(f"wrote {ship_export(n)}")
