@@ -19,7 +19,6 @@ from aeroio.models.inference import Predictor
 from aeroio.models.shipped import shipped_checkpoint
 from aeroio.realtime.backends import load_backend
 from aeroio.realtime.events import ImuEvent, RotorEvent
-from aeroio.realtime.export import cached_export
 from aeroio.realtime.health import Health
 from aeroio.realtime.mavlink.decode import MavlinkDecoder, Restart, RotorSource
 from aeroio.realtime.mavlink.dialect import (
@@ -475,8 +474,7 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys, monkeyp
     import re
 
     log, path = flight
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # live's ONNX export,
-    cached_export(shipped_checkpoint())  # made here: the exporter silences stdout meanwhile
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # (any export live makes)
     out = tmp_path / "live.txt"
     codes = []
     live = threading.Thread(target=lambda: codes.append(main(
@@ -494,7 +492,7 @@ def test_live_and_replay_commands_talk_mavlink(flight, tmp_path, capsys, monkeyp
     text = seen + replayed + capsys.readouterr().out
     assert codes == [0], text
     assert "MAV_FRAME_LOCAL_FRD" in text and "MAVLink messages (ardupilot)" in text, text
-    assert "network on OnnxBackend" in text and list((tmp_path / "cache").rglob("*.onnx"))
+    assert "network on OnnxBackend" in text  # the default model's shipped export
     rows = np.loadtxt(out)
     res, meas, *_ = _offline(log)
     assert len(rows) >= 0.95 * len(meas.t)  # (how many depends on the stamps, see above)
