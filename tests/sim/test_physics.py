@@ -89,7 +89,7 @@ def test_wind_is_relative_airspeed():
 def test_quaternion_stays_unit_and_rotation_matches_scipy():
     rng = np.random.default_rng(1)
     q = Rotation.random(random_state=1).as_quat()
-    np.testing.assert_allclose(dynamics.quat_to_rot(q), Rotation.from_quat(q).as_matrix(),
+    np.testing.assert_allclose(dynamics.quat_to_matrix(q), Rotation.from_quat(q).as_matrix(),
                                atol=1e-12)
     quad = get_preset("fpv5")
     cmds = quad.hover_speed * (1 + 0.05 * rng.standard_normal((3000, 4)))

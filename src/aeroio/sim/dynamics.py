@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from aeroio.geometry import G0
+from aeroio.geometry import G0, quat_to_matrix
 from aeroio.sim.aero import eq2
 
 # rotor layout (front-right, rear-left, front-left, rear-right): x, y unit signs and yaw sign
@@ -28,23 +28,6 @@ _RZ = np.array([1.0, 1.0, -1.0, -1.0])
 
 MODE_POSITION = 0
 MODE_MANUAL = 1
-
-
-@njit(cache=True)
-def quat_to_rot(q):
-    """(3, 3) rotation matrix of the x,y,z,w unit quaternion ``q``."""
-    x, y, z, w = q[0], q[1], q[2], q[3]
-    R = np.empty((3, 3))
-    R[0, 0] = 1 - 2 * (y * y + z * z)
-    R[0, 1] = 2 * (x * y - z * w)
-    R[0, 2] = 2 * (x * z + y * w)
-    R[1, 0] = 2 * (x * y + z * w)
-    R[1, 1] = 1 - 2 * (x * x + z * z)
-    R[1, 2] = 2 * (y * z - x * w)
-    R[2, 0] = 2 * (x * z - y * w)
-    R[2, 1] = 2 * (y * z + x * w)
-    R[2, 2] = 1 - 2 * (x * x + y * y)
-    return R
 
 
 @njit(cache=True)
@@ -160,7 +143,7 @@ def control(P, Minv, G, x, mode, ref, wind_est):
     into rate commands, the flight controller's rate loop turns those into torques.
     G = gains (kp_xy, kp_z, kv_xy, kv_z, k_att, k_rate)."""
     m = P[0]
-    R = quat_to_rot(x[6:10])
+    R = quat_to_matrix(x[6:10])
     p, v, w = x[0:3], x[3:6], x[10:13]
     f_drag = body_specific_force(P, R, v, wind_est, x[13:17])
     f_drag[2] -= P[5] * np.sum(x[13:17] ** 2) / m  # all but the thrust: drag and offset
@@ -229,7 +212,7 @@ def integrate(P, Minv, G, x0, dt, refs, mode, wind):
         X[k] = x
         w_k = wind[min(k, n - 1)]
         derivative(P, x, zero, w_k, k1)  # specific force = Rᵀ(v̇ − g)
-        R = quat_to_rot(x[6:10])
+        R = quat_to_matrix(x[6:10])
         k1[5] += G0
         F[k] = R.T @ k1[3:6]
         if k == n:
