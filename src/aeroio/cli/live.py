@@ -114,7 +114,7 @@ def replay(
         from aeroio.readers import read_log
 
         for given, hint in ((model, "--model"), (output, "--output"), (mcap, "--mcap"),
-                            (init != "gt" or None, "--init")):
+                            (None if init == "gt" else init, "--init")):
             if given is not None:
                 raise typer.BadParameter("does not apply with --mavlink: the peer runs the "
                                          "odometry", param_hint=hint)

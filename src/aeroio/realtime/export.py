@@ -147,14 +147,20 @@ def cached_export(checkpoint: str | Path) -> Path:
     known = sorted(cache_dir().glob(f"*-{key.hexdigest()[:16]}.onnx"))  # (any name)
     if known:
         return known[0]
-    tmp = out.with_name(f".{out.stem}.{os.getpid()}.onnx")
-    export_onnx(checkpoint, tmp)
-    diff = max_abs_difference(checkpoint, tmp)
-    if not diff < 1e-3:
-        tmp.unlink(missing_ok=True)
-        raise AeroioError(f"{checkpoint}: the ONNX export differs from torch by {diff:.2g}")
+    tmp = _checked_export(checkpoint, out.with_name(f".{out.stem}.{os.getpid()}.onnx"))
     tmp.replace(out)  # atomic: a concurrent session sees the whole file or none
     return out
+
+
+def _checked_export(checkpoint: str | Path, output: Path) -> Path:
+    """:func:`export_onnx`, then removed again unless onnxruntime agrees with torch within
+    1e-3 (an export that differs is an error, not a file left behind)."""
+    export_onnx(checkpoint, output)
+    diff = max_abs_difference(checkpoint, output)
+    if not diff < 1e-3:
+        output.unlink(missing_ok=True)
+        raise AeroioError(f"{checkpoint}: the ONNX export differs from torch by {diff:.2g}")
+    return output
 
 
 def ship_export(name: str) -> Path:
@@ -163,12 +169,7 @@ def ship_export(name: str) -> Path:
     from aeroio.models.shipped import shipped_checkpoint
 
     ck = shipped_checkpoint(name)
-    out = export_onnx(ck, ck.with_suffix(".onnx"))
-    diff = max_abs_difference(ck, out)
-    if not diff < 1e-3:
-        out.unlink()
-        raise AeroioError(f"{name}: the ONNX export differs from torch by {diff:.2g}")
-    return out
+    return _checked_export(ck, ck.with_suffix(".onnx"))
 
 
 if __name__ == "__main__":  # python -m aeroio.realtime.export NAME [NAME ...]

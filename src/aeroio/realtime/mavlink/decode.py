@@ -173,8 +173,7 @@ class MavlinkDecoder:
                    "SERVO_OUTPUT_RAW": self._servo_output,
                    "ACTUATOR_OUTPUT_STATUS": self._actuator_output}.get(kind)
         if handler is None:
-            self.stats.ignored[kind] = self.stats.ignored.get(kind, 0) + 1
-            return []
+            return self._unused(kind)
         return handler(kind, msg)
 
     def _sequence(self, src: int, comp: int, seq: int) -> None:
@@ -197,9 +196,7 @@ class MavlinkDecoder:
             return []
         if kind == "HIGHRES_IMU":
             if msg.fields_updated and (msg.fields_updated & HIGHRES_ACC_GYR) != HIGHRES_ACC_GYR:
-                self.stats.ignored["HIGHRES_IMU without acc/gyr"] = \
-                    self.stats.ignored.get("HIGHRES_IMU without acc/gyr", 0) + 1
-                return []
+                return self._unused("HIGHRES_IMU without acc/gyr")
             usec, scale_a, scale_g = int(msg.time_usec), 1.0, 1.0
         else:
             usec, scale_a, scale_g = int(msg.time_boot_ms) * 1000, MILLI_G, 1e-3

@@ -48,6 +48,14 @@ FLU_TO_FRD = FRD_TO_FLU.T
 _TRIU = np.triu_indices(6)  # MAVLink's 21 covariance entries: the upper triangle, by rows
 
 
+def _pose_covariance(P: np.ndarray, L: np.ndarray) -> list[float]:
+    """MAVLink's 21 pose-covariance entries (x, y, z, roll, pitch, yaw) of the filter's P:
+    position and attitude error, both in the local axes ``L``."""
+    J = np.zeros((6, 15))
+    J[0:3, 6:9] = J[3:6, 0:3] = L
+    return (J @ P @ J.T)[_TRIU].tolist()
+
+
 def odometry_message(state, usec: int, gyr: np.ndarray, frame: str, reset_counter: int,
                      quality: int):
     """MAVLink ``ODOMETRY`` of a :class:`~aeroio.realtime.odometry.State` valid at ``usec``
@@ -59,15 +67,14 @@ def odometry_message(state, usec: int, gyr: np.ndarray, frame: str, reset_counte
     qx, qy, qz, qw = matrix_to_quat(L @ R @ FRD_TO_FLU)
     vb = FLU_TO_FRD @ R.T @ state.v
     wb = FLU_TO_FRD @ (np.asarray(gyr, float) - state.bg)
-    pose, vel = np.zeros((6, 15)), np.zeros((6, 15))
-    pose[0:3, 6:9] = pose[3:6, 0:3] = L  # (p, attitude error) in local axes
+    vel = np.zeros((6, 15))
     vel[0:3, 3:6] = FLU_TO_FRD @ R.T
     vel[0:3, 0:3] = FLU_TO_FRD @ R.T @ skew(state.v)
     vel[3:6, 12:15] = -FLU_TO_FRD
     P = state.P
     return mavlink.MAVLink_odometry_message(
         int(usec), MAV_FRAME[frame], mavlink.MAV_FRAME_BODY_FRD, x, y, z, [qw, qx, qy, qz],
-        vb[0], vb[1], vb[2], wb[0], wb[1], wb[2], (pose @ P @ pose.T)[_TRIU].tolist(),
+        vb[0], vb[1], vb[2], wb[0], wb[1], wb[2], _pose_covariance(P, L),
         (vel @ P @ vel.T)[_TRIU].tolist(), reset_counter % 256,
         mavlink.MAV_ESTIMATOR_TYPE_VIO, int(quality))
 
@@ -80,11 +87,9 @@ def vision_messages(state, usec: int, frame: str, reset_counter: int) -> list:
     R = quat_to_matrix(state.q)
     yaw, pitch, roll = Rotation.from_matrix(L @ R @ FRD_TO_FLU).as_euler("ZYX")
     x, y, z = L @ state.p
-    J = np.zeros((6, 15))
-    J[0:3, 6:9] = J[3:6, 0:3] = L
     P = state.P
     pos = mavlink.MAVLink_vision_position_estimate_message(
-        int(usec), x, y, z, roll, pitch, yaw, (J @ P @ J.T)[_TRIU].tolist(), reset_counter % 256)
+        int(usec), x, y, z, roll, pitch, yaw, _pose_covariance(P, L), reset_counter % 256)
     vx, vy, vz = L @ state.v
     cv = L @ P[3:6, 3:6] @ L.T
     speed = mavlink.MAVLink_vision_speed_estimate_message(
