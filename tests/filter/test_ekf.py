@@ -86,7 +86,8 @@ def test_average_nees_lies_inside_chi2_bounds():
                                         duration=15, seed=1000 + r, imu=imu))
         rng = np.random.default_rng(r)
         P0 = cfg.P0()
-        e0 = rng.multivariate_normal(np.zeros(15), P0)
+        e0 = rng.multivariate_normal(np.zeros(15), P0[:15, :15])  # no barometer: its bias
+        # is a separate state (blocks below)
         gt0 = from_ground_truth(log)
         R0 = Rotation.from_rotvec(-e0[0:3]) * Rotation.from_quat(gt0.q)  # true = Exp(e) est
         init = InitialState(gt0.t, R0.as_quat(), gt0.v - e0[3:6], gt0.p - e0[6:9])
@@ -99,7 +100,8 @@ def test_average_nees_lies_inside_chi2_bounds():
             (Rotation.from_quat(X[:, 6:10]) * Rotation.from_quat(res.q).inv()).as_rotvec(),
             X[:, 3:6] - res.v, X[:, 0:3] - res.p, truth.acc_bias[i_imu] - res.ba,
             truth.gyr_bias[i_imu] - res.bg])
-        nees.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(res.P_full), e))
+        assert np.all(res.P_full[:, 15, :15] == 0)  # the barometer's bias stays uncoupled
+        nees.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(res.P_full[:, :15, :15]), e))
     avg = np.mean(nees, axis=0)[1:]
     lo, hi = chi2.ppf([0.025, 0.975], 15 * runs) / runs
     inside = np.mean((avg > lo) & (avg < hi))

@@ -14,6 +14,7 @@ from aeroio.filter import kernel
 from aeroio.filter.calibration import fit_biases
 from aeroio.filter.ekf import FilterConfig, InitialState, run_filter
 from aeroio.filter.init import from_ground_truth
+from aeroio.filter.kinds import NX, Kind
 from aeroio.filter.settings import filter_config, load_settings, save_settings
 from aeroio.filter.sources import gt_noisy
 from aeroio.sim.simulate import SimConfig, simulate
@@ -66,8 +67,8 @@ def _state():
     rng = np.random.default_rng(3)
     R = Rotation.from_rotvec([0.2, -0.1, 0.7]).as_matrix()
     v, p = np.array([3.0, 1.0, -0.5]), np.zeros(3)
-    A = rng.normal(size=(15, 15))
-    P = A @ A.T * 1e-3 + np.eye(15) * 1e-3
+    A = rng.normal(size=(NX, NX))
+    P = A @ A.T * 1e-3 + np.eye(NX) * 1e-3
     return R, v, p, np.zeros(3), np.zeros(3), P
 
 
@@ -76,32 +77,36 @@ def test_consider_states_are_not_corrected_and_keep_the_joseph_covariance(masked
     R, v, p, ba, bg, P = _state()
     z = R.T @ v + np.array([0.3, -0.2, 0.1])
     Sigma = np.diag([0.04, 0.05, 0.06])
-    mask = np.ones(15)
+    mask = np.ones(NX)
     mask[masked] = 0.0
     R1, v1, p1, ba1, bg1, P1 = R.copy(), v.copy(), p.copy(), ba.copy(), bg.copy(), P.copy()
-    ok, _, _ = kernel.velocity_update(R1, v1, p1, ba1, bg1, P1, z, Sigma, 0.0, mask)
+    bh1 = np.zeros(1)
+    ok, _, _ = kernel.update(int(Kind.BODY_VELOCITY), R1, v1, p1, ba1, bg1, bh1, P1, z, Sigma,
+                             np.zeros(3), 0.0, mask)
     assert ok
     dtheta = Rotation.from_matrix(R1 @ R.T).as_rotvec()  # left error: R1 = Exp(δθ) R
-    dx = np.concatenate([dtheta, v1 - v, p1 - p, ba1 - ba, bg1 - bg])
+    dx = np.concatenate([dtheta, v1 - v, p1 - p, ba1 - ba, bg1 - bg, bh1])
     assert np.allclose(dx[masked], 0.0, atol=1e-12)
     # independent computation: suboptimal gain, Joseph form, then the attitude reset G
-    H = np.zeros((3, 15))
+    H = np.zeros((3, NX))
     H[:, 0:3] = R.T @ np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     H[:, 3:6] = R.T
     K = P @ H.T @ np.linalg.inv(H @ P @ H.T + Sigma) * mask[:, None]
     np.testing.assert_allclose(dx[3:], (K @ (z - R.T @ v))[3:], rtol=1e-9, atol=1e-12)
-    IKH = np.eye(15) - K @ H
+    IKH = np.eye(NX) - K @ H
     Pj = IKH @ P @ IKH.T + K @ Sigma @ K.T
-    G = np.eye(15)
+    G = np.eye(NX)
     d = (K @ (z - R.T @ v))[0:3]
     G[0:3, 0:3] += 0.5 * np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
     np.testing.assert_allclose(P1, G @ Pj @ G.T, rtol=1e-9, atol=1e-12)
 
 
 def test_update_mask_follows_the_config():
-    assert FilterConfig().update_mask.sum() == 15
+    assert FilterConfig().update_mask.sum() == NX
     m = FilterConfig(update_heading=False, update_gyr_bias=False).update_mask
-    assert m[2] == 0 and np.all(m[12:15] == 0) and m.sum() == 11
+    assert m[2] == 0 and np.all(m[12:15] == 0) and m.sum() == NX - 4
+    masks = FilterConfig(update_heading=False).masks  # only the network's updates are masked
+    assert masks[Kind.BODY_VELOCITY, 2] == 0 and masks[Kind.HEADING].sum() == NX
 
 
 def test_measurement_covariance_model():
@@ -179,9 +184,9 @@ def test_written_results_read_back_exactly_with_epoch_timestamps(flight, tmp_pat
     res = run_filter(shifted, gt_noisy(shifted, 20, 0.1, seed=1), from_ground_truth(shifted))
     files = res.write(tmp_path, "epoch")
     for key, cols in (("velocity", np.column_stack([res.t, res.v, res.v_body()])),
-                      ("biases", np.column_stack([res.t, res.ba, res.bg])),
+                      ("biases", np.column_stack([res.t, res.ba, res.bg, res.bh])),
                       ("covariance", np.column_stack([res.t, res.P_diag])),
-                      ("updates", res.updates[:, [5, 0, 1, 2, 3, 4]])):
+                      ("updates", res.updates[:, [5, 0, 1, 2, 3, 4, 6]])):
         back = np.loadtxt(files[key], delimiter=",", skiprows=1)
         assert np.unique(back[:, 0]).size == back.shape[0], key
         np.testing.assert_allclose(back[:, 0], cols[:, 0], rtol=0, atol=1e-8)

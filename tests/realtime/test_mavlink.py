@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aeroio.cli import main
+from aeroio.filter.kinds import NX
 from aeroio.filter.pipeline import OdometryOptions, run_odometry
 from aeroio.filter.settings import filter_config
 from aeroio.geometry import FRD_TO_FLU, MILLI_G, NED_TO_ENU, RPM_TO_RAD_S
@@ -205,7 +206,7 @@ def _state(yaw_deg=90.0, p=(1.0, 2.0, 3.0), v=(0.0, 2.0, 0.0), P=None) -> State:
     q = Rotation.from_euler("z", yaw_deg, degrees=True).as_quat()
     health = Health(True, False, False, False, 0, 0, 0, 0)
     return State(1.0, q, np.array(v), np.array(p), np.zeros(3), np.zeros(3),
-                 np.eye(15) * 1e-4 if P is None else P, health)
+                 np.eye(NX) * 1e-4 if P is None else P, health)
 
 
 def test_odometry_frames_in_closed_form():
@@ -228,7 +229,7 @@ def test_odometry_frames_in_closed_form():
 
 
 def test_vision_messages_for_older_autopilots():
-    s = _state(P=np.diag(np.arange(1.0, 16.0)))
+    s = _state(P=np.diag(np.arange(1.0, NX + 1.0)))
     pos, speed = vision_messages(s, 7, "ned", 3)
     assert pos.usec == speed.usec == 7 and pos.reset_counter == speed.reset_counter == 3
     np.testing.assert_allclose([pos.x, pos.y, pos.z], [2.0, 1.0, -3.0])
@@ -249,7 +250,7 @@ def test_odometry_covariances_match_numeric_jacobians():
     """Pose and body-velocity covariances against finite differences of the maps they come
     from, with aeroio's left (world-frame) attitude error, at an arbitrary attitude."""
     rng = np.random.default_rng(4)
-    A = rng.normal(size=(15, 15))
+    A = rng.normal(size=(NX, NX))
     P = A @ A.T * 1e-3
     q = Rotation.from_rotvec([0.3, -0.5, 1.2]).as_quat()
     v = np.array([1.5, -0.7, 0.4])
@@ -264,11 +265,11 @@ def test_odometry_covariances_match_numeric_jacobians():
 
     eps = 1e-6
     J = np.stack([(body_velocity(eps * e) - body_velocity(-eps * e)) / (2 * eps)
-                  for e in np.eye(15)], axis=1)
+                  for e in np.eye(NX)], axis=1)
     m = odometry_message(s, 1, np.zeros(3), "ned", 0, 100)
     np.testing.assert_allclose(_full(m.velocity_covariance), J @ P @ J.T, rtol=1e-5, atol=1e-10)
     L = NED_TO_ENU.T
-    Jp = np.zeros((6, 15))
+    Jp = np.zeros((6, NX))
     Jp[0:3, 6:9], Jp[3:6, 0:3] = L, L
     np.testing.assert_allclose(_full(m.pose_covariance), Jp @ P @ Jp.T, rtol=1e-6)
 

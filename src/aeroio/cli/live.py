@@ -183,11 +183,12 @@ def replay(
     if mcap is not None and rows:
         from aeroio.eval.mcap import write_mcap
         from aeroio.filter.ekf import FilterResult, InitialState
+        from aeroio.filter.kinds import NX
 
         a = np.array(rows)
         first = InitialState(a[0, 0], a[0, 4:8], a[0, 8:11], a[0, 1:4], how="streaming")
         res = FilterResult(a[:, 0], a[:, 4:8], a[:, 8:11], a[:, 1:4], a[:, 11:14], a[:, 14:17],
-                           a[:, 17:32], np.zeros((0, 6)), fcfg, first, odo.state().P)
+                           a[:, 17:17 + NX], np.zeros((0, 7)), fcfg, first, odo.state().P)
         typer.echo(f"  MCAP for Foxglove/RViz: {write_mcap(mcap, flight, res)}")
 
 

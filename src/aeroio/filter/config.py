@@ -11,6 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from aeroio.errors import AeroioError
+from aeroio.filter.kinds import DIM, N_KINDS, NX, RECOVER_BLOCK, Kind
 
 Vec3 = tuple[float, float, float]
 
@@ -80,6 +81,41 @@ class FilterConfig:
     gyr_bias0: Vec3 = (0.0, 0.0, 0.0)
     """Prior gyroscope bias, rad/s body (used when the start does not estimate it; ``aeroio
     tune`` fits it on the platform's training flights)."""
+    gps: bool = True
+    """Fuse the log's GPS position and velocity (when it has a GPS)."""
+    gps_pos_sigma: float = 1.0
+    """GPS horizontal position std, m per axis."""
+    gps_alt_sigma: float = 2.0
+    """GPS vertical position std, m."""
+    gps_vel_sigma: float = 0.3
+    """GPS velocity std, m/s per axis."""
+    gps_delay: float = 0.11
+    """s the receiver reports a fix after the instant it describes (PX4's EKF2_GPS_DELAY)."""
+    baro: bool = True
+    """Fuse the log's barometric height (when it has a barometer)."""
+    baro_sigma: float = 0.5
+    """Barometric height std, m (one fused value)."""
+    baro_rate: float = 10.0
+    """Barometer updates per second (the mean of each interval), Hz."""
+    baro_bias_rw: float = 0.01
+    """Barometer bias random walk, m/√s (the pressure datum drifts with weather)."""
+    sigma_baro0: float = 0.1
+    """Initial barometer-bias std, m (heights are taken about the filter's start)."""
+    mag: bool = True
+    """Fuse the log's magnetometer (when it has one), calibrated on the log."""
+    mag_3d: bool = False
+    """Fuse the magnetometer's 3-axis field instead of its heading."""
+    mag_sigma: float = 0.05
+    """Magnetometer heading std, rad (3-axis: per axis, in units of the field)."""
+    mag_rate: float = 10.0
+    """Magnetometer updates per second (the mean of each interval), Hz."""
+    mag_gate: float = 0.15
+    """Drop magnetometer samples whose calibrated magnitude is off by more than this fraction
+    (disturbed field)."""
+    standstill: bool = True
+    """Fuse zero velocity and zero rate where the IMU and rotors say the vehicle is still."""
+    zupt_sigma: float = 0.02
+    """Zero-velocity std at standstill, m/s."""
 
     def __post_init__(self) -> None:
         def number(x) -> bool:
@@ -87,7 +123,9 @@ class FilterConfig:
 
         positive = ("acc_noise", "gyr_noise", "acc_bias_rw", "gyr_bias_rw", "sigma_att0",
                     "sigma_vel0", "sigma_pos0", "sigma_ba0", "sigma_bg0", "update_rate",
-                    "meas_scale")
+                    "meas_scale", "gps_pos_sigma", "gps_alt_sigma", "gps_vel_sigma",
+                    "baro_sigma", "baro_rate", "baro_bias_rw", "sigma_baro0", "mag_sigma",
+                    "mag_rate", "mag_gate", "zupt_sigma")
         for name in positive:
             x = getattr(self, name)
             if not (number(x) and x > 0):
@@ -98,7 +136,11 @@ class FilterConfig:
                 or self.recover_after < 0:
             raise AeroioError("filter option recover_after must be an integer ≥ 0, got "
                               f"{self.recover_after!r}")
-        for name in ("update_heading", "update_gyr_bias"):
+        if not (number(self.gps_delay) and 0 <= self.gps_delay < 2):
+            raise AeroioError(f"filter option gps_delay must be in [0, 2) s, got "
+                              f"{self.gps_delay!r}")
+        for name in ("update_heading", "update_gyr_bias", "gps", "baro", "mag", "mag_3d",
+                     "standstill"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise AeroioError(f"filter option {name} must be true or false, got "
                                   f"{getattr(self, name)!r}")
@@ -137,14 +179,23 @@ class FilterConfig:
     @cached_property
     def gate(self) -> float:
         """χ² threshold on the NIS (3 degrees of freedom) for ``gate_prob``; 0: no gate."""
+        return float(self.gates[Kind.BODY_VELOCITY])
+
+    @cached_property
+    def gates(self) -> np.ndarray:
+        """(N_KINDS,) χ² thresholds on the NIS for ``gate_prob``, each with its kind's
+        dimension as degrees of freedom; 0: no gate."""
         from scipy.stats import chi2
 
-        return float(chi2.ppf(self.gate_prob, 3)) if self.gate_prob > 0 else 0.0
+        if self.gate_prob == 0:
+            return _frozen(np.zeros(N_KINDS))
+        return _frozen(np.array([chi2.ppf(self.gate_prob, m) for m in DIM], dtype=np.float64))
 
     @cached_property
     def update_mask(self) -> np.ndarray:
-        """(15,) 1 where velocity updates may correct the error state, 0 for consider states."""
-        m = np.ones(15)
+        """(NX,) 1 where velocity updates may correct the error state, 0 for consider states
+        (the barometer's bias is one: body velocity says nothing of it)."""
+        m = np.ones(NX)
         if not self.update_heading:
             m[2] = 0.0
         if not self.update_gyr_bias:
@@ -152,12 +203,26 @@ class FilterConfig:
         return _frozen(m)
 
     @cached_property
+    def masks(self) -> np.ndarray:
+        """(N_KINDS, NX): which error-state components each kind may correct — body velocity
+        as :attr:`update_mask`, every other kind all of them."""
+        m = np.ones((N_KINDS, NX))
+        m[Kind.BODY_VELOCITY] = self.update_mask
+        return _frozen(m)
+
+    @cached_property
+    def recover(self) -> np.ndarray:
+        """(N_KINDS,) consecutive rejections before gate recovery, per kind (0: never)."""
+        return _frozen(np.where(RECOVER_BLOCK >= 0, self.recover_after, 0).astype(np.int64))
+
+    @cached_property
     def noise(self) -> np.ndarray:
-        """(σ_a, σ_g, σ_wa, σ_wg): the kernel's noise densities."""
+        """(σ_a, σ_g, σ_wa, σ_wg, σ_wh): the kernel's noise densities."""
         return _frozen(np.array([self.acc_noise, self.gyr_noise, self.acc_bias_rw,
-                                 self.gyr_bias_rw]))
+                                 self.gyr_bias_rw, self.baro_bias_rw]))
 
     def P0(self) -> np.ndarray:
-        s = np.repeat([self.sigma_att0, self.sigma_vel0, self.sigma_pos0, self.sigma_ba0,
-                       self.sigma_bg0], 3)
+        """(NX, NX) initial error covariance."""
+        s = np.r_[np.repeat([self.sigma_att0, self.sigma_vel0, self.sigma_pos0, self.sigma_ba0,
+                             self.sigma_bg0], 3), self.sigma_baro0]
         return np.diag(s**2)

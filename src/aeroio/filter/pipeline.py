@@ -10,7 +10,8 @@ from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
 from aeroio.filter import init as initial
 from aeroio.filter.config import InitMode, VelocitySource
-from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, Measurements, run_filter
+from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, run_filter
+from aeroio.filter.measurements import Measurements
 from aeroio.filter.sources import gt_noisy, network
 from aeroio.log.types import FlightLog
 
@@ -35,6 +36,8 @@ class OdometryOptions:
     """Start velocity, m/s world (given start; default 0)."""
     start_yaw: float | None = None
     """Start heading, degrees about world z (static and given starts; default 0)."""
+    gps_outage: tuple[float, float] | None = None
+    """(T0, T1) s on the log's clock: no GPS from T0 until T1 (T1 = inf: to the end)."""
 
     def __post_init__(self) -> None:
         # parsed here once: a plain string from a config or caller becomes the Enum
@@ -47,6 +50,11 @@ class OdometryOptions:
                               "static or --init given")
         if self.start_velocity is not None and self.init != "given":
             raise AeroioError("--start-velocity needs --init given (a static start is still)")
+        if self.gps_outage is not None:
+            t0, t1 = (float(x) for x in self.gps_outage)
+            if not (np.isfinite(t0) and t1 > t0):
+                raise AeroioError(f"--gps-outage: T0 {t0} must be finite and before T1 {t1}")
+            object.__setattr__(self, "gps_outage", (t0, t1))
 
 
 def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None
@@ -73,12 +81,34 @@ def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predi
                    None if init is None else (init.t, init.q, init.bg))
 
 
+def aiding(log: FlightLog, cfg: FilterConfig, init: InitialState,
+           gps_outage: tuple[float, float] | None = None) -> Measurements:
+    """The measurements of every aiding sensor the log has and ``cfg`` turns on (GPS,
+    barometer, magnetometer, standstill; :mod:`aeroio.filter.sensors`) from the start ``init``,
+    without GPS over ``gps_outage``."""
+    from aeroio.filter.sensors import baro, gps, mag, standstill
+
+    parts = []
+    if cfg.gps and log.gps is not None:
+        parts.append(gps.measurements(log, cfg, init.t, init.p, gps_outage))
+    if cfg.baro and log.baro is not None:
+        parts.append(baro.measurements(log, cfg, init.t, init.p))
+    if cfg.mag and log.mag is not None:
+        parts.append(mag.measurements(log, cfg, init.t, init.q))
+    if cfg.standstill:
+        parts.append(standstill.measurements(log, cfg, init.t))
+    return Measurements.concat(parts)
+
+
 def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
                  cfg: FilterConfig = FilterConfig(), predictor=None
                  ) -> tuple[FilterResult, Measurements]:
-    """EKF odometry over ``log``. With a network source the filter starts once the first window
-    is full (before that there is nothing to fuse: the paper propagates only)."""
+    """EKF odometry over ``log``: the velocity source's measurements and every aiding sensor's
+    (:func:`aiding`). With a network source the filter starts once the first window is full
+    (before that there is nothing to fuse: the paper propagates only). Returns the result and
+    the velocity source's measurements."""
     start = log.t0 + opts.warmup
     init = initial_state(log, opts, start)
     meas = measurements(log, opts, cfg, predictor, init)
-    return run_filter(log, meas, init, cfg), meas
+    extra = aiding(log, cfg, init, opts.gps_outage)
+    return run_filter(log, Measurements.concat([meas, extra]), init, cfg), meas

@@ -8,6 +8,11 @@ Layout (schema version 1)::
     /imu/t, acc, gyr
     /rotors/t, speed  attrs: collective, command (optional)
     /gt/t, p, q, v    q in x,y,z,w order         (optional)
+    /mag/t, field     µT body FLU                (optional)
+    /baro/t, height   m up                       (optional)
+    /gps/t, p, v      m, m/s world ENU           (optional)
+
+Files written before the aiding sensors existed read unchanged (the groups are optional).
 """
 
 from __future__ import annotations
@@ -19,12 +24,22 @@ import h5py
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
+from aeroio.log.types import (
+    Barometer,
+    FlightLog,
+    Gps,
+    GroundTruth,
+    Imu,
+    Magnetometer,
+    Platform,
+    Rotors,
+)
 
 FORMAT = "aeroio-flightlog"
 SCHEMA_VERSION = 1
 _STREAMS = {"imu": (Imu, ("t", "acc", "gyr")), "rotors": (Rotors, ("t", "speed")),
-            "gt": (GroundTruth, ("t", "p", "q", "v"))}
+            "gt": (GroundTruth, ("t", "p", "q", "v")), "mag": (Magnetometer, ("t", "field")),
+            "baro": (Barometer, ("t", "height")), "gps": (Gps, ("t", "p", "v"))}
 
 
 def write_native(log: FlightLog, path: str | Path) -> Path:
@@ -46,7 +61,7 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
         a["rotor_time_offset"] = log.rotor_time_offset
         a["R_body_imu"] = log.R_body_imu
         a["lever_arm"] = log.lever_arm
-        for name, stream in log.streams().items():
+        for name, stream in {**log.streams(), **log.sensors()}.items():
             g = f.create_group(name)
             for key in _STREAMS[name][1]:
                 g.create_dataset(key, data=getattr(stream, key))

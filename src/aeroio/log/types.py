@@ -18,6 +18,10 @@ Conventions (enforced on construction, see :meth:`FlightLog.__post_init__`):
   fractions, which lead the speeds by the motor lag.
 * ground truth (optional): position in ``W`` (m), attitude quaternion body→world in order
   **(x, y, z, w)** (scipy's order), velocity in ``W`` (m/s).
+* aiding sensors (optional, :meth:`FlightLog.sensors`): magnetometer field in ``B``, µT;
+  barometric height, m up (any datum: the filter uses its changes); GPS position in ``W`` (m,
+  east-north-up about the first fix) and velocity in ``W`` (m/s). They do not bound the common
+  span (:attr:`FlightLog.t0`): a GPS that starts late leaves the odometry's span as it is.
 """
 
 from __future__ import annotations
@@ -118,6 +122,60 @@ class GroundTruth:
                 interp_vectors(tq, self.t, self.v))
 
 
+@dataclass(frozen=True, eq=False)
+class Magnetometer:
+    """Magnetometer. ``t`` (N,) s; ``field`` (N, 3) µT, body FLU (as the sensor gave it: hard
+    and soft iron are fitted by the filter's magnetometer update, :mod:`aeroio.filter.sensors.mag`).
+    """
+
+    t: np.ndarray
+    field: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", _as_f64(self.t))
+        object.__setattr__(self, "field", _as_f64(self.field))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"field": self.field}
+
+
+@dataclass(frozen=True, eq=False)
+class Barometer:
+    """Barometric height. ``t`` (N,) s; ``height`` (N,) m up (pressure altitude on any datum)."""
+
+    t: np.ndarray
+    height: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t", _as_f64(self.t))
+        object.__setattr__(self, "height", _as_f64(self.height))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"height": self.height}
+
+
+@dataclass(frozen=True, eq=False)
+class Gps:
+    """GPS receiver fixes. ``t`` (N,) s (the time of the fix, the receiver's latency not
+    removed); ``p`` (N, 3) m, world ENU about the first fix; ``v`` (N, 3) m/s, world ENU."""
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("t", "p", "v"):
+            object.__setattr__(self, name, _as_f64(getattr(self, name)))
+
+    def fields(self) -> dict[str, np.ndarray]:
+        return {"p": self.p, "v": self.v}
+
+
+Stream = Imu | Rotors | GroundTruth | Magnetometer | Barometer | Gps
+SENSOR_STREAMS = ("mag", "baro", "gps")
+"""The aiding sensors' stream names, in FlightLog attribute order."""
+
+
 @dataclass(frozen=True)
 class Platform:
     """The vehicle. ``mass`` kg and ``n_motors`` where the source states them."""
@@ -140,7 +198,8 @@ def reference_kind(source: str) -> str:
     return REFERENCE_KINDS.get(source, "mocap")
 
 
-_WIDTH = {"acc": 3, "gyr": 3, "p": 3, "q": 4, "v": 3}
+_WIDTH = {"acc": 3, "gyr": 3, "p": 3, "q": 4, "v": 3, "field": 3, "height": 0}
+"""Columns of each field (0: a 1-D field, one value per sample)."""
 
 
 def check_stream(stream: str, t: np.ndarray, fields: dict[str, np.ndarray], file: str) -> None:
@@ -160,7 +219,13 @@ def check_stream(stream: str, t: np.ndarray, fields: dict[str, np.ndarray], file
                        file=file, stream=f"{stream}.t", index=int(bad[0] + 1))
     for name, x in fields.items():
         width = _WIDTH.get(name)
-        if x.ndim != 2 or x.shape[0] != t.size or (width is not None and x.shape[1] != width):
+        if width == 0:
+            if x.shape != t.shape:
+                raise LogError(f"wrong shape {x.shape}, expected ({t.size},)", file=file,
+                               stream=f"{stream}.{name}")
+            x = x[:, None]
+        if x.ndim != 2 or x.shape[0] != t.size or (width not in (None, 0) and
+                                                   x.shape[1] != width):
             want = f"({t.size}, {width if width is not None else 'n'})"
             raise LogError(f"wrong shape {x.shape}, expected {want}", file=file,
                            stream=f"{stream}.{name}")
@@ -179,6 +244,7 @@ class FlightLog:
         imu: IMU stream (required).
         rotors: rotor-speed telemetry, or None when the source has none.
         gt: ground truth, or None.
+        mag, baro, gps: aiding sensors, or None (:meth:`sensors`).
         source: reader that produced the log ("dido", "blackbird", "neurobem", "sim", ...).
         origin: file or folder it was read from ("<memory>" otherwise); errors name it.
         platform: vehicle description.
@@ -194,6 +260,9 @@ class FlightLog:
     imu: Imu
     rotors: Rotors | None = None
     gt: GroundTruth | None = None
+    mag: Magnetometer | None = None
+    baro: Barometer | None = None
+    gps: Gps | None = None
     source: str = "unknown"
     origin: str = "<memory>"
     platform: Platform = field(default_factory=Platform)
@@ -208,7 +277,7 @@ class FlightLog:
         object.__setattr__(self, "lever_arm", _as_f64(self.lever_arm))
         object.__setattr__(self, "conversions", tuple(self.conversions))
         object.__setattr__(self, "repairs", tuple(self.repairs))
-        for stream, s in self.streams().items():
+        for stream, s in {**self.streams(), **self.sensors()}.items():
             check_stream(stream, s.t, s.fields(), self.origin)
         if self.gt is not None:
             norm = np.linalg.norm(self.gt.q, axis=1)
@@ -251,6 +320,10 @@ class FlightLog:
             out["gt"] = self.gt
         return out
 
+    def sensors(self) -> dict[str, Magnetometer | Barometer | Gps]:
+        """The aiding sensors that are present, by name ("mag", "baro", "gps")."""
+        return {k: s for k in SENSOR_STREAMS if (s := getattr(self, k)) is not None}
+
     def require_gt(self, what: str = "this step") -> GroundTruth:
         """The ground truth (or velocity reference); a :class:`LogError` naming ``what`` needs
         it when the log has none."""
@@ -292,8 +365,15 @@ class FlightLog:
             kw = {k: getattr(s, k)[keep] for k in ("t", *s.fields())}
             return dataclasses.replace(s, **kw)
 
+        def cut_sensor(s):  # an aiding sensor with under two samples left is absent
+            if s is None:
+                return None
+            c = cut(s)
+            return c if c.t.size >= 2 else None
+
         return self.replace(
             imu=cut(self.imu),
             rotors=None if self.rotors is None else cut(self.rotors),
             gt=None if self.gt is None else cut(self.gt),
+            **{k: cut_sensor(getattr(self, k)) for k in SENSOR_STREAMS},
         )

@@ -11,9 +11,12 @@ import numpy as np
 
 from aeroio.filter import kernel
 from aeroio.filter.config import FilterConfig
+from aeroio.filter.kinds import N_KINDS, NR, NX, Kind
 from aeroio.filter.state import FilterState
 from aeroio.geometry import TIME_TOL
 from aeroio.realtime.rows import make_room
+
+_NO_AUX = np.zeros(3)
 
 
 class RollbackFilter:
@@ -27,13 +30,13 @@ class RollbackFilter:
         self._t = np.empty(capacity)
         self._acc = np.empty((capacity, 3))
         self._gyr = np.empty((capacity, 3))
-        self._X = np.empty((capacity, 21))
-        self._P = np.empty((capacity, 15, 15))
+        self._X = np.empty((capacity, NR))
+        self._P = np.empty((capacity, NX, NX))
         self._n = 0
         self._x = x.copy()
         self._store(t, acc, gyr)
-        self.n_rejected = 0
-        """Consecutive gate rejections (gate recovery)."""
+        self._rejected = np.zeros(N_KINDS, np.int64)
+        """Consecutive gate rejections of each kind (gate recovery)."""
 
     @property
     def state(self) -> FilterState:
@@ -66,16 +69,25 @@ class RollbackFilter:
         self._x.propagate(self._acc[n], self._gyr[n], t - self._t[n], self.cfg)
         self._store(t, acc, gyr)
 
-    def apply_at(self, tau: float, z: np.ndarray, Sigma: np.ndarray) -> kernel.UpdateStatus:
-        """Update with body velocity ``z`` (3,) m/s, covariance ``Sigma`` (3, 3) at time τ s
-        (within the history); returns what became of it."""
+    @property
+    def n_rejected(self) -> int:
+        """Consecutive gate rejections of the network's updates."""
+        return int(self._rejected[Kind.BODY_VELOCITY])
+
+    def apply_at(self, tau: float, z: np.ndarray, Sigma: np.ndarray,
+                 kind: Kind = Kind.BODY_VELOCITY, aux: np.ndarray | None = None
+                 ) -> kernel.UpdateStatus:
+        """Update with a measurement of ``kind`` (default the network's body velocity ``z``
+        (3,) m/s) with covariance ``Sigma`` (3, 3) as the filter uses it (calibrated), ``aux``
+        (3,) its known vector, at time τ s (within the history); returns what became of it."""
         n = self._n
         j = self._sample_at(tau)
         c = self.cfg
-        status, self.n_rejected = kernel.replay(
-            self._X, self._P, self._t, self._acc, self._gyr, j, n, tau,
-            np.asarray(z, dtype=np.float64), np.asarray(Sigma, dtype=np.float64), c.noise,
-            c.gate, c.update_mask, c.recover_after, TIME_TOL, self.n_rejected)
+        status = kernel.replay(
+            self._X, self._P, self._t, self._acc, self._gyr, j, n, tau, int(kind),
+            np.asarray(z, dtype=np.float64), np.asarray(Sigma, dtype=np.float64),
+            _NO_AUX if aux is None else np.asarray(aux, dtype=np.float64), c.noise, c.gates,
+            c.masks, c.recover, TIME_TOL, self._rejected)
         self._x.load_record(self._X[n - 1], self._P[n - 1])  # the current state: the last
         return kernel.UpdateStatus(int(status))
 

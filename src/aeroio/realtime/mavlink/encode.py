@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
+from aeroio.filter.kinds import NX
 from aeroio.geometry import (
     FRD_TO_FLU,
     NED_TO_ENU,
@@ -51,7 +52,7 @@ _TRIU = np.triu_indices(6)  # MAVLink's 21 covariance entries: the upper triangl
 def _pose_covariance(P: np.ndarray, L: np.ndarray) -> list[float]:
     """MAVLink's 21 pose-covariance entries (x, y, z, roll, pitch, yaw) of the filter's P:
     position and attitude error, both in the local axes ``L``."""
-    J = np.zeros((6, 15))
+    J = np.zeros((6, NX))
     J[0:3, 6:9] = J[3:6, 0:3] = L
     return (J @ P @ J.T)[_TRIU].tolist()
 
@@ -67,7 +68,7 @@ def odometry_message(state, usec: int, gyr: np.ndarray, frame: str, reset_counte
     qx, qy, qz, qw = matrix_to_quat(L @ R @ FRD_TO_FLU)
     vb = FLU_TO_FRD @ R.T @ state.v
     wb = FLU_TO_FRD @ (np.asarray(gyr, float) - state.bg)
-    vel = np.zeros((6, 15))
+    vel = np.zeros((6, NX))
     vel[0:3, 3:6] = FLU_TO_FRD @ R.T
     vel[0:3, 0:3] = FLU_TO_FRD @ R.T @ skew(state.v)
     vel[3:6, 12:15] = -FLU_TO_FRD

@@ -1,0 +1,90 @@
+"""The filter's measurements: times, kinds, values and covariances, of every sensor in one set
+(:mod:`aeroio.filter.kinds`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aeroio.errors import AeroioError
+from aeroio.filter.kinds import DIM, Kind
+
+
+def _empty(n: int, *shape: int) -> np.ndarray:
+    return np.zeros((n, *shape))
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """t (M,) s; z (M, 3) (a kind of dimension m uses the first m columns; units by kind: m/s,
+    m, unit field, rad/s); Sigma (M, 3, 3) their covariance; kind (M,) :class:`Kind` (default:
+    all the network's body velocity); aux (M, 3) a kind's known vector (the magnetometer's
+    world field); source: in words, what made them."""
+
+    t: np.ndarray
+    z: np.ndarray
+    Sigma: np.ndarray
+    source: str = "unknown"
+    kind: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    aux: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.t).size
+        kind = np.asarray(self.kind, np.int64)
+        if kind.size == 0 and n:
+            kind = np.full(n, int(Kind.BODY_VELOCITY), np.int64)
+        aux = np.asarray(self.aux, np.float64)
+        if aux.size == 0:
+            aux = _empty(n, 3)
+        object.__setattr__(self, "kind", kind)
+        object.__setattr__(self, "aux", aux)
+        if kind.shape != (n,) or aux.shape != (n, 3) or np.shape(self.z) != (n, 3) \
+                or np.shape(self.Sigma) != (n, 3, 3):
+            raise AeroioError(f"measurements of {self.source}: t {np.shape(self.t)}, z "
+                              f"{np.shape(self.z)}, Sigma {np.shape(self.Sigma)}, kind "
+                              f"{kind.shape}, aux {aux.shape} do not agree")
+        if n and (kind.min() < 0 or kind.max() >= len(Kind)):
+            raise AeroioError(f"measurements of {self.source}: unknown kind {kind.max()}")
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def of(self, kind: Kind) -> Measurements:
+        """The measurements of one kind."""
+        keep = self.kind == int(kind)
+        return Measurements(self.t[keep], self.z[keep], self.Sigma[keep], self.source,
+                            self.kind[keep], self.aux[keep])
+
+    @staticmethod
+    def make(kind: Kind, t: np.ndarray, z: np.ndarray, Sigma: np.ndarray, source: str,
+             aux: np.ndarray | None = None) -> Measurements:
+        """Measurements of one ``kind``: z (M, k), k ≤ 3 values (k is the kind's dimension m, or 3
+        where its model reads a vector: the magnetometer heading), Sigma (M, m, m) or (M,) for
+        m = 1; both are padded to 3 (the kernel ignores the padding)."""
+        t = np.asarray(t, np.float64)
+        n, m = t.size, int(DIM[kind])
+        z = np.asarray(z, np.float64)
+        z = z.reshape(n, -1) if n else z.reshape(0, m)
+        Z = _empty(n, 3)
+        Z[:, :z.shape[1]] = z
+        S = np.tile(np.eye(3), (n, 1, 1))
+        S[:, :m, :m] = np.asarray(Sigma, np.float64).reshape(n, m, m)
+        return Measurements(t, Z, S, source, np.full(n, int(kind), np.int64),
+                            _empty(n, 3) if aux is None else np.asarray(aux, np.float64))
+
+    @staticmethod
+    def concat(parts: list[Measurements]) -> Measurements:
+        """One set from several (in time order, stable: equal times keep the parts' order)."""
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return Measurements(np.zeros(0), _empty(0, 3), _empty(0, 3, 3), "none")
+        if len(parts) == 1:
+            return parts[0]
+        t = np.concatenate([p.t for p in parts])
+        order = np.argsort(t, kind="stable")
+        return Measurements(t[order], np.concatenate([p.z for p in parts])[order],
+                            np.concatenate([p.Sigma for p in parts])[order],
+                            " + ".join(p.source for p in parts),
+                            np.concatenate([p.kind for p in parts])[order],
+                            np.concatenate([p.aux for p in parts])[order])
