@@ -9,7 +9,7 @@ import platform
 import sys
 
 BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "precision",
-           "accuracy", "sim2real", "reference", "fc", "fuzz"]
+           "accuracy", "sim2real", "reference", "fc", "fuzz", "aiding"]
 
 
 def machine() -> str:

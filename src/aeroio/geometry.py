@@ -232,3 +232,29 @@ def integrate_gyro(t, gyr, anchor, R0):
     for k in range(n):
         out[k] = matrix_to_quat(R[k])
     return out
+
+
+WGS84_A = 6378137.0
+"""WGS84 semi-major axis, m."""
+WGS84_E2 = 6.69437999014e-3
+"""WGS84 first eccentricity squared."""
+
+
+def geodetic_to_enu(lat: np.ndarray, lon: np.ndarray, alt: np.ndarray, lat0: float,
+                    lon0: float, alt0: float) -> np.ndarray:
+    """(N, 3) m east-north-up about (lat0, lon0, alt0) of WGS84 points lat, lon (N,) degrees,
+    alt (N,) m (height on the same datum as alt0): geodetic → ECEF → the local tangent plane
+    (exact, not a flat-earth approximation)."""
+    def ecef(la, lo, h):
+        la, lo = np.radians(la), np.radians(lo)
+        n = WGS84_A / np.sqrt(1 - WGS84_E2 * np.sin(la) ** 2)
+        return np.stack([(n + h) * np.cos(la) * np.cos(lo), (n + h) * np.cos(la) * np.sin(lo),
+                         (n * (1 - WGS84_E2) + h) * np.sin(la)], axis=-1)
+
+    d = ecef(np.asarray(lat, np.float64), np.asarray(lon, np.float64),
+             np.asarray(alt, np.float64)) - ecef(lat0, lon0, alt0)
+    la, lo = np.radians(lat0), np.radians(lon0)
+    R = np.array([[-np.sin(lo), np.cos(lo), 0.0],
+                  [-np.sin(la) * np.cos(lo), -np.sin(la) * np.sin(lo), np.cos(la)],
+                  [np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)]])
+    return d @ R.T

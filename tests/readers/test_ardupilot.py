@@ -22,9 +22,11 @@ MESSAGES = {
     "GPS": (13, "QBBIfffLLf", "TimeUS,I,Status,GMS,Spd,GCrs,VZ,Lat,Lng,Alt"),
     "RCOU": (14, "QHHHHHHHHHHHHHH", "TimeUS," + ",".join(f"C{i}" for i in range(1, 15))),
     "PARM": (15, "QNf", "TimeUS,Name,Value"),
+    "MAG": (16, "QBhhh", "TimeUS,I,MagX,MagY,MagZ"),
+    "BARO": (17, "QBf", "TimeUS,I,Alt"),
 }
 STRUCT = {"Q": "Q", "B": "B", "f": "f", "c": "h", "C": "H", "I": "I", "L": "i", "H": "H",
-          "N": "16s"}
+          "N": "16s", "h": "h"}
 SCALE = {"c": 100, "C": 100, "L": 1e7}
 
 
@@ -37,12 +39,26 @@ def _fmt_message(type_id, name, fmt, cols):
 def _data_message(name, values):
     type_id, fmt, _ = MESSAGES[name]
     packed = [v.encode() if c == "N" else round(float(v) * SCALE[c]) if c in SCALE
-              else (int(v) if c in "QBIH" else float(v)) for c, v in zip(fmt, values, strict=True)]
+              else (int(v) if c in "QBIH" else round(v) if c == "h" else float(v))
+              for c, v in zip(fmt, values, strict=True)]
     return HEAD + bytes([type_id]) + struct.pack("<" + "".join(STRUCT[c] for c in fmt), *packed)
 
 
 FRD = np.diag([1.0, -1.0, -1.0])
 NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+LLA0 = (47.4, 8.5, 420.0)
+FIELD = np.array([0.0, 21.0, -43.0])  # µT ENU
+
+
+def lla(p):
+    """WGS84 latitude, longitude (degrees), altitude of ENU offsets p (N, 3) m from LLA0, by the
+    meridian and prime-vertical radii (exact to µm over metres)."""
+    a, e2 = 6378137.0, 6.69437999014e-3
+    phi = np.radians(LLA0[0])
+    w = 1 - e2 * np.sin(phi) ** 2
+    M, N = a * (1 - e2) / w**1.5, a / np.sqrt(w)
+    return (LLA0[0] + np.degrees(p[:, 1] / M), LLA0[1] + np.degrees(p[:, 0] / (N * np.cos(phi))),
+            LLA0[2] + p[:, 2])
 
 
 def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, params=None):
@@ -61,6 +77,9 @@ def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, p
     p, v = flight.gt.p @ NED_ENU, flight.gt.v @ NED_ENU
     acc, gyr = flight.imu.acc @ FRD, flight.imu.gyr @ FRD
     rpm = flight.rotors.speed * 60 / (2 * np.pi)
+    fix = np.column_stack(lla(flight.gt.p))
+    mag = Rotation.from_quat(flight.gt.q).inv().apply(FIELD) @ FRD  # body FRD, µT
+    baro = flight.gt.p[:, 2] + 3.0
     for k in range(t_us.size):
         if "IMU" not in skip:
             out += _data_message("IMU", (t_us[k], 0, *gyr[k], *acc[k]))
@@ -76,7 +95,10 @@ def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, p
         if gps and k % 20 == 0:
             spd = np.hypot(v[k, 0], v[k, 1])
             crs = np.mod(np.degrees(np.arctan2(v[k, 1], v[k, 0])), 360.0)
-            out += _data_message("GPS", (t_us[k], 0, 3, 0, spd, crs, v[k, 2], 0, 0, 0))
+            out += _data_message("GPS", (t_us[k], 0, 3, 0, spd, crs, v[k, 2], *fix[k]))
+        if k % 5 == 0 and "MAG" not in skip:
+            out += _data_message("MAG", (t_us[k], 0, *(mag[k] * 10.0)))  # milligauss
+            out += _data_message("BARO", (t_us[k], 0, baro[k]))
     path.write_bytes(bytes(out))
 
 
@@ -162,3 +184,19 @@ def test_without_esc_telemetry_rcou_gives_the_motor_commands(tmp_path, flight, p
     want = np.clip((motors[::10] - lo) / (hi - lo), 0.0, 1.0)
     np.testing.assert_allclose(log.rotors.speed, want, atol=1e-12)
     assert any(f"RCOU C1..C4 PWM µs over {lo:g}..{hi:g}" in c for c in log.conversions)
+
+
+def test_magnetometer_barometer_and_gps_read_into_the_aiding_streams(tmp_path, flight):
+    path = tmp_path / "flight.bin"
+    write_dataflash(flight, path)
+    log = read_log(path)
+    k = slice(None, None, 5)
+    np.testing.assert_allclose(log.mag.t - 5.0, flight.imu.t[k], atol=1e-6)
+    body = Rotation.from_quat(flight.gt.q[k]).inv().apply(FIELD)  # FLU, µT
+    np.testing.assert_allclose(log.mag.field, body, atol=0.06)  # 1 mG steps
+    np.testing.assert_allclose(log.baro.height, flight.gt.p[k, 2] + 3.0, atol=1e-4)
+    g = slice(None, None, 20)
+    np.testing.assert_allclose(log.gps.p, flight.gt.p[g] - flight.gt.p[0], atol=0.02)
+    np.testing.assert_allclose(log.gps.v, flight.gt.v[g], atol=1e-3)
+    said = " ".join(log.conversions)
+    assert "magnetometer from MAG" in said and "GPS from GPS" in said

@@ -71,7 +71,7 @@ def test_inspect_passes_every_fast_fc_log_and_recommends_a_model(shared_data, ca
     assert code == 0, out
     lines = out.splitlines()
     assert lines[-1].startswith(f"recommended model: {model} ")
-    for stream in ("imu", "rotors", "gt"):
+    for stream in ("imu", "rotors", "gt", "mag", "baro", "gps"):  # absent ones said too
         assert any(line.startswith(f"  {stream} ") for line in lines), stream
     if model == "airio-sim":  # no ESC telemetry in these: the motor commands, said as such
         assert any(line.startswith("  motor command ") for line in lines), out
@@ -115,3 +115,49 @@ def test_every_indiflight_log_passes_the_checks_and_a_flipped_gyro_fails(shared_
     rep = check_conventions(bad)
     assert not rep.passed and rep.rate_correlation[1] < -0.5
     assert any("attitude rate and gyroscope disagree on y" in p for p in rep.problems())
+
+
+@pytest.mark.parametrize("name", ["fsyr_cubeorange_octo_gps_log61.ulg",
+                                  "ascend_cubeorange_quad_climb_gps.ulg"])
+def test_px4_aiding_sensors_agree_with_the_autopilots_own_estimate(shared_data, name):
+    """The magnetometer, barometer and GPS of real PX4 logs, checked against PX4's estimate
+    (which fused them): GPS positions differ from its local position by a constant (the
+    datums), GPS velocity matches it, the field's magnitude is the Earth's and its direction in
+    the world stays put, the barometer follows the height."""
+    from scipy.spatial.transform import Rotation
+
+    from aeroio.readers import read_log
+
+    log = read_log(shared_data / "fc" / "px4" / name)
+    g, gt = log.gps, log.gt
+    inside = (g.t >= gt.t[0]) & (g.t <= gt.t[-1])
+    p_fc, _, v_fc = gt.at(g.t[inside])
+    d = g.p[inside] - p_fc
+    assert np.all(d[:, :2].std(axis=0) < 1.5), d.std(axis=0)
+    assert np.sqrt(np.mean((g.v[inside] - v_fc) ** 2)) < 0.6
+    m = log.mag
+    norm = np.linalg.norm(m.field, axis=1)
+    assert 20 < np.median(norm) < 70  # µT: the Earth's field, gauss × 100
+    w = Rotation.from_quat(gt.at(np.clip(m.t, gt.t[0], gt.t[-1]))[1]).apply(m.field)
+    assert np.degrees(np.std(np.arctan2(w[:, 1], w[:, 0]))) < 10  # FRD → FLU right
+    assert np.median(w[:, 2]) < 0  # the northern hemisphere: the field points down
+    b = log.baro
+    h_fc = np.interp(b.t, gt.t, gt.p[:, 2])
+    assert np.corrcoef(b.height, h_fc)[0, 1] > 0.9
+    assert any("GPS from" in c for c in log.conversions)
+
+
+def test_betaflight_gps_frames_give_fixes_whose_velocity_their_positions_confirm(shared_data):
+    """The blackbox G frames of a real Betaflight 4.2 log: positions from the coordinates
+    (1e-7°), velocity from speed (cm/s) and course (0.1°): the positions' own differences agree
+    with that velocity, which a wrong unit or axis would break."""
+    from aeroio.readers import read_log
+
+    log = read_log(shared_data / "fc" / "betaflight" / "gimbalghost_bf429_gps_btfl_001.bbl")
+    g = log.gps
+    assert g is not None and 4.0 < 1 / np.median(np.diff(g.t)) < 6.0
+    vd = np.gradient(g.p, g.t, axis=0)
+    for axis in (0, 1):
+        assert np.corrcoef(vd[:, axis], g.v[:, axis])[0, 1] > 0.95
+    assert 10 < np.linalg.norm(g.v[:, :2], axis=1).max() < 50  # m/s: a 5-inch racer
+    assert np.ptp(g.p[:, 2]) < 100  # m of climb, not dm

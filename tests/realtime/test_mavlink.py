@@ -39,6 +39,7 @@ from aeroio.realtime.mavlink.link import (
 )
 from aeroio.realtime.mavlink.options import OutputOptions, Stack
 from aeroio.realtime.odometry import Odometry, State
+from aeroio.sim.aiding import AidingConfig
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 
@@ -276,7 +277,8 @@ def test_odometry_covariances_match_numeric_jacobians():
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    cfg = SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"), duration=8, seed=2)
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"), duration=8, seed=2,
+                    sensors=AidingConfig(enabled=False))  # MAVLink carries no aiding sensor yet
     log = simulate(cfg)[0]
     path = tmp_path_factory.mktemp("mav") / "flight.h5"
     write_native(log, path)

@@ -13,18 +13,28 @@ from aeroio.realtime.backends import TorchBackend
 from aeroio.realtime.events import replay_log
 from aeroio.realtime.grid import RotorPolicy
 from aeroio.realtime.odometry import Odometry
+from aeroio.sim.aiding import AidingConfig
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 
 
 @pytest.fixture(scope="module")
 def clean_log():
-    cfg = SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=12, seed=3)
+    """The IMU and rotors only: the network's updates come at the IMU sample they are stamped
+    with, so every streamed state equals ``aeroio run``'s (the aiding sensors' updates come
+    late by nature: their test is below)."""
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=12, seed=3,
+                    sensors=AidingConfig(enabled=False))
     cfg = replace(cfg, rotors=replace(cfg.rotors, drop_prob=0.0, burst_rate=0.0))
     return simulate(cfg)[0]
 
 
 def _odo(ck, log, **kw):
+    """The streaming odometry of ``log`` as ``aeroio run`` runs it: the magnetometer calibrated
+    on the log (a stream is given its calibration)."""
+    from aeroio.filter.sensors.mag import calibrate
+
+    kw.setdefault("mag_calibration", calibrate(log) if log.mag is not None else None)
     return Odometry(TorchBackend.from_checkpoint(ck), FilterConfig(),
                     init=from_ground_truth(log, log.t0), **kw)
 
@@ -192,7 +202,7 @@ def test_an_attitude_network_streams_one_attitude_per_window_sample():
     from aeroio.models.shipped import shipped_checkpoint
 
     cfg = SimConfig(trajectory=TrajectoryConfig(kind="manual", level="medium"), duration=8,
-                    seed=4)
+                    seed=4, sensors=AidingConfig(enabled=False))
     log = simulate(cfg)[0]
     ck = shipped_checkpoint("airio-sim")
     backend = TorchBackend.from_checkpoint(ck)
@@ -277,3 +287,42 @@ def test_a_static_start_waits_for_the_first_still_second(checkpoints):
     second = (t >= started.t - 1.0 - 1e-9) & (t <= started.t)
     np.testing.assert_allclose(started.bg, np.mean(np.array(gyros)[second], axis=0), atol=1e-12)
     np.testing.assert_allclose(started.v, 0.0)
+
+
+def test_streamed_aiding_sensors_end_where_aeroio_run_does(checkpoints):
+    """GPS, barometer, magnetometer and standstill streamed with the IMU (a fix comes
+    gps_delay after its instant, a barometer or magnetometer mean when its interval closes):
+    each is applied at its own instant by rolling back, re-applying the later updates, so the
+    stream ends in the state ``aeroio run`` reaches, with the same updates at the same times —
+    and a GPS outage streams as it runs."""
+    from aeroio.filter.kinds import Kind
+    from aeroio.filter.sensors.mag import calibrate
+    from aeroio.filter.settings import filter_config
+    from aeroio.models.shipped import shipped_checkpoint
+
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="random"), duration=10, seed=5)
+    log = simulate(replace(cfg, rotors=replace(cfg.rotors, drop_prob=0.0, burst_rate=0.0)))[0]
+    assert set(log.sensors()) == {"mag", "baro", "gps"}
+    ck = shipped_checkpoint()
+    fcfg = filter_config(ck)  # the shipped settings (tuned σ calibration)
+    for outage in (None, (4.0, 7.0)):
+        res, _ = run_odometry(log, OdometryOptions(gps_outage=outage), fcfg,
+                              Predictor.from_checkpoint(str(ck)))
+        odo = Odometry(TorchBackend.from_checkpoint(ck), fcfg, init=from_ground_truth(log),
+                       mag_calibration=calibrate(log), gps_outage=outage)
+        replay_log(odo, log)
+        aid = res.updates[res.updates[:, 6] != Kind.BODY_VELOCITY]
+        got = np.array(sorted(odo.aiding))
+        np.testing.assert_allclose(got[:, 0], aid[:, 5], atol=1e-12)
+        np.testing.assert_array_equal(got[:, 1], aid[:, 6])
+        np.testing.assert_array_equal(got[:, 2], aid[:, 0])
+        kinds = set(got[:, 1].astype(int))
+        assert {Kind.GPS_POSITION, Kind.GPS_VELOCITY, Kind.HEIGHT, Kind.MAGNETOMETER} <= kinds
+        if outage is not None:
+            gps = got[np.isin(got[:, 1], [Kind.GPS_POSITION, Kind.GPS_VELOCITY]), 0]
+            assert not np.any((gps >= 4.0) & (gps < 7.0)) and np.any(gps >= 7.0)
+        s = odo.state()
+        assert s.t == res.t[-1]
+        np.testing.assert_allclose(s.p, res.p[-1], atol=1e-6)
+        np.testing.assert_allclose(s.v, res.v[-1], atol=1e-6)
+        np.testing.assert_allclose(s.q, res.q[-1], atol=1e-9)

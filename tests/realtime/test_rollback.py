@@ -26,7 +26,7 @@ def test_input_grid_equals_the_offline_resampler_exactly(log):
     u = resample(log, 100.0)
     grid = InputGrid(100.0, 10, origin=float(u.imu.t[0]))
     seen = {}
-    for ev in log_events(log):
+    for ev in log_events(log, sensors=False):
         if isinstance(ev, ImuEvent):
             grid.add_imu(ev.t, ev.acc, ev.gyr)
         else:
@@ -77,7 +77,8 @@ def test_input_grid_grows_while_rotor_data_is_late_and_stays_exact(log):
     rot = log.require_rotors()
     late = [(t, w) for t, w in zip(rot.t, rot.speed, strict=True)]
     seen = {}
-    for ev in log_events(log.replace(rotors=None)):  # IMU first: 300 points wait for rotors
+    # IMU first: 300 points wait for rotors
+    for ev in log_events(log.replace(rotors=None), sensors=False):
         grid.add_imu(ev.t, ev.acc, ev.gyr)
         assert grid.advance() == [] or ev.t - u.imu.t[0] >= 3.0
         if ev.t - u.imu.t[0] > 2.5:

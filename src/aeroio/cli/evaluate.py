@@ -39,6 +39,12 @@ def evaluate(
     part: Annotated[tuple[float, float] | None, typer.Option(
         help="Evaluate only this fraction of each log, e.g. 0.85 1.0 (the test part of a "
         "70/15/15 split).")] = None,
+    aiding: Annotated[bool, typer.Option(
+        "--aiding", help="Fuse the logs' GPS, barometer and magnetometer into every EKF (by "
+        "default the methods compare as inertial odometry).")] = False,
+    gps_outage: Annotated[str | None, typer.Option(
+        metavar="T0[:T1]", help="With --aiding implied: GPS until T0 s, none until T1 (or the "
+        "end); writes outage.txt, the error against time since the outage began.")] = None,
     filter_settings=None,
 ) -> None:
     """Compare methods over sequences: a table in the layout of the paper's Tables I/II
@@ -62,7 +68,10 @@ def evaluate(
             label = path if ck.parent.name == "weights" else (ck.parent.name or ck.stem)
         ckpts[label] = str(ck)
 
-    methods = methods_for(ckpts, filter_settings)
+    from aeroio.cli.options import parse_outage
+
+    outage = parse_outage(gps_outage)
+    methods = methods_for(ckpts, filter_settings, aiding, outage)
     if no_preintegration:
         methods = methods[1:]
     flights = []
@@ -85,6 +94,10 @@ def evaluate(
     from aeroio.eval.tables import terminal
 
     typer.echo(terminal(results))
+    if outage is not None:
+        f = output / "outage.txt"
+        typer.echo(f.read_text().rstrip() if f.exists() else
+                   "--gps-outage: no EKF method ran (give --model)")
     typer.echo(f"wrote {output}/results.md, results.csv, results.json, report.md, report.html")
 
 

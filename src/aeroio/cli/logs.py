@@ -70,6 +70,15 @@ def summary(log) -> list[str]:
         dt = np.diff(s.t)
         lines.append(f"  {name:<6} rate     {1 / np.median(dt):7.1f} Hz  ({s.t.size} samples, "
                      f"longest gap {dt.max() * 1e3:.1f} ms)")
+    sensors = log.sensors()
+    for name, what in (("mag", "magnetometer"), ("baro", "barometer"), ("gps", "GPS")):
+        if name not in sensors:
+            lines.append(f"  {name:<6} absent  (no {what} updates)")
+            continue
+        s = sensors[name]
+        dt = np.diff(s.t)
+        lines.append(f"  {name:<6} rate     {1 / np.median(dt):7.1f} Hz  ({s.t.size} samples, "
+                     f"{s.t[0]:.2f}..{s.t[-1]:.2f} s; fused by `aeroio run` unless --no-{name})")
     if log.gt is not None:
         lines.append(f"  reference       {REFERENCE.get(log.source, 'as the log maps it')}")
     how, spans = flight_intervals(log)

@@ -46,6 +46,27 @@ def read_input(path, fmt: str | None = None, max_imu_gap: float | None = None,
     return read_log(path, fmt, policy=policy, session=session, **kw)
 
 
+def parse_outage(text: str | None) -> tuple[float, float] | None:
+    """``--gps-outage T0[:T1]`` as (T0, T1) s (T1 = inf without one); a one-line error naming the
+    option otherwise."""
+    if text is None:
+        return None
+    from aeroio.errors import AeroioError
+
+    try:
+        vals = [float(p) for p in text.replace(",", ":").split(":")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (1, 2) or not all(abs(v) < float("inf") for v in vals[:1]) \
+            or any(v != v for v in vals):
+        raise AeroioError(f"--gps-outage {text!r}: give T0 or T0:T1, seconds on the log's "
+                          "clock")
+    t0, t1 = vals[0], vals[1] if len(vals) == 2 else float("inf")
+    if not t1 > t0:
+        raise AeroioError(f"--gps-outage {text!r}: T1 must come after T0")
+    return t0, t1
+
+
 def field_docs(cls) -> dict[str, str]:
     """The attribute docstrings of a dataclass (the string after each field), by field name:
     one definition of every option's meaning, for the CLI's help as for the API's."""

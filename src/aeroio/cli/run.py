@@ -49,6 +49,10 @@ def run_cmd(
     mcap: Annotated[bool, typer.Option(
         "--mcap", help="Also write the estimate and the input streams as a ROS 2 bag (MCAP) "
         "for Foxglove/RViz: OUTPUT/NAME-mcap/.")] = False,
+    gps_outage: Annotated[str | None, typer.Option(
+        metavar="T0[:T1]", help="Fuse GPS until T0 s (the log's clock, as the output "
+        "timestamps), then run on without it — until T1 if given (GPS resumes), else to the end; "
+        "the metrics then also give the error against time since the outage began.")] = None,
     precision: Annotated[Precision, typer.Option(
         help="The network's arithmetic: fp32, or bf16 where the CPU has bf16 units (about "
         "1.3× faster; it moves AVE by up to 1.3 % and ATE by up to 7 % on the shared logs, "
@@ -62,11 +66,12 @@ def run_cmd(
 
     ckpt = resolve(model) if velocity_source == "network" else None
     cfg = filter_settings(ckpt)
+    from aeroio.cli.options import parse_outage
     from aeroio.models.inference import Predictor
 
     opts = dict(source=velocity_source, gt_sigma=gt_sigma, seed=seed,
                 start_position=start_position, start_velocity=start_velocity,
-                start_yaw=start_yaw)
+                start_yaw=start_yaw, gps_outage=parse_outage(gps_outage))
     flights = read_input(log, fmt, max_imu_gap, session, parts=True)
     if len(flights) > 1:
         typer.echo(f"{log}: IMU gaps split the log into {len(flights)} parts; each is run on its "
@@ -120,6 +125,8 @@ def _run_one(flight, predictor, cfg, init, opts: dict, output: Path, mcap: bool)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "
                f"({meas.source}), {res.n_rejected} rejected by the χ² gate, "
                f"{res.n_recovered} gate recoveries")
+    for line in sensor_lines(flight, res, cfg, odo.gps_outage):
+        typer.echo(line)
     if res.gated_fraction > GATED_WARN:
         typer.echo(f"  warning: {100 * res.gated_fraction:.0f} % of the updates were rejected "
                    "by the χ² gate: the network disagrees with the filter (a model trained on "
@@ -136,9 +143,40 @@ def _run_one(flight, predictor, cfg, init, opts: dict, output: Path, mcap: bool)
                        "from ground truth)")
         typer.echo(f"  ATE {m.ate:.3f} m  RTE {m.rte:.3f} m  AVE {m.ave:.3f} m/s  "
                    f"RVE {m.rve:.3f} m/s  attitude {m.att_deg:.2f}°")
+        if odo.gps_outage is not None:
+            from aeroio.eval.outage import outage_errors, outage_lines
+
+            for line in outage_lines(outage_errors(res, flight, odo.gps_outage)):
+                typer.echo(line)
     typer.echo(f"  wrote {files['trajectory']} and {len(files) - 1} more files in {output}")
     if mcap:
         typer.echo(f"  MCAP for Foxglove/RViz: {files['mcap']}")
+
+
+def sensor_lines(flight, res, cfg, outage) -> list[str]:
+    """What ``aeroio run`` says of the aiding sensors: each stream the log has, whether it was
+    fused (``--no-gps`` and the like turn one off) and what became of its updates."""
+    counts = res.sensor_counts()
+    out = []
+    for name, what, flag, kinds in (("gps", "GPS", cfg.gps, ("gps-position", "gps-velocity")),
+                                    ("baro", "barometer", cfg.baro, ("baro",)),
+                                    ("mag", "magnetometer", cfg.mag,
+                                     ("mag-heading", "mag-field"))):
+        if getattr(flight, name) is None:
+            continue
+        if not flag:
+            out.append(f"  {what}: in the log, not fused (--no-{name})")
+            continue
+        used = [f"{k} {counts[k][0]} applied, {counts[k][1]} gated" for k in kinds if k in counts]
+        note = ""
+        if name == "gps" and outage is not None:
+            note = f"; outage from {outage[0]:.2f} s" + (
+                f" to {outage[1]:.2f} s" if outage[1] < float("inf") else " to the end")
+        out.append(f"  {what}: " + ("; ".join(used) if used else "no updates in the run") + note)
+    if cfg.standstill and "zero-velocity" in counts:
+        n, g = counts["zero-velocity"]
+        out.append(f"  standstill: {n} still windows applied, {g} gated")
+    return out
 
 
 @app.command()

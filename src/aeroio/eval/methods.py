@@ -70,6 +70,8 @@ class Method:
     kind: MethodKind
     checkpoint: str | None = None
     filter: FilterConfig | None = None
+    gps_outage: tuple[float, float] | None = None
+    """EKF: no GPS over (T0, T1) s (``--gps-outage``)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kind", parse_choice(MethodKind, self.kind,
@@ -127,17 +129,21 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     pred = predictors[ck]
     if method.kind == MethodKind.net:
         return network_only(log, pred, method.name)
-    res, _ = run_odometry(log, OdometryOptions(init=InitMode.gt, source=VelocitySource.network),
-                          method.filter or filter_cfg, pred)
+    opts = OdometryOptions(init=InitMode.gt, source=VelocitySource.network,
+                           gps_outage=method.gps_outage)
+    res, _ = run_odometry(log, opts, method.filter or filter_cfg, pred)
     return Estimate(method.name, res.t, res.p, res.v, res.q, np.sqrt(res.P_diag[:, 3:6]), res,
                     sigma_frame="world")
 
 
-def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
+def methods_for(checkpoints: dict[str, str], filter_for=None, aiding: bool = False,
+                gps_outage: tuple[float, float] | None = None) -> list[Method]:
     """The standard method list: IMU preintegration, then for each labelled checkpoint its Net
     column and (for body-velocity models) its EKF column, whose settings are
     ``filter_for(checkpoint)`` (default: the checkpoint's tuned settings, see
-    :mod:`aeroio.filter.settings`)."""
+    :mod:`aeroio.filter.settings`). The EKFs compare as inertial odometry (no GPS, barometer or
+    magnetometer: :meth:`FilterConfig.without_aiding`) unless ``aiding`` or a ``gps_outage``
+    (T0, T1) s is given."""
     from aeroio.filter.settings import filter_config
     from aeroio.models.checkpoint import load_checkpoint
 
@@ -147,5 +153,8 @@ def methods_for(checkpoints: dict[str, str], filter_for=None) -> list[Method]:
         cfg = load_checkpoint(path).model_config
         out.append(Method(f"{label} Net", MethodKind.net, path))
         if cfg.target == Target.v_b:
-            out.append(Method(f"{label} EKF", MethodKind.ekf, path, filter_for(path)))
+            f = filter_for(path)
+            if not aiding and gps_outage is None:
+                f = f.without_aiding()
+            out.append(Method(f"{label} EKF", MethodKind.ekf, path, f, gps_outage))
     return out

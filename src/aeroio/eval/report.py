@@ -77,6 +77,7 @@ def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str 
     per_row: dict[str, dict[str, list[Metrics]]] = {}
     figures: list[Path] = []
     predictors: dict = {}
+    outages: list[str] = []
     for label, log in logs:
         ests = []
         for m in methods:
@@ -86,6 +87,11 @@ def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str 
             ests.append(e)
             met = compute(e.t, e.p, e.v, log.require_gt("evaluation"), e.q)
             per_row.setdefault(label, {}).setdefault(m.name, []).append(met)
+            if m.gps_outage is not None and e.filter is not None:
+                from aeroio.eval.outage import outage_errors, outage_lines
+
+                outages += [f"{log.name}, {m.name}:", *outage_lines(
+                    outage_errors(e.filter, log, m.gps_outage))]
         if with_plots:
             figures += sequence_plots(log, ests, out)
     results = {r: {m: _mean_metrics(v) for m, v in ms.items()} for r, ms in per_row.items()}
@@ -100,6 +106,9 @@ def evaluate(logs: list[tuple[str, FlightLog]], methods: list[Method], out: str 
     except ImportError:  # pragma: no cover
         pass
     files = write_tables(results, out, meta)
+    if outages:
+        files["outage"] = out / "outage.txt"
+        files["outage"].write_text("\n".join(outages) + "\n")
     _report(out, markdown(results), figures, meta)
     (out / "evaluate.json").write_text(json.dumps({k: str(v) for k, v in files.items()}))
     return results

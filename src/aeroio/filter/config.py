@@ -93,7 +93,7 @@ class FilterConfig:
     """s the receiver reports a fix after the instant it describes (PX4's EKF2_GPS_DELAY)."""
     baro: bool = True
     """Fuse the log's barometric height (when it has a barometer)."""
-    baro_sigma: float = 0.5
+    baro_sigma: float = 1.5
     """Barometric height std, m (one fused value)."""
     baro_rate: float = 10.0
     """Barometer updates per second (the mean of each interval), Hz."""
@@ -103,7 +103,7 @@ class FilterConfig:
     """Initial barometer-bias std, m (heights are taken about the filter's start)."""
     mag: bool = True
     """Fuse the log's magnetometer (when it has one), calibrated on the log."""
-    mag_3d: bool = False
+    mag_3d: bool = True
     """Fuse the magnetometer's 3-axis field instead of its heading."""
     mag_sigma: float = 0.05
     """Magnetometer heading std, rad (3-axis: per axis, in units of the field)."""
@@ -163,6 +163,13 @@ class FilterConfig:
         if unknown:
             raise AeroioError(f"unknown filter option(s): {', '.join(sorted(unknown))}")
         return FilterConfig(**d)
+
+    def without_aiding(self) -> FilterConfig:
+        """These settings with GPS, barometer and magnetometer off: inertial odometry (the
+        network, the IMU and standstill), as ``aeroio evaluate`` compares methods."""
+        import dataclasses
+
+        return dataclasses.replace(self, gps=False, baro=False, mag=False)
 
     def measurement_cov(self, Sigma: np.ndarray) -> np.ndarray:
         """(…, 3, 3) measurement covariance from the source's Σ: meas_scale · D Σ D with

@@ -333,21 +333,17 @@ def run_events(x, P, t_imu, acc, gyr, t_meas, kind, z, Sig, aux, noise, gates, m
 
 
 @njit(cache=True, nogil=True)
-def replay(Xh, Ph, t, acc, gyr, j, n, tau, kind, z, Sig, aux, noise, gates, masks, recover,
-           tol, n_rejected):
+def replay(Xh, Ph, t, acc, gyr, j, n, tm, kind, z, Sig, aux, noise, gates, masks, recover, tol,
+           n_rejected):
     """The streaming filter's roll-back-and-replay: from the posterior recorded at history row
     ``j`` (``Xh`` (N, NR) records as :func:`run_events` writes them, ``Ph`` (N, NX, NX)), apply
-    one measurement (τ s, kind, z (3,), Σ (3, 3), aux (3,)) through :func:`run_events` over the
-    samples of rows j..n−1, and write the new posteriors back into those rows. ``n_rejected``
-    (N_KINDS,) is updated in place. Returns the status."""
-    tm = np.empty(1)
-    tm[0] = tau
-    km = np.empty(1, np.int64)
-    km[0] = kind
+    measurements tm (M,) s (in time order, after row j), kind (M,), z (M, 3), Σ (M, 3, 3), aux
+    (M, 3) through :func:`run_events` over the samples of rows j..n−1, and write the new
+    posteriors back into those rows. ``n_rejected`` (N_KINDS,) is updated in place. Returns
+    their update records (M, 7)."""
     _, X, _, upd, Pf = run_events(
-        Xh[j].copy(), Ph[j].copy(), t[j:n], acc[j:n], gyr[j:n], tm, km,
-        z.copy().reshape(1, 3), Sig.copy().reshape(1, 3, 3), aux.copy().reshape(1, 3), noise,
+        Xh[j].copy(), Ph[j].copy(), t[j:n], acc[j:n], gyr[j:n], tm, kind, z, Sig, aux, noise,
         gates, masks, recover, 0, 1, True, tol, n_rejected)
     Xh[j:n] = X
     Ph[j:n] = Pf
-    return upd[0, 0]
+    return upd

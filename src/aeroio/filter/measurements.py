@@ -88,3 +88,30 @@ class Measurements:
                             " + ".join(p.source for p in parts),
                             np.concatenate([p.kind for p in parts])[order],
                             np.concatenate([p.aux for p in parts])[order])
+
+
+Item = tuple[float, Kind, np.ndarray, np.ndarray, np.ndarray]
+"""One measurement as a sensor's preparer emits it: (τ s, kind, z (3,), Σ (3, 3), aux (3,)),
+padded to 3 as :meth:`Measurements.make` pads."""
+
+
+def item(t: float, kind: Kind, z, Sigma, aux=None) -> Item:
+    """An :data:`Item` of ``kind`` at ``t`` s: z (k ≤ 3,), Sigma (m, m) or a number for m = 1."""
+    m = int(DIM[kind])
+    Z = np.zeros(3)
+    zz = np.asarray(z, np.float64).ravel()
+    Z[:zz.size] = zz
+    S = np.eye(3)
+    S[:m, :m] = np.asarray(Sigma, np.float64).reshape(m, m)
+    return (float(t), kind, Z, S, np.zeros(3) if aux is None else np.asarray(aux, np.float64))
+
+
+def from_items(items: list[Item], source: str) -> Measurements:
+    """The :class:`Measurements` of emitted items (in their order)."""
+    n = len(items)
+    if not n:
+        return Measurements.concat([])
+    return Measurements(np.array([i[0] for i in items]), np.array([i[2] for i in items]),
+                        np.array([i[3] for i in items]), source,
+                        np.array([int(i[1]) for i in items], np.int64),
+                        np.array([i[4] for i in items]))

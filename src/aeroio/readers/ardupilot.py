@@ -13,6 +13,10 @@ degrees (yaw-pitch-roll, FRD→NED).
 * Reference (``gt``): the EKF's own estimate ``XKF1`` (EKF3; ``NKF1`` for EKF2) of the lowest
   core: Roll/Pitch/Yaw, VN/VE/VD, PN/PE/PD; with format ``ardupilot-gps`` the ``GPS`` velocity
   (Spd, GCrs, VZ positive down) with that attitude and position. Not motion capture.
+* Aiding sensors: ``MAG`` instance 0 (MagX..Z milligauss with the autopilot's offsets applied,
+  → µT, FRD → FLU), ``BARO`` instance 0 (Alt, m above the boot level), ``GPS`` instance 0 with a
+  3-D fix (Lat/Lng degrees, Alt m → east-north-up about the first fix, WGS84; Spd, GCrs, VZ →
+  ENU velocity).
 """
 
 from __future__ import annotations
@@ -29,7 +33,13 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.geometry import RPM_TO_RAD_S, US_TO_S, interp_vectors, slerp_quaternions
+from aeroio.geometry import (
+    RPM_TO_RAD_S,
+    US_TO_S,
+    geodetic_to_enu,
+    interp_vectors,
+    slerp_quaternions,
+)
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -44,7 +54,9 @@ from aeroio.readers.base import (
     slow_stream_policy,
 )
 
-TYPES = ("IMU", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS")
+TYPES = ("IMU", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS", "MAG", "BARO")
+MILLIGAUSS_TO_UT = 0.1
+"""µT per milligauss."""
 
 
 @contextlib.contextmanager
@@ -179,8 +191,7 @@ def _reference(msgs: dict, file: str, gps: bool) -> tuple[tuple, str]:
         raise LogError("fewer than two GPS messages with a 3-D fix", file=file, stream="GPS")
     y = _columns(g, ("TimeUS", "Spd", "GCrs", "VZ"), file, "GPS")
     t_g = y[:, 0] * US_TO_S
-    crs = np.radians(y[:, 2])
-    v_ned = np.stack([y[:, 1] * np.cos(crs), y[:, 1] * np.sin(crs), y[:, 3]], axis=1)
+    v_ned = _gps_velocity(y[:, 1:4])
     inside = (t_g >= t[0]) & (t_g <= t[-1])
     t_g, v_ned = t_g[inside], v_ned[inside]
     if t_g.size < 2:
@@ -188,6 +199,36 @@ def _reference(msgs: dict, file: str, gps: bool) -> tuple[tuple, str]:
     return ((t_g, interp_vectors(t_g, t, p), slerp_quaternions(t_g, t, q), ned_to_enu(v_ned)),
             f"reference: GPS velocity (Spd, GCrs, VZ; NED → ENU) with the attitude and position "
             f"of {name}: not motion capture")
+
+
+def _gps_velocity(y: np.ndarray) -> np.ndarray:
+    """(N, 3) m/s NED of GPS rows (Spd m/s, GCrs degrees, VZ m/s down)."""
+    crs = np.radians(y[:, 1])
+    return np.stack([y[:, 0] * np.cos(crs), y[:, 0] * np.sin(crs), y[:, 2]], axis=1)
+
+
+def _sensors(msgs: dict, file: str) -> tuple[dict[str, tuple], list[str]]:
+    """The aiding sensors the log has (module docstring) and what was done to them."""
+    out: dict[str, tuple] = {}
+    said = []
+    mag = _first_instance(msgs["MAG"], "I")
+    if len(mag) > 1:
+        x = _columns(mag, ("TimeUS", "MagX", "MagY", "MagZ"), file, "MAG")
+        out["mag"] = (x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4] * MILLIGAUSS_TO_UT))
+        said.append("magnetometer from MAG: milligauss → µT, FRD → FLU")
+    baro = _first_instance(msgs["BARO"], "I")
+    if len(baro) > 1:
+        x = _columns(baro, ("TimeUS", "Alt"), file, "BARO")
+        out["baro"] = (x[:, 0] * US_TO_S, x[:, 1])
+        said.append("barometric height from BARO.Alt (m above the boot level)")
+    g = [r for r in _first_instance(msgs["GPS"], "I") if r.get("Status", 0) >= 3]
+    if len(g) > 1:
+        y = _columns(g, ("TimeUS", "Lat", "Lng", "Alt", "Spd", "GCrs", "VZ"), file, "GPS")
+        p = geodetic_to_enu(y[:, 1], y[:, 2], y[:, 3], *y[0, 1:4])
+        out["gps"] = (y[:, 0] * US_TO_S, p, ned_to_enu(_gps_velocity(y[:, 4:7])))
+        said.append(f"GPS from GPS: {len(g)} fixes with a 3-D fix, WGS84 → ENU about the first "
+                    f"({y[0, 1]:.5f}°, {y[0, 2]:.5f}°, {y[0, 3]:.1f} m), Spd/GCrs/VZ → ENU")
+    return out, said
 
 
 def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = False
@@ -219,11 +260,13 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     gt, what = _reference(msgs, file, gps)
     policy = slow_stream_policy(policy, "gt", gt[0])
     conversions.append(what)
+    sensors, aided = _sensors(msgs, file)
+    conversions += aided
     return build_log(file=file, name=path.stem, source="ardupilot-gps" if gps else "ardupilot",
                      imu=imu, rotors=rotors, command=cmd is not None, gt=gt,
                      platform=Platform("ArduPilot", n_motors=None if rotors is None
                                        else rotors[1].shape[1]),
-                     conversions=conversions, policy=policy, split=True)
+                     conversions=conversions, policy=policy, split=True, sensors=sensors)
 
 
 def read_ardupilot_gps(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:

@@ -11,8 +11,17 @@ import numpy as np
 
 from aeroio.errors import LogError
 from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, wxyz_to_xyzw
-from aeroio.log.clean import GapPolicy, prepare
-from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
+from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
+from aeroio.log.types import (
+    Barometer,
+    FlightLog,
+    Gps,
+    GroundTruth,
+    Imu,
+    Magnetometer,
+    Platform,
+    Rotors,
+)
 
 
 def ned_to_enu(x: np.ndarray) -> np.ndarray:
@@ -138,6 +147,7 @@ def build_log(
     conversions: Sequence[str] = (),
     policy: GapPolicy | None = None,
     split: bool = False,
+    sensors: dict[str, tuple] | None = None,
     **extra: Any,
 ) -> FlightLog:
     """Apply the standard repairs and gap checks to each stream, then construct and validate the
@@ -147,13 +157,18 @@ def build_log(
     rotors: (t (M,) s, speed (M,n) rad/s, or with ``command`` motor commands 0..1); gt: (t (K,)
     s, p (K,3) m world, q (K,4) xyzw, v (K,3) m/s world). ``split``: IMU gaps over the policy's
     limit split the log and the longest part is
-    read (flight-controller logs: logger resumes, several sessions in a file)."""
+    read (flight-controller logs: logger resumes, several sessions in a file). ``sensors``: the
+    aiding sensors by name, "mag": (t, field µT body FLU), "baro": (t, height m), "gps": (t,
+    p m ENU, v m/s ENU); their gaps are no error (the filter has fewer updates), duplicated
+    times are dropped and a sensor with under two samples left is absent (both said)."""
     policy = policy or GapPolicy()
     repairs: list[str] = []
     if split:
         t_a, t_b, said = longest_imu_part(np.asarray(imu[0], np.float64), policy, file=file)
         if said:
             imu, rotors, gt = crop_streams(t_a, t_b, imu, rotors, gt)
+            sensors = {k: crop_streams(t_a, t_b, v, None, None)[0]
+                       for k, v in (sensors or {}).items()}
             repairs += said
             if gt is not None and np.asarray(gt[0]).size < 2:
                 gt = None
@@ -174,9 +189,25 @@ def build_log(
     gt_s = None
     if gt is not None:
         gt_s = GroundTruth(**stream("gt", gt[0], p=gt[1], q=gt[2], v=gt[3]))
+    aids: dict[str, Any] = {}
+    for key, x in (sensors or {}).items():
+        cls, names = SENSOR_FIELDS[key]
+        t, fields, notes = drop_duplicate_times(key, np.asarray(x[0], np.float64),
+                                                {k: np.asarray(v, np.float64)
+                                                 for k, v in zip(names, x[1:], strict=True)})
+        repairs.extend(notes)
+        if t.size < 2:
+            repairs.append(f"{key}: fewer than two samples, left out")
+            continue
+        aids[key] = cls(t, *fields.values())
     return FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
                      platform=platform or Platform(), conversions=tuple(conversions),
-                     repairs=tuple(repairs), **extra)
+                     repairs=tuple(repairs), **aids, **extra)
+
+
+SENSOR_FIELDS = {"mag": (Magnetometer, ("field",)), "baro": (Barometer, ("height",)),
+                 "gps": (Gps, ("p", "v"))}
+"""Each aiding sensor's stream type and fields, as :func:`build_log` takes them."""
 
 
 SLOW_PERIODS = 2.5

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import G0, RPM_TO_RAD_S, US_TO_S
+from aeroio.geometry import G0, RPM_TO_RAD_S, US_TO_S, geodetic_to_enu
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -242,6 +242,46 @@ def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[s
     return (tc, p, ned_frd_to_enu_flu(R), v), said, notes
 
 
+GPS_MIN_SATS = 5
+"""A blackbox GPS frame with fewer satellites is not a fix (the frame has no fix type)."""
+GPS_MIN_PERIOD = 0.05
+"""s: G frames closer than this to the last kept one are dropped (receivers give ≤ 20 Hz)."""
+
+
+def _gps(s) -> tuple[tuple | None, list[str]]:
+    """GPS frames as (t s, p m ENU about the first fix, v m/s ENU) or None, and what was done:
+    ``GPS_coord`` 1e-7°, ``GPS_altitude`` dm, ``GPS_speed`` cm/s, ``GPS_ground_course`` 0.1°;
+    the frames carry no vertical speed, so it is the altitude's central difference."""
+    names = list(s.gps_names)
+    need = ("time", "GPS_numSat", "GPS_coord[0]", "GPS_coord[1]", "GPS_altitude", "GPS_speed",
+            "GPS_ground_course")
+    if not s.gps.size or not all(k in names for k in need):
+        return None, []
+    g = {k: s.gps[:, names.index(k)].astype(np.float64) for k in need}
+    ok = g["GPS_numSat"] >= GPS_MIN_SATS
+    t = g["time"][ok] * US_TO_S
+    keep = np.zeros(t.size, bool)  # one frame per fix: a frame within GPS_MIN_PERIOD of the
+    last = -np.inf  # kept one re-logs it (the G frame follows the main frames, not the fix)
+    for k in range(t.size):
+        if t[k] - last >= GPS_MIN_PERIOD:
+            keep[k], last = True, t[k]
+    if keep.sum() < 3:
+        return None, []
+    lat, lon = g["GPS_coord[0]"][ok][keep] * 1e-7, g["GPS_coord[1]"][ok][keep] * 1e-7
+    alt = g["GPS_altitude"][ok][keep] * 0.1
+    t = t[keep]
+    spd = g["GPS_speed"][ok][keep] * 0.01
+    crs = np.radians(g["GPS_ground_course"][ok][keep] * 0.1)
+    up = np.gradient(alt, t)
+    v = np.column_stack([spd * np.sin(crs), spd * np.cos(crs), up])  # ENU
+    p = geodetic_to_enu(lat, lon, alt, lat[0], lon[0], alt[0])
+    said = (f"GPS from {t.size} blackbox G frames with ≥ {GPS_MIN_SATS} satellites: 1e-7° → "
+            f"ENU about the first ({lat[0]:.5f}°, {lon[0]:.5f}°, {alt[0]:.1f} m, WGS84), "
+            "altitude dm → m, speed cm/s and course 0.1° → horizontal velocity; vertical "
+            "velocity from the altitude's central differences (not logged)")
+    return (t, p, v), [said]
+
+
 def choose_session(sessions: list[Session], session: int | None, file: str
                    ) -> tuple[Session, str]:
     """The session to read (``session`` from 1, else the longest) and a sentence naming it and
@@ -311,11 +351,14 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     if gt is not None:
         policy, said_gap = mocap_policy(policy)
         conversions += said_gap
+    gps, said_gps = _gps(s)
+    conversions += said_gps
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
     name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")
     log = build_log(file=file, name=path.stem, source="blackbox",
                     imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors,
                     command=command, gt=gt,
                     platform=Platform(name=name, n_motors=n_motors or None),
-                    conversions=conversions, policy=policy, split=True)
+                    conversions=conversions, policy=policy, split=True,
+                    sensors={"gps": gps} if gps is not None else None)
     return log.replace(repairs=(*repairs, *log.repairs))

@@ -19,6 +19,11 @@ swapped, z negated); quaternions ``q[0..3]`` are **w,x,y,z** FRD→NED.
   ``vehicle_attitude`` (format ``px4``); with format ``px4-gps``, the GPS velocity
   (``sensor_gps`` or ``vehicle_gps_position``, vel_n/e/d_m_s) with the estimate's attitude and
   position. Either is stated in the log's conversions: it is not motion capture.
+* Aiding sensors: magnetometer ``vehicle_magnetometer`` ``magnetometer_ga`` (PX4's calibrated
+  field, gauss × 100 → µT, FRD → FLU); barometer ``vehicle_air_data`` ``baro_alt_meter`` (m
+  AMSL); GPS ``vehicle_gps_position`` or ``sensor_gps`` (the one logged faster), fixes with
+  ``fix_type`` ≥ 3: latitude/longitude/altitude (``lat``/``lon`` 1e-7°, ``alt`` mm in older
+  logs) → east-north-up about the first fix (WGS84), ``vel_n/e/d_m_s`` NED → ENU.
 """
 
 from __future__ import annotations
@@ -28,7 +33,13 @@ from pathlib import Path
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import RPM_TO_RAD_S, US_TO_S, interp_vectors, slerp_quaternions
+from aeroio.geometry import (
+    RPM_TO_RAD_S,
+    US_TO_S,
+    geodetic_to_enu,
+    interp_vectors,
+    slerp_quaternions,
+)
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -207,6 +218,47 @@ def _reference(topics: dict, file: str, gps: bool) -> tuple[tuple, str]:
     return (t, p, slerp_quaternions(t, t_att, q), v), f"reference: {what}"
 
 
+def _sensors(topics: dict) -> tuple[dict[str, tuple], list[str]]:
+    """The aiding sensors the log has (module docstring) and what was done to them."""
+    out: dict[str, tuple] = {}
+    said = []
+    m = topics.get("vehicle_magnetometer")
+    if m is not None and "magnetometer_ga[0]" in m and m["timestamp"].size > 1:
+        out["mag"] = (_time(m), frd_to_flu(_vec(m, "magnetometer_ga[{}]") * GAUSS_TO_UT))
+        said.append("magnetometer from vehicle_magnetometer: gauss → µT, FRD → FLU")
+    a = topics.get("vehicle_air_data")
+    if a is not None and "baro_alt_meter" in a and a["timestamp"].size > 1:
+        out["baro"] = (_time(a), np.asarray(a["baro_alt_meter"], np.float64))
+        said.append("barometric height from vehicle_air_data.baro_alt_meter (m AMSL)")
+    names = [n for n in ("vehicle_gps_position", "sensor_gps")
+             if n in topics and "vel_n_m_s" in topics[n] and topics[n]["timestamp"].size > 1]
+    if names:
+        name = max(names, key=lambda n: topics[n]["timestamp"].size)
+        g = topics[name]
+        ok = np.asarray(g.get("fix_type", np.full(g["timestamp"].size, 3)), int) >= 3
+        if "vel_ned_valid" in g:
+            ok &= np.asarray(g["vel_ned_valid"], bool)
+        if "latitude_deg" in g:
+            lat, lon, alt = (np.asarray(g[k], np.float64) for k in
+                             ("latitude_deg", "longitude_deg", "altitude_msl_m"))
+        else:
+            lat, lon = (np.asarray(g[k], np.float64) * 1e-7 for k in ("lat", "lon"))
+            alt = np.asarray(g["alt"], np.float64) * 1e-3
+        if ok.sum() > 1:
+            f = np.flatnonzero(ok)
+            p = geodetic_to_enu(lat[f], lon[f], alt[f], lat[f[0]], lon[f[0]], alt[f[0]])
+            v = ned_to_enu(_fields(g, ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s"))[f])
+            out["gps"] = (np.asarray(g["timestamp"], np.float64)[f] * US_TO_S, p, v)
+            said.append(f"GPS from {name}: {f.size} fixes with fix_type ≥ 3, WGS84 → ENU about "
+                        f"the first ({lat[f[0]]:.5f}°, {lon[f[0]]:.5f}°, {alt[f[0]]:.1f} m), "
+                        "velocity NED → ENU")
+    return out, said
+
+
+GAUSS_TO_UT = 100.0
+"""µT per gauss."""
+
+
 def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = False
              ) -> FlightLog:
     """Read a PX4 ``.ulg`` file (see the module docstring); ``gps``: the GPS velocity is the
@@ -244,13 +296,15 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
     conversions.append(what + "; local frame NED → ENU, attitude w,x,y,z FRD→NED → x,y,z,w "
                        "FLU→ENU")
     policy = slow_stream_policy(policy, "gt", gt[0])
+    sensors, aided = _sensors(topics)
+    conversions += aided
     name = path.stem
     return build_log(file=file, name=name, source="px4-gps" if gps else "px4",
                      imu=(t, frd_to_flu(acc), frd_to_flu(gyr)), rotors=rotors,
                      command=command, gt=gt,
                      platform=Platform(name=ulog.msg_info_dict.get("sys_name", "PX4"),
                                        n_motors=None if rotors is None else rotors[1].shape[1]),
-                     conversions=conversions, policy=policy, split=True)
+                     conversions=conversions, policy=policy, split=True, sensors=sensors)
 
 
 def read_px4_gps(path: str | Path, policy: GapPolicy | None = None) -> FlightLog:

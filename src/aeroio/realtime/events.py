@@ -34,23 +34,62 @@ class RotorEvent:
     speed: np.ndarray
 
 
-Event = ImuEvent | RotorEvent
+@dataclass(frozen=True)
+class GpsEvent:
+    """A GPS fix stamped ``t`` s: p (3,) m ENU about any fixed origin, v (3,) m/s ENU."""
+
+    t: float
+    p: np.ndarray
+    v: np.ndarray
 
 
-def log_events(log: FlightLog) -> Iterator[Event]:
-    """Every rotor packet and IMU sample of ``log`` in feeding order: by timestamp to the
-    nanosecond, a rotor packet first on a tie."""
+@dataclass(frozen=True)
+class BaroEvent:
+    """A barometric height at ``t`` s, m up (any datum)."""
+
+    t: float
+    height: float
+
+
+@dataclass(frozen=True)
+class MagEvent:
+    """A magnetometer sample at ``t`` s: field (3,) µT body FLU."""
+
+    t: float
+    field: np.ndarray
+
+
+Event = ImuEvent | RotorEvent | GpsEvent | BaroEvent | MagEvent
+
+
+def log_events(log: FlightLog, sensors: bool = True) -> Iterator[Event]:
+    """Every rotor packet, aiding-sensor sample (``sensors``) and IMU sample of ``log`` in
+    feeding order: by timestamp to the nanosecond, on a tie a rotor packet first, the IMU
+    sample last."""
     keys = ([(round(float(t) / NS_TO_S), 0, i) for i, t in enumerate(log.rotors.t)]
             if log.rotors is not None else [])
-    keys += [(round(float(t) / NS_TO_S), 1, i) for i, t in enumerate(log.imu.t)]
+    keys += [(round(float(t) / NS_TO_S), 5, i) for i, t in enumerate(log.imu.t)]
+    aids = log.sensors() if sensors else {}
+    for code, name in ((1, "gps"), (2, "baro"), (3, "mag")):
+        if name in aids:
+            keys += [(round(float(t) / NS_TO_S), code, i) for i, t in enumerate(aids[name].t)]
     keys.sort()
-    imu, rot = log.imu, log.rotors
+    imu, rot, g, b, m = log.imu, log.rotors, log.gps, log.baro, log.mag
     for _, kind, i in keys:
         if kind == 0:
             assert rot is not None
             yield RotorEvent(float(rot.t[i]), rot.speed[i])
-        else:
+        elif kind == 5:
             yield ImuEvent(float(imu.t[i]), imu.acc[i], imu.gyr[i])
+        elif kind == 1:
+            assert g is not None
+            yield GpsEvent(float(g.t[i]), g.p[i], g.v[i])
+        elif kind == 2:
+            assert b is not None
+            yield BaroEvent(float(b.t[i]), float(b.height[i]))
+        else:
+            assert m is not None
+            yield MagEvent(float(m.t[i]), m.field[i])
 
 
 def feed(odo: Odometry, events: Iterable[Event],
@@ -68,8 +107,14 @@ def feed(odo: Odometry, events: Iterable[Event],
             s = None
             if isinstance(ev, ImuEvent):
                 s = odo.add_imu(ev.t, ev.acc, ev.gyr)
-            else:
+            elif isinstance(ev, RotorEvent):
                 odo.add_rotor(ev.t, ev.speed)
+            elif isinstance(ev, GpsEvent):
+                odo.add_gps(ev.t, ev.p, ev.v)
+            elif isinstance(ev, BaroEvent):
+                odo.add_baro(ev.t, ev.height)
+            else:
+                odo.add_mag(ev.t, ev.field)
         except AeroioError as e:
             if on_error is None:
                 raise

@@ -29,6 +29,10 @@ from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
+from aeroio.filter.sensors.baro import BaroUpdates
+from aeroio.filter.sensors.gps import GpsUpdates
+from aeroio.filter.sensors.mag import ANCHOR_S, MagCalibration, MagUpdates
+from aeroio.filter.sensors.standstill import StillUpdates
 from aeroio.geometry import TIME_TOL, integrate_gyro
 from aeroio.log.types import COMMAND_TOL
 from aeroio.models.config import Target
@@ -66,12 +70,22 @@ class Odometry:
     ``init``: an :class:`InitialState` (its time must be an IMU timestamp to start exactly
     there), or ``"static"`` to align on the first ``static_duration`` s of still IMU data.
     ``imu_gap`` s: an IMU interval longer than this is flagged and counted as a gap (the filter
-    propagates across it with the last sample held; its covariance grows with the interval)."""
+    propagates across it with the last sample held; its covariance grows with the interval).
+
+    Aiding sensors (``add_gps``, ``add_baro``, ``add_mag``; standstill from the IMU and rotor
+    input) are fused as ``filter_cfg`` says, through the same preparation as ``aeroio run``
+    (:mod:`aeroio.filter.sensors`), each at its own instant: ``gps_outage`` (T0, T1) s leaves
+    GPS out over it; the magnetometer needs ``mag_calibration`` (fitted on an earlier flight,
+    :func:`aeroio.filter.sensors.mag.calibrate`: a stream cannot fit one on itself), without it
+    magnetometer samples are counted and not fused. ``rotor_command``: whether rotor packets are
+    motor commands (for the standstill test; default: as the model takes them)."""
 
     def __init__(self, backend: Backend, filter_cfg: FilterConfig = FilterConfig(),
                  init: InitialState | str = "static", rotor: RotorPolicy = RotorPolicy(),
                  grid_origin: float | None = None, static_duration: float = 1.0,
-                 imu_gap: float = 0.05) -> None:
+                 imu_gap: float = 0.05, mag_calibration: MagCalibration | None = None,
+                 gps_outage: tuple[float, float] | None = None,
+                 rotor_command: bool | None = None) -> None:
         cfg = backend.cfg
         if cfg.target != Target.v_b:
             raise AeroioError("streaming odometry needs a body-velocity network")
@@ -102,6 +116,24 @@ class Odometry:
         self.measurements: list[tuple[float, np.ndarray, np.ndarray, int]] = []
         """(t, z, Σ, status) of every network measurement (``UpdateStatus`` 1 accepted, 0
         rejected, 2 accepted after gate recovery)."""
+        self.aiding: list[tuple[float, int, int]] = []
+        """(τ, kind, status) of every aiding-sensor measurement applied (statuses as above;
+        −1: older than the history, not applied)."""
+        self.mag_calibration = mag_calibration
+        self.gps_outage = gps_outage
+        self.rotor_command = backend.command if rotor_command is None else rotor_command
+        self._before: dict[str, tuple] = {}  # the newest GPS fix and barometer sample before
+        # the start: the preparation interpolates between it and the first after the start
+        self._gps: GpsUpdates | None = None
+        self._baro: BaroUpdates | None = None
+        self._mag: MagUpdates | None = None
+        self._still: StillUpdates | None = None
+        self._load: float | None = None  # the newest rotor packet's mean ω² (the
+        # magnetometer's motor term)
+        self.unfused_mag = 0
+        """Magnetometer samples not fused (no calibration given, or before the start)."""
+        self._rotors_seen = False
+        self._rotor_log: list[tuple[float, np.ndarray]] = []
 
     # ----------------------------------------------------------------------------------- input
     @property
@@ -111,12 +143,14 @@ class Odometry:
 
     def add_rotor(self, t: float, speed: np.ndarray) -> None:
         """A rotor packet: ``speed`` (n,) rad/s measured at ``t`` (s, IMU clock). A network
-        without rotor input takes none (the packet is ignored)."""
-        if not self.backend.cfg.uses_rotors:
-            return
+        without rotor input takes none (only the standstill test and the magnetometer's motor
+        term see it)."""
+        uses = self.backend.cfg.uses_rotors
         speed = np.asarray(speed, dtype=np.float64)
         n = self.backend.cfg.n_motors
-        if speed.shape != (n,):
+        if not uses and (speed.ndim != 1 or speed.size == 0):
+            raise AeroioError(f"rotor packet at t={t}: give one speed per motor")
+        if uses and speed.shape != (n,):
             raise AeroioError(f"rotor packet at t={t}: {speed.size} speed(s) given, the model "
                               f"has {n} motors")
         if not math.isfinite(t):
@@ -133,6 +167,9 @@ class Odometry:
         if self._t_last > -math.inf and abs(t - self._t_last) > MAX_CLOCK_SKEW:
             raise AeroioError(f"rotor packet at t={t:.6f} s is {t - self._t_last:+.1f} s "
                               "from the IMU clock")
+        self._rotor_aiding(t, speed)
+        if not uses:
+            return
         if not self.grid.add_rotor(t, speed):
             self.health.late += 1
             return
@@ -157,14 +194,47 @@ class Odometry:
             self._try_start(t, acc, gyr)
         else:
             self._filter.add_imu(t, acc, gyr)
+        if self._still is not None:
+            self._apply(self._still.add_imu(t, acc, gyr))
         self._advance()
         return self.state() if self._filter is not None else None
+
+    def add_gps(self, t: float, p: np.ndarray, v: np.ndarray) -> None:
+        """A GPS fix stamped ``t`` s (IMU clock; the receiver's delay is the filter setting
+        ``gps_delay``): p (3,) m east-north-up about any fixed origin, v (3,) m/s ENU."""
+        p, v = self._vector(t, p, "GPS position"), self._vector(t, v, "GPS velocity")
+        if self._gps is None:
+            self._before["gps"] = (t, p, v)
+            return
+        self._apply(self._gps.add(t, p, v))
+
+    def add_baro(self, t: float, height: float) -> None:
+        """A barometric height at ``t`` s: m up, on any datum."""
+        h = float(self._vector(t, np.array([height], float), "barometric height")[0])
+        if self._baro is None:
+            self._before["baro"] = (t, h)
+            return
+        self._apply(self._baro.add(t, h))
+
+    def add_mag(self, t: float, field: np.ndarray) -> None:
+        """A magnetometer sample at ``t`` s: field (3,) µT body FLU, as the sensor gives it."""
+        m = self._vector(t, field, "magnetic field")
+        if self._mag is None:
+            self.unfused_mag += 1
+            return
+        self._apply(self._mag.add(t, m, self._load))
 
     def finish(self) -> State | None:
         """End of stream: close every open grid point (no more rotor packets will come) and
         apply the measurements that were waiting; returns the final state."""
         self._final = True
         self._advance()
+        if self._filter is not None:
+            for prep in (self._baro, self._mag):
+                if prep is not None:
+                    self._apply(prep.close())
+            if self._still is not None:
+                self._apply(self._still.close(self._filter.time))
         return self.state() if self._filter is not None else None
 
     # ----------------------------------------------------------------------------------- state
@@ -186,7 +256,62 @@ class Odometry:
         if t < init.t - TIME_TOL:
             return
         keep = self.policy.hold + self.policy.reorder + 2.0 / self.rate + 0.05
+        c = self.cfg
+        if c.gps or c.baro or (c.mag and self.mag_calibration is not None):  # a fix's delay,
+            # the magnetometer's first half second and an interval of averaging
+            keep = max(keep, c.gps_delay + ANCHOR_S + 1.0 / min(c.baro_rate, c.mag_rate) + 0.1)
         self._filter = RollbackFilter(self.cfg, init.state(self.cfg), t, acc, gyr, keep)
+        self._start_aiding(init)
+
+    def _start_aiding(self, init: InitialState) -> None:
+        """The sensors' preparation, from the filter's start (as ``aeroio run``'s)."""
+        c = self.cfg
+        if c.gps:
+            self._gps = GpsUpdates(c, init.t, init.p, self.gps_outage)
+            if "gps" in self._before:
+                self._apply(self._gps.add(*self._before["gps"]))
+        if c.baro:
+            self._baro = BaroUpdates(c, init.t, init.p)
+            if "baro" in self._before:
+                self._apply(self._baro.add(*self._before["baro"]))
+        if c.mag and self.mag_calibration is not None:
+            self._mag = MagUpdates(c, init.t, init.q, self.mag_calibration)
+        if c.standstill:
+            rotors = self._rotors_seen or self.backend.cfg.uses_rotors
+            self._still = StillUpdates(c, init.t, self.rotor_command if rotors else None)
+            for t, speed in self._rotor_log:
+                self._still.add_rotor(t, speed)
+        self._before.clear()
+
+    def _rotor_aiding(self, t: float, speed: np.ndarray) -> None:
+        """What the aiding sensors take of a rotor packet."""
+        speed = np.asarray(speed, np.float64)
+        self._rotors_seen = True
+        cal = self.mag_calibration
+        if cal is not None:
+            self._load = float(np.mean(speed**2) / cal.load_ref)
+        if self._still is not None:
+            if self._still.command is None:
+                self._still.command = self.rotor_command
+            self._still.add_rotor(t, speed)
+        elif self.cfg.standstill:  # before the start: the detector takes the last ones
+            self._rotor_log = [*self._rotor_log[-1:], (t, speed)]
+
+    def _apply(self, items: list) -> None:
+        """Apply prepared aiding measurements (τ, kind, z, Σ, aux) at their instants."""
+        f = self._filter
+        assert f is not None or not items
+        for tau, kind, z, S, aux in items:
+            st = -1
+            if f is not None and tau >= f.start - TIME_TOL:
+                st = int(f.apply_at(tau, z, S, kind, aux))
+            self.aiding.append((tau, int(kind), st))
+
+    def _vector(self, t: float, x, what: str) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64).ravel()
+        if not math.isfinite(t) or not np.all(np.isfinite(x)):
+            raise AeroioError(f"{what} at t={t}: not finite")
+        return x
 
     def _advance(self) -> None:
         if not self.grid.imu:

@@ -37,6 +37,9 @@ class RollbackFilter:
         self._store(t, acc, gyr)
         self._rejected = np.zeros(N_KINDS, np.int64)
         """Consecutive gate rejections of each kind (gate recovery)."""
+        self._applied: list[tuple] = []
+        """(τ, kind, z, Σ, aux, gate counters before it) of each measurement applied within
+        the history, in time order."""
 
     @property
     def state(self) -> FilterState:
@@ -79,17 +82,37 @@ class RollbackFilter:
                  ) -> kernel.UpdateStatus:
         """Update with a measurement of ``kind`` (default the network's body velocity ``z``
         (3,) m/s) with covariance ``Sigma`` (3, 3) as the filter uses it (calibrated), ``aux``
-        (3,) its known vector, at time τ s (within the history); returns what became of it."""
+        (3,) its known vector, at time τ s (within the history); returns what became of it.
+
+        Measurements already applied after the sample it rolls back to (a GPS fix that arrives
+        after a later network update) are applied again, in time order, from the gate counters
+        they first met: the history ends as if every measurement had come in time order."""
         n = self._n
         j = self._sample_at(tau)
+        later = [m for m in self._applied if m[0] > self._t[j] + TIME_TOL]
+        new = (float(tau), int(kind), np.asarray(z, np.float64).reshape(3),
+               np.asarray(Sigma, np.float64).reshape(3, 3),
+               _NO_AUX if aux is None else np.asarray(aux, np.float64).reshape(3),
+               self._rejected.copy())
+        if later:
+            self._rejected[:] = later[0][5]
+        batch = sorted([*later, new], key=lambda m: m[0])  # stable: equal times keep arrival
+        pos = next(i for i, m in enumerate(batch) if m is new)
         c = self.cfg
-        status = kernel.replay(
-            self._X, self._P, self._t, self._acc, self._gyr, j, n, tau, int(kind),
-            np.asarray(z, dtype=np.float64), np.asarray(Sigma, dtype=np.float64),
-            _NO_AUX if aux is None else np.asarray(aux, dtype=np.float64), c.noise, c.gates,
-            c.masks, c.recover, TIME_TOL, self._rejected)
+        upd = kernel.replay(
+            self._X, self._P, self._t, self._acc, self._gyr, j, n,
+            np.array([m[0] for m in batch]), np.array([m[1] for m in batch], np.int64),
+            np.array([m[2] for m in batch]), np.array([m[3] for m in batch]),
+            np.array([m[4] for m in batch]), c.noise, c.gates, c.masks, c.recover, TIME_TOL,
+            self._rejected)
         self._x.load_record(self._X[n - 1], self._P[n - 1])  # the current state: the last
-        return kernel.UpdateStatus(int(status))
+        if later:  # the counters each re-applied measurement met, for the next roll-back
+            counts = [m[5] for m in batch]
+            batch = [(*m[:5], counts[i]) for i, m in enumerate(batch)]
+        else:
+            batch = [new]
+        self._applied = [m for m in self._applied if m[0] <= self._t[j] + TIME_TOL] + batch
+        return kernel.UpdateStatus(int(upd[pos, 0]))
 
     def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         if self._n == self._t.size:
@@ -110,3 +133,5 @@ class RollbackFilter:
         for k, b in zip(names, bufs, strict=True):
             setattr(self, k, b)
         self._n -= dropped
+        if self._applied and self._applied[0][0] < self._t[0]:  # never replayed again
+            self._applied = [m for m in self._applied if m[0] >= self._t[0]]

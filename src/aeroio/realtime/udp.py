@@ -4,6 +4,9 @@ Input messages (flight computer → aeroio)::
 
     {"type": "imu", "t": 12.345, "acc": [ax, ay, az], "gyr": [gx, gy, gz]}   # s, m/s², rad/s, FLU
     {"type": "rotor", "t": 12.343, "rad_s": [w1, w2, w3, w4]}              # or "rpm": [...]
+    {"type": "gps", "t": 12.3, "p": [e, n, u], "v": [ve, vn, vu]}          # m, m/s ENU
+    {"type": "baro", "t": 12.31, "height": 131.2}                          # m, any datum
+    {"type": "mag", "t": 12.32, "field": [mx, my, mz]}                     # µT body FLU
     {"type": "end"}                                                        # stop listening
 
 Output (aeroio → the reply address), after every IMU sample once initialised::
@@ -29,11 +32,19 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.geometry import RPM_TO_RAD_S
-from aeroio.realtime.events import Event, ImuEvent, RotorEvent, feed
+from aeroio.realtime.events import (
+    BaroEvent,
+    Event,
+    GpsEvent,
+    ImuEvent,
+    MagEvent,
+    RotorEvent,
+    feed,
+)
 from aeroio.realtime.odometry import Odometry, State
 
 
-def parse_message(line: str) -> ImuEvent | RotorEvent | None:
+def parse_message(line: str) -> Event | None:
     """One JSON line → event (None for "end"); malformed input is one :class:`AeroioError`."""
     try:
         m = json.loads(line)
@@ -58,16 +69,27 @@ def parse_message(line: str) -> ImuEvent | RotorEvent | None:
             if w.ndim != 1 or w.size == 0 or not np.all(np.isfinite(w)):
                 raise ValueError("rotor speeds must be a non-empty list of finite numbers")
             return RotorEvent(t, w)
+        if kind in ("gps", "mag"):
+            keys = ("p", "v") if kind == "gps" else ("field",)
+            x = [np.asarray(m[k], float) for k in keys]
+            if any(a.shape != (3,) or not np.all(np.isfinite(a)) for a in x):
+                raise ValueError(f"{', '.join(keys)} need 3 finite values")
+            return GpsEvent(t, *x) if kind == "gps" else MagEvent(t, x[0])
+        if kind == "baro":
+            h = m["height"]
+            if isinstance(h, bool) or not np.isfinite(float(h)):
+                raise ValueError("height must be a finite number")
+            return BaroEvent(t, float(h))
         raise ValueError(f"unknown type {kind!r}")
     except (ValueError, KeyError, TypeError, json.JSONDecodeError) as e:
         raise AeroioError(f"bad live message {line[:80]!r}: {e}") from None
 
 
 class SensorSource(Protocol):
-    """The input-adapter interface: anything that yields IMU and rotor events in arrival order
+    """The input-adapter interface: anything that yields sensor events in arrival order
     (a UDP socket, a serial port, a file being written by a flight computer)."""
 
-    def events(self) -> Iterator[ImuEvent | RotorEvent]: ...
+    def events(self) -> Iterator[Event]: ...
 
 
 @dataclass
@@ -104,7 +126,7 @@ class LiveStats:
         return s + (f"; first problem: {self.first_problem}" if self.first_problem else "")
 
 
-def parse_lines(lines, stats: LiveStats) -> Iterator[ImuEvent | RotorEvent | None]:
+def parse_lines(lines, stats: LiveStats) -> Iterator[Event | None]:
     """Events of JSON ``lines``; malformed ones are dropped and counted in ``stats``; None (and
     stop) at an "end" message."""
     for line in lines:
@@ -131,7 +153,7 @@ class LineSource:
         self.lines = lines
         self.stats = LiveStats(ended_by="end of input")
 
-    def events(self) -> Iterator[ImuEvent | RotorEvent]:
+    def events(self) -> Iterator[Event]:
         for ev in parse_lines(self.lines, self.stats):
             if ev is None:
                 return
@@ -153,7 +175,7 @@ class UdpJsonSource:
         self.stats = LiveStats(buffer_bytes=self.sock.getsockopt(socket.SOL_SOCKET,
                                                                  socket.SO_RCVBUF))
 
-    def events(self) -> Iterator[ImuEvent | RotorEvent]:
+    def events(self) -> Iterator[Event]:
         """Yield events until an "end" message or ``timeout`` s without data. A receiver thread
         drains the socket into memory while the odometry works, so that a burst larger than
         the kernel's buffer is not lost while a network update runs."""

@@ -12,7 +12,7 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Platform, Rotors
-from aeroio.sim import dynamics
+from aeroio.sim import aiding, dynamics
 from aeroio.sim.aero import AeroCoeffs
 from aeroio.sim.platform import load_platform
 from aeroio.sim.sensors import (
@@ -51,6 +51,8 @@ class SimConfig:
     imu: ImuConfig = field(default_factory=ImuConfig)
     rotors: RotorConfig = field(default_factory=RotorConfig)
     gt: GtConfig = field(default_factory=GtConfig)
+    sensors: aiding.AidingConfig = field(default_factory=aiding.AidingConfig)
+    """Magnetometer, barometer and GPS (:mod:`.aiding`)."""
     aero: AeroCoeffs | None = None
     """Equation (2) coefficients instead of the platform's (one randomised flight of a data
     set; None: the platform's own)."""
@@ -65,7 +67,8 @@ class SimConfig:
     def from_dict(d: dict) -> SimConfig:
         d = dict(d)
         for key, cls in (("trajectory", TrajectoryConfig), ("imu", ImuConfig),
-                         ("rotors", RotorConfig), ("gt", GtConfig), ("aero", AeroCoeffs)):
+                         ("rotors", RotorConfig), ("gt", GtConfig), ("aero", AeroCoeffs),
+                         ("sensors", aiding.AidingConfig)):
             if d.get(key) is not None:  # JSON lists back to the tuples they were
                 kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                       for k, v in d[key].items()}
@@ -146,13 +149,19 @@ def simulate(cfg: SimConfig) -> tuple[FlightLog, SimTruth]:
         rotor = motor_commands(t, rotor, quad.motor_tau, quad.omega_max)
     t_rot, rot = rotor_telemetry(t, rotor, cfg.rotors, rng)
     t_gt, p, q, v = ground_truth(t, X[:, 0:3], X[:, 6:10], X[:, 3:6], cfg.gt, rng)
+    sensors: dict[str, Any] = {}
+    if cfg.sensors.enabled:  # their own random stream: the IMU's and rotors' stay as they were
+        arng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(2)[1])
+        sensors = {"mag": aiding.magnetometer(t, X[:, 6:10], ratio, cfg.sensors, arng),
+                   "baro": aiding.barometer(t, X[:, 0:3], cfg.sensors, arng),
+                   "gps": aiding.gps(t, X[:, 0:3], X[:, 3:6], cfg.sensors, arng)}
     name = f"sim-{Path(cfg.platform).stem}-{cfg.trajectory.kind}"
     if cfg.trajectory.level:
         name += f"-{cfg.trajectory.level}"
     log = FlightLog(
         name=f"{name}-s{cfg.seed}", imu=Imu(t_imu, acc, gyr),
         rotors=Rotors(t_rot, rot, collective=cfg.rotors.collective, command=cfg.rotors.command),
-        gt=GroundTruth(t_gt, p, q, v), source="sim", origin="<simulation>",
+        gt=GroundTruth(t_gt, p, q, v), **sensors, source="sim", origin="<simulation>",
         platform=Platform(name=quad.name, mass=quad.mass, n_motors=4),
         rotor_time_offset=0.0, conversions=(f"simulated: {cfg.to_json()}",),
     )

@@ -2,17 +2,21 @@
 random walk of density ``baro_bias_rw`` (weather and temperature move the pressure datum).
 
 Heights are taken about the filter's start: z = h_baro − h_baro(t₀) + p̂₀_z (the log's datum,
-sea level or take-off, does not matter), decimated to ``baro_rate`` Hz by averaging each
-interval's samples (the σ ``baro_sigma`` is that of one fused value)."""
+sea level or take-off, does not matter; h_baro(t₀) interpolated between the samples around the
+start), averaged over consecutive intervals of 1/``baro_rate`` s from the start (the σ
+``baro_sigma`` is that of one averaged value). :class:`BaroUpdates` does this sample by sample,
+for a whole log offline and for the streaming odometry alike."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
 
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import Kind
-from aeroio.filter.measurements import Measurements
+from aeroio.filter.measurements import Item, Measurements, from_items, item
 from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
 
@@ -25,29 +29,70 @@ def observe(R, v, p, bg, bh, z, aux, H, r):
     r[0] = z[0] - p[2] - bh[0]
 
 
-def binned(t: np.ndarray, x: np.ndarray, rate: float, t0: float
-           ) -> tuple[np.ndarray, np.ndarray]:
-    """Mean of the samples ``x`` (N, …) at ``t`` (N,) s ≥ ``t0`` in consecutive intervals of
-    1/``rate`` s from ``t0``, stamped at each interval's mean time: (K,), (K, …)."""
-    keep = t >= t0 - TIME_TOL
-    t, x = t[keep], x[keep]
-    if t.size == 0:
-        return t, x
-    b = np.floor((t - t0) * rate + TIME_TOL).astype(np.int64)
-    starts = np.flatnonzero(np.r_[True, np.diff(b) > 0])
-    n = np.diff(np.r_[starts, t.size])
-    tm = np.add.reduceat(t, starts) / n
-    xm = np.add.reduceat(x, starts, axis=0) / n.reshape(-1, *([1] * (x.ndim - 1)))
-    return tm, xm
+class Binned:
+    """Means of samples over consecutive intervals of 1/``rate`` s from ``t0`` s, each stamped at
+    the mean time of its samples; samples before ``t0`` are not taken. ``add`` returns the
+    intervals it closed, ``close`` the last one."""
+
+    def __init__(self, rate: float, t0: float) -> None:
+        self.rate, self.t0 = rate, t0
+        self._bin = -1
+        self._t: list[float] = []
+        self._x: list[np.ndarray] = []
+
+    def add(self, t: float, x: np.ndarray) -> list[tuple[float, np.ndarray]]:
+        if t < self.t0 - TIME_TOL:
+            return []
+        b = math.floor((t - self.t0) * self.rate + TIME_TOL)
+        out = self.close() if b != self._bin else []
+        self._bin = b
+        self._t.append(t)
+        self._x.append(np.asarray(x, np.float64))
+        return out
+
+    def close(self) -> list[tuple[float, np.ndarray]]:
+        if not self._t:
+            return []
+        out = [(float(np.mean(self._t)), np.mean(self._x, axis=0))]
+        self._t, self._x = [], []
+        return out
+
+
+class BaroUpdates:
+    """Barometer samples in, height measurements out, for a filter that starts at ``t0`` s at
+    ``p0`` (3,) m world."""
+
+    def __init__(self, cfg: FilterConfig, t0: float, p0: np.ndarray) -> None:
+        self.cfg, self.t0, self.z0 = cfg, t0, float(p0[2])
+        self._prev: tuple[float, float] | None = None
+        self._datum: float | None = None
+        self._bins = Binned(cfg.baro_rate, t0)
+
+    def add(self, t: float, height: float) -> list[Item]:
+        """One sample at ``t`` s: height m (any datum)."""
+        if self._datum is None:
+            if t < self.t0 - TIME_TOL:
+                self._prev = (t, float(height))
+                return []
+            self._datum = float(np.interp(self.t0, [self._prev[0], t], [self._prev[1], height])
+                                if self._prev is not None else height)
+        return self._items(self._bins.add(t, np.array([height])))
+
+    def close(self) -> list[Item]:
+        """End of the stream: the last interval."""
+        return self._items(self._bins.close())
+
+    def _items(self, means: list[tuple[float, np.ndarray]]) -> list[Item]:
+        assert self._datum is not None or not means
+        return [item(t, Kind.HEIGHT, h[0] - self._datum + self.z0, self.cfg.baro_sigma**2)
+                for t, h in means]
 
 
 def measurements(log: FlightLog, cfg: FilterConfig, t0: float, p0: np.ndarray) -> Measurements:
-    """Height updates from the log's barometer from the filter's start ``t0`` s at position
-    ``p0`` (3,) m world."""
+    """The height updates of a whole log (:class:`BaroUpdates` over its samples)."""
     b = log.baro
     if b is None or b.t[-1] < t0:
         return Measurements.concat([])
-    datum = float(np.interp(t0, b.t, b.height))
-    t, h = binned(b.t, b.height, cfg.baro_rate, t0)
-    z = h - datum + float(p0[2])
-    return Measurements.make(Kind.HEIGHT, t, z, np.full(t.size, cfg.baro_sigma**2), "baro")
+    u = BaroUpdates(cfg, t0, p0)
+    items = [x for k in range(b.t.size) for x in u.add(float(b.t[k]), float(b.height[k]))]
+    return from_items(items + u.close(), "baro")

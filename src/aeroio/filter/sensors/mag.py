@@ -22,7 +22,8 @@ currents, steel) and dropped before the χ² gate sees it."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -31,14 +32,18 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import Kind
-from aeroio.filter.measurements import Measurements
-from aeroio.filter.sensors.baro import binned
+from aeroio.filter.measurements import Item, Measurements, from_items, item
+from aeroio.filter.sensors.baro import Binned
 from aeroio.geometry import TIME_TOL, mm3, mv3, skew
 from aeroio.log.types import FlightLog
 
-WEAK_SPREAD = 0.25
+WEAK_SPREAD = 0.05
 """A principal direction whose spread of the field is below this fraction of the largest is
-one the flight never turned about: the offset along it is held at zero."""
+one the flight never turned about: the offset along it is held at the sphere's (a prior)."""
+PRIOR = 10.0
+"""Weight of the calibration's priors (soft iron near the sphere's, the offset along directions
+never turned about at the sphere's) against one sample's residual, over 3000 samples: a 5 %
+soft-iron term costs about what the field's noise does."""
 ANCHOR_S = 0.5
 """s: the samples after the filter's start that define the world field."""
 
@@ -66,17 +71,47 @@ def observe_field(R, v, p, bg, bh, z, aux, H, r):
 
 @dataclass(frozen=True)
 class MagCalibration:
-    """m_cal = A (m − offset), unit for the undisturbed field: offset (3,) µT, A (3, 3) 1/µT;
-    how it was fitted and the rms of |m_cal| − 1 over the log."""
+    """m_cal = A (m − offset − motor · load), unit for the undisturbed field: offset (3,) µT;
+    A (3, 3) 1/µT; motor (3,) µT per unit rotor load (ArduPilot's COMPASS_MOT: motor currents
+    add a field that grows with thrust; load = mean ω² over its median, 0 without rotors); how
+    it was fitted and the rms of |m_cal| − 1 over the log."""
 
     offset: np.ndarray
     A: np.ndarray
     how: str
     residual: float
+    motor: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    load_ref: float = 1.0
+    """The rotors' mean ω² that is load 1 (rad²/s², or the commands' square)."""
 
-    def apply(self, field: np.ndarray) -> np.ndarray:
-        """(N, 3) calibrated field (unit) of raw samples (N, 3) µT body."""
-        return (np.asarray(field, np.float64) - self.offset) @ self.A.T
+    def apply(self, raw: np.ndarray, load: np.ndarray | None = None) -> np.ndarray:
+        """(N, 3) calibrated field (unit) of raw samples (N, 3) µT body at rotor ``load`` (N,)
+        (None: no motor term)."""
+        m = np.asarray(raw, np.float64) - self.offset
+        if load is not None:
+            m = m - np.outer(load, self.motor)
+        return m @ self.A.T
+
+
+def load_reference(log: FlightLog) -> float:
+    """The rotors' flight level of mean ω² (the median of its upper half over the log; 1 without
+    rotors): the unit of the motor term's load."""
+    r = log.rotors
+    if r is None:
+        return 1.0
+    w2 = np.mean(r.speed**2, axis=1)
+    ref = float(np.median(w2[w2 >= np.median(w2)]))
+    return ref if ref > 0 else 1.0
+
+
+def rotor_load(log: FlightLog, t: np.ndarray, ref: float) -> np.ndarray | None:
+    """(N,) the rotors' mean ω² at ``t`` s over ``ref`` (the last packet at or before each time,
+    as a stream has it), or None without rotors."""
+    r = log.rotors
+    if r is None:
+        return None
+    k = np.clip(np.searchsorted(r.t, t, side="right") - 1, 0, r.t.size - 1)
+    return np.mean(r.speed[k] ** 2, axis=1) / ref
 
 
 def _sphere(m: np.ndarray, weak: np.ndarray) -> tuple[np.ndarray, float]:
@@ -89,79 +124,154 @@ def _sphere(m: np.ndarray, weak: np.ndarray) -> tuple[np.ndarray, float]:
     return b, float(np.sqrt(max(sol[-1] + b @ b, 1e-12)))
 
 
-def _ellipsoid(m: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(offset, A) of the algebraic ellipsoid fit xᵀMx + 2gᵀx = 1, or None when it is not an
-    ellipsoid."""
-    x, y, z = m.T
-    D = np.column_stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y,
-                         2 * z])
-    s = np.linalg.lstsq(D, np.ones(len(m)), rcond=None)[0]
-    M = np.array([[s[0], s[3], s[4]], [s[3], s[1], s[5]], [s[4], s[5], s[2]]])
-    g = s[6:9]
-    try:
-        b = -np.linalg.solve(M, g)
-    except np.linalg.LinAlgError:
-        return None
-    k = 1.0 + b @ M @ b
-    w, V = np.linalg.eigh(M / k)
-    if k <= 0 or w.min() <= 0:
-        return None
-    return b, V @ np.diag(np.sqrt(w)) @ V.T
+_TRIU = np.triu_indices(3)
 
 
-def fit_calibration(field: np.ndarray, origin: str = "<memory>") -> MagCalibration:
-    """Hard and soft iron from raw samples ``field`` (N, 3) µT body (module docstring)."""
-    m = np.asarray(field, np.float64)
+def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
+                    origin: str = "<memory>") -> MagCalibration:
+    """Hard iron, soft iron and the motor term from raw samples ``raw`` (N, 3) µT body at rotor
+    ``load`` (N,) (module docstring): a sphere by linear least squares, then the ellipsoid and
+    motor term by nonlinear least squares (scipy's trust-region solver, a soft-L1 loss against
+    disturbed samples) from it, with priors that hold A near the sphere's and the offset along
+    the directions the flight did not turn about."""
+    from scipy.optimize import least_squares
+
+    m = np.asarray(raw, np.float64)
     if m.shape[0] < 20:
         raise AeroioError(f"{origin}: {m.shape[0]} magnetometer samples are too few to "
                           "calibrate it (use --no-mag)")
-    m = m[:: max(1, m.shape[0] // 20000)]
+    step = max(1, m.shape[0] // 3000)
+    m = m[::step]
+    s = np.zeros(len(m)) if load is None else np.asarray(load, np.float64)[::step]
     c = m - m.mean(axis=0)
     w, V = np.linalg.eigh(c.T @ c / len(c))
     spread = np.sqrt(np.maximum(w, 0) / max(w.max(), 1e-30))
     weak = V[:, spread < WEAK_SPREAD].T
-    fits = []
-    if not weak.size:
-        e = _ellipsoid(m)
-        if e is not None:
-            fits.append((*e, "ellipsoid (hard and soft iron)"))
-    b, r = _sphere(m, weak)
-    fits.append((b, np.eye(3) / r, "sphere (hard iron)" if not weak.size else
-                 f"sphere (hard iron; offset held along {len(weak)} direction(s) the flight "
-                 "did not turn about)"))
-    best = None
-    for off, A, how in fits:
-        res = float(np.sqrt(np.mean((np.linalg.norm((m - off) @ A.T, axis=1) - 1) ** 2)))
-        if best is None or res < best.residual:
-            best = MagCalibration(off, A, how, res)
-    assert best is not None
-    return best
+    b0, r0 = _sphere(m, weak)
+    motor = load is not None and np.ptp(s) > 0.05
+
+    def unpack(x):
+        A = np.zeros((3, 3))
+        A[_TRIU] = x[6:12]
+        A = A + np.triu(A, 1).T
+        return x[0:3], x[3:6] if motor else np.zeros(3), A
+
+    def residual(x):
+        b, k, A = unpack(x)
+        fit = np.linalg.norm((m - b - np.outer(s, k)) @ A.T, axis=1) - 1.0
+        prior = [PRIOR * r0 * (A - np.eye(3) / r0)[_TRIU], PRIOR * (weak @ (b - b0)) / r0]
+        if motor:
+            prior.append(k / r0)
+        return np.concatenate([fit, *prior])
+
+    def rms(b, k, A) -> float:
+        return float(np.sqrt(np.mean((np.linalg.norm((m - b - np.outer(s, k)) @ A.T, axis=1)
+                                      - 1) ** 2)))
+
+    x0 = np.concatenate([b0, np.zeros(3), (np.eye(3) / r0)[_TRIU]])
+    b, k, A = unpack(least_squares(residual, x0, loss="soft_l1", f_scale=0.05).x)
+    how = "ellipsoid" + (" and motor term" if motor else "") + (
+        f", offset held along {len(weak)} direction(s) the flight did not turn about"
+        if weak.size else "")
+    scale = float(np.median(np.linalg.norm(m, axis=1)))
+    z3 = np.zeros(3)
+    fits = [(z3, z3, np.eye(3) / scale, "as logged (the autopilot's calibration)"),
+            (b0, z3, np.eye(3) / r0, "sphere (hard iron)"), (b, k, A, how)]
+    # the simplest fit within ACCEPT of the best that is a plausible calibration: a small log
+    # that turned little gives an ellipsoid through a patch of its sphere, not the field
+    ok = [(f, rms(*f[:3])) for f in fits if plausible(f[0], f[2], scale)]
+    best = min(r for _, r in ok)
+    f, r = next((f, r) for f, r in ok if r <= ACCEPT * best)
+    return MagCalibration(f[0], f[2], f[3], r, f[1])
+
+
+ACCEPT = 1.05
+"""A simpler calibration is kept when its residual is within this factor of the best one."""
+
+
+def plausible(offset: np.ndarray, A: np.ndarray, scale: float) -> bool:
+    """Whether a fitted calibration can be a real one: offsets below the field's strength
+    ``scale`` µT (the logged median magnitude), soft iron within ±30 % of a sphere."""
+    w = np.linalg.eigvalsh(0.5 * (A + A.T)) * scale
+    return bool(np.linalg.norm(offset) < scale and w.min() > 0.7 and w.max() < 1.3)
+
+
+class MagUpdates:
+    """Magnetometer samples in, heading (or 3-axis) measurements out, for a filter that starts
+    at ``t0`` s with attitude ``q0`` (4,) x,y,z,w body→world, through the calibration ``cal``:
+    the samples of the first :data:`ANCHOR_S` s define the world field, then every interval of
+    1/``mag_rate`` s gives one update (the mean of its undisturbed samples)."""
+
+    def __init__(self, cfg: FilterConfig, t0: float, q0: np.ndarray, cal: MagCalibration,
+                 origin: str = "<stream>") -> None:
+        self.cfg, self.t0, self.q0, self.cal, self.origin = cfg, t0, q0, cal, origin
+        self._early: list[tuple[float, np.ndarray]] = []
+        self._m_w: np.ndarray | None = None
+        self._off = False
+        self._bins = Binned(cfg.mag_rate, t0)
+        self.disturbed = 0
+        """Samples dropped as disturbed (their calibrated magnitude off by > ``mag_gate``)."""
+
+    def add(self, t: float, raw: np.ndarray, load: float | None = None) -> list[Item]:
+        """One sample at ``t`` s: raw (3,) µT body FLU; ``load`` the rotors' mean ω² over the
+        calibration's reference (None: no motor term)."""
+        if self._off or t < self.t0 - TIME_TOL:
+            return []
+        m = self.cal.apply(np.asarray(raw, np.float64)[None],
+                           None if load is None else np.array([load]))[0]
+        norm = float(np.linalg.norm(m))
+        if abs(norm - 1.0) > self.cfg.mag_gate:
+            self.disturbed += 1
+            return []
+        if self._m_w is None:
+            if t <= self.t0 + ANCHOR_S:
+                self._early.append((t, m))
+                return []
+            if not self._early:
+                self._off = True
+                return []
+            m_w = Rotation.from_quat(self.q0).apply(np.mean([x for _, x in self._early], axis=0))
+            m_w /= np.linalg.norm(m_w)
+            if np.hypot(m_w[0], m_w[1]) < 0.05:
+                raise AeroioError(f"{self.origin}: the magnetic field is vertical here (no "
+                                  "heading from it; use --no-mag)")
+            self._m_w = m_w
+            out = [x for tt, mm in self._early for x in self._bins.add(tt, mm / np.linalg.norm(mm))]
+            self._early = []
+            return self._items(out + self._bins.add(t, m / norm))
+        return self._items(self._bins.add(t, m / norm))
+
+    def close(self) -> list[Item]:
+        """End of the stream: the last interval."""
+        return self._items(self._bins.close()) if self._m_w is not None else []
+
+    def _items(self, means: list[tuple[float, np.ndarray]]) -> list[Item]:
+        kind = Kind.MAGNETOMETER if self.cfg.mag_3d else Kind.HEADING
+        S = np.eye(3) * self.cfg.mag_sigma**2 if self.cfg.mag_3d else self.cfg.mag_sigma**2
+        return [item(t, kind, z, S, self._m_w) for t, z in means]
+
+
+def calibrate(log: FlightLog) -> MagCalibration:
+    """The calibration of ``log``'s magnetometer fitted on the log itself (its motor term's load
+    over :func:`load_reference`)."""
+    g = log.mag
+    if g is None:
+        raise AeroioError(f"{log.origin}: no magnetometer to calibrate")
+    ref = load_reference(log)
+    cal = fit_calibration(g.field, rotor_load(log, g.t, ref), log.origin)
+    return dataclasses.replace(cal, load_ref=ref)
 
 
 def measurements(log: FlightLog, cfg: FilterConfig, t0: float, q0: np.ndarray,
                  cal: MagCalibration | None = None) -> Measurements:
-    """Heading (or 3-axis) updates from the log's magnetometer from the filter's start ``t0``
-    s with attitude ``q0`` (4,) x,y,z,w body→world; ``cal``: the calibration (default: fitted
-    on this log)."""
+    """The magnetometer updates of a whole log (:class:`MagUpdates` over its samples);
+    ``cal``: the calibration (default: :func:`calibrate` on this log)."""
     g = log.mag
     if g is None or g.t[-1] < t0 + ANCHOR_S:
         return Measurements.concat([])
-    cal = fit_calibration(g.field, log.origin) if cal is None else cal
-    m = cal.apply(g.field)
-    norm = np.linalg.norm(m, axis=1)
-    ok = np.abs(norm - 1.0) <= cfg.mag_gate
-    start = (g.t >= t0 - TIME_TOL) & (g.t <= t0 + ANCHOR_S) & ok
-    if not start.any():
-        return Measurements.concat([])
-    m_w = Rotation.from_quat(q0).apply(m[start].mean(axis=0))
-    m_w /= np.linalg.norm(m_w)
-    if np.hypot(m_w[0], m_w[1]) < 0.05:
-        raise AeroioError(f"{log.origin}: the magnetic field is vertical here (no heading "
-                          "from it; use --no-mag)")
-    t, z = binned(g.t[ok], m[ok] / norm[ok, None], cfg.mag_rate, t0)
-    if cfg.mag_3d:
-        kind, S = Kind.MAGNETOMETER, np.tile(np.eye(3) * cfg.mag_sigma**2, (t.size, 1, 1))
-    else:
-        kind, S = Kind.HEADING, np.full(t.size, cfg.mag_sigma**2)
-    return Measurements.make(kind, t, z, S, f"magnetometer ({cal.how})",
-                             aux=np.tile(m_w, (t.size, 1)))
+    cal = calibrate(log) if cal is None else cal
+    load = rotor_load(log, g.t, cal.load_ref)
+    u = MagUpdates(cfg, t0, q0, cal, log.origin)
+    items = [x for k in range(g.t.size)
+             for x in u.add(float(g.t[k]), g.field[k], None if load is None else float(load[k]))]
+    return from_items(items + u.close(), f"magnetometer ({cal.how})")

@@ -37,7 +37,7 @@ from aeroio.geometry import (
     skew,
 )
 from aeroio.log.types import FlightLog
-from aeroio.realtime.events import ImuEvent, log_events
+from aeroio.realtime.events import ImuEvent, RotorEvent, log_events
 from aeroio.realtime.mavlink.decode import SERVO_CLOCK
 from aeroio.realtime.mavlink.dialect import MAVLink_esc_status_message, mavlink
 from aeroio.realtime.mavlink.options import Stack
@@ -156,7 +156,7 @@ def autopilot_messages(log: FlightLog, stack: Stack = Stack.px4,
     autopilot = (mavlink.MAV_AUTOPILOT_PX4 if stack == Stack.px4
                  else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
     next_beat, count = -np.inf, 0
-    for ev in log_events(log):
+    for ev in log_events(log, sensors=False):  # the aiding sensors: not carried yet
         if ev.t >= next_beat:
             next_beat = ev.t + 1.0
             yield ev.t, mavlink.MAVLink_heartbeat_message(
@@ -164,6 +164,7 @@ def autopilot_messages(log: FlightLog, stack: Stack = Stack.px4,
         if isinstance(ev, ImuEvent):
             yield ev.t, _imu_message(ev, log)
             continue
+        assert isinstance(ev, RotorEvent)
         count += 1
         for m in _rotor_messages(ev.t, ev.speed, log, stack, pwm_range, count):
             yield ev.t, m
