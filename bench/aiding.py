@@ -1,6 +1,6 @@
 """Aiding sensors (issue 24): heading and height held by the magnetometer and barometer over a
 10-minute simulated flight, and GPS outages — simulated, and the PX4 proxy on shared data
-(GPS for the first 20 s of the last 30 % of log61, then none).
+(GPS over the first 70 % of log61, none over its last 30 %).
 
 Targets: heading error at the end ≤ 2° and height error ≤ 1 m after 600 s with the
 magnetometer and barometer (`aeroio simulate --duration 600 --seed 11`, the default model);
@@ -54,15 +54,14 @@ def run() -> None:
     from aeroio.readers import read_log
 
     px4 = read_log(LOG61)
-    part = px4.crop(px4.t0 + 0.7 * px4.duration, px4.t1)
-    t0 = part.t0 + 20.0
+    t0 = px4.t0 + 0.7 * px4.duration
     ck = resolve("airio-sim")
     pred, cfg = Predictor.from_checkpoint(str(ck)), filter_config(ck)
     for mag in (True, False):
-        res, _ = run_odometry(part, OdometryOptions(gps_outage=(t0, np.inf)),
+        res, _ = run_odometry(px4, OdometryOptions(gps_outage=(t0, np.inf)),
                               dataclasses.replace(cfg, mag=mag), pred)
-        e = outage_errors(res, part, (t0, np.inf))
-        print(f"PX4 log61 last 30 %, airio-sim, GPS 20 s then none ({e.length:.0f} s"
-              f"{'' if mag else ', no magnetometer'}): {e.position[-1]:.2f} m at the end "
-              f"against {e.reference}, {e.per_minute:.2f} m/min (goal ≤ 5: "
+        e = outage_errors(res, px4, (t0, np.inf))
+        print(f"PX4 log61, airio-sim, GPS for the first 70 %, none over the last 30 % "
+              f"({e.length:.0f} s{'' if mag else ', no magnetometer'}): {e.position[-1]:.2f} m "
+              f"at the end against {e.reference}, {e.per_minute:.2f} m/min (goal ≤ 5: "
               f"{'met' if e.per_minute <= 5 else 'NOT met'}); heading {e.heading[-1]:.2f}°")

@@ -258,3 +258,27 @@ def geodetic_to_enu(lat: np.ndarray, lon: np.ndarray, alt: np.ndarray, lat0: flo
                   [-np.sin(la) * np.cos(lo), -np.sin(la) * np.sin(lo), np.cos(la)],
                   [np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)]])
     return d @ R.T
+
+
+def enu_to_geodetic(p: np.ndarray, lat0: float, lon0: float, alt0: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """WGS84 latitude, longitude (N,) degrees and altitude (N,) m of east-north-up points
+    ``p`` (N, 3) m about (lat0, lon0, alt0): the inverse of :func:`geodetic_to_enu` (ECEF, then
+    Bowring's latitude iterated to convergence)."""
+    la0, lo0 = np.radians(lat0), np.radians(lon0)
+    n0 = WGS84_A / np.sqrt(1 - WGS84_E2 * np.sin(la0) ** 2)
+    o = np.array([(n0 + alt0) * np.cos(la0) * np.cos(lo0), (n0 + alt0) * np.cos(la0)
+                  * np.sin(lo0), (n0 * (1 - WGS84_E2) + alt0) * np.sin(la0)])
+    R = np.array([[-np.sin(lo0), np.cos(lo0), 0.0],
+                  [-np.sin(la0) * np.cos(lo0), -np.sin(la0) * np.sin(lo0), np.cos(la0)],
+                  [np.cos(la0) * np.cos(lo0), np.cos(la0) * np.sin(lo0), np.sin(la0)]])
+    x, y, z = (np.atleast_2d(np.asarray(p, np.float64)) @ R + o).T
+    lon = np.arctan2(y, x)
+    r = np.hypot(x, y)
+    lat = np.arctan2(z, r * (1 - WGS84_E2))
+    for _ in range(5):
+        n = WGS84_A / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
+        h = r / np.cos(lat) - n
+        lat = np.arctan2(z, r * (1 - WGS84_E2 * n / (n + h)))
+    n = WGS84_A / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
+    return np.degrees(lat), np.degrees(lon), r / np.cos(lat) - n

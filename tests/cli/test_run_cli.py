@@ -89,6 +89,12 @@ def test_run_names_an_unknown_model(tmp_path, sim_files, capsys):
     (["simulate", "-o", "{tmp}/x.h5", "--imu-rate", "0"], "--imu-rate"),
     (["simulate", "-o", "{tmp}/x.h5", "--duration", "-1"], "--duration"),
     (["simulate-dataset", "-o", "{tmp}/d", "--n-flights", "0"], "--n-flights"),
+    (["run", "{log}", "--gps-outage", "soon"], "--gps-outage"),
+    (["run", "{log}", "--gps-outage", "5:2"], "--gps-outage"),
+    (["run", "{log}", "--gps-outage", "nan"], "--gps-outage"),
+    (["run", "{log}", "--gps-outage", "100"], "--gps-outage"),  # after the log's end
+    (["run", "{log}", "--baro-sigma", "-1"], "baro_sigma"),
+    (["run", "{log}", "--gps-delay", "5"], "gps_delay"),
 ])
 def test_nonsense_options_are_refused_naming_the_option(args, hint, sim_files, tmp_path, capsys):
     args = [a.format(log=sim_files / "f0.h5", tmp=tmp_path) for a in args]
@@ -271,3 +277,54 @@ def test_run_takes_the_gap_and_session_options(tmp_path, sim_files, capsys):
     assert "--session 2: native logs hold one session" in capsys.readouterr().err
     assert main(["run", str(log), "--max-imu-gap", "-1", "-o", str(tmp_path / "c")]) == 2
     assert "--max-imu-gap must be > 0" in capsys.readouterr().err
+
+
+def test_run_fuses_every_sensor_of_the_log_and_says_what_became_of_each(tmp_path, sim_files,
+                                                                          capsys):
+    """A simulated log has a magnetometer, barometer and GPS: ``run`` fuses them by default,
+    ``--no-gps`` and the like leave one out, ``--gps-outage`` reports the error against time
+    since it began, and the update records name each update's kind."""
+    import json
+
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "-o", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    for what in ("GPS: gps-position", "barometer: baro", "magnetometer: mag-field"):
+        assert what in out, out
+    upd = np.loadtxt(next((tmp_path / "a").glob("*.updates.csv")), delimiter=",", skiprows=1)
+    assert set(upd[:, 6].astype(int)) >= {0, 1, 2, 3, 5}
+    rec = json.loads(next((tmp_path / "a").glob("*.filter.json")).read_text())
+    assert rec["kinds"]["3"] == "baro" and rec["sensors"]["baro"][0] > 0
+    assert main(["run", str(log), "-o", str(tmp_path / "b"), "--no-gps", "--no-mag"]) == 0
+    out = capsys.readouterr().out
+    assert "GPS: in the log, not fused (--no-gps)" in out
+    assert "magnetometer: in the log, not fused (--no-mag)" in out
+    upd = np.loadtxt(next((tmp_path / "b").glob("*.updates.csv")), delimiter=",", skiprows=1)
+    assert not set(upd[:, 6].astype(int)) & {1, 2, 4, 5}
+    assert main(["run", str(log), "-o", str(tmp_path / "c"), "--gps-outage", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "outage from 3.00 s to the end" in out
+    assert "GPS outage of 5.0 s, against ground truth" in out and "after  " in out
+    upd = np.loadtxt(next((tmp_path / "c").glob("*.updates.csv")), delimiter=",", skiprows=1)
+    gps = upd[np.isin(upd[:, 6], [1, 2])]
+    assert gps[:, 0].max() < 3.0
+
+
+def test_evaluate_compares_inertial_odometry_unless_told_to_aid(tmp_path, sim_files, capsys,
+                                                               checkpoints):
+    log = sim_files / "f0.h5"
+    args = ["evaluate", str(log), "-m", f"A={checkpoints['aiio']}", "--no-plots"]
+    assert main([*args, "-o", str(tmp_path / "a")]) == 0
+    assert main([*args, "-o", str(tmp_path / "b"), "--aiding"]) == 0
+    assert main([*args, "-o", str(tmp_path / "c"), "--gps-outage", "4"]) == 0
+    out = capsys.readouterr().out
+    import json
+
+    ate = {k: json.loads((tmp_path / k / "results.json").read_text()) for k in "abc"}
+
+    def ekf(r):
+        return next(iter(r["results"].values()))["A EKF"]["ate"]
+
+    assert ekf(ate["b"]) < ekf(ate["a"])  # GPS in every EKF
+    assert "A EKF:" in (tmp_path / "c" / "outage.txt").read_text()
+    assert "GPS outage of 4.0 s" in out

@@ -161,3 +161,17 @@ def test_betaflight_gps_frames_give_fixes_whose_velocity_their_positions_confirm
         assert np.corrcoef(vd[:, axis], g.v[:, axis])[0, 1] > 0.95
     assert 10 < np.linalg.norm(g.v[:, :2], axis=1).max() < 50  # m/s: a 5-inch racer
     assert np.ptp(g.p[:, 2]) < 100  # m of climb, not dm
+
+
+def test_indiflight_gps_frames_are_its_motion_capture_relayed_and_left_out(shared_data):
+    """Indiflight feeds the motion capture to its GPS input: its G frames follow extPos to
+    centimetres. Read as a receiver they would fuse the reference into the estimate scored
+    against it; they are left out, and said so."""
+    from aeroio.readers import read_log
+    from aeroio.readers.blackbox import read_sessions
+
+    f = shared_data / "fc" / "indiflight" / "iros2024_LOG00258.BFL"
+    assert read_sessions(f)[0].gps.shape[0] > 10  # the frames are there
+    log = read_log(f)
+    assert log.gps is None and log.gt is not None
+    assert any("motion capture relayed as GPS" in c for c in log.conversions)

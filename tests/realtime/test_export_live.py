@@ -122,6 +122,25 @@ def test_malformed_live_message():
         pytest.approx(2 * np.pi)
 
 
+def test_sensor_messages_parse_into_their_events_and_bad_ones_are_named():
+    from aeroio.realtime.events import BaroEvent, GpsEvent, MagEvent
+
+    g = parse_message('{"type": "gps", "t": 2.0, "p": [1, 2, 3], "v": [0.5, 0, -0.1]}')
+    assert isinstance(g, GpsEvent) and g.t == 2.0
+    np.testing.assert_array_equal(g.p, [1, 2, 3])
+    np.testing.assert_array_equal(g.v, [0.5, 0, -0.1])
+    b = parse_message('{"type": "baro", "t": 2.1, "height": 131.5}')
+    assert isinstance(b, BaroEvent) and b.height == 131.5
+    m = parse_message('{"type": "mag", "t": 2.2, "field": [20, -3, -44]}')
+    assert isinstance(m, MagEvent) and m.field[2] == -44
+    for bad in ('{"type": "gps", "t": 2.0, "p": [1, 2], "v": [0, 0, 0]}',
+                '{"type": "baro", "t": 2.0, "height": true}',
+                '{"type": "mag", "t": 2.0, "field": [1, 2, NaN]}',
+                '{"type": "baro", "t": 2.0}'):
+        with pytest.raises(AeroioError, match="bad live message"):
+            parse_message(bad)
+
+
 def test_replay_cli(tmp_path, checkpoints, capsys):
     from aeroio.log.native import write_native
 

@@ -525,3 +525,38 @@ def test_mavlink_options_that_do_not_go_together(capsys):
     for extra in (["-o", "x.txt"], ["-m", "aiio-sim"], ["--init", "static"]):
         assert main(["replay", "no.h5", "--mavlink", "udpout:127.0.0.1:9", *extra]) == 2
         assert "does not apply with --mavlink" in capsys.readouterr().err
+
+
+def test_live_mavlink_carries_the_magnetometer_barometer_and_gps(tmp_path):
+    """A PX4-style stream with the aiding sensors (magnetometer and pressure altitude in
+    HIGHRES_IMU, GPS_RAW_INT): the decoder gives their events, the live odometry fuses them
+    (heading from the magnetometer at the static start, so GPS too), and ends near where
+    `aeroio run --init static` does on the log (the stream stamps a magnetometer or barometer
+    sample with the next IMU sample's time, and GPS_RAW_INT has no vertical velocity)."""
+    from aeroio.filter.kinds import Kind
+
+    sensors = AidingConfig(hard_iron=(0.0, 0.0, 0.0), soft_iron=0.0, motor_field=0.0,
+                           disturbance_rate=0.0)  # a field the autopilot calibrated
+    cfg = SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"), duration=10,
+                    seed=7, sensors=sensors)
+    log = simulate(cfg)[0]
+    res, _, ck, fcfg = _offline(log)
+    assert res.init.north and "magnetometer" in res.init.how
+    dec = MavlinkDecoder()
+    events = [e for m in _msgs(*(m for _, m in autopilot_messages(log, Stack.px4)))
+              for e in dec.decode(m)]
+    kinds = {type(e).__name__ for e in events}
+    assert {"MagEvent", "BaroEvent", "GpsEvent"} <= kinds
+    assert dec.stats.sensors == log.mag.t.size + log.baro.t.size + log.gps.t.size
+    gps = [e for e in events if type(e).__name__ == "GpsEvent"]
+    np.testing.assert_allclose(np.array([e.p for e in gps]), log.gps.p, atol=0.02)
+    np.testing.assert_allclose(np.array([e.v[:2] for e in gps]), log.gps.v[:, :2], atol=0.01)
+    odo = Odometry(load_backend(ck), fcfg, init="static")
+    from aeroio.realtime.events import feed
+
+    feed(odo, events)
+    odo.finish()
+    assert odo.start is not None and odo.start.north
+    applied = {k for _, k, st in odo.aiding if st >= 1}
+    assert {Kind.GPS_POSITION, Kind.GPS_VELOCITY, Kind.HEIGHT, Kind.MAGNETOMETER} <= applied
+    assert np.linalg.norm(odo.state().p - res.p[-1]) < 0.3

@@ -167,6 +167,10 @@ def sensor_lines(flight, res, cfg, outage) -> list[str]:
         if not flag:
             out.append(f"  {what}: in the log, not fused (--no-{name})")
             continue
+        if name == "gps" and not res.init.north:
+            out.append("  GPS: in the log, not fused: the start's heading is not north (no "
+                       "magnetometer and no reference; give --start-yaw)")
+            continue
         used = [f"{k} {counts[k][0]} applied, {counts[k][1]} gated" for k in kinds if k in counts]
         note = ""
         if name == "gps" and outage is not None:

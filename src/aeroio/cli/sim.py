@@ -5,10 +5,30 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from aeroio.cli.app import app
 from aeroio.cli.options import FormatOpt
+
+
+def _sensors_help() -> str:
+    """The help of ``--sensors``, from the defaults of :class:`~aeroio.sim.aiding.AidingConfig`
+    (one definition of each level)."""
+    from aeroio.sim.aiding import AidingConfig
+
+    a = AidingConfig()
+    field = float(np.linalg.norm(a.field))
+    return (f"Also simulate a magnetometer ({field:.0f} µT field, hard and soft iron, a "
+            f"{a.motor_field:g} µT motor field at hover, {a.disturbance:g} µT disturbances about "
+            f"every {1 / a.disturbance_rate:.0f} s, {a.mag_noise:g} µT noise, {a.mag_rate:g} Hz), "
+            f"a barometer ({a.baro_drift:g} m/√s drift, {a.baro_noise:g} m noise, "
+            f"{a.baro_rate:g} Hz) and a GPS ({a.gps_rate:g} Hz, {a.gps_latency:g} s latency, "
+            f"{a.gps_pos_noise:g} m horizontal and {2 * a.gps_pos_noise:g} m vertical noise, a "
+            f"{a.gps_bias:g} m bias, {a.gps_vel_noise:g} m/s velocity noise); docs/sensors.md.")
+
+
+_SENSORS_HELP = _sensors_help()
 
 
 @app.command()
@@ -31,6 +51,8 @@ def simulate(
         "without ESC telemetry have.")] = False,
     wind: Annotated[tuple[float, float, float], typer.Option(
         help="Constant wind (x y z), m/s world.")] = (0.0, 0.0, 0.0),
+    sensors: Annotated[bool, typer.Option(
+        "--sensors/--no-sensors", help=_SENSORS_HELP)] = True,
 ) -> None:
     """Simulate one flight with the paper's rotor aerodynamics and write it as a flight log."""
     from dataclasses import replace
@@ -42,13 +64,14 @@ def simulate(
     from rich.progress import Progress
 
     from aeroio.log.native import write_native
+    from aeroio.sim.aiding import AidingConfig
     from aeroio.sim.simulate import SimConfig, with_platform
     from aeroio.sim.simulate import simulate as run
     from aeroio.sim.trajectories import TrajectoryConfig
 
     cfg = SimConfig(platform=platform, trajectory=TrajectoryConfig(
         kind=trajectory, level=level, max_speed=max_speed), duration=duration, seed=seed,
-        wind=wind)
+        wind=wind, sensors=AidingConfig(enabled=sensors))
     cfg = replace(cfg, imu=replace(cfg.imu, rate=imu_rate),
                   rotors=replace(cfg.rotors, rate=rotor_rate))
     cfg = with_platform(cfg)

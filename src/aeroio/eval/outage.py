@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import FilterResult
 from aeroio.filter.sensors.gps import anchored
-from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
+from aeroio.geometry import interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, reference_kind
 
 ELAPSED = (10.0, 30.0, 60.0, 120.0, 300.0, 600.0)
@@ -47,37 +47,37 @@ def outage_errors(res: FilterResult, log: FlightLog, outage: tuple[float, float]
                   delay: float | None = None) -> OutageErrors:
     """The errors of ``res`` over the outage (T0, T1) s of ``log`` (module docstring)."""
     t0 = outage[0]
-    t1 = min(outage[1], float(res.t[-1]))
-    if not res.t[0] <= t0 < t1:
-        raise AeroioError(f"{log.origin}: --gps-outage starts at {t0:.2f} s, outside the run "
-                          f"({res.t[0]:.2f}..{res.t[-1]:.2f} s)")
-    marks = np.array([e for e in ELAPSED if e < t1 - t0] + [t1 - t0])
-    t = t0 + marks
-    p_est = interp_vectors(t, res.t, res.p)
-    q_ref = None
-    if log.gt is not None and (reference_kind(log.source) == "mocap" or log.gps is None):
-        lo, hi = log.gt.t[0] - TIME_TOL, log.gt.t[-1] + TIME_TOL
-        keep = (t >= lo) & (t <= hi)
-        t, marks, p_est = t[keep], marks[keep], p_est[keep]
-        p_ref, q_ref, _ = log.gt.at(t)
-        what = "ground truth" if reference_kind(log.source) == "mocap" else "the FC's estimate"
+    mocap = log.gt is not None and (reference_kind(log.source) == "mocap" or log.gps is None)
+    if mocap:
+        assert log.gt is not None
+        ref_end, what = float(log.gt.t[-1]), ("ground truth" if reference_kind(log.source)
+                                              == "mocap" else "the FC's estimate")
     elif log.gps is not None:
         d = res.config.gps_delay if delay is None else delay
         tg = log.gps.t - d
-        keep = (t >= tg[0]) & (t <= tg[-1])
-        t, marks, p_est = t[keep], marks[keep], p_est[keep]
         rel = anchored(tg, log.gps.p, log.gps.v, res.init.t, res.init.p)
         if rel is None:
             raise AeroioError(f"{log.origin}: the GPS starts too late after the filter's start "
                               "to anchor its positions")
-        p_ref = interp_vectors(t, tg, rel)
-        what = "the GPS receiver"
-        if log.gt is not None:
-            q_ref = log.gt.at(np.clip(t, log.gt.t[0], log.gt.t[-1]))[1]
+        ref_end, what = float(tg[-1]), "the GPS receiver"
     else:
         raise AeroioError(f"{log.origin}: an outage needs a reference (ground truth or GPS)")
-    if t.size == 0:
-        raise AeroioError(f"{log.origin}: the reference does not cover the outage")
+    t1 = min(outage[1], float(res.t[-1]), ref_end)
+    if not res.t[0] <= t0 < t1:
+        raise AeroioError(f"{log.origin}: --gps-outage starts at {t0:.2f} s, outside the run "
+                          f"and its reference ({res.t[0]:.2f}..{t1:.2f} s)")
+    marks = np.array([e for e in ELAPSED if e < t1 - t0] + [t1 - t0])
+    t = t0 + marks
+    p_est = interp_vectors(t, res.t, res.p)
+    q_ref = None
+    if mocap:
+        assert log.gt is not None
+        p_ref, q_ref, _ = log.gt.at(t)
+    else:
+        assert log.gps is not None and rel is not None
+        p_ref = interp_vectors(t, tg, rel)
+        if log.gt is not None:
+            q_ref = log.gt.at(np.clip(t, log.gt.t[0], log.gt.t[-1]))[1]
     err = p_est - p_ref
     head = np.full(t.size, np.nan)
     if q_ref is not None:

@@ -35,6 +35,9 @@ class InitialState:
     bg: np.ndarray | None = None
     """None: the filter's prior (``FilterConfig.gyr_bias0``)."""
     how: str = "given"
+    north: bool = True
+    """Whether the heading is geographic (from a reference, the magnetometer or a given yaw):
+    world-frame GPS can be fused only then."""
 
     def biases(self, cfg: FilterConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(b_a, b_g) to start from: the estimated ones, else ``cfg``'s priors, else zero."""

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
@@ -13,6 +15,7 @@ from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, run_filter
 from aeroio.filter.measurements import Measurements
 from aeroio.filter.sources import gt_noisy, network
+from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
 
 
@@ -57,17 +60,37 @@ class OdometryOptions:
             object.__setattr__(self, "gps_outage", (t0, t1))
 
 
-def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None
-                  ) -> InitialState:
-    """The filter's start at (the first IMU sample at or after) ``t`` s, as ``opts.init`` says."""
+def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None,
+                  cfg: FilterConfig | None = None) -> InitialState:
+    """The filter's start at (the first IMU sample at or after) ``t`` s, as ``opts.init`` says.
+    A static or given start without ``--start-yaw`` takes its heading from the log's
+    magnetometer when ``cfg`` fuses it (magnetic north); without one its heading is 0 and not
+    geographic (``north`` False: GPS is then not fused)."""
     if opts.init == InitMode.gt:
         return initial.from_ground_truth(log, t)
     yaw = float(np.radians(opts.start_yaw or 0.0))
     p0 = None if opts.start_position is None else np.asarray(opts.start_position, float)
     if opts.init == InitMode.static:
-        return initial.static_start(log, yaw=yaw, p=p0)
-    v0 = None if opts.start_velocity is None else np.asarray(opts.start_velocity, float)
-    return initial.given(log, t, v=v0, p=p0, yaw=yaw)
+        init = initial.static_start(log, yaw=yaw, p=p0)
+    else:
+        v0 = None if opts.start_velocity is None else np.asarray(opts.start_velocity, float)
+        init = initial.given(log, t, v=v0, p=p0, yaw=yaw)
+    if opts.start_yaw is not None:
+        return init
+    if cfg is None or not cfg.mag or log.mag is None:
+        return dataclasses.replace(init, north=False)
+    from aeroio.filter.sensors.mag import ANCHOR_S, calibrate, magnetic_heading, rotor_load
+
+    g = log.mag
+    near = (g.t >= init.t - ANCHOR_S) & (g.t <= init.t + TIME_TOL)  # what a stream has then
+    if not near.any():
+        return dataclasses.replace(init, north=False)
+    cal = calibrate(log)
+    load = rotor_load(log, g.t[near], cal.load_ref)
+    psi = magnetic_heading(g.field[near], init.q, cal, load)
+    q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
+    return dataclasses.replace(init, q=q, how=init.how + "; heading from the magnetometer "
+                               "(magnetic north)")
 
 
 def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,
@@ -85,11 +108,12 @@ def aiding(log: FlightLog, cfg: FilterConfig, init: InitialState,
            gps_outage: tuple[float, float] | None = None) -> Measurements:
     """The measurements of every aiding sensor the log has and ``cfg`` turns on (GPS,
     barometer, magnetometer, standstill; :mod:`aeroio.filter.sensors`) from the start ``init``,
-    without GPS over ``gps_outage``."""
+    without GPS over ``gps_outage`` (and none at all when the start's heading is not
+    geographic, ``init.north``)."""
     from aeroio.filter.sensors import baro, gps, mag, standstill
 
     parts = []
-    if cfg.gps and log.gps is not None:
+    if cfg.gps and log.gps is not None and init.north:
         parts.append(gps.measurements(log, cfg, init.t, init.p, gps_outage))
     if cfg.baro and log.baro is not None:
         parts.append(baro.measurements(log, cfg, init.t, init.p))
@@ -108,7 +132,7 @@ def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
     (before that there is nothing to fuse: the paper propagates only). Returns the result and
     the velocity source's measurements."""
     start = log.t0 + opts.warmup
-    init = initial_state(log, opts, start)
+    init = initial_state(log, opts, start, cfg)
     meas = measurements(log, opts, cfg, predictor, init)
     extra = aiding(log, cfg, init, opts.gps_outage)
     return run_filter(log, Measurements.concat([meas, extra]), init, cfg), meas

@@ -10,7 +10,7 @@ Layout (schema version 1)::
     /gt/t, p, q, v    q in x,y,z,w order         (optional)
     /mag/t, field     µT body FLU                (optional)
     /baro/t, height   m up                       (optional)
-    /gps/t, p, v      m, m/s world ENU           (optional)
+    /gps/t, p, v      m, m/s world ENU           (optional) attrs: vertical
 
 Files written before the aiding sensors existed read unchanged (the groups are optional).
 """
@@ -68,6 +68,8 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
             if isinstance(stream, Rotors):
                 g.attrs["collective"] = bool(stream.collective)
                 g.attrs["command"] = bool(stream.command)
+            if isinstance(stream, Gps):
+                g.attrs["vertical"] = bool(stream.vertical)
     tmp.replace(path)
     return path
 
@@ -121,7 +123,8 @@ def read_native(path: str | Path) -> FlightLog:
                                    stream=f"{name}/{k}")
                 arrays[k] = arr.astype(np.float64)
             extra = ({k: bool(g.attrs.get(k, False)) for k in ("collective", "command")}
-                     if name == "rotors" else {})
+                     if name == "rotors" else
+                     {"vertical": bool(g.attrs.get("vertical", True))} if name == "gps" else {})
             streams[name] = cls(**arrays, **extra)
         meta = _metadata(f.attrs, file)
         return FlightLog(origin=file, **meta, **streams)

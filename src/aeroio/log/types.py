@@ -157,11 +157,15 @@ class Barometer:
 @dataclass(frozen=True, eq=False)
 class Gps:
     """GPS receiver fixes. ``t`` (N,) s (the time of the fix, the receiver's latency not
-    removed); ``p`` (N, 3) m, world ENU about the first fix; ``v`` (N, 3) m/s, world ENU."""
+    removed); ``p`` (N, 3) m, world ENU about the first fix; ``v`` (N, 3) m/s, world ENU.
+    ``vertical``: whether the receiver gave the vertical velocity (Betaflight's frames and
+    MAVLink's ``GPS_RAW_INT`` do not: ``v[:, 2]`` is then the altitude's change, for reading,
+    and the filter leaves it out)."""
 
     t: np.ndarray
     p: np.ndarray
     v: np.ndarray
+    vertical: bool = True
 
     def __post_init__(self) -> None:
         for name in ("t", "p", "v"):

@@ -128,7 +128,7 @@ def crop_streams(t_a: float, t_b: float, imu: tuple, rotors: tuple | None, gt: t
         if x is None:
             return None
         keep = (x[0] >= t_a) & (x[0] <= t_b)
-        return tuple(np.asarray(a)[keep] for a in x)
+        return tuple(np.asarray(a)[keep] if np.ndim(a) else a for a in x)  # flags stay
 
     return cut(imu), cut(rotors), cut(gt)
 
@@ -159,7 +159,7 @@ def build_log(
     limit split the log and the longest part is
     read (flight-controller logs: logger resumes, several sessions in a file). ``sensors``: the
     aiding sensors by name, "mag": (t, field µT body FLU), "baro": (t, height m), "gps": (t,
-    p m ENU, v m/s ENU); their gaps are no error (the filter has fewer updates), duplicated
+    p m ENU, v m/s ENU[, whether v's up component was measured]); their gaps are no error (the filter has fewer updates), duplicated
     times are dropped and a sensor with under two samples left is absent (both said)."""
     policy = policy or GapPolicy()
     repairs: list[str] = []
@@ -192,14 +192,15 @@ def build_log(
     aids: dict[str, Any] = {}
     for key, x in (sensors or {}).items():
         cls, names = SENSOR_FIELDS[key]
+        flags = {"vertical": bool(x[1 + len(names)])} if len(x) > 1 + len(names) else {}
         t, fields, notes = drop_duplicate_times(key, np.asarray(x[0], np.float64),
-                                                {k: np.asarray(v, np.float64)
-                                                 for k, v in zip(names, x[1:], strict=True)})
+                                                {k: np.asarray(v, np.float64) for k, v in
+                                                 zip(names, x[1:1 + len(names)], strict=True)})
         repairs.extend(notes)
         if t.size < 2:
             repairs.append(f"{key}: fewer than two samples, left out")
             continue
-        aids[key] = cls(t, *fields.values())
+        aids[key] = cls(t, *fields.values(), **flags)
     return FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
                      platform=platform or Platform(), conversions=tuple(conversions),
                      repairs=tuple(repairs), **aids, **extra)

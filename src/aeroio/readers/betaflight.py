@@ -271,15 +271,33 @@ def _gps(s) -> tuple[tuple | None, list[str]]:
     alt = g["GPS_altitude"][ok][keep] * 0.1
     t = t[keep]
     spd = g["GPS_speed"][ok][keep] * 0.01
-    crs = np.radians(g["GPS_ground_course"][ok][keep] * 0.1)
+    course = g["GPS_ground_course"][ok][keep]
+    course = np.where(course >= 32768, course - 65536, course)  # some firmware logs it signed
+    crs = np.radians(course * 0.1)
     up = np.gradient(alt, t)
     v = np.column_stack([spd * np.sin(crs), spd * np.cos(crs), up])  # ENU
     p = geodetic_to_enu(lat, lon, alt, lat[0], lon[0], alt[0])
     said = (f"GPS from {t.size} blackbox G frames with ≥ {GPS_MIN_SATS} satellites: 1e-7° → "
             f"ENU about the first ({lat[0]:.5f}°, {lon[0]:.5f}°, {alt[0]:.1f} m, WGS84), "
             "altitude dm → m, speed cm/s and course 0.1° → horizontal velocity; vertical "
-            "velocity from the altitude's central differences (not logged)")
-    return (t, p, v), [said]
+            "velocity not logged (the altitude's central differences shown, not fused)")
+    return (t, p, v, False), [said]
+
+
+RELAY_TOL = 0.1
+"""m: GPS frames whose positions follow the relayed motion capture this closely (rms, after
+their mean offset) are that motion capture (Indiflight feeds it to its GPS input)."""
+
+
+def _relays(gps: tuple, gt: tuple) -> bool:
+    """Whether the GPS fixes (t, p, v) are the motion capture (t, p, q, v) relayed."""
+    t, p = gps[0], gps[1]
+    inside = (t >= gt[0][0]) & (t <= gt[0][-1])
+    if inside.sum() < 3:
+        return False
+    ref = np.stack([np.interp(t[inside], gt[0], gt[1][:, j]) for j in range(3)], axis=1)
+    d = p[inside] - ref
+    return bool(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))) < RELAY_TOL)
 
 
 def choose_session(sessions: list[Session], session: int | None, file: str
@@ -352,6 +370,10 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
         policy, said_gap = mocap_policy(policy)
         conversions += said_gap
     gps, said_gps = _gps(s)
+    if gps is not None and gt is not None and _relays(gps, gt):
+        said_gps = ["GPS frames left out: they hold the motion capture relayed as GPS (their "
+                    f"positions follow extPos to within {RELAY_TOL * 100:.0f} cm), not a receiver"]
+        gps = None
     conversions += said_gps
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
     name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")

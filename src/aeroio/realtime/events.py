@@ -36,11 +36,13 @@ class RotorEvent:
 
 @dataclass(frozen=True)
 class GpsEvent:
-    """A GPS fix stamped ``t`` s: p (3,) m ENU about any fixed origin, v (3,) m/s ENU."""
+    """A GPS fix stamped ``t`` s: p (3,) m ENU about any fixed origin, v (3,) m/s ENU
+    (``vertical``: whether its up component was measured)."""
 
     t: float
     p: np.ndarray
     v: np.ndarray
+    vertical: bool = True
 
 
 @dataclass(frozen=True)
@@ -83,13 +85,29 @@ def log_events(log: FlightLog, sensors: bool = True) -> Iterator[Event]:
             yield ImuEvent(float(imu.t[i]), imu.acc[i], imu.gyr[i])
         elif kind == 1:
             assert g is not None
-            yield GpsEvent(float(g.t[i]), g.p[i], g.v[i])
+            yield GpsEvent(float(g.t[i]), g.p[i], g.v[i], g.vertical)
         elif kind == 2:
             assert b is not None
             yield BaroEvent(float(b.t[i]), float(b.height[i]))
         else:
             assert m is not None
             yield MagEvent(float(m.t[i]), m.field[i])
+
+
+def dispatch(odo: Odometry, ev: Event) -> State | None:
+    """Give ``odo`` one event; the state after it for an IMU sample (None otherwise or before
+    the filter starts)."""
+    if isinstance(ev, ImuEvent):
+        return odo.add_imu(ev.t, ev.acc, ev.gyr)
+    if isinstance(ev, RotorEvent):
+        odo.add_rotor(ev.t, ev.speed)
+    elif isinstance(ev, GpsEvent):
+        odo.add_gps(ev.t, ev.p, ev.v, ev.vertical)
+    elif isinstance(ev, BaroEvent):
+        odo.add_baro(ev.t, ev.height)
+    else:
+        odo.add_mag(ev.t, ev.field)
+    return None
 
 
 def feed(odo: Odometry, events: Iterable[Event],
@@ -104,17 +122,7 @@ def feed(odo: Odometry, events: Iterable[Event],
     for ev in events:
         t0 = timer() if timer is not None else 0.0
         try:
-            s = None
-            if isinstance(ev, ImuEvent):
-                s = odo.add_imu(ev.t, ev.acc, ev.gyr)
-            elif isinstance(ev, RotorEvent):
-                odo.add_rotor(ev.t, ev.speed)
-            elif isinstance(ev, GpsEvent):
-                odo.add_gps(ev.t, ev.p, ev.v)
-            elif isinstance(ev, BaroEvent):
-                odo.add_baro(ev.t, ev.height)
-            else:
-                odo.add_mag(ev.t, ev.field)
+            s = dispatch(odo, ev)
         except AeroioError as e:
             if on_error is None:
                 raise

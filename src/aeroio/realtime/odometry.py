@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
@@ -31,7 +32,13 @@ from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
 from aeroio.filter.sensors.baro import BaroUpdates
 from aeroio.filter.sensors.gps import GpsUpdates
-from aeroio.filter.sensors.mag import ANCHOR_S, MagCalibration, MagUpdates
+from aeroio.filter.sensors.mag import (
+    ANCHOR_S,
+    MagCalibration,
+    MagUpdates,
+    as_logged,
+    magnetic_heading,
+)
 from aeroio.filter.sensors.standstill import StillUpdates
 from aeroio.geometry import TIME_TOL, integrate_gyro
 from aeroio.log.types import COMMAND_TOL
@@ -45,6 +52,8 @@ __all__ = ["Health", "Odometry", "RotorPolicy", "State"]
 
 MAX_ROTOR_SPEED = 1.0e4
 """rad/s (≈ 95 000 RPM): faster is not a rotor speed (RPM or eRPM sent as rad/s)."""
+MAG_RECENT = 200
+"""Magnetometer samples kept before a static start (its heading is their mean's)."""
 MAX_CLOCK_SKEW = 10.0
 """s: a rotor packet further than this from the newest IMU time is on another clock."""
 
@@ -75,10 +84,12 @@ class Odometry:
     Aiding sensors (``add_gps``, ``add_baro``, ``add_mag``; standstill from the IMU and rotor
     input) are fused as ``filter_cfg`` says, through the same preparation as ``aeroio run``
     (:mod:`aeroio.filter.sensors`), each at its own instant: ``gps_outage`` (T0, T1) s leaves
-    GPS out over it; the magnetometer needs ``mag_calibration`` (fitted on an earlier flight,
-    :func:`aeroio.filter.sensors.mag.calibrate`: a stream cannot fit one on itself), without it
-    magnetometer samples are counted and not fused. ``rotor_command``: whether rotor packets are
-    motor commands (for the standstill test; default: as the model takes them)."""
+    GPS out over it. The magnetometer goes through ``mag_calibration`` (fitted on a flight,
+    :func:`aeroio.filter.sensors.mag.calibrate`: a stream cannot fit one on itself); without
+    one, the field is taken as the autopilot calibrated it, scaled by the magnitude of its
+    samples over the start's half second (:func:`~aeroio.filter.sensors.mag.as_logged`).
+    ``rotor_command``: whether rotor packets are motor commands (for the standstill test;
+    default: as the model takes them)."""
 
     def __init__(self, backend: Backend, filter_cfg: FilterConfig = FilterConfig(),
                  init: InitialState | str = "static", rotor: RotorPolicy = RotorPolicy(),
@@ -131,9 +142,14 @@ class Odometry:
         self._load: float | None = None  # the newest rotor packet's mean ω² (the
         # magnetometer's motor term)
         self.unfused_mag = 0
-        """Magnetometer samples not fused (no calibration given, or before the start)."""
+        """Magnetometer samples not fused (before the start)."""
         self._rotors_seen = False
         self._rotor_log: list[tuple[float, np.ndarray]] = []
+        self._mag_early: list[tuple[float, np.ndarray]] = []
+        self._mag_recent: list[tuple[float, np.ndarray]] = []
+        self.start: InitialState | None = None
+        """The filter's start (its heading from the magnetometer for a static start)."""
+        self._mag_start: tuple[float, np.ndarray] = (0.0, np.array([0.0, 0.0, 0.0, 1.0]))
 
     # ----------------------------------------------------------------------------------- input
     @property
@@ -199,14 +215,15 @@ class Odometry:
         self._advance()
         return self.state() if self._filter is not None else None
 
-    def add_gps(self, t: float, p: np.ndarray, v: np.ndarray) -> None:
+    def add_gps(self, t: float, p: np.ndarray, v: np.ndarray, vertical: bool = True) -> None:
         """A GPS fix stamped ``t`` s (IMU clock; the receiver's delay is the filter setting
-        ``gps_delay``): p (3,) m east-north-up about any fixed origin, v (3,) m/s ENU."""
+        ``gps_delay``): p (3,) m east-north-up about any fixed origin, v (3,) m/s ENU
+        (``vertical``: whether its up component was measured)."""
         p, v = self._vector(t, p, "GPS position"), self._vector(t, v, "GPS velocity")
         if self._gps is None:
-            self._before["gps"] = (t, p, v)
+            self._before["gps"] = (t, p, v, vertical)
             return
-        self._apply(self._gps.add(t, p, v))
+        self._apply(self._gps.add(t, p, v, vertical))
 
     def add_baro(self, t: float, height: float) -> None:
         """A barometric height at ``t`` s: m up, on any datum."""
@@ -219,7 +236,18 @@ class Odometry:
     def add_mag(self, t: float, field: np.ndarray) -> None:
         """A magnetometer sample at ``t`` s: field (3,) µT body FLU, as the sensor gives it."""
         m = self._vector(t, field, "magnetic field")
+        if self._filter is None:  # a static start takes its heading from the last ones
+            self._mag_recent = [*self._mag_recent[-(MAG_RECENT - 1):], (t, m)]
         if self._mag is None:
+            if self._filter is not None and self.cfg.mag and self.mag_calibration is None:
+                self._mag_early.append((t, m))  # until the start's half second is over
+                if t > self._mag_start[0] + ANCHOR_S:
+                    self._mag = MagUpdates(self.cfg, *self._mag_start,
+                                           as_logged(np.array([x for _, x in self._mag_early])))
+                    for tt, mm in self._mag_early:
+                        self._apply(self._mag.add(tt, mm, None))
+                    self._mag_early = []
+                return
             self.unfused_mag += 1
             return
         self._apply(self._mag.add(t, m, self._load))
@@ -255,18 +283,39 @@ class Odometry:
         assert init is not None
         if t < init.t - TIME_TOL:
             return
+        if self._static is not None:
+            init = self._north(init)
         keep = self.policy.hold + self.policy.reorder + 2.0 / self.rate + 0.05
         c = self.cfg
-        if c.gps or c.baro or (c.mag and self.mag_calibration is not None):  # a fix's delay,
+        if c.gps or c.baro or c.mag:  # a fix's delay,
             # the magnetometer's first half second and an interval of averaging
             keep = max(keep, c.gps_delay + ANCHOR_S + 1.0 / min(c.baro_rate, c.mag_rate) + 0.1)
         self._filter = RollbackFilter(self.cfg, init.state(self.cfg), t, acc, gyr, keep)
         self._start_aiding(init)
 
+    def _north(self, init: InitialState) -> InitialState:
+        """A static start's heading from the magnetometer samples of its last half second
+        (magnetic north, as ``aeroio run``'s), else heading 0, not north (GPS then unfused)."""
+        import dataclasses
+
+        recent = [(t, m) for t, m in self._mag_recent if init.t - ANCHOR_S <= t <= init.t
+                  + TIME_TOL]
+        if not self.cfg.mag or not recent:
+            return dataclasses.replace(init, north=False)
+        field = np.array([m for _, m in recent])
+        cal = self.mag_calibration or as_logged(field)
+        load = None if self._load is None or self.mag_calibration is None else \
+            np.full(len(recent), self._load)
+        psi = magnetic_heading(field, init.q, cal, load)
+        q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
+        return dataclasses.replace(init, q=q, how=init.how + "; heading from the "
+                                   "magnetometer (magnetic north)")
+
     def _start_aiding(self, init: InitialState) -> None:
         """The sensors' preparation, from the filter's start (as ``aeroio run``'s)."""
         c = self.cfg
-        if c.gps:
+        self.start = init
+        if c.gps and init.north:
             self._gps = GpsUpdates(c, init.t, init.p, self.gps_outage)
             if "gps" in self._before:
                 self._apply(self._gps.add(*self._before["gps"]))
@@ -274,6 +323,7 @@ class Odometry:
             self._baro = BaroUpdates(c, init.t, init.p)
             if "baro" in self._before:
                 self._apply(self._baro.add(*self._before["baro"]))
+        self._mag_start = (init.t, init.q)
         if c.mag and self.mag_calibration is not None:
             self._mag = MagUpdates(c, init.t, init.q, self.mag_calibration)
         if c.standstill:

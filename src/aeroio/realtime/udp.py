@@ -5,6 +5,7 @@ Input messages (flight computer → aeroio)::
     {"type": "imu", "t": 12.345, "acc": [ax, ay, az], "gyr": [gx, gy, gz]}   # s, m/s², rad/s, FLU
     {"type": "rotor", "t": 12.343, "rad_s": [w1, w2, w3, w4]}              # or "rpm": [...]
     {"type": "gps", "t": 12.3, "p": [e, n, u], "v": [ve, vn, vu]}          # m, m/s ENU
+                                            # ("vertical": false: vu not measured)
     {"type": "baro", "t": 12.31, "height": 131.2}                          # m, any datum
     {"type": "mag", "t": 12.32, "field": [mx, my, mz]}                     # µT body FLU
     {"type": "end"}                                                        # stop listening
@@ -74,7 +75,12 @@ def parse_message(line: str) -> Event | None:
             x = [np.asarray(m[k], float) for k in keys]
             if any(a.shape != (3,) or not np.all(np.isfinite(a)) for a in x):
                 raise ValueError(f"{', '.join(keys)} need 3 finite values")
-            return GpsEvent(t, *x) if kind == "gps" else MagEvent(t, x[0])
+            if kind == "mag":
+                return MagEvent(t, x[0])
+            vertical = m.get("vertical", True)
+            if not isinstance(vertical, bool):
+                raise ValueError("vertical must be true or false")
+            return GpsEvent(t, x[0], x[1], vertical)
         if kind == "baro":
             h = m["height"]
             if isinstance(h, bool) or not np.isfinite(float(h)):

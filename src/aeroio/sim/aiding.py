@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
-from aeroio.log.types import Barometer, Gps, Magnetometer
+if TYPE_CHECKING:
+    from aeroio.log.types import Barometer, Gps, Magnetometer
 
 Vec3 = tuple[float, float, float]
 
@@ -88,6 +88,10 @@ def gauss_markov(n: int, dt: float, sigma: float, tau: float, rng: np.random.Gen
 def magnetometer(t: np.ndarray, q: np.ndarray, rotor_ratio: np.ndarray, cfg: AidingConfig,
                  rng: np.random.Generator) -> Magnetometer:
     """Samples at ``cfg.mag_rate`` from truth t (N,) s, q (N, 4) body→world, ω/ω_hover (N,)."""
+    from scipy.spatial.transform import Rotation
+
+    from aeroio.geometry import TIME_TOL, slerp_quaternions
+    from aeroio.log.types import Magnetometer
     ts = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.mag_rate)
     Rb = Rotation.from_quat(slerp_quaternions(ts, t, q)).inv()
     m = Rb.apply(np.asarray(cfg.field, np.float64))
@@ -104,6 +108,8 @@ def magnetometer(t: np.ndarray, q: np.ndarray, rotor_ratio: np.ndarray, cfg: Aid
 def barometer(t: np.ndarray, p: np.ndarray, cfg: AidingConfig, rng: np.random.Generator
               ) -> Barometer:
     """Heights at ``cfg.baro_rate`` from truth t (N,) s, p (N, 3) m world."""
+    from aeroio.geometry import TIME_TOL
+    from aeroio.log.types import Barometer
     ts = np.arange(t[0], t[-1] + TIME_TOL, 1.0 / cfg.baro_rate)
     drift = np.cumsum(rng.normal(0, cfg.baro_drift / math.sqrt(cfg.baro_rate), ts.size))
     h = np.interp(ts, t, p[:, 2]) + cfg.datum + drift
@@ -114,6 +120,8 @@ def gps(t: np.ndarray, p: np.ndarray, v: np.ndarray, cfg: AidingConfig,
         rng: np.random.Generator) -> Gps:
     """Fixes at ``cfg.gps_rate`` from truth t (N,) s, p (N, 3) m, v (N, 3) m/s world: each
     stamped ``gps_latency`` s after the instant it describes; positions about the first fix."""
+    from aeroio.geometry import TIME_TOL, interp_vectors
+    from aeroio.log.types import Gps
     ts = np.arange(t[0] + cfg.gps_latency, t[-1] + TIME_TOL, 1.0 / cfg.gps_rate)
     at = ts - cfg.gps_latency
     noise = rng.normal(0, cfg.gps_pos_noise, (ts.size, 3)) * np.array([1.0, 1.0, 2.0])

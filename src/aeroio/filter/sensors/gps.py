@@ -25,6 +25,8 @@ from aeroio.filter.measurements import Item, Measurements, from_items, item
 from aeroio.geometry import TIME_TOL, lerp
 from aeroio.log.types import FlightLog
 
+UNMEASURED = 1e3
+"""m/s: the σ given to a vertical velocity the receiver did not measure (no weight at all)."""
 ANCHOR_FIXES = 5
 """Fixes averaged into the position datum (module docstring)."""
 MAX_ANCHOR = 2.0
@@ -70,6 +72,7 @@ class GpsUpdates:
         self.datum: np.ndarray | None = None
         """a (3,) m: the fixes' position at the start, once :data:`ANCHOR_FIXES` fixes came."""
         self._Sv = np.eye(3) * cfg.gps_vel_sigma**2
+        self._Sh = np.diag([cfg.gps_vel_sigma**2, cfg.gps_vel_sigma**2, UNMEASURED**2])
         self._Sp = np.diag([cfg.gps_pos_sigma**2, cfg.gps_pos_sigma**2, cfg.gps_alt_sigma**2])
 
     def _anchor(self, tau: float, p: np.ndarray, v: np.ndarray) -> None:
@@ -88,8 +91,9 @@ class GpsUpdates:
         if self._n == ANCHOR_FIXES:
             self.datum = self._sum / ANCHOR_FIXES
 
-    def add(self, t: float, p: np.ndarray, v: np.ndarray) -> list[Item]:
-        """One fix stamped ``t`` s: p (3,) m ENU (any origin), v (3,) m/s ENU."""
+    def add(self, t: float, p: np.ndarray, v: np.ndarray, vertical: bool = True) -> list[Item]:
+        """One fix stamped ``t`` s: p (3,) m ENU (any origin), v (3,) m/s ENU; ``vertical``:
+        whether v's up component was measured (else it is left out: σ :data:`UNMEASURED`)."""
         tau = t - self.cfg.gps_delay
         p, v = np.asarray(p, np.float64), np.asarray(v, np.float64)
         if tau < self.t0 - TIME_TOL:
@@ -99,7 +103,7 @@ class GpsUpdates:
             return []
         if self.datum is None and self._n >= 0:
             self._anchor(tau, p, v)
-        out = [item(tau, Kind.GPS_VELOCITY, v, self._Sv)]
+        out = [item(tau, Kind.GPS_VELOCITY, v, self._Sv if vertical else self._Sh)]
         if self.datum is not None:
             out.append(item(tau, Kind.GPS_POSITION, p - self.datum + self.p0, self._Sp))
         return out
@@ -125,5 +129,6 @@ def measurements(log: FlightLog, cfg: FilterConfig, t0: float, p0: np.ndarray,
     if g is None:
         return Measurements.concat([])
     u = GpsUpdates(cfg, t0, p0, outage)
-    items = [x for k in range(g.t.size) for x in u.add(float(g.t[k]), g.p[k], g.v[k])]
+    items = [x for k in range(g.t.size)
+             for x in u.add(float(g.t[k]), g.p[k], g.v[k], g.vertical)]
     return from_items(items, "gps")

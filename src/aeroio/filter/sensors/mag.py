@@ -93,6 +93,28 @@ class MagCalibration:
         return m @ self.A.T
 
 
+def as_logged(raw: np.ndarray) -> MagCalibration:
+    """The field as the autopilot calibrated it (PX4 and ArduPilot log and stream it so): no
+    offset, scaled by the samples' median magnitude (``raw`` (N, 3) µT)."""
+    scale = float(np.median(np.linalg.norm(np.asarray(raw, np.float64), axis=1)))
+    if not scale > 0:
+        raise AeroioError("magnetometer samples of zero magnitude: no field to calibrate")
+    return MagCalibration(np.zeros(3), np.eye(3) / scale, "as logged (the autopilot's "
+                          "calibration)", float("nan"))
+
+
+def magnetic_heading(field: np.ndarray, q_tilt: np.ndarray, cal: MagCalibration,
+                     load: np.ndarray | None = None) -> float:
+    """rad: the heading (yaw about world z, ENU) that points the mean of the body field samples
+    ``field`` (N, 3) µT, calibrated by ``cal``, at magnetic north, for a body whose attitude
+    with heading 0 is ``q_tilt`` (4,) x,y,z,w: with u = R_tilt m, ψ = π/2 − atan2(u_y, u_x)
+    (the declination is not known: magnetic north stands for north)."""
+    u = Rotation.from_quat(q_tilt).apply(cal.apply(field, load).mean(axis=0))
+    if np.hypot(u[0], u[1]) < 0.05 * np.linalg.norm(u):
+        raise AeroioError("the magnetic field is vertical here: no heading from it")
+    return float(np.pi / 2 - np.arctan2(u[1], u[0]))
+
+
 def load_reference(log: FlightLog) -> float:
     """The rotors' flight level of mean ω² (the median of its upper half over the log; 1 without
     rotors): the unit of the motor term's load."""
@@ -174,9 +196,9 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
         f", offset held along {len(weak)} direction(s) the flight did not turn about"
         if weak.size else "")
     scale = float(np.median(np.linalg.norm(m, axis=1)))
-    z3 = np.zeros(3)
-    fits = [(z3, z3, np.eye(3) / scale, "as logged (the autopilot's calibration)"),
-            (b0, z3, np.eye(3) / r0, "sphere (hard iron)"), (b, k, A, how)]
+    z3, logged = np.zeros(3), as_logged(m)
+    fits = [(z3, z3, logged.A, logged.how), (b0, z3, np.eye(3) / r0, "sphere (hard iron)"),
+            (b, k, A, how)]
     # the simplest fit within ACCEPT of the best that is a plausible calibration: a small log
     # that turned little gives an ellipsoid through a patch of its sphere, not the field
     ok = [(f, rms(*f[:3])) for f in fits if plausible(f[0], f[2], scale)]

@@ -17,6 +17,12 @@ out; the link that carries the bytes is :mod:`aeroio.realtime.mavlink.link`).
 * **Motor commands** (for networks trained on them): ``SERVO_OUTPUT_RAW`` (ArduPilot; a 32-bit
   µs clock, unwrapped against the IMU's) or ``ACTUATOR_OUTPUT_STATUS`` (PX4), PWM µs over
   ``pwm_range`` → fractions 0..1 of full.
+* **Aiding sensors** (of the locked IMU's system): the magnetometer of ``HIGHRES_IMU`` (gauss,
+  when ``fields_updated`` says so) or ``SCALED_IMU*`` (mgauss), FRD → FLU, µT; the barometer
+  of ``HIGHRES_IMU`` (``pressure_alt``, m) or ``SCALED_PRESSURE`` (hPa → m by the standard
+  atmosphere, :func:`pressure_altitude`); ``GPS_RAW_INT`` fixes (``fix_type`` ≥ 3) →
+  east-north-up about the first one (WGS84), velocity from ``vel`` and ``cog``, and, the
+  message having none, vertical velocity from the altitude's change since the previous fix.
 
 Everything unusable (other systems, another IMU, the rotor kind the network does not take) is
 counted in :class:`LinkStats`, never an error: a live link must keep flying.
@@ -31,13 +37,27 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.geometry import FRD_TO_FLU, MILLI_G, RPM_TO_RAD_S, US_TO_S
-from aeroio.realtime.events import Event, ImuEvent, RotorEvent
+from aeroio.realtime.events import BaroEvent, Event, GpsEvent, ImuEvent, MagEvent, RotorEvent
 
 RESTART_JUMP = 1.0
 """s: an IMU time this far before the newest one is the autopilot restarting (its clock
 began again), not a packet out of order."""
 HIGHRES_ACC_GYR = 0b111111
 """``HIGHRES_IMU.fields_updated`` bits of the accelerometer and gyroscope axes."""
+HIGHRES_MAG = 0b111 << 6
+"""``HIGHRES_IMU.fields_updated`` bits of the magnetometer axes."""
+HIGHRES_PRESSURE_ALT = 1 << 11
+"""``HIGHRES_IMU.fields_updated`` bit of ``pressure_alt``."""
+GAUSS_TO_UT = 100.0
+"""µT per gauss."""
+UNKNOWN_U16 = 65535
+"""``GPS_RAW_INT``'s value for an unknown ``vel`` or ``cog``."""
+
+
+def pressure_altitude(hpa: float) -> float:
+    """m above the 1013.25 hPa level of the standard atmosphere (ICAO, troposphere):
+    44330.8 (1 − (p / 1013.25)^0.190263)."""
+    return 44330.8 * (1.0 - (hpa / 1013.25) ** 0.190263)
 IMU_MESSAGES = ("HIGHRES_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 SERVO_CLOCK = 1 << 32
 """``SERVO_OUTPUT_RAW.time_usec`` is 32 bits: it wraps after 71.6 minutes."""
@@ -79,6 +99,8 @@ class LinkStats:
     """IMU samples taken."""
     rotor: int = 0
     """Rotor packets taken."""
+    sensors: int = 0
+    """Magnetometer, barometer and GPS samples taken."""
     unstamped: int = 0
     """Rotor packets before the first IMU sample (no clock to stamp them with; dropped)."""
     rejected: int = 0
@@ -145,6 +167,8 @@ class MavlinkDecoder:
         self._waiting: list[tuple[float, np.ndarray]] = []  # ESC_TELEMETRY: (arrival, rad/s)
         self._esc_low: np.ndarray | None = None  # ESC_TELEMETRY_1_TO_4 awaiting its 5_TO_8
         self._esc_groups: dict[int, dict[int, np.ndarray]] = {}  # ESC_STATUS by time, index
+        self._gps_origin: tuple[float, float, float] | None = None  # the first fix, WGS84
+        self._gps_last: tuple[float, float] | None = None  # (t s, up m) of the previous fix
 
     # ----------------------------------------------------------------------------- messages
     def decode(self, msg, arrival: float | None = None) -> list[Event | Restart]:
@@ -171,7 +195,9 @@ class MavlinkDecoder:
                    "ESC_TELEMETRY_5_TO_8": self._esc_telemetry,
                    "ESC_STATUS": self._esc_status,
                    "SERVO_OUTPUT_RAW": self._servo_output,
-                   "ACTUATOR_OUTPUT_STATUS": self._actuator_output}.get(kind)
+                   "ACTUATOR_OUTPUT_STATUS": self._actuator_output,
+                   "SCALED_PRESSURE": self._pressure,
+                   "GPS_RAW_INT": self._gps}.get(kind)
         if handler is None:
             return self._unused(kind)
         return handler(kind, msg)
@@ -214,8 +240,46 @@ class MavlinkDecoder:
         self._imu_arrival = self._arrival
         self.imu_usec = usec
         self.stats.imu += 1
-        out.append(ImuEvent(usec * US_TO_S, acc, gyr))
+        t = usec * US_TO_S
+        out.append(ImuEvent(t, acc, gyr))
+        mag = np.array([msg.xmag, msg.ymag, msg.zmag], float)
+        if kind == "HIGHRES_IMU":
+            if msg.fields_updated & HIGHRES_MAG == HIGHRES_MAG:
+                out.append(self._sensor(MagEvent(t, FRD_TO_FLU @ (mag * GAUSS_TO_UT))))
+            if msg.fields_updated & HIGHRES_PRESSURE_ALT:
+                out.append(self._sensor(BaroEvent(t, float(msg.pressure_alt))))
+        elif np.any(mag != 0):  # SCALED_IMU: mgauss, 0 where there is no magnetometer
+            out.append(self._sensor(MagEvent(t, FRD_TO_FLU @ (mag * 0.1))))
         return out
+
+    # ------------------------------------------------------------------------------ aiding
+    def _sensor(self, ev: Event) -> Event:
+        self.stats.sensors += 1
+        return ev
+
+    def _pressure(self, kind: str, msg) -> list[Event | Restart]:
+        return [self._sensor(BaroEvent(int(msg.time_boot_ms) * 1e-3,
+                                       pressure_altitude(float(msg.press_abs))))]
+
+    def _gps(self, kind: str, msg) -> list[Event | Restart]:
+        if msg.fix_type < 3 or msg.vel == UNKNOWN_U16 or msg.cog == UNKNOWN_U16:
+            return self._unused("GPS_RAW_INT without a 3-D fix")
+        from aeroio.geometry import geodetic_to_enu
+
+        t = int(msg.time_usec) * US_TO_S
+        lla = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+        if self._gps_origin is None:
+            self._gps_origin = lla
+        p = geodetic_to_enu(np.array([lla[0]]), np.array([lla[1]]), np.array([lla[2]]),
+                            *self._gps_origin)[0]
+        cog = np.radians(msg.cog * 0.01)
+        up = 0.0
+        if self._gps_last is not None and t > self._gps_last[0]:
+            up = (p[2] - self._gps_last[1]) / (t - self._gps_last[0])
+        self._gps_last = (t, p[2])
+        speed = msg.vel * 0.01
+        v = np.array([speed * np.sin(cog), speed * np.cos(cog), up])  # ENU
+        return [self._sensor(GpsEvent(t, p, v, vertical=False))]
 
     # ------------------------------------------------------------------------------- rotors
     def _pairs_next(self, arrival: float) -> bool:

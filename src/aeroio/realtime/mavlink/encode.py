@@ -32,13 +32,28 @@ from aeroio.geometry import (
     FRD_TO_FLU,
     NED_TO_ENU,
     RPM_TO_RAD_S,
+    enu_to_geodetic,
     matrix_to_quat,
     quat_to_matrix,
     skew,
 )
 from aeroio.log.types import FlightLog
-from aeroio.realtime.events import ImuEvent, RotorEvent, log_events
-from aeroio.realtime.mavlink.decode import SERVO_CLOCK
+from aeroio.realtime.events import (
+    BaroEvent,
+    GpsEvent,
+    ImuEvent,
+    MagEvent,
+    RotorEvent,
+    log_events,
+)
+from aeroio.realtime.mavlink.decode import (
+    GAUSS_TO_UT,
+    HIGHRES_ACC_GYR,
+    HIGHRES_MAG,
+    HIGHRES_PRESSURE_ALT,
+    SERVO_CLOCK,
+    UNKNOWN_U16,
+)
 from aeroio.realtime.mavlink.dialect import MAVLink_esc_status_message, mavlink
 from aeroio.realtime.mavlink.options import Stack
 
@@ -106,11 +121,31 @@ def _usec(t: float, log: FlightLog) -> int:
     return round(t * 1e6)
 
 
-def _imu_message(ev: ImuEvent, log: FlightLog):
+def _imu_message(ev: ImuEvent, log: FlightLog, mag: np.ndarray | None = None,
+                 height: float | None = None):
+    """``HIGHRES_IMU`` of one IMU sample, with a magnetometer sample (3,) µT FLU and a
+    barometric height m when new ones came since the last (``fields_updated`` says which)."""
     a, g = FLU_TO_FRD @ ev.acc, FLU_TO_FRD @ ev.gyr
+    m = np.zeros(3) if mag is None else FLU_TO_FRD @ mag / GAUSS_TO_UT
+    bits = HIGHRES_ACC_GYR | (HIGHRES_MAG if mag is not None else 0) | (
+        HIGHRES_PRESSURE_ALT if height is not None else 0)
     return mavlink.MAVLink_highres_imu_message(
-        _usec(ev.t, log), a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-        0b111111, 0)
+        _usec(ev.t, log), a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], 0.0, 0.0,
+        0.0 if height is None else height, 0.0, bits, 0)
+
+
+GPS_ORIGIN = (47.3977, 8.5456, 488.0)
+"""WGS84 point a replayed log's GPS positions (m ENU about their first fix) are sent about."""
+
+
+def _gps_message(ev: GpsEvent, log: FlightLog):
+    """``GPS_RAW_INT`` of one fix (the vertical velocity is not in the message)."""
+    lat, lon, alt = (x[0] for x in enu_to_geodetic(ev.p[None], *GPS_ORIGIN))
+    speed = float(np.hypot(ev.v[0], ev.v[1]))
+    cog = float(np.degrees(np.arctan2(ev.v[0], ev.v[1])) % 360.0)
+    return mavlink.MAVLink_gps_raw_int_message(
+        _usec(ev.t, log), 3, round(lat * 1e7), round(lon * 1e7), round(alt * 1e3), 100, 150,
+        min(round(speed * 100), UNKNOWN_U16 - 1), round(cog * 100) % 36000, 12)
 
 
 def _rotor_messages(t: float, values: np.ndarray, log: FlightLog, stack: Stack,
@@ -148,7 +183,9 @@ def autopilot_messages(log: FlightLog, stack: Stack = Stack.px4,
     """(log time s, message) of ``log`` as an autopilot streams it, in feeding order
     (:func:`~aeroio.realtime.events.log_events`): ``HIGHRES_IMU`` per IMU sample (body FRD),
     the rotor stream in ``stack``'s messages (speeds as ESC telemetry, commands as PWM over
-    ``pwm_range`` µs), and a ``HEARTBEAT`` every second of log time."""
+    ``pwm_range`` µs), and a ``HEARTBEAT`` every second of log time. The log's magnetometer and
+    barometer ride in the next ``HIGHRES_IMU`` after each of their samples (so they arrive
+    stamped with its time, up to one IMU period late), its GPS fixes as ``GPS_RAW_INT``."""
     if log.rotors is not None and log.rotors.n_motors > (8 if stack == Stack.ardupilot
                                                          or log.rotors.command else 64):
         raise AeroioError(f"{log.origin or log.name}: {log.rotors.n_motors} motors do not fit "
@@ -156,13 +193,25 @@ def autopilot_messages(log: FlightLog, stack: Stack = Stack.px4,
     autopilot = (mavlink.MAV_AUTOPILOT_PX4 if stack == Stack.px4
                  else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
     next_beat, count = -np.inf, 0
-    for ev in log_events(log, sensors=False):  # the aiding sensors: not carried yet
+    mag: np.ndarray | None = None
+    height: float | None = None
+    for ev in log_events(log):
         if ev.t >= next_beat:
             next_beat = ev.t + 1.0
             yield ev.t, mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_QUADROTOR, autopilot, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)
         if isinstance(ev, ImuEvent):
-            yield ev.t, _imu_message(ev, log)
+            yield ev.t, _imu_message(ev, log, mag, height)
+            mag = height = None
+            continue
+        if isinstance(ev, MagEvent):
+            mag = ev.field
+            continue
+        if isinstance(ev, BaroEvent):
+            height = ev.height
+            continue
+        if isinstance(ev, GpsEvent):
+            yield ev.t, _gps_message(ev, log)
             continue
         assert isinstance(ev, RotorEvent)
         count += 1

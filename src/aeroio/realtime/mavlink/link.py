@@ -24,7 +24,7 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.geometry import US_TO_S
-from aeroio.realtime.events import Event, ImuEvent, RotorEvent
+from aeroio.realtime.events import Event, ImuEvent, dispatch
 from aeroio.realtime.mavlink.decode import LinkStats, MavlinkDecoder, Restart
 from aeroio.realtime.mavlink.dialect import mavlink, pack
 from aeroio.realtime.mavlink.encode import odometry_message, vision_messages
@@ -231,12 +231,9 @@ def serve_mavlink(make_odometry: Callable[[], Odometry], source: MavlinkSource,
             t_sent = t_beat = t_status = -np.inf
             continue
         try:
+            dispatch(odo, ev)
             if isinstance(ev, ImuEvent):
-                odo.add_imu(ev.t, ev.acc, ev.gyr)
                 gyr, usec = ev.gyr, round(ev.t / US_TO_S)  # the autopilot's µs, exactly
-            else:
-                assert isinstance(ev, RotorEvent)
-                odo.add_rotor(ev.t, ev.speed)
         except AeroioError as e:
             stats.rejected += 1
             stats.note(str(e))
