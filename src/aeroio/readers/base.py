@@ -159,8 +159,9 @@ def build_log(
     limit split the log and the longest part is
     read (flight-controller logs: logger resumes, several sessions in a file). ``sensors``: the
     aiding sensors by name, "mag": (t, field µT body FLU), "baro": (t, height m), "gps": (t,
-    p m ENU, v m/s ENU[, whether v's up component was measured]); their gaps are no error (the filter has fewer updates), duplicated
-    times are dropped and a sensor with under two samples left is absent (both said)."""
+    p m ENU, v m/s ENU[, whether v's up component was measured]); their gaps are no error
+    (the filter has fewer updates), duplicated times are dropped and a sensor with under two
+    samples left is absent (both said)."""
     policy = policy or GapPolicy()
     repairs: list[str] = []
     if split:
