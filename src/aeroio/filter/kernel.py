@@ -40,6 +40,31 @@ from aeroio.filter.sensors import baro, gps, mag, network, standstill
 from aeroio.geometry import GRAVITY, exp_and_left_jacobian, exp_so3, mm3, mv3, skew
 
 
+def _drop_stale_cache() -> None:
+    """numba keys a function's cache on its own source file alone; this kernel compiles each
+    sensor's ``observe`` into its update, so its cached code is dropped when a sensor module is
+    newer than it (an edited sensor would otherwise run its old model)."""
+    import glob
+    import os
+
+    here = os.path.dirname(__file__)
+    sensors = glob.glob(os.path.join(here, "sensors", "*.py"))
+    newest = max((os.stat(f).st_mtime_ns for f in sensors), default=0)
+    dirs = [os.path.join(here, "__pycache__")]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        dirs.append(os.environ["NUMBA_CACHE_DIR"])
+    for d in dirs:
+        for f in glob.glob(os.path.join(d, "**", "kernel.*.nb[ic]"), recursive=True):
+            try:
+                if os.stat(f).st_mtime_ns < newest:
+                    os.remove(f)
+            except OSError:  # another process got there first, or a read-only install
+                pass
+
+
+_drop_stale_cache()
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _rows(M, P, F, r, c):
     """M[r:r+3, :] += F P[c:c+3, :] (F 3×3): one off-diagonal block of A applied to rows."""
