@@ -5,8 +5,11 @@ exactly as ``aeroio run LOG -m NAME`` runs them, and ``aeroio adapt`` on the FSY
 * Crazyflie test runs, ``-m aiio-crazyflie``: mean EKF AVE ≤ 0.25 m/s.
 * Adapt proxy: ``adapt`` on the first 70 % of ``fsyr_cubeorange_octo_gps_log61.ulg``, then the
   last 30 % run with the adapted model: velocity RMSE against the GPS receiver over that whole
-  part, ground time included, ≤ 1.0 m/s (standing still scores its RMS speed). Also the time
-  adapt took (goal ≤ 15 min on 2 cores for 75 s of logs)."""
+  part, ground time included, ≤ 1.0 m/s (standing still scores its RMS speed), as ``run``
+  runs it (the log's GPS fused) and with ``--no-gps`` (the odometry alone). Also the time
+  adapt took (goal ≤ 15 min on 2 cores for 75 s of logs), and the GPS outage of issue 24: the
+  whole log with the adapted model, GPS until the last 30 % and none over it (≤ 5 m per minute
+  of outage against the GPS receiver)."""
 
 from __future__ import annotations
 
@@ -79,23 +82,48 @@ def adapt_proxy(start: str | None = None) -> dict:
         _cli("adapt", str(first), "-o", str(tmp / "m"), "--name", "fsyr",
              *(["--start", start] if start else []))
         took = time.perf_counter() - t0
-        _cli("run", str(last), "-m", str(tmp / "m" / "fsyr.pt"), "-o", str(tmp / "run"))
-        v = pd.read_csv(next((tmp / "run").glob("*.velocity.csv")))
+        errs = {}
+        for how, flags in (("as `run` runs it (GPS fused)", ()), ("--no-gps", ("--no-gps",))):
+            _cli("run", str(last), "-m", str(tmp / "m" / "fsyr.pt"), "-o", str(tmp / "run"),
+                 *flags)
+            v = pd.read_csv(next((tmp / "run").glob("*.velocity.csv")))
+            held = read_log(last)
+            t = v["t"].to_numpy()
+            inside = (t >= held.gt.t[0]) & (t <= held.gt.t[-1])
+            if inside.sum() < 2:
+                raise RuntimeError("the run and the held-out GPS do not overlap")
+            # the estimate at every GPS sample of the held-out part (ground time included)
+            v_est = np.stack([np.interp(held.gt.t, t, v[c].to_numpy()) for c in
+                              ("vx_w", "vy_w", "vz_w")], axis=1)
+            errs[how] = float(np.sqrt(np.mean(np.sum((v_est - held.gt.v) ** 2, axis=1))))
         rec = json.loads((tmp / "m" / "fsyr.adapt.json").read_text())
-        held = read_log(last)
-    t = v["t"].to_numpy()
-    inside = (t >= held.gt.t[0]) & (t <= held.gt.t[-1])
-    if inside.sum() < 2:
-        raise RuntimeError("the run and the held-out GPS do not overlap")
-    # the estimate at every GPS sample of the held-out part (ground time included)
-    v_est = np.stack([np.interp(held.gt.t, t, v[c].to_numpy()) for c in
-                      ("vx_w", "vy_w", "vz_w")], axis=1)
-    err = float(np.sqrt(np.mean(np.sum((v_est - held.gt.v) ** 2, axis=1))))
+        outage = _outage(f, cut, tmp / "m" / "fsyr.pt")
     still = float(np.sqrt(np.mean(np.sum(held.gt.v ** 2, axis=1))))
+    err = errs["--no-gps"]
+    said = ", ".join(f"{v:.3f} {k}" for k, v in errs.items())
     print(f"adapt proxy (FSYR octocopter, first 70 % → last 30 %): velocity RMSE against the GPS "
-          f"receiver {err:.3f} m/s (goal ≤ 1.0: {'met' if err <= 1.0 else 'not met'}; standing "
-          f"still {still:.3f}); start {rec['start']}; adapt took {took:.0f} s")
-    return {"rmse": err, "still": still, "adapt_s": took, "start": rec["start"]}
+          f"receiver {said} m/s (goal ≤ 1.0 without GPS: {'met' if err <= 1.0 else 'not met'}; "
+          f"standing still {still:.3f}); start {rec['start']}; adapt took {took:.0f} s")
+    print(f"  GPS outage over the last 30 % (GPS fused before it): {outage.position[-1]:.2f} m "
+          f"after {outage.length:.0f} s against {outage.reference}, {outage.per_minute:.1f} m "
+          f"per minute (goal ≤ 5: {'met' if outage.per_minute <= 5 else 'not met'}); heading "
+          f"{outage.heading[-1]:.1f}°")
+    return {"rmse": err, "rmse_gps": errs["as `run` runs it (GPS fused)"], "still": still,
+            "adapt_s": took, "start": rec["start"], "outage_m_per_min": outage.per_minute}
+
+
+def _outage(path: Path, t0: float, model: Path):
+    """The whole log with the adapted model, GPS fused until ``t0`` s and none after."""
+    from aeroio.eval.outage import outage_errors
+    from aeroio.filter.pipeline import OdometryOptions, run_odometry
+    from aeroio.filter.settings import filter_config
+    from aeroio.models.inference import Predictor
+    from aeroio.readers import read_log
+
+    log = read_log(path)
+    res, _ = run_odometry(log, OdometryOptions(gps_outage=(t0, float("inf"))),
+                          filter_config(model), Predictor.from_checkpoint(str(model)))
+    return outage_errors(res, log, (t0, float("inf")))
 
 
 def run() -> dict:
