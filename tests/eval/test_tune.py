@@ -77,6 +77,14 @@ def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
     # the chosen settings are those of the best start, and no start did worse than its origin
     assert rep["objective"] == pytest.approx(min(r["objective"] for r in starts))
     assert len(rep["logs"]) == 2 and rep["split"] == "val"
+    # the simulated logs carry a magnetometer and barometer: their settings are searched with
+    # them fused (GPS out), each accepted step better than the last, and the last ones chosen
+    sensors = rep["sensors"]
+    assert sensors[0]["option"] == "start"
+    assert all(np.diff([s["objective"] for s in sensors]) < 0)
+    for step in sensors[1:]:
+        later = [s for s in sensors if s["option"] == step["option"]]
+        assert getattr(cfg, step["option"]) == later[-1]["value"]
 
 
 def test_tune_never_chooses_on_the_test_split():

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
 
 from aeroio.cli.app import app
@@ -18,8 +18,10 @@ def _sensors_help() -> str:
     from aeroio.sim.aiding import AidingConfig
 
     a = AidingConfig()
-    field = float(np.linalg.norm(a.field))
-    return (f"Also simulate a magnetometer ({field:.0f} µT field, hard and soft iron, a "
+    field = math.sqrt(sum(x * x for x in a.field))
+    hard = math.sqrt(sum(x * x for x in a.hard_iron))
+    return (f"Also simulate a magnetometer ({field:.0f} µT field, {hard:.1f} µT of hard iron and "
+            f"{100 * a.soft_iron:g} % soft iron left by the autopilot's calibration, a "
             f"{a.motor_field:g} µT motor field at hover, {a.disturbance:g} µT disturbances about "
             f"every {1 / a.disturbance_rate:.0f} s, {a.mag_noise:g} µT noise, {a.mag_rate:g} Hz), "
             f"a barometer ({a.baro_drift:g} m/√s drift, {a.baro_noise:g} m noise, "

@@ -15,6 +15,10 @@
    adds to the network. Network predictions do not depend on the filter state, so they are
    computed once per log and every candidate costs one filter run.
 
+4. **Sensors.** Where the validation logs have a magnetometer or barometer, one more pass over
+   :data:`SENSOR_GRIDS` (whether to fuse each, the magnetometer's form and σ, the barometer's σ
+   and bias walk) with them fused and GPS left out: the filter a GPS outage leaves.
+
 The chosen :class:`FilterConfig` and a report (validation figures, calibration, the search
 path) are stored with the checkpoint (:mod:`aeroio.filter.settings`)."""
 
@@ -59,6 +63,17 @@ STARTS: tuple[dict, ...] = (
 )
 """Starting points of the coordinate descent (the objective has several local minima)."""
 
+SENSOR_GRIDS: dict[str, tuple[float | bool, ...]] = {
+    "mag": (True, False),
+    "mag_3d": (True, False),
+    "mag_sigma": (0.02, 0.05, 0.1, 0.2),
+    "baro": (True, False),
+    "baro_sigma": (0.5, 1.0, 1.5, 3.0),
+    "baro_bias_rw": (0.003, 0.01, 0.03),
+}
+"""Candidates of the sensor stage (logs with a magnetometer or barometer): searched with the
+network and those sensors fused and GPS left out — the filter a GPS outage leaves."""
+
 
 @dataclass(frozen=True)
 class TuneConfig:
@@ -99,10 +114,18 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
     return np.sqrt(np.mean(np.concatenate(r2), axis=0))
 
 
-def _objective(cases: list[_Case], cfg: FilterConfig) -> tuple[float, list[dict]]:
+def _objective(cases: list[_Case], cfg: FilterConfig, aided: bool = False
+               ) -> tuple[float, list[dict]]:
+    """J of ``cfg`` over ``cases`` (module docstring); ``aided``: with the logs' magnetometer,
+    barometer and standstill fused as ``cfg`` says (GPS left out)."""
+    from aeroio.filter.pipeline import aiding
+
     rows, score = [], []
     for c in cases:
-        res = run_filter(c.log, c.meas, c.init, cfg)
+        meas = c.meas
+        if aided:
+            meas = Measurements.concat([meas, aiding(c.log, replace(cfg, gps=False), c.init)])
+        res = run_filter(c.log, meas, c.init, cfg)
         m = compute(res.t, res.p, res.v, c.log.require_gt("tune"), res.q)
         ok = np.isfinite(m.ate) and np.isfinite(m.ave)
         j = 0.5 * (m.ate / c.ate_net + m.ave / c.ave_net) if ok else np.inf
@@ -185,6 +208,22 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         if cur_j < best:
             cfg_best, best, best_rows, use_prior = cur, cur_j, cur_rows, prior
     cfg = cfg_best
+    sensors: list[dict] = []
+    if any(c.log.mag is not None or c.log.baro is not None for c in cases):
+        # the sensor stage: one coordinate-descent pass from the chosen settings
+        cur_j, cur_rows = _objective(cases, cfg, aided=True)
+        sensors.append({"option": "start", "value": None, "objective": cur_j})
+        for name, values in SENSOR_GRIDS.items():
+            for x in values:
+                if progress:
+                    progress(f"tuning {name} (sensors)", done, total)
+                if x == getattr(cfg, name):
+                    continue
+                cand = FilterConfig.from_dict({**asdict(cfg), name: x})
+                j, rows = _objective(cases, cand, aided=True)
+                if j < cur_j - 1e-6:
+                    cfg, cur_j, cur_rows = cand, j, rows
+                    sensors.append({"option": name, "value": x, "objective": j})
     report = {
         "split": tcfg.split, "objective": best,
         "objective_definition": "mean over logs of (ATE_EKF/ATE_Net + AVE_EKF/AVE_Net)/2",
@@ -195,5 +234,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         "imu_prior": {**{k: np.asarray(v).tolist() for k, v in bias.items()},
                       "prior_acc": prior_a.tolist(), "prior_gyr": prior_g.tolist()},
         "path": path, "tune_config": asdict(tcfg),
+        "sensors": sensors or "the validation logs have no magnetometer or barometer: their "
+                              "settings are the defaults",
     }
     return cfg, report

@@ -118,7 +118,7 @@ def aiding(log: FlightLog, cfg: FilterConfig, init: InitialState,
     if cfg.baro and log.baro is not None:
         parts.append(baro.measurements(log, cfg, init.t, init.p))
     if cfg.mag and log.mag is not None:
-        parts.append(mag.measurements(log, cfg, init.t, init.q))
+        parts.append(mag.measurements(log, cfg, init.t, init.q, bg=init.biases(cfg)[1]))
     if cfg.standstill:
         parts.append(standstill.measurements(log, cfg, init.t))
     return Measurements.concat(parts)

@@ -38,6 +38,7 @@ from aeroio.filter.sensors.mag import (
     MagUpdates,
     as_logged,
     magnetic_heading,
+    start_attitude,
 )
 from aeroio.filter.sensors.standstill import StillUpdates
 from aeroio.geometry import TIME_TOL, integrate_gyro
@@ -150,6 +151,7 @@ class Odometry:
         self.start: InitialState | None = None
         """The filter's start (its heading from the magnetometer for a static start)."""
         self._mag_start: tuple[float, np.ndarray] = (0.0, np.array([0.0, 0.0, 0.0, 1.0]))
+        self._mag_bg = np.zeros(3)
 
     # ----------------------------------------------------------------------------------- input
     @property
@@ -243,7 +245,8 @@ class Odometry:
                 self._mag_early.append((t, m))  # until the start's half second is over
                 if t > self._mag_start[0] + ANCHOR_S:
                     self._mag = MagUpdates(self.cfg, *self._mag_start,
-                                           as_logged(np.array([x for _, x in self._mag_early])))
+                                           as_logged(np.array([x for _, x in self._mag_early])),
+                                           attitude=self._start_attitude)
                     for tt, mm in self._mag_early:
                         self._apply(self._mag.add(tt, mm, None))
                     self._mag_early = []
@@ -324,14 +327,24 @@ class Odometry:
             if "baro" in self._before:
                 self._apply(self._baro.add(*self._before["baro"]))
         self._mag_start = (init.t, init.q)
+        self._mag_bg = init.biases(c)[1]
         if c.mag and self.mag_calibration is not None:
-            self._mag = MagUpdates(c, init.t, init.q, self.mag_calibration)
+            self._mag = MagUpdates(c, init.t, init.q, self.mag_calibration,
+                                   attitude=self._start_attitude)
         if c.standstill:
             rotors = self._rotors_seen or self.backend.cfg.uses_rotors
             self._still = StillUpdates(c, init.t, self.rotor_command if rotors else None)
             for t, speed in self._rotor_log:
                 self._still.add_rotor(t, speed)
         self._before.clear()
+
+    def _start_attitude(self, t: np.ndarray) -> np.ndarray:
+        """The attitudes of the start's first half second, as offline (:func:`start_attitude`
+        over the IMU samples the history holds)."""
+        assert self._filter is not None
+        t_imu, gyr = self._filter.samples()
+        return start_attitude(t_imu, gyr, self._mag_start[0], self._mag_start[1],
+                              self._mag_bg)(t)
 
     def _rotor_aiding(self, t: float, speed: np.ndarray) -> None:
         """What the aiding sensors take of a rotor packet."""

@@ -66,6 +66,10 @@ class RollbackFilter:
         j = self._sample_at(tau)
         return self._X[j, 0:9].reshape(3, 3), self._X[j, 18:21]
 
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The IMU samples of the history: t (N,) s, gyr (N, 3) rad/s (views)."""
+        return self._t[:self._n], self._gyr[:self._n]
+
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         """Propagate to ``t`` with the previous sample held (as offline) and store the sample."""
         n = self._n - 1

@@ -4,9 +4,10 @@ them out).
 
 * magnetometer: the world field ``field`` (µT, ENU; the default is mid-latitude Europe, 49 µT at
   an inclination of 66°) seen through soft iron (I + a random symmetric matrix of std
-  ``soft_iron``) plus hard iron ``hard_iron`` (µT, body), a motor-current field along body z that
-  grows with (ω/ω_hover)², disturbances (a steel structure flown past: ``disturbance`` µT for
-  about a second, ``disturbance_rate`` per second) and white noise;
+  ``soft_iron``) plus hard iron ``hard_iron`` (µT, body; by default what an autopilot's own
+  calibration leaves, as its logs and streams carry the field), a motor-current field along
+  body z that grows with (ω/ω_hover)², disturbances (a steel structure flown past:
+  ``disturbance`` µT for about a second, ``disturbance_rate`` per second) and white noise;
 * barometer: height above the datum ``datum`` (m), with a random-walk drift of density
   ``baro_drift`` (m/√s, weather and temperature) and white noise;
 * GPS: fixes at ``gps_rate`` Hz, stamped ``gps_latency`` s after the instant they describe, with
@@ -36,11 +37,12 @@ class AidingConfig:
     """Magnetometer rate, Hz."""
     field: Vec3 = (0.0, 20.0, -44.6)
     """Earth field, µT world ENU (north 20, down 44.6: 49 µT, inclination 66°)."""
-    hard_iron: Vec3 = (12.0, -8.0, 20.0)
-    """Hard-iron offset, µT body."""
-    soft_iron: float = 0.03
+    hard_iron: Vec3 = (1.5, -1.0, 2.0)
+    """Hard-iron offset, µT body: what an autopilot's calibration leaves (PX4 and ArduPilot log
+    and stream the field calibrated; a raw sensor's is tens of µT)."""
+    soft_iron: float = 0.01
     """Std of the soft-iron matrix's deviation from identity (symmetric, drawn per flight)."""
-    motor_field: float = 2.0
+    motor_field: float = 1.0
     """Motor-current field at hover, µT along body z (∝ (ω/ω_hover)²)."""
     disturbance: float = 25.0
     """Magnitude of a field disturbance, µT."""

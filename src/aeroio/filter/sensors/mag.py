@@ -23,6 +23,7 @@ currents, steel) and dropped before the χ² gate sees it."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,12 +35,22 @@ from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import Kind
 from aeroio.filter.measurements import Item, Measurements, from_items, item
 from aeroio.filter.sensors.baro import Binned
-from aeroio.geometry import TIME_TOL, mm3, mv3, skew
+from aeroio.geometry import (
+    TIME_TOL,
+    integrate_gyro,
+    mm3,
+    mv3,
+    quat_to_matrix,
+    skew,
+    slerp_quaternions,
+)
 from aeroio.log.types import FlightLog
 
-WEAK_SPREAD = 0.05
-"""A principal direction whose spread of the field is below this fraction of the largest is
-one the flight never turned about: the offset along it is held at the sphere's (a prior)."""
+COVERAGE = 0.2
+"""A principal direction along which the body field's spread (std) stays below this fraction of
+its magnitude is one the flight did not turn enough about to fit an offset along: the offset
+is held at zero there; with two or more such directions (a short flight, a patch of the
+sphere) no fit is made and the field is taken as logged."""
 PRIOR = 10.0
 """Weight of the calibration's priors (soft iron near the sphere's, the offset along directions
 never turned about at the sphere's) against one sample's residual, over 3000 samples: a 5 %
@@ -155,7 +166,8 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     ``load`` (N,) (module docstring): a sphere by linear least squares, then the ellipsoid and
     motor term by nonlinear least squares (scipy's trust-region solver, a soft-L1 loss against
     disturbed samples) from it, with priors that hold A near the sphere's and the offset along
-    the directions the flight did not turn about."""
+    the direction the flight did not turn about (:data:`COVERAGE`); the field as logged when it
+    turned about too few."""
     from scipy.optimize import least_squares
 
     m = np.asarray(raw, np.float64)
@@ -167,8 +179,14 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     s = np.zeros(len(m)) if load is None else np.asarray(load, np.float64)[::step]
     c = m - m.mean(axis=0)
     w, V = np.linalg.eigh(c.T @ c / len(c))
-    spread = np.sqrt(np.maximum(w, 0) / max(w.max(), 1e-30))
-    weak = V[:, spread < WEAK_SPREAD].T
+    scale = float(np.median(np.linalg.norm(m, axis=1)))
+    spread = np.sqrt(np.maximum(w, 0)) / max(scale, 1e-30)
+    weak = V[:, spread < COVERAGE].T
+    logged = as_logged(m)
+    if len(weak) >= 2:
+        return dataclasses.replace(logged, how=logged.how + "; the flight did not turn enough "
+                                   "to fit one", residual=float(np.sqrt(np.mean(
+                                       (np.linalg.norm(m @ logged.A.T, axis=1) - 1) ** 2))))
     b0, r0 = _sphere(m, weak)
     motor = load is not None and np.ptp(s) > 0.05
 
@@ -195,8 +213,7 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     how = "ellipsoid" + (" and motor term" if motor else "") + (
         f", offset held along {len(weak)} direction(s) the flight did not turn about"
         if weak.size else "")
-    scale = float(np.median(np.linalg.norm(m, axis=1)))
-    z3, logged = np.zeros(3), as_logged(m)
+    z3 = np.zeros(3)
     fits = [(z3, z3, logged.A, logged.how), (b0, z3, np.eye(3) / r0, "sphere (hard iron)"),
             (b, k, A, how)]
     # the simplest fit within ACCEPT of the best that is a plausible calibration: a small log
@@ -218,15 +235,33 @@ def plausible(offset: np.ndarray, A: np.ndarray, scale: float) -> bool:
     return bool(np.linalg.norm(offset) < scale and w.min() > 0.7 and w.max() < 1.3)
 
 
+def start_attitude(t_imu: np.ndarray, gyr: np.ndarray, t0: float, q0: np.ndarray,
+                   bg: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Body→world attitudes (N, 4) x,y,z,w at times (N,) s of the first :data:`ANCHOR_S` s
+    after the start ``t0`` (an IMU timestamp, attitude ``q0``): the strapdown of the IMU's
+    ``gyr`` (N, 3) rad/s less the bias ``bg`` (3,), the world field being the mean of the early
+    samples each turned by its own attitude."""
+    sel = (t_imu >= t0 - TIME_TOL) & (t_imu <= t0 + ANCHOR_S + 0.1)
+    t = np.ascontiguousarray(t_imu[sel], np.float64)
+    w = np.ascontiguousarray(gyr[sel] - np.asarray(bg, np.float64), np.float64)
+    if t.size < 2:
+        return lambda tq: np.tile(q0, (np.size(tq), 1))
+    q = integrate_gyro(t, w, 0, quat_to_matrix(np.asarray(q0, np.float64)))
+    return lambda tq: slerp_quaternions(np.clip(tq, t[0], t[-1]), t, q)
+
+
 class MagUpdates:
     """Magnetometer samples in, heading (or 3-axis) measurements out, for a filter that starts
     at ``t0`` s with attitude ``q0`` (4,) x,y,z,w body→world, through the calibration ``cal``:
-    the samples of the first :data:`ANCHOR_S` s define the world field, then every interval of
-    1/``mag_rate`` s gives one update (the mean of its undisturbed samples)."""
+    the samples of the first :data:`ANCHOR_S` s define the world field (each turned by its own
+    attitude, ``attitude`` (N,) s → (N, 4), :func:`start_attitude`; without it, ``q0``'s), then
+    every interval of 1/``mag_rate`` s gives one update (the mean of its undisturbed samples)."""
 
     def __init__(self, cfg: FilterConfig, t0: float, q0: np.ndarray, cal: MagCalibration,
-                 origin: str = "<stream>") -> None:
+                 origin: str = "<stream>",
+                 attitude: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cfg, self.t0, self.q0, self.cal, self.origin = cfg, t0, q0, cal, origin
+        self.attitude = attitude
         self._early: list[tuple[float, np.ndarray]] = []
         self._m_w: np.ndarray | None = None
         self._off = False
@@ -252,7 +287,10 @@ class MagUpdates:
             if not self._early:
                 self._off = True
                 return []
-            m_w = Rotation.from_quat(self.q0).apply(np.mean([x for _, x in self._early], axis=0))
+            te = np.array([tt for tt, _ in self._early])
+            q = (np.tile(self.q0, (te.size, 1)) if self.attitude is None
+                 else self.attitude(te))  # the vehicle may turn in that half second
+            m_w = Rotation.from_quat(q).apply(np.array([x for _, x in self._early])).mean(axis=0)
             m_w /= np.linalg.norm(m_w)
             if np.hypot(m_w[0], m_w[1]) < 0.05:
                 raise AeroioError(f"{self.origin}: the magnetic field is vertical here (no "
@@ -285,15 +323,18 @@ def calibrate(log: FlightLog) -> MagCalibration:
 
 
 def measurements(log: FlightLog, cfg: FilterConfig, t0: float, q0: np.ndarray,
-                 cal: MagCalibration | None = None) -> Measurements:
+                 cal: MagCalibration | None = None, bg: np.ndarray | None = None
+                 ) -> Measurements:
     """The magnetometer updates of a whole log (:class:`MagUpdates` over its samples);
-    ``cal``: the calibration (default: :func:`calibrate` on this log)."""
+    ``cal``: the calibration (default: :func:`calibrate` on this log); ``bg`` (3,) rad/s the
+    start's gyro bias (for :func:`start_attitude`; default zero)."""
     g = log.mag
     if g is None or g.t[-1] < t0 + ANCHOR_S:
         return Measurements.concat([])
     cal = calibrate(log) if cal is None else cal
     load = rotor_load(log, g.t, cal.load_ref)
-    u = MagUpdates(cfg, t0, q0, cal, log.origin)
+    att = start_attitude(log.imu.t, log.imu.gyr, t0, q0, np.zeros(3) if bg is None else bg)
+    u = MagUpdates(cfg, t0, q0, cal, log.origin, att)
     items = [x for k in range(g.t.size)
              for x in u.add(float(g.t[k]), g.field[k], None if load is None else float(load[k]))]
     return from_items(items + u.close(), f"magnetometer ({cal.how})")
