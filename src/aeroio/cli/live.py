@@ -135,7 +135,13 @@ def replay(
     flight = read_log(log, fmt)
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
-    odo = Odometry(backend, fcfg, init=start)
+    cal = None
+    if flight.mag is not None and fcfg.mag:  # as `aeroio run` calibrates it, on the log
+        from aeroio.filter.sensors.mag import calibrate
+
+        cal = calibrate(flight)
+    odo = Odometry(backend, fcfg, init=start, mag_calibration=cal,
+                   rotor_command=None if flight.rotors is None else flight.rotors.command)
     lat = _Latency()
     rows = []
     t_log0 = min(flight.imu.t[0], flight.rotors.t[0] if flight.rotors is not None else np.inf)
