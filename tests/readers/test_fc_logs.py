@@ -163,14 +163,16 @@ def test_betaflight_gps_frames_give_fixes_whose_velocity_their_positions_confirm
     assert np.ptp(g.p[:, 2]) < 100  # m of climb, not dm
 
 
-def test_indiflight_gps_frames_are_its_motion_capture_relayed_and_left_out(shared_data):
+@pytest.mark.parametrize("n", [258, 271])  # 271 flies 2.4 m east: the relay scales east
+def test_indiflight_gps_frames_are_its_motion_capture_relayed_and_left_out(shared_data, n):
     """Indiflight feeds the motion capture to its GPS input: its G frames follow extPos to
-    centimetres. Read as a receiver they would fuse the reference into the estimate scored
-    against it; they are left out, and said so."""
+    centimetres per axis (east scaled by cos(latitude), the relay's flat-earth conversion).
+    Read as a receiver they would fuse the reference into the estimate scored against it; they
+    are left out, and said so."""
     from aeroio.readers import read_log
     from aeroio.readers.blackbox import read_sessions
 
-    f = shared_data / "fc" / "indiflight" / "iros2024_LOG00258.BFL"
+    f = shared_data / "fc" / "indiflight" / f"iros2024_LOG00{n}.BFL"
     assert read_sessions(f)[0].gps.shape[0] > 10  # the frames are there
     log = read_log(f)
     assert log.gps is None and log.gt is not None

@@ -285,19 +285,25 @@ def _gps(s) -> tuple[tuple | None, list[str]]:
 
 
 RELAY_TOL = 0.1
-"""m: GPS frames whose positions follow the relayed motion capture this closely (rms, after
-their mean offset) are that motion capture (Indiflight feeds it to its GPS input)."""
+"""m: GPS frames whose positions follow the relayed motion capture this closely (per axis, rms
+after a scale and offset: Indiflight's relay scales east by cos(latitude)) are that motion
+capture (Indiflight feeds it to its GPS input)."""
 
 
 def _relays(gps: tuple, gt: tuple) -> bool:
-    """Whether the GPS fixes (t, p, v) are the motion capture (t, p, q, v) relayed."""
+    """Whether the GPS fixes (t, p, v, ...) are the motion capture (t, p, q, v) relayed: each
+    axis an affine map of the mocap's to within :data:`RELAY_TOL`."""
     t, p = gps[0], gps[1]
     inside = (t >= gt[0][0]) & (t <= gt[0][-1])
     if inside.sum() < 3:
         return False
-    ref = np.stack([np.interp(t[inside], gt[0], gt[1][:, j]) for j in range(3)], axis=1)
-    d = p[inside] - ref
-    return bool(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))) < RELAY_TOL)
+    for j in range(3):
+        ref = np.interp(t[inside], gt[0], gt[1][:, j])
+        A = np.column_stack([ref, np.ones(ref.size)])
+        fit = A @ np.linalg.lstsq(A, p[inside, j], rcond=None)[0]
+        if np.sqrt(np.mean((p[inside, j] - fit) ** 2)) >= RELAY_TOL:
+            return False
+    return True
 
 
 def choose_session(sessions: list[Session], session: int | None, file: str
@@ -372,7 +378,8 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     gps, said_gps = _gps(s)
     if gps is not None and gt is not None and _relays(gps, gt):
         said_gps = ["GPS frames left out: they hold the motion capture relayed as GPS (their "
-                    f"positions follow extPos to within {RELAY_TOL * 100:.0f} cm), not a receiver"]
+                    f"positions follow extPos to within {RELAY_TOL * 100:.0f} cm per axis, east "
+                    "scaled by cos(latitude)), not a receiver"]
         gps = None
     conversions += said_gps
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
