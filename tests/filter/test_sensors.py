@@ -263,3 +263,19 @@ def test_aiding_streams_round_trip_the_native_format_and_crop(tmp_path, flight):
     with pytest.raises(AeroioError, match=r"baro\.height"):
         log.replace(baro=Barometer(log.baro.t, np.where(log.baro.t > 5, np.nan,
                                                         log.baro.height)))
+
+
+def test_a_sensor_the_log_cannot_give_is_left_out_and_said(shipped):
+    """At the magnetic pole the field gives no heading: the run goes on without the
+    magnetometer and says why; a log with a handful of magnetometer samples takes the field
+    as logged (too few to fit a calibration) instead of failing."""
+    from aeroio.sim.aiding import AidingConfig
+
+    pred, cfg = shipped
+    polar = SimConfig(duration=6, seed=3, sensors=AidingConfig(field=(0.0, 0.0, -55.0)))
+    log, _ = simulate(polar)
+    res, _ = run_odometry(log, OdometryOptions(), cfg, pred)
+    assert any(n.startswith("magnetometer not fused: ") and "vertical" in n for n in res.notes)
+    assert "mag-field" not in res.sensor_counts() and "baro" in res.sensor_counts()
+    few = log.replace(mag=Magnetometer(log.mag.t[::40], log.mag.field[::40]))
+    assert "too few" in mag.calibrate(few).how

@@ -177,6 +177,7 @@ def sensor_lines(flight, res, cfg, outage) -> list[str]:
             note = f"; outage from {outage[0]:.2f} s" + (
                 f" to {outage[1]:.2f} s" if outage[1] < float("inf") else " to the end")
         out.append(f"  {what}: " + ("; ".join(used) if used else "no updates in the run") + note)
+    out += [f"  {n}" for n in res.notes]
     if cfg.standstill and "zero-velocity" in counts:
         n, g = counts["zero-velocity"]
         out.append(f"  standstill: {n} still windows applied, {g} gated")

@@ -77,6 +77,8 @@ class FilterResult:
     P_full: np.ndarray | None = None
     """(K, NX, NX) covariances when requested (``full_cov=True``)."""
     bh: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
+    """What the run could not do, in words (a sensor it left out, and why)."""
 
     def of(self, kind: Kind = Kind.BODY_VELOCITY) -> np.ndarray:
         """The update records of one kind (default: the network's)."""

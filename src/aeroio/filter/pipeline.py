@@ -87,7 +87,10 @@ def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None,
         return dataclasses.replace(init, north=False)
     cal = calibrate(log)
     load = rotor_load(log, g.t[near], cal.load_ref)
-    psi = magnetic_heading(g.field[near], init.q, cal, load)
+    try:
+        psi = magnetic_heading(g.field[near], init.q, cal, load)
+    except AeroioError:  # a vertical field: no north from it
+        return dataclasses.replace(init, north=False)
     q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
     return dataclasses.replace(init, q=q, how=init.how + "; heading from the magnetometer "
                                "(magnetic north)")
@@ -105,22 +108,31 @@ def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predi
 
 
 def aiding(log: FlightLog, cfg: FilterConfig, init: InitialState,
-           gps_outage: tuple[float, float] | None = None) -> Measurements:
+           gps_outage: tuple[float, float] | None = None,
+           notes: list[str] | None = None) -> Measurements:
     """The measurements of every aiding sensor the log has and ``cfg`` turns on (GPS,
     barometer, magnetometer, standstill; :mod:`aeroio.filter.sensors`) from the start ``init``,
     without GPS over ``gps_outage`` (and none at all when the start's heading is not
     geographic, ``init.north``)."""
     from aeroio.filter.sensors import baro, gps, mag, standstill
 
-    parts = []
+    wanted = []
     if cfg.gps and log.gps is not None and init.north:
-        parts.append(gps.measurements(log, cfg, init.t, init.p, gps_outage))
+        wanted.append(("GPS", lambda: gps.measurements(log, cfg, init.t, init.p, gps_outage)))
     if cfg.baro and log.baro is not None:
-        parts.append(baro.measurements(log, cfg, init.t, init.p))
+        wanted.append(("barometer", lambda: baro.measurements(log, cfg, init.t, init.p)))
     if cfg.mag and log.mag is not None:
-        parts.append(mag.measurements(log, cfg, init.t, init.q, bg=init.biases(cfg)[1]))
+        wanted.append(("magnetometer", lambda: mag.measurements(
+            log, cfg, init.t, init.q, bg=init.biases(cfg)[1])))
     if cfg.standstill:
-        parts.append(standstill.measurements(log, cfg, init.t))
+        wanted.append(("standstill", lambda: standstill.measurements(log, cfg, init.t)))
+    parts = []
+    for name, make in wanted:
+        try:
+            parts.append(make())
+        except AeroioError as e:  # a sensor the log cannot give: the run goes on without it
+            if notes is not None:
+                notes.append(f"{name} not fused: {str(e).split(': ', 1)[-1]}")
     return Measurements.concat(parts)
 
 
@@ -134,5 +146,7 @@ def run_odometry(log: FlightLog, opts: OdometryOptions = OdometryOptions(),
     start = log.t0 + opts.warmup
     init = initial_state(log, opts, start, cfg)
     meas = measurements(log, opts, cfg, predictor, init)
-    extra = aiding(log, cfg, init, opts.gps_outage)
-    return run_filter(log, Measurements.concat([meas, extra]), init, cfg), meas
+    notes: list[str] = []
+    extra = aiding(log, cfg, init, opts.gps_outage, notes)
+    res = run_filter(log, Measurements.concat([meas, extra]), init, cfg)
+    return dataclasses.replace(res, notes=tuple(notes)), meas

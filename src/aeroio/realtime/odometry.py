@@ -309,7 +309,10 @@ class Odometry:
         cal = self.mag_calibration or as_logged(field)
         load = None if self._load is None or self.mag_calibration is None else \
             np.full(len(recent), self._load)
-        psi = magnetic_heading(field, init.q, cal, load)
+        try:
+            psi = magnetic_heading(field, init.q, cal, load)
+        except AeroioError:  # a vertical field: no north from it
+            return dataclasses.replace(init, north=False)
         q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
         return dataclasses.replace(init, q=q, how=init.how + "; heading from the "
                                    "magnetometer (magnetic north)")

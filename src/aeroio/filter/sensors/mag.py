@@ -171,9 +171,10 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     from scipy.optimize import least_squares
 
     m = np.asarray(raw, np.float64)
-    if m.shape[0] < 20:
-        raise AeroioError(f"{origin}: {m.shape[0]} magnetometer samples are too few to "
-                          "calibrate it (use --no-mag)")
+    if m.shape[0] < MIN_FIT:
+        logged = as_logged(m)
+        return dataclasses.replace(logged, how=logged.how + f"; {m.shape[0]} samples are too "
+                                   "few to fit one")
     step = max(1, m.shape[0] // 3000)
     m = m[::step]
     s = np.zeros(len(m)) if load is None else np.asarray(load, np.float64)[::step]
@@ -224,6 +225,8 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     return MagCalibration(f[0], f[2], f[3], r, f[1])
 
 
+MIN_FIT = 20
+"""Fewer magnetometer samples than this are taken as logged (too few to fit a calibration)."""
 ACCEPT = 1.05
 """A simpler calibration is kept when its residual is within this factor of the best one."""
 
