@@ -296,6 +296,7 @@ class MagUpdates:
             m_w = Rotation.from_quat(q).apply(np.array([x for _, x in self._early])).mean(axis=0)
             m_w /= np.linalg.norm(m_w)
             if np.hypot(m_w[0], m_w[1]) < 0.05:
+                self._off = True  # said once; the samples after it are not used
                 raise AeroioError(f"{self.origin}: the magnetic field is vertical here (no "
                                   "heading from it; use --no-mag)")
             self._m_w = m_w
