@@ -42,7 +42,8 @@ MUTANTS = [
      "R_BODY_IMU = np.diag([1.0, -1.0, -1.0])", "R_BODY_IMU = np.diag([1.0, 1.0, 1.0])",
      "tests/readers"),
     ("streaming replay applies the measurement 5 ms late", "realtime/rollback.py",
-     "np.array([m[0] for m in batch])", "np.array([m[0] + 0.005 for m in batch])",
+     "one[0][0], one[1][0], one[2][0], one[3][0], one[4][0] = tau, int(kind)",
+     "one[0][0], one[1][0], one[2][0], one[3][0], one[4][0] = tau + 0.005, int(kind)",
      "tests/realtime/test_rollback.py"),
     ("linear interpolation off by one sample", "geometry.py",
      "y = (x1 - x0) / (t1 - t0) * (tq - t0) + x0", "y = (x1 - x0) / (t1 - t0) * (tq - t1) + x0",
@@ -84,10 +85,10 @@ MUTANTS = [
      "H[0, 0] = -u[2] * u[0] / h2", "H[0, 0] = u[2] * u[0] / h2",
      "tests/filter/test_kernel.py"),
     ("the world field rotated the wrong way at the start", "filter/sensors/mag.py",
-     "m_w = Rotation.from_quat(self.q0).apply(", "m_w = Rotation.from_quat(self.q0).inv().apply(",
+     "m_w = Rotation.from_quat(q).apply(", "m_w = Rotation.from_quat(q).inv().apply(",
      "tests/filter/test_sensors.py"),
     ("a late measurement erases the updates after it", "realtime/rollback.py",
-     "later = [m for m in self._applied if m[0] > self._t[j] + TIME_TOL]", "later = []",
+     "if not self._applied or self._applied[-1][0] <= t_j:", "if True:",
      "tests/realtime/test_odometry.py"),
 ]
 

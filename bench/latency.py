@@ -41,6 +41,7 @@ def run() -> dict:
     from aeroio.filter import kernel
     from aeroio.filter.ekf import FilterConfig
     from aeroio.filter.init import from_ground_truth
+    from aeroio.filter.kinds import NX, Kind
     from aeroio.models.shipped import available, shipped_checkpoint
     from aeroio.realtime.backends import OnnxBackend, TorchBackend
     from aeroio.realtime.events import ImuEvent, feed, log_events
@@ -81,7 +82,7 @@ def run() -> dict:
         ok = "meets" if out[name] <= goal else "MISSES"
         print(f"network update, {name:<11}: {_pct(lat)}  ({ok} the {goal} ms p50 target)")
     R, v, p = np.eye(3), np.zeros(3), np.zeros(3)
-    ba, bg, P = np.zeros(3), np.zeros(3), np.eye(15) * 1e-3
+    ba, bg, bh, P = np.zeros(3), np.zeros(3), np.zeros(1), np.eye(NX) * 1e-3
     noise = FilterConfig().noise
     acc, gyr = np.array([0.1, 0.0, 9.8]), np.array([0.01, 0.02, 0.03])
     prop, upd = [], []
@@ -91,8 +92,8 @@ def run() -> dict:
         prop.append(time.perf_counter() - t0)
         if k % 20 == 0:
             t0 = time.perf_counter()
-            kernel.velocity_update(R, v, p, ba, bg, P, np.zeros(3), np.eye(3) * 0.01, 16.0,
-                                   np.ones(15))
+            kernel.update(int(Kind.BODY_VELOCITY), R, v, p, ba, bg, bh, P, np.zeros(3),
+                          np.eye(3) * 0.01, np.zeros(3), 16.0, np.ones(NX))
             upd.append(time.perf_counter() - t0)
     print(f"EKF propagation step     : {_pct(prop[100:])}")
     print(f"EKF velocity update      : {_pct(upd[5:])}")

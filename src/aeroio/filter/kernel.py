@@ -92,6 +92,8 @@ def propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise):
     eq. 5): M = A P touches rows of θ, v, p only, M Aᵀ their columns — a quarter of the work of
     dense products, and 3×3 products written out (this step runs at the IMU rate, and again
     for every sample the streaming filter replays)."""
+    if P.shape[0] != NX or P.shape[1] != NX or noise.size != 5:
+        raise ValueError("propagate: P must be (NX, NX) and noise hold 5 densities")
     a_hat = acc - ba
     phi = (gyr - bg) * dt
     Ra = mv3(R, a_hat)
@@ -195,6 +197,8 @@ def update(kind, R, v, p, ba, bg, bh, P, z, Sigma, aux, gate, mask):
     gain, the NIS and the posterior those of the m-dimensional update. The Joseph form
     (I − KH) P (I − KH)ᵀ + K Σ Kᵀ is applied as rank-3 corrections: with L = P − K (H P),
     P⁺ = L + (K Σ − L Hᵀ) Kᵀ (the same matrix, without NX × NX products)."""
+    if P.shape[0] != NX or P.shape[1] != NX or mask.size != NX:
+        raise ValueError("update: P must be (NX, NX) and mask (NX,)")
     m = DIM[kind]
     H = np.empty((3, NX))
     r = np.empty(3)

@@ -38,6 +38,8 @@ class RollbackFilter:
         self._rejected = np.zeros(N_KINDS, np.int64)
         """Consecutive gate rejections of each kind (gate recovery)."""
         self._applied: list[tuple] = []
+        self._one = (np.empty(1), np.empty(1, np.int64), np.empty((1, 3)), np.empty((1, 3, 3)),
+                     np.empty((1, 3)))  # one measurement's arrays for the kernel
         """(τ, kind, z, Σ, aux, gate counters before it) of each measurement applied within
         the history, in time order."""
 
@@ -93,16 +95,24 @@ class RollbackFilter:
         they first met: the history ends as if every measurement had come in time order."""
         n = self._n
         j = self._sample_at(tau)
-        later = [m for m in self._applied if m[0] > self._t[j] + TIME_TOL]
-        new = (float(tau), int(kind), np.asarray(z, np.float64).reshape(3),
-               np.asarray(Sigma, np.float64).reshape(3, 3),
-               _NO_AUX if aux is None else np.asarray(aux, np.float64).reshape(3),
-               self._rejected.copy())
-        if later:
-            self._rejected[:] = later[0][5]
+        t_j = self._t[j] + TIME_TOL
+        z = np.asarray(z, np.float64).reshape(3)
+        Sigma = np.asarray(Sigma, np.float64).reshape(3, 3)
+        aux = _NO_AUX if aux is None else np.asarray(aux, np.float64).reshape(3)
+        new = (float(tau), int(kind), z, Sigma, aux, self._rejected.copy())
+        c = self.cfg
+        if not self._applied or self._applied[-1][0] <= t_j:  # in time order: the one
+            one = self._one  # measurement alone, through preallocated arrays
+            one[0][0], one[1][0], one[2][0], one[3][0], one[4][0] = tau, int(kind), z, Sigma, aux
+            upd = kernel.replay(self._X, self._P, self._t, self._acc, self._gyr, j, n, *one,
+                                c.noise, c.gates, c.masks, c.recover, TIME_TOL, self._rejected)
+            self._x.load_record(self._X[n - 1], self._P[n - 1])
+            self._applied.append(new)
+            return kernel.UpdateStatus(int(upd[0, 0]))
+        later = [m for m in self._applied if m[0] > t_j]
+        self._rejected[:] = later[0][5]
         batch = sorted([*later, new], key=lambda m: m[0])  # stable: equal times keep arrival
         pos = next(i for i, m in enumerate(batch) if m is new)
-        c = self.cfg
         upd = kernel.replay(
             self._X, self._P, self._t, self._acc, self._gyr, j, n,
             np.array([m[0] for m in batch]), np.array([m[1] for m in batch], np.int64),
@@ -110,12 +120,9 @@ class RollbackFilter:
             np.array([m[4] for m in batch]), c.noise, c.gates, c.masks, c.recover, TIME_TOL,
             self._rejected)
         self._x.load_record(self._X[n - 1], self._P[n - 1])  # the current state: the last
-        if later:  # the counters each re-applied measurement met, for the next roll-back
-            counts = [m[5] for m in batch]
-            batch = [(*m[:5], counts[i]) for i, m in enumerate(batch)]
-        else:
-            batch = [new]
-        self._applied = [m for m in self._applied if m[0] <= self._t[j] + TIME_TOL] + batch
+        counts = [m[5] for m in batch]  # the counters each re-applied measurement met, for
+        batch = [(*m[:5], counts[i]) for i, m in enumerate(batch)]  # the next roll-back
+        self._applied = [m for m in self._applied if m[0] <= t_j] + batch
         return kernel.UpdateStatus(int(upd[pos, 0]))
 
     def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
