@@ -282,3 +282,9 @@ def enu_to_geodetic(p: np.ndarray, lat0: float, lon0: float, alt0: float
         lat = np.arctan2(z, r * (1 - WGS84_E2 * n / (n + h)))
     n = WGS84_A / np.sqrt(1 - WGS84_E2 * np.sin(lat) ** 2)
     return np.degrees(lat), np.degrees(lon), r / np.cos(lat) - n
+
+
+def pressure_altitude(hpa):
+    """m above the 1013.25 hPa level of the standard atmosphere (ICAO, troposphere) of a
+    pressure in hPa (scalar or array): 44330.8 (1 − (p / 1013.25)^0.190263)."""
+    return 44330.8 * (1.0 - (np.asarray(hpa, np.float64) / 1013.25) ** 0.190263)

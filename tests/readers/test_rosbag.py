@@ -36,9 +36,14 @@ def _imu_msg(store, t, acc, gyr, ros1=False):
         linear_acceleration=_vec3(store, acc), linear_acceleration_covariance=cov)
 
 
-def write_aiio_bag(path, log, twist_in_world=False, motor_skew=0.002):
+FIELD_T = np.array([0.0, 2.1e-5, -4.3e-5])  # tesla, ENU
+LLA0 = (47.4, 8.5, 420.0)
+
+
+def write_aiio_bag(path, log, twist_in_world=False, motor_skew=0.002, sensors=False):
     """MCAP ROS 2 bag with /mavros/imu/data, /odom/global and /mavros/esc from ``log``. Motor j is
-    sampled at its own stamp t + (j - 3)·skew and reads its true speed there plus 10·j RPM."""
+    sampled at its own stamp t + (j - 3)·skew and reads its true speed there plus 10·j RPM.
+    ``sensors``: also MAVROS's magnetometer, static pressure and raw GPS fix and velocity."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     store = typestore(ros1=False)
@@ -78,9 +83,56 @@ def write_aiio_bag(path, log, twist_in_world=False, motor_skew=0.002):
             msgs.append((t, c_esc, "mavros_msgs/msg/ESCStatus",
                          T["mavros_msgs/msg/ESCStatus"](header=_header(store, t),
                                                         esc_status=items)))
+        if sensors:
+            from aeroio.geometry import enu_to_geodetic
+
+            c_mag = w.add_connection("/mavros/imu/mag", "sensor_msgs/msg/MagneticField",
+                                     typestore=store)
+            c_p = w.add_connection("/mavros/imu/static_pressure",
+                                   "sensor_msgs/msg/FluidPressure", typestore=store)
+            c_fix = w.add_connection("/mavros/global_position/raw/fix",
+                                     "sensor_msgs/msg/NavSatFix", typestore=store)
+            c_vel = w.add_connection("/mavros/global_position/raw/gps_vel",
+                                     "geometry_msgs/msg/TwistStamped", typestore=store)
+            for i in range(0, log.gt.t.size, 10):
+                t = log.gt.t[i]
+                msgs.append((t, c_mag, "sensor_msgs/msg/MagneticField",
+                             T["sensor_msgs/msg/MagneticField"](
+                                 header=_header(store, t),
+                                 magnetic_field=_vec3(store, rot[i].inv().apply(FIELD_T)),
+                                 magnetic_field_covariance=np.zeros(9))))
+                hpa = 1013.25 * (1 - (log.gt.p[i, 2] + 300.0) / 44330.8) ** (1 / 0.190263)
+                msgs.append((t, c_p, "sensor_msgs/msg/FluidPressure",
+                             T["sensor_msgs/msg/FluidPressure"](
+                                 header=_header(store, t), fluid_pressure=hpa * 100.0,
+                                 variance=0.0)))
+                lat, lon, alt = (x[0] for x in enu_to_geodetic(log.gt.p[i][None], *LLA0))
+                status = T["sensor_msgs/msg/NavSatStatus"](status=0, service=1)
+                msgs.append((t, c_fix, "sensor_msgs/msg/NavSatFix",
+                             T["sensor_msgs/msg/NavSatFix"](
+                                 header=_header(store, t), status=status, latitude=lat,
+                                 longitude=lon, altitude=alt, position_covariance=np.zeros(9),
+                                 position_covariance_type=0)))
+                msgs.append((t, c_vel, "geometry_msgs/msg/TwistStamped",
+                             T["geometry_msgs/msg/TwistStamped"](
+                                 header=_header(store, t), twist=T["geometry_msgs/msg/Twist"](
+                                     linear=_vec3(store, log.gt.v[i]),
+                                     angular=_vec3(store, [0, 0, 0])))))
         for t, conn, typ, m in sorted(msgs, key=lambda x: x[0]):
             w.write(conn, int(t * 1e9), store.serialize_cdr(m, typ))
     return path
+
+
+def test_mavros_magnetometer_pressure_and_gps_read_into_the_aiding_streams(tmp_path):
+    src = analytic_log(duration=4.0, rate=200.0)
+    log = read_log(write_aiio_bag(tmp_path / "flight", src, sensors=True))
+    k = slice(None, None, 10)
+    body = Rotation.from_quat(src.gt.q[k]).inv().apply(FIELD_T * 1e6)
+    np.testing.assert_allclose(log.mag.field, body, atol=1e-6)
+    np.testing.assert_allclose(log.baro.height, src.gt.p[k, 2] + 300.0, atol=1e-3)
+    np.testing.assert_allclose(log.gps.p, src.gt.p[k] - src.gt.p[0], atol=1e-4)
+    np.testing.assert_allclose(log.gps.v, src.gt.v[k], atol=1e-9)
+    assert sum("/mavros/" in c for c in log.conversions) >= 3
 
 
 @pytest.mark.parametrize("twist_in_world", [False, True])

@@ -5,7 +5,12 @@ Two layouts are recognised by their topics:
 * **AI-IO dataset** (ROS 2 MCAP): ``/mavros/imu/data`` (sensor_msgs/Imu, MAVROS publishes it in the
   ROS body convention FLU, specific force +g on z at hover), ``/odom/global`` (nav_msgs/Odometry,
   motion-capture pose in a z-up world) and ``/mavros/esc`` (mavros_msgs/ESCStatus, per-motor
-  mechanical RPM with a header stamp per motor).
+  mechanical RPM with a header stamp per motor); and where recorded, MAVROS's aiding sensors:
+  ``/mavros/imu/mag`` (sensor_msgs/MagneticField, T, body FLU → µT),
+  ``/mavros/imu/static_pressure`` (sensor_msgs/FluidPressure, Pa → m by the standard
+  atmosphere), ``/mavros/global_position/raw/fix`` (sensor_msgs/NavSatFix, fixes with a status
+  ≥ 0 → ENU about the first, WGS84) with ``/mavros/global_position/raw/gps_vel``
+  (geometry_msgs/TwistStamped, ENU m/s, interpolated at each fix).
 * **Blackbird raw** (ROS 1): ``/blackbird/imu`` (sensor_msgs/Imu in the forward-right-down IMU
   frame, as in the processed Blackbird data), ``/blackbird/rotor_rpm`` (blackbird/MotorRPM,
   per-motor RPM with a sample stamp per motor) and optionally ``/blackbird/state``
@@ -26,7 +31,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.geometry import NS_TO_S, RPM_TO_RAD_S
+from aeroio.geometry import NS_TO_S, RPM_TO_RAD_S, geodetic_to_enu, pressure_altitude
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import build_log, require, unit_quaternions
@@ -46,6 +51,9 @@ time[] sample_stamp
 float32[] rpm
 """
 AIIO_TOPICS = {"imu": "/mavros/imu/data", "odom": "/odom/global", "esc": "/mavros/esc"}
+MAVROS_SENSORS = {"mag": "/mavros/imu/mag", "baro": "/mavros/imu/static_pressure",
+                  "fix": "/mavros/global_position/raw/fix",
+                  "gps_vel": "/mavros/global_position/raw/gps_vel"}
 BLACKBIRD_TOPICS = {"imu": "/blackbird/imu", "rpm": "/blackbird/rotor_rpm",
                     "state": "/blackbird/state"}
 AIIO_PLATFORM = Platform(name="AI-IO 5-inch (SpeedyBee Bee35)", mass=None, n_motors=4)
@@ -83,7 +91,8 @@ def _collect(path: Path) -> dict[str, list]:
     except Exception as e:  # rosbags raises its own types for broken bags
         raise LogError(f"not a readable ROS bag (truncated or wrong format): {e}",
                        file=str(path)) from None
-    wanted = set(AIIO_TOPICS.values()) | set(BLACKBIRD_TOPICS.values())
+    wanted = set(AIIO_TOPICS.values()) | set(BLACKBIRD_TOPICS.values()) | set(
+        MAVROS_SENSORS.values())
     out: dict[str, list] = {}
     try:
         conns = [c for c in reader.connections if c.topic in wanted]
@@ -128,6 +137,35 @@ def _twist_frame(t: np.ndarray, p: np.ndarray, q: np.ndarray, twist: np.ndarray
                      f"{err_body:.3f} m/s vs {err_world:.3f} m/s as world-frame)")
 
 
+def _mavros_sensors(msgs: dict[str, list]) -> tuple[dict[str, tuple], list[str]]:
+    """The aiding sensors MAVROS recorded (module docstring) and what was done to them."""
+    out: dict[str, tuple] = {}
+    said = []
+    mag = msgs.get(MAVROS_SENSORS["mag"], [])
+    if len(mag) > 1:
+        out["mag"] = (np.array([_stamp(m.header.stamp) for m in mag]),
+                      np.array([_vec(m.magnetic_field) for m in mag]) * 1e6)
+        said.append(f"magnetometer from {MAVROS_SENSORS['mag']}: T → µT, body FLU")
+    baro = msgs.get(MAVROS_SENSORS["baro"], [])
+    if len(baro) > 1:
+        out["baro"] = (np.array([_stamp(m.header.stamp) for m in baro]),
+                       pressure_altitude(np.array([m.fluid_pressure for m in baro]) / 100.0))
+        said.append(f"barometric height from {MAVROS_SENSORS['baro']}: Pa → m (standard "
+                    "atmosphere)")
+    fix = [m for m in msgs.get(MAVROS_SENSORS["fix"], []) if m.status.status >= 0]
+    vel = msgs.get(MAVROS_SENSORS["gps_vel"], [])
+    if len(fix) > 1 and len(vel) > 1:
+        t = np.array([_stamp(m.header.stamp) for m in fix])
+        lla = np.array([[m.latitude, m.longitude, m.altitude] for m in fix])
+        tv = np.array([_stamp(m.header.stamp) for m in vel])
+        v = np.array([_vec(m.twist.linear) for m in vel])
+        p = geodetic_to_enu(lla[:, 0], lla[:, 1], lla[:, 2], *lla[0])
+        out["gps"] = (t, p, np.stack([np.interp(t, tv, v[:, j]) for j in range(3)], axis=1))
+        said.append(f"GPS from {MAVROS_SENSORS['fix']} ({len(fix)} fixes → ENU about the "
+                    f"first, WGS84) and {MAVROS_SENSORS['gps_vel']} (ENU, at each fix)")
+    return out, said
+
+
 def _read_aiio(path: Path, msgs: dict[str, list], policy: GapPolicy | None) -> FlightLog:
     file = str(path)
     imu = _imu_arrays(msgs[AIIO_TOPICS["imu"]], file, AIIO_TOPICS["imu"])
@@ -158,8 +196,10 @@ def _read_aiio(path: Path, msgs: dict[str, list], policy: GapPolicy | None) -> F
         v, note = _twist_frame(t, p, q, twist)
         conversions.append(note)
         gt = (t, p, q, v)
+    sensors, said = _mavros_sensors(msgs)
     return build_log(file=file, name=path.stem, source="aiio-bag", imu=imu, rotors=rotors,
-                     gt=gt, platform=AIIO_PLATFORM, conversions=conversions, policy=policy)
+                     gt=gt, platform=AIIO_PLATFORM, conversions=conversions + said,
+                     policy=policy, sensors=sensors)
 
 
 def _read_blackbird_bag(path: Path, msgs: dict[str, list], policy: GapPolicy | None

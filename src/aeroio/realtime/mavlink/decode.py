@@ -20,7 +20,7 @@ out; the link that carries the bytes is :mod:`aeroio.realtime.mavlink.link`).
 * **Aiding sensors** (of the locked IMU's system): the magnetometer of ``HIGHRES_IMU`` (gauss,
   when ``fields_updated`` says so) or ``SCALED_IMU*`` (mgauss), FRD → FLU, µT; the barometer
   of ``HIGHRES_IMU`` (``pressure_alt``, m) or ``SCALED_PRESSURE`` (hPa → m by the standard
-  atmosphere, :func:`pressure_altitude`); ``GPS_RAW_INT`` fixes (``fix_type`` ≥ 3) →
+  atmosphere, :func:`aeroio.geometry.pressure_altitude`); ``GPS_RAW_INT`` fixes (``fix_type`` ≥ 3) →
   east-north-up about the first one (WGS84), velocity from ``vel`` and ``cog``, and, the
   message having none, vertical velocity from the altitude's change since the previous fix.
 
@@ -36,7 +36,7 @@ from enum import StrEnum
 import numpy as np
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import FRD_TO_FLU, MILLI_G, RPM_TO_RAD_S, US_TO_S
+from aeroio.geometry import FRD_TO_FLU, MILLI_G, RPM_TO_RAD_S, US_TO_S, pressure_altitude
 from aeroio.realtime.events import BaroEvent, Event, GpsEvent, ImuEvent, MagEvent, RotorEvent
 
 RESTART_JUMP = 1.0
@@ -53,11 +53,6 @@ GAUSS_TO_UT = 100.0
 UNKNOWN_U16 = 65535
 """``GPS_RAW_INT``'s value for an unknown ``vel`` or ``cog``."""
 
-
-def pressure_altitude(hpa: float) -> float:
-    """m above the 1013.25 hPa level of the standard atmosphere (ICAO, troposphere):
-    44330.8 (1 − (p / 1013.25)^0.190263)."""
-    return 44330.8 * (1.0 - (hpa / 1013.25) ** 0.190263)
 IMU_MESSAGES = ("HIGHRES_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3")
 SERVO_CLOCK = 1 << 32
 """``SERVO_OUTPUT_RAW.time_usec`` is 32 bits: it wraps after 71.6 minutes."""
@@ -259,7 +254,7 @@ class MavlinkDecoder:
 
     def _pressure(self, kind: str, msg) -> list[Event | Restart]:
         return [self._sensor(BaroEvent(int(msg.time_boot_ms) * 1e-3,
-                                       pressure_altitude(float(msg.press_abs))))]
+                                       float(pressure_altitude(float(msg.press_abs)))))]
 
     def _gps(self, kind: str, msg) -> list[Event | Restart]:
         if msg.fix_type < 3 or msg.vel == UNKNOWN_U16 or msg.cog == UNKNOWN_U16:
