@@ -1,21 +1,25 @@
-"""Magnetometer: heading (default) or the 3-axis field, calibrated from the log itself.
+"""Magnetometer: the 3-axis field (default) or the heading, calibrated from the log itself.
 
-Calibration (:func:`fit_calibration`): hard iron (an offset) and soft iron (a symmetric matrix)
-such that |A (m − b)| = 1 for the undisturbed field, fitted by least squares to all of the log's
-samples; an ellipsoid where the samples cover enough attitudes, else a sphere whose centre is
-held at zero along the directions the flight never turned about (a flight that only yaws sees a
-circle, which fixes no offset along its axis). The world field m_w (unit) is the calibrated field
-at the filter's start mapped by the start attitude, so the magnetometer holds the heading the
-filter started with (geographic where the start is, with the declination inside m_w).
+Calibration (:func:`fit_calibration`): m_cal = A (m − b − k·load), unit for the undisturbed
+field, with hard iron b, soft iron A (symmetric) and a motor term k (the field motor currents
+add, growing with the rotors' ω²). Three candidates: the field as logged (PX4 and ArduPilot log
+it calibrated), a sphere by linear least squares, and the ellipsoid with the motor term by
+robust nonlinear least squares from it; the simplest plausible one whose residual is within
+:data:`ACCEPT` of the best wins. A fit is made only along the directions the flight turned
+about enough (:data:`COVERAGE`): a flight that only yaws fixes no offset along its axis, and a
+short one that turned little fits a patch of the sphere, not the field. The world field m_w
+(unit) is the mean of the calibrated samples of the start's first :data:`ANCHOR_S` s, each
+turned by its own attitude (:func:`start_attitude`), so the magnetometer holds the heading the
+filter started with (geographic where the start is, the declination inside m_w).
 
 Updates, at ``mag_rate`` Hz (the mean of each interval's calibrated samples):
 
-* heading (:data:`Kind.HEADING`): with u = R̂ m_b the tilt-compensated field, r = ψ(m_w) −
+* heading (:data:`Kind.HEADING`, ``--no-mag-3d``): with u = R̂ m_b the tilt-compensated field, r = ψ(m_w) −
   ψ(u) wrapped to (−π, π]; R = Exp(δθ) R̂ moves u by δθ × u, so H_θ = (−u_z u_x / h²,
   −u_z u_y / h², 1), h² = u_x² + u_y² (a tilt error moves a tilt-compensated heading by the
   field's inclination); σ ``mag_sigma`` rad;
-* field (:data:`Kind.MAGNETOMETER`, ``mag_3d``): h = Rᵀ m_w, H_θ = Rᵀ[m_w]×; σ ``mag_sigma``
-  per axis, in units of the field.
+* field (:data:`Kind.MAGNETOMETER`, ``mag_3d``, the default): h = Rᵀ m_w, H_θ = Rᵀ[m_w]×;
+  σ ``mag_sigma`` per axis, in units of the field.
 
 A sample whose calibrated magnitude is off 1 by more than ``mag_gate`` is disturbed (motor
 currents, steel) and dropped before the χ² gate sees it."""
