@@ -328,3 +328,15 @@ def test_evaluate_compares_inertial_odometry_unless_told_to_aid(tmp_path, sim_fi
     assert ekf(ate["b"]) < ekf(ate["a"])  # GPS in every EKF
     assert "A EKF:" in (tmp_path / "c" / "outage.txt").read_text()
     assert "GPS outage of 4.0 s" in out
+
+
+def test_a_log_shorter_than_the_window_is_one_line_naming_it(tmp_path, sim_files, capsys):
+    from aeroio.log.native import write_native
+    from aeroio.readers import read_log
+
+    log = read_log(sim_files / "f0.h5")
+    short = write_native(log.crop(log.t0, log.t0 + 0.6).replace(name="short"), tmp_path / "s.h5")
+    assert main(["run", str(short), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "short: 0.6" in err and "s of data, shorter than the model's 1.0 s window" in err
+    assert "Traceback" not in err

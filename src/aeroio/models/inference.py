@@ -94,6 +94,9 @@ class Predictor:
         if self.cfg.per_motor and seq.rotor.shape[1] != self.cfg.n_motors:
             raise AeroioError(f"{seq.name}: the log has {seq.rotor.shape[1]} rotors, the model "
                               f"was trained for {self.cfg.n_motors}")
+        if seq.t.size < self.window:
+            raise AeroioError(f"{seq.name}: {seq.t.size / self.rate:.2f} s of data, shorter than "
+                              f"the model's {self.window / self.rate:.1f} s window")
         ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))
         means, logs = [], []
         bf16 = self.precision == Precision.bf16
