@@ -17,8 +17,7 @@ Updates, at ``mag_rate`` Hz (the mean of each interval's calibrated samples):
 * heading (:data:`Kind.HEADING`, ``--no-mag-3d``): with u = R̂ m_b the tilt-compensated field,
   r = ψ(m_w) − ψ(u) wrapped to (−π, π]; R = Exp(δθ) R̂ moves u by δθ × u, so H_θ =
   (−u_z u_x / h², −u_z u_y / h², 1), h² = u_x² + u_y² (a tilt error moves a tilt-compensated
-  heading by the
-  field's inclination); σ ``mag_sigma`` rad;
+  heading by the field's inclination); σ ``mag_sigma`` rad;
 * field (:data:`Kind.MAGNETOMETER`, ``mag_3d``, the default): h = Rᵀ m_w, H_θ = Rᵀ[m_w]×;
   σ ``mag_sigma`` per axis, in units of the field.
 
