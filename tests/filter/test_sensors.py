@@ -123,7 +123,7 @@ def test_gps_positions_are_anchored_at_the_start_and_applied_at_their_instant(t0
     after = after[(after < 1.0) | (after >= 2.0)]  # none from the outage, not even the datum's
     assert pos[0][0] == pytest.approx(after[gps.ANCHOR_FIXES - 1])  # the datum's fixes first
     np.testing.assert_allclose(u.datum, [100 + 2.0 * t0, -50.0, 0.0], atol=1e-9)
-    assert np.allclose(np.diag(pos[0][3]), [1.0, 1.0, 4.0])
+    assert np.allclose(np.diag(pos[0][3]), [1.0, 1.0, cfg.gps_alt_sigma**2])  # σ as set
     assert len([i for i in items if i[1] == Kind.GPS_VELOCITY]) == len(pos) + 4
 
 

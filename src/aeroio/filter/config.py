@@ -85,8 +85,9 @@ class FilterConfig:
     """Fuse the log's GPS position and velocity (when it has a GPS)."""
     gps_pos_sigma: float = 1.0
     """GPS horizontal position std, m per axis."""
-    gps_alt_sigma: float = 2.0
-    """GPS vertical position std, m."""
+    gps_alt_sigma: float = 5.0
+    """GPS vertical position std, m (the barometer holds height better over minutes: chosen on
+    simulated validation flights)."""
     gps_vel_sigma: float = 0.3
     """GPS velocity std, m/s per axis."""
     gps_delay: float = 0.11
