@@ -6,7 +6,6 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
@@ -79,21 +78,14 @@ def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None,
         return init
     if cfg is None or not cfg.mag or log.mag is None:
         return dataclasses.replace(init, north=False)
-    from aeroio.filter.sensors.mag import ANCHOR_S, calibrate, magnetic_heading, rotor_load
+    from aeroio.filter.sensors.mag import ANCHOR_S, calibrate, rotor_load, start_north
 
     g = log.mag
     near = (g.t >= init.t - ANCHOR_S) & (g.t <= init.t + TIME_TOL)  # what a stream has then
     if not near.any():
         return dataclasses.replace(init, north=False)
     cal = calibrate(log)
-    load = rotor_load(log, g.t[near], cal.load_ref)
-    try:
-        psi = magnetic_heading(g.field[near], init.q, cal, load)
-    except AeroioError:  # a vertical field: no north from it
-        return dataclasses.replace(init, north=False)
-    q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
-    return dataclasses.replace(init, q=q, how=init.how + "; heading from the magnetometer "
-                               "(magnetic north)")
+    return start_north(init, g.field[near], cal, rotor_load(log, g.t[near], cal.load_ref))
 
 
 def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,

@@ -21,10 +21,10 @@ filter keeps propagating on the IMU alone.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
@@ -37,8 +37,8 @@ from aeroio.filter.sensors.mag import (
     MagCalibration,
     MagUpdates,
     as_logged,
-    magnetic_heading,
     start_attitude,
+    start_north,
 )
 from aeroio.filter.sensors.standstill import StillUpdates
 from aeroio.geometry import TIME_TOL, integrate_gyro
@@ -145,9 +145,9 @@ class Odometry:
         self.unfused_mag = 0
         """Magnetometer samples not fused (before the start)."""
         self._rotors_seen = False
-        self._rotor_log: list[tuple[float, np.ndarray]] = []
+        self._rotor_log: deque[tuple[float, np.ndarray]] = deque(maxlen=2)
         self._mag_early: list[tuple[float, np.ndarray]] = []
-        self._mag_recent: list[tuple[float, np.ndarray]] = []
+        self._mag_recent: deque[tuple[float, np.ndarray]] = deque(maxlen=MAG_RECENT)
         self.start: InitialState | None = None
         """The filter's start (its heading from the magnetometer for a static start)."""
         self._mag_start: tuple[float, np.ndarray] = (0.0, np.array([0.0, 0.0, 0.0, 1.0]))
@@ -239,7 +239,7 @@ class Odometry:
         """A magnetometer sample at ``t`` s: field (3,) µT body FLU, as the sensor gives it."""
         m = self._vector(t, field, "magnetic field")
         if self._filter is None:  # a static start takes its heading from the last ones
-            self._mag_recent = [*self._mag_recent[-(MAG_RECENT - 1):], (t, m)]
+            self._mag_recent.append((t, m))
         if self._mag is None:
             if self._filter is not None and self.cfg.mag and self.mag_calibration is None:
                 self._mag_early.append((t, m))  # until the start's half second is over
@@ -309,13 +309,7 @@ class Odometry:
         cal = self.mag_calibration or as_logged(field)
         load = None if self._load is None or self.mag_calibration is None else \
             np.full(len(recent), self._load)
-        try:
-            psi = magnetic_heading(field, init.q, cal, load)
-        except AeroioError:  # a vertical field: no north from it
-            return dataclasses.replace(init, north=False)
-        q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
-        return dataclasses.replace(init, q=q, how=init.how + "; heading from the "
-                                   "magnetometer (magnetic north)")
+        return start_north(init, field, cal, load)
 
     def _start_aiding(self, init: InitialState) -> None:
         """The sensors' preparation, from the filter's start (as ``aeroio run``'s)."""
@@ -361,7 +355,7 @@ class Odometry:
                 self._still.command = self.rotor_command
             self._still.add_rotor(t, speed)
         elif self.cfg.standstill:  # before the start: the detector takes the last ones
-            self._rotor_log = [*self._rotor_log[-1:], (t, speed)]
+            self._rotor_log.append((t, speed))
 
     def _apply(self, items: list) -> None:
         """Apply prepared aiding measurements (τ, kind, z, Σ, aux) at their instants."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -49,6 +50,9 @@ from aeroio.geometry import (
     slerp_quaternions,
 )
 from aeroio.log.types import FlightLog
+
+if TYPE_CHECKING:
+    from aeroio.filter.ekf import InitialState
 
 COVERAGE = 0.2
 """A principal direction along which the body field's spread (std) stays below this fraction of
@@ -128,6 +132,20 @@ def magnetic_heading(field: np.ndarray, q_tilt: np.ndarray, cal: MagCalibration,
     if np.hypot(u[0], u[1]) < 0.05 * np.linalg.norm(u):
         raise AeroioError("the magnetic field is vertical here: no heading from it")
     return float(np.pi / 2 - np.arctan2(u[1], u[0]))
+
+
+def start_north(init: InitialState, field: np.ndarray, cal: MagCalibration,
+                load: np.ndarray | None = None) -> InitialState:
+    """``init`` (heading 0) turned to point at magnetic north by the body field samples
+    ``field`` (N, 3) µT of its last half second (:func:`magnetic_heading`); where the field is
+    vertical there is no north from it, and ``init`` comes back marked not north."""
+    try:
+        psi = magnetic_heading(field, init.q, cal, load)
+    except AeroioError:
+        return dataclasses.replace(init, north=False)
+    q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
+    return dataclasses.replace(init, q=q, how=init.how + "; heading from the magnetometer "
+                               "(magnetic north)")
 
 
 def load_reference(log: FlightLog) -> float:
