@@ -24,22 +24,13 @@ import h5py
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.log.types import (
-    Barometer,
-    FlightLog,
-    Gps,
-    GroundTruth,
-    Imu,
-    Magnetometer,
-    Platform,
-    Rotors,
-)
+from aeroio.log.types import SENSOR_FIELDS, FlightLog, Gps, GroundTruth, Imu, Platform, Rotors
 
 FORMAT = "aeroio-flightlog"
 SCHEMA_VERSION = 1
 _STREAMS = {"imu": (Imu, ("t", "acc", "gyr")), "rotors": (Rotors, ("t", "speed")),
-            "gt": (GroundTruth, ("t", "p", "q", "v")), "mag": (Magnetometer, ("t", "field")),
-            "baro": (Barometer, ("t", "height")), "gps": (Gps, ("t", "p", "v"))}
+            "gt": (GroundTruth, ("t", "p", "q", "v")),
+            **{k: (cls, ("t", *f)) for k, (cls, f) in SENSOR_FIELDS.items()}}
 
 
 def write_native(log: FlightLog, path: str | Path) -> Path:

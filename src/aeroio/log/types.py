@@ -176,7 +176,10 @@ class Gps:
 
 
 Stream = Imu | Rotors | GroundTruth | Magnetometer | Barometer | Gps
-SENSOR_STREAMS = ("mag", "baro", "gps")
+SENSOR_FIELDS: dict[str, tuple[type, tuple[str, ...]]] = {
+    "mag": (Magnetometer, ("field",)), "baro": (Barometer, ("height",)), "gps": (Gps, ("p", "v"))}
+"""Each aiding sensor's stream type and data fields (after ``t``), by FlightLog attribute."""
+SENSOR_STREAMS = tuple(SENSOR_FIELDS)
 """The aiding sensors' stream names, in FlightLog attribute order."""
 
 

@@ -12,16 +12,7 @@ import numpy as np
 from aeroio.errors import LogError
 from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
-from aeroio.log.types import (
-    Barometer,
-    FlightLog,
-    Gps,
-    GroundTruth,
-    Imu,
-    Magnetometer,
-    Platform,
-    Rotors,
-)
+from aeroio.log.types import SENSOR_FIELDS, FlightLog, GroundTruth, Imu, Platform, Rotors
 
 
 def ned_to_enu(x: np.ndarray) -> np.ndarray:
@@ -206,10 +197,6 @@ def build_log(
                      platform=platform or Platform(), conversions=tuple(conversions),
                      repairs=tuple(repairs), **aids, **extra)
 
-
-SENSOR_FIELDS = {"mag": (Magnetometer, ("field",)), "baro": (Barometer, ("height",)),
-                 "gps": (Gps, ("p", "v"))}
-"""Each aiding sensor's stream type and fields, as :func:`build_log` takes them."""
 
 
 SLOW_PERIODS = 2.5
