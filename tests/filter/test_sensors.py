@@ -235,8 +235,9 @@ def test_a_gps_outage_fuses_gps_until_it_and_again_after(flight, shipped):
 
 
 def test_measurements_pad_each_kind_and_refuse_what_does_not_agree():
-    m = Measurements.make(Kind.HEIGHT, np.array([1.0, 2.0]), np.array([3.0, 4.0]),
-                          np.array([0.25, 0.5]), "test")
+    from aeroio.filter.measurements import from_items, item
+
+    m = from_items([item(1.0, Kind.HEIGHT, 3.0, 0.25), item(2.0, Kind.HEIGHT, 4.0, 0.5)], "test")
     np.testing.assert_array_equal(m.z, [[3.0, 0, 0], [4.0, 0, 0]])
     np.testing.assert_array_equal(m.Sigma[1], np.diag([0.5, 1.0, 1.0]))
     assert set(m.kind) == {Kind.HEIGHT}

@@ -57,23 +57,6 @@ class Measurements:
                             self.kind[keep], self.aux[keep])
 
     @staticmethod
-    def make(kind: Kind, t: np.ndarray, z: np.ndarray, Sigma: np.ndarray, source: str,
-             aux: np.ndarray | None = None) -> Measurements:
-        """Measurements of one ``kind``: z (M, k), k ≤ 3 values (k is the kind's dimension m, or 3
-        where its model reads a vector: the magnetometer heading), Sigma (M, m, m) or (M,) for
-        m = 1; both are padded to 3 (the kernel ignores the padding)."""
-        t = np.asarray(t, np.float64)
-        n, m = t.size, int(DIM[kind])
-        z = np.asarray(z, np.float64)
-        z = z.reshape(n, -1) if n else z.reshape(0, m)
-        Z = _empty(n, 3)
-        Z[:, :z.shape[1]] = z
-        S = np.tile(np.eye(3), (n, 1, 1))
-        S[:, :m, :m] = np.asarray(Sigma, np.float64).reshape(n, m, m)
-        return Measurements(t, Z, S, source, np.full(n, int(kind), np.int64),
-                            _empty(n, 3) if aux is None else np.asarray(aux, np.float64))
-
-    @staticmethod
     def concat(parts: list[Measurements]) -> Measurements:
         """One set from several (in time order, stable: equal times keep the parts' order)."""
         parts = [p for p in parts if len(p)]
@@ -92,7 +75,8 @@ class Measurements:
 
 Item = tuple[float, Kind, np.ndarray, np.ndarray, np.ndarray]
 """One measurement as a sensor's preparer emits it: (τ s, kind, z (3,), Σ (3, 3), aux (3,)),
-padded to 3 as :meth:`Measurements.make` pads."""
+padded to 3 (a kind of dimension m < 3 has zeros beyond z's values and unit rows and columns of
+Σ beyond its m; the kernel ignores them)."""
 
 
 def item(t: float, kind: Kind, z, Sigma, aux=None) -> Item:
