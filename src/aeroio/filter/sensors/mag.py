@@ -27,6 +27,7 @@ currents, steel) and dropped before the χ² gate sees it."""
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -337,15 +338,24 @@ class MagUpdates:
         return [item(t, kind, z, S, self._m_w) for t, z in means]
 
 
+_FITTED: weakref.WeakKeyDictionary[FlightLog, MagCalibration] = weakref.WeakKeyDictionary()
+"""Each log's fitted calibration while the log lives (a run's start and its updates, and every
+candidate of ``aeroio tune``, ask for the same one)."""
+
+
 def calibrate(log: FlightLog) -> MagCalibration:
     """The calibration of ``log``'s magnetometer fitted on the log itself (its motor term's load
-    over :func:`load_reference`)."""
+    over :func:`load_reference`), fitted once per log."""
     g = log.mag
     if g is None:
         raise AeroioError(f"{log.origin}: no magnetometer to calibrate")
-    ref = load_reference(log)
-    cal = fit_calibration(g.field, rotor_load(log, g.t, ref), log.origin)
-    return dataclasses.replace(cal, load_ref=ref)
+    cal = _FITTED.get(log)
+    if cal is None:
+        ref = load_reference(log)
+        cal = dataclasses.replace(fit_calibration(g.field, rotor_load(log, g.t, ref),
+                                                  log.origin), load_ref=ref)
+        _FITTED[log] = cal
+    return cal
 
 
 def measurements(log: FlightLog, cfg: FilterConfig, t0: float, q0: np.ndarray,
