@@ -11,6 +11,7 @@ import numpy as np
 
 from aeroio.errors import LogError
 from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, wxyz_to_xyzw
+from aeroio.log.align import align_reference
 from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
 from aeroio.log.types import SENSOR_FIELDS, FlightLog, GroundTruth, Imu, Platform, Rotors
 
@@ -193,9 +194,10 @@ def build_log(
             repairs.append(f"{key}: fewer than two samples, left out")
             continue
         aids[key] = cls(t, *fields.values(), **flags)
-    return FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
-                     platform=platform or Platform(), conversions=tuple(conversions),
-                     repairs=tuple(repairs), **aids, **extra)
+    log = FlightLog(name=name, imu=imu_s, rotors=rot_s, gt=gt_s, source=source, origin=file,
+                    platform=platform or Platform(), conversions=tuple(conversions),
+                    repairs=tuple(repairs), **aids, **extra)
+    return align_reference(log)  # a rigid body defined off the IMU (aeroio.log.align)
 
 
 
