@@ -62,9 +62,10 @@ def vehicles() -> dict:
     return out
 
 
-def adapt_proxy(start: str | None = None) -> dict:
+def adapt_proxy(start: str | None = None, *options: str) -> dict:
     """adapt on the first 70 % of log61, scored on its last 30 % against the GPS receiver
-    (``start``: adapt's ``--start``, default its own choice)."""
+    (``start``: adapt's ``--start``, default its own choice; ``options``: more of its
+    options, e.g. ``"--imu-resampling", "mean"``)."""
     import numpy as np
     import pandas as pd
 
@@ -80,7 +81,7 @@ def adapt_proxy(start: str | None = None) -> dict:
         last = write_native(gps.crop(cut, gps.imu.t[-1]), tmp / "log61-last30.h5")
         t0 = time.perf_counter()
         _cli("adapt", str(first), "-o", str(tmp / "m"), "--name", "fsyr",
-             *(["--start", start] if start else []))
+             *(["--start", start] if start else []), *options)
         took = time.perf_counter() - t0
         errs = {}
         for how, flags in (("as `run` runs it (GPS fused)", ()), ("--no-gps", ("--no-gps",))):

@@ -83,6 +83,48 @@ def test_interp_vectors_matches_numpy_interp_to_the_bit(n):
                                   [np.interp(tau, t, x[:, i]) for i in range(3)])
 
 
+@pytest.mark.parametrize("n", [1, 2, 9, 400])
+def test_interval_means_are_the_integral_of_the_interpolated_signal(n):
+    """Against scipy's quadrature of np.interp (held at the ends), queries inside, across and
+    beyond the samples, intervals shorter and longer than the sample spacing."""
+    from scipy.integrate import quad
+
+    from aeroio.geometry import interval_means
+
+    rng = np.random.default_rng(n)
+    t = 100.0 + np.cumsum(rng.uniform(0.001, 0.004, n))
+    x = rng.normal(size=(n, 2)) * 5
+    tq = np.concatenate([t[:: max(n // 7, 1)], rng.uniform(t[0] - 0.02, t[-1] + 0.02, 12)])
+    for h in (0.0005, 0.01):
+        got = interval_means(tq, h, t, x)
+        for m, b in enumerate(tq):
+            for j in range(2):
+                pts = [s for s in t if b - h < s < b][:48]
+                want = quad(lambda s, j=j: np.interp(s, t, x[:, j]), b - h, b, points=pts or None,
+                            limit=200, epsabs=1e-12)[0] / h
+                assert got[m, j] == pytest.approx(want, rel=1e-9, abs=1e-9)
+        # the streaming grid passes only the samples around a point: the same bits
+        k = min(n - 1, n // 2 + 1)
+        lo = max(int(np.searchsorted(t, t[k] - h, side="right")) - 1, 0)
+        np.testing.assert_array_equal(interval_means(t[k:k + 1], h, t[lo:k + 1], x[lo:k + 1]),
+                                      interval_means(t[k:k + 1], h, t, x))
+
+
+def test_interval_means_stop_vibration_at_the_grid_rate_from_aliasing_to_zero():
+    """A 600 Hz vibration (Indiflight's blade-pass band) of a 1 kHz IMU on a 100 Hz grid: sampled
+    at the grid points it aliases to a constant offset; the interval means, a box filter with a
+    null at every multiple of 100 Hz, remove it."""
+    from aeroio.geometry import interp_vectors, interval_means
+
+    t = np.arange(0.0, 2.0, 0.001)
+    x = (2.0 * np.sin(2 * np.pi * 600.0 * t + 0.7) + 0.3)[:, None]
+    grid = np.arange(0.1, 1.9, 0.01)
+    sampled = interp_vectors(grid, t, x)[:, 0]
+    means = interval_means(grid, 0.01, t, x)[:, 0]
+    assert abs(sampled.mean() - 0.3) > 1.0  # 2 sin(0.7) of offset
+    np.testing.assert_allclose(means, 0.3, atol=1e-9)
+
+
 @pytest.mark.parametrize("pitch_deg", [0.0, 30.0, -75.0, 89.0])
 def test_heading_is_the_zyx_yaw_and_body_x_projected_on_the_horizontal(pitch_deg):
     rng = np.random.default_rng(4)

@@ -66,6 +66,35 @@ def interp_vectors(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarra
     return lerp(t_new, t[j], x[j], t[j + 1], x[j + 1])
 
 
+@njit(cache=True, nogil=True)
+def interval_means(t_new, h, t, x):
+    """Mean over [τ − h, τ] of the piecewise-linear signal through the (N, k) samples ``x`` at
+    increasing times ``t`` (s), held at the ends (as :func:`interp_vectors`), for each τ of
+    ``t_new`` (M,) → (M, k) float64. Exact: each piece's integral is its trapezoid. The one
+    formula for whole logs and for the streaming grid, which passes only the samples around τ
+    (the same pieces, so the same bits). A box filter of width ``h``: its nulls at multiples of
+    1/h stop what lies near them from aliasing to near zero on a grid of that rate."""
+    n, k = t.size, x.shape[1]
+    out = np.empty((t_new.size, k))
+    for m in range(t_new.size):
+        b = t_new[m]
+        a = b - h
+        acc = np.zeros(k)
+        if a < t[0]:  # before the first sample: held
+            acc += (min(b, t[0]) - a) * x[0]
+        j = max(np.searchsorted(t, a, side="right") - 1, 0)
+        while j < n - 1 and t[j] < b:
+            u, w = max(a, t[j]), min(b, t[j + 1])
+            if w > u:
+                d = (x[j + 1] - x[j]) / (t[j + 1] - t[j])
+                acc += (w - u) * (x[j] + d * (0.5 * (u + w) - t[j]))  # the piece at its middle
+            j += 1
+        if b > t[n - 1]:  # after the last sample: held
+            acc += (b - max(a, t[n - 1])) * x[n - 1]
+        out[m] = acc / h
+    return out
+
+
 def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Slerp of (N, 4) x,y,z,w quaternions at times ``t`` onto ``t_new`` (M,) → (M, 4)."""
     from scipy.spatial.transform import Rotation, Slerp

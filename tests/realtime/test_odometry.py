@@ -60,17 +60,42 @@ def _events(log, rotor_delay=0.0):
     return [e[2] for e in sorted(ev, key=lambda x: (x[0], x[1]))]
 
 
-def test_streaming_equals_offline_run(clean_log, checkpoints):
+@pytest.fixture(scope="module")
+def mean_checkpoint(checkpoints, tmp_path_factory):
+    """The tiny AI-IO checkpoint as a network whose IMU is the mean over each grid interval."""
+    import torch
+
+    ck = torch.load(checkpoints["aiio"], map_location="cpu", weights_only=True)
+    ck["config"]["model"]["imu_resampling"] = "mean"
+    path = tmp_path_factory.mktemp("mean") / "best.pt"
+    torch.save(ck, path)
+    return path
+
+
+@pytest.mark.parametrize("imu", ["sample", "mean"])
+def test_streaming_equals_offline_run(clean_log, checkpoints, mean_checkpoint, imu):
     log = clean_log
-    res, meas = run_odometry(log, OdometryOptions(), FilterConfig(),
-                             Predictor.from_checkpoint(str(checkpoints["aiio"])))
-    odo = _odo(checkpoints["aiio"], log)
+    ck = checkpoints["aiio"] if imu == "sample" else mean_checkpoint
+    pred = Predictor.from_checkpoint(str(ck))
+    assert pred.cfg.imu_resampling == imu
+    res, meas = run_odometry(log, OdometryOptions(), FilterConfig(), pred)
+    odo = _odo(ck, log)
     states = replay_log(odo, log)
     assert len(states) == res.t.size
     np.testing.assert_array_equal([s.t for s in states], res.t)
     assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-6
     assert np.abs(np.array([s.v for s in states]) - res.v).max() < 1e-6
     np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
+
+
+def test_a_network_refuses_a_sequence_whose_imu_it_did_not_take(clean_log, mean_checkpoint):
+    from aeroio.data.sequence import from_log
+    from aeroio.errors import AeroioError
+
+    pred = Predictor.from_checkpoint(str(mean_checkpoint))
+    with pytest.raises(AeroioError, match="resampled by sample, the model by mean"):
+        pred.predict(from_log(clean_log, pred.rate, require_gt=False))
+    assert pred.predict(pred.sequence(clean_log)).t.size > 0
 
 
 def test_late_and_reordered_rotor_packets_give_the_same_result(clean_log, checkpoints):

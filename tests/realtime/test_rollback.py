@@ -9,7 +9,7 @@ import pytest
 from aeroio.filter.ekf import FilterConfig, run_filter
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import gt_noisy
-from aeroio.log.resample import resample
+from aeroio.log.resample import ImuResampling, resample
 from aeroio.realtime.events import ImuEvent, log_events
 from aeroio.realtime.grid import InputGrid
 from aeroio.realtime.rollback import RollbackFilter
@@ -22,9 +22,10 @@ def log():
     return simulate(replace(cfg, rotors=replace(cfg.rotors, drop_prob=0.0, burst_rate=0.0)))[0]
 
 
-def test_input_grid_equals_the_offline_resampler_exactly(log):
-    u = resample(log, 100.0)
-    grid = InputGrid(100.0, 10, origin=float(u.imu.t[0]))
+@pytest.mark.parametrize("imu", list(ImuResampling))
+def test_input_grid_equals_the_offline_resampler_exactly(log, imu):
+    u = resample(log, 100.0, imu)
+    grid = InputGrid(100.0, 10, origin=float(u.imu.t[0]), imu=imu)
     seen = {}
     for ev in log_events(log, sensors=False):
         if isinstance(ev, ImuEvent):

@@ -357,3 +357,11 @@ def test_an_imu_only_start_stays_a_candidate_on_motor_command_data(tmp_path, dat
     res = train(replace(airio, epochs=1, nll_from_epoch=1), tmp_path / "ft", data=cmd,
                 init_from=tmp_path / "pre" / "best.pt")
     assert res.history[0]["epoch"] == 0 and res.history[0]["loss_kind"] == "init"
+
+
+def test_a_model_trains_only_on_sequences_resampled_as_it_takes_its_imu(tmp_path, data):
+    """A mean-IMU network given sampled sequences (or the reverse) would learn one input and
+    run on another: refused, naming the sequence."""
+    cfg = replace(SMALL, model=replace(SMALL.model, imu_resampling="mean"))
+    with pytest.raises(AeroioError, match="resampled otherwise than the model's mean"):
+        train(cfg, tmp_path, data=data)

@@ -10,6 +10,7 @@ import typer
 from aeroio.cli.app import app
 from aeroio.cli.options import FormatOpt
 from aeroio.eval.adapt import AdaptConfig
+from aeroio.log.resample import ImuResampling
 
 _D = AdaptConfig()
 
@@ -37,6 +38,11 @@ def adapt(
         help="Simulated 60 s flights with --simulate.")] = _D.sim.flights,
     sim_epochs: Annotated[int, typer.Option(
         help="Pretraining epochs on them.")] = _D.sim.epochs,
+    imu_resampling: Annotated[ImuResampling, typer.Option(
+        help="How the IMU reaches the network's grid: sample (interpolated, as the "
+        "pretrained models were trained) or mean (over each grid interval: rotor vibration "
+        "does not alias into the band).")] =
+    _D.imu_resampling,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
@@ -49,7 +55,7 @@ def adapt(
     from aeroio.eval.adapt_sim import SimPretrain
 
     cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
-                      start=start, simulate=simulate,
+                      start=start, simulate=simulate, imu_resampling=imu_resampling,
                       sim=SimPretrain(flights=sim_flights, epochs=sim_epochs))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:

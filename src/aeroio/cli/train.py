@@ -94,14 +94,13 @@ def predict(
     from aeroio.models.shipped import resolve
 
     ckpt = resolve(model)
-    from aeroio.data.sequence import from_log
     from aeroio.models.inference import Predictor
     from aeroio.readers import read_log
     from aeroio.tables import write_csv
 
     pred = Predictor.from_checkpoint(str(ckpt))
     flight = read_log(log, fmt)
-    seq = from_log(flight, pred.rate, require_gt=False)
+    seq = pred.sequence(flight)
     p = pred.predict(seq)
     output.mkdir(parents=True, exist_ok=True)
     name = str(p.target)  # v_b or dp_w

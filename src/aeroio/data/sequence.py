@@ -9,7 +9,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.log.resample import resample
+from aeroio.log.resample import ImuResampling, resample
 from aeroio.log.types import FlightLog
 
 
@@ -42,6 +42,8 @@ class Sequence:
     target_var: np.ndarray | None = None
     command: bool = False
     """``rotor`` holds motor commands (fractions of full), not speeds (``Rotors.command``)."""
+    imu_resampling: ImuResampling = ImuResampling.sample
+    """How the IMU reached the grid (a network runs only on its own kind)."""
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -65,14 +67,16 @@ class Sequence:
             kw[k] = None if x is None else x[start:stop]
         return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
                         collective=self.collective, has_gt=self.has_gt, command=self.command,
-                        **kw)
+                        imu_resampling=self.imu_resampling, **kw)
 
 
-def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Sequence:
-    """Resample ``log`` at ``rate`` Hz into a :class:`Sequence`."""
+def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True,
+             imu: ImuResampling = ImuResampling.sample) -> Sequence:
+    """Resample ``log`` at ``rate`` Hz into a :class:`Sequence`, the IMU as ``imu`` says (a
+    network's :attr:`~aeroio.models.config.ModelConfig.imu_resampling`)."""
     if require_gt and log.gt is None:
         raise LogError("training and evaluation need ground truth", file=log.origin, stream="gt")
-    u = resample(log, rate)
+    u = resample(log, rate, imu)
     n = u.imu.t.size
     if u.rotors is not None:
         rotor, has_rot, coll, cmd = u.rotors.speed, True, u.rotors.collective, u.rotors.command
@@ -86,4 +90,5 @@ def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True) -> Se
         v_w = v_b = p = np.zeros((n, 3))
     return Sequence(name=log.name, rate=rate, t=u.imu.t, acc=u.imu.acc, gyr=u.imu.gyr,
                     rotor=np.ascontiguousarray(rotor), q=q, v_w=v_w, v_b=v_b, p=p,
-                    has_rotors=has_rot, collective=coll, has_gt=u.gt is not None, command=cmd)
+                    has_rotors=has_rot, collective=coll, has_gt=u.gt is not None, command=cmd,
+                    imu_resampling=ImuResampling(imu))

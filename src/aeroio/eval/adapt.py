@@ -27,8 +27,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
 from aeroio.eval.adapt_sim import SimPretrain
+from aeroio.log.resample import ImuResampling
 from aeroio.log.types import FlightLog, reference_kind
 from aeroio.train.sources import GPS_READER
 
@@ -57,6 +59,11 @@ class AdaptConfig:
     start: str | None = None
     """Model to fine-tune (a shipped name or a checkpoint file); default: chosen from the logs
     (stated)."""
+    imu_resampling: ImuResampling = ImuResampling.sample
+    """How the IMU reaches the network's grid: sample (interpolated, as the pretrained models
+    were trained) or mean (over each grid interval, so that rotor vibration does not alias into
+    the band). On the FSYR proxy (docs/results.md) sample scores 0.887 m/s and mean 0.991: 55 s
+    of flight do not move the pretrained network onto the other input."""
     simulate: bool = False
     """Pretrain the start on simulated flights of the platform fitted to the logs' training
     parts first (a vehicle unlike any pretrained one; needs rotor speeds)."""
@@ -72,6 +79,8 @@ class AdaptConfig:
             raise AeroioError(f"--lr must be > 0, got {self.lr!r}")
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise AeroioError(f"--name must be a plain file name, got {self.name!r}")
+        object.__setattr__(self, "imu_resampling", parse_choice(
+            ImuResampling, self.imu_resampling, "--imu-resampling"))
 
 
 def choose_reference(path: Path, fmt: str | None = None) -> tuple[str | None, FlightLog, str]:
@@ -210,6 +219,8 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
     if not tc.model.per_motor and logs[0].rotors is not None:  # a collective input: any count
         tc = dataclasses.replace(tc, model=dataclasses.replace(
             tc.model, n_motors=logs[0].rotors.n_motors))
+    tc = dataclasses.replace(tc, model=dataclasses.replace(
+        tc.model, imu_resampling=cfg.imu_resampling))
     tcfg = dataclasses.replace(tc, data=data, epochs=cfg.epochs, nll_from_epoch=1,
                                nll_mode=NllMode.detached, lr=cfg.lr,
                                lr_schedule=LrSchedule.none,

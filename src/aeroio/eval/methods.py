@@ -16,7 +16,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.choices import parse_choice
-from aeroio.data.sequence import from_log
 from aeroio.errors import AeroioError
 from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult
@@ -84,7 +83,7 @@ def _gt_attitude(log: FlightLog, t: np.ndarray) -> Rotation:
 
 def network_only(log: FlightLog, predictor: Predictor, name: str) -> Estimate:
     """Network integrated with ground-truth attitude from the ground-truth start."""
-    seq = from_log(log, predictor.rate)
+    seq = predictor.sequence(log, require_gt=True)
     gt = log.require_gt("the network-only method")
     if predictor.cfg.target == Target.v_b:
         pred = predictor.predict(seq)

@@ -41,7 +41,6 @@ def network(log: FlightLog, predictor, rate: float = 20.0,
     bias rad/s or None) — never the identity."""
     import dataclasses
 
-    from aeroio.data.sequence import from_log
     from aeroio.geometry import integrate_gyro
 
     if predictor.cfg.target != Target.v_b:
@@ -50,7 +49,7 @@ def network(log: FlightLog, predictor, rate: float = 20.0,
     stride = predictor.rate / rate
     if abs(stride - round(stride)) > 1e-9 or stride < 1:
         raise AeroioError(f"update rate {rate} Hz must divide the model rate {predictor.rate} Hz")
-    seq = from_log(log, predictor.rate, require_gt=False)
+    seq = predictor.sequence(log)
     if predictor.cfg.uses_attitude and log.gt is None:
         if start is None:
             raise AeroioError(f"{log.origin}: this network takes the attitude and the log has "

@@ -1,14 +1,40 @@
-"""Resampling a :class:`FlightLog` onto one uniform time grid: linear interpolation for vectors,
-slerp for attitude, the grid clipped to the span where all streams exist; and the zero-phase
-low-pass applied to signals on such a grid."""
+"""Resampling a :class:`FlightLog` onto one uniform time grid: linear interpolation for vectors
+(or, for the IMU, the mean over each grid interval: :class:`ImuResampling`), slerp for attitude,
+the grid clipped to the span where all streams exist; and the zero-phase low-pass applied to
+signals on such a grid."""
 
 from __future__ import annotations
+
+from enum import StrEnum
 
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import TIME_TOL, interp_vectors, slerp_quaternions
+from aeroio.geometry import TIME_TOL, interp_vectors, interval_means, slerp_quaternions
 from aeroio.log.types import FlightLog, GroundTruth, Imu, Rotors
+
+
+class ImuResampling(StrEnum):
+    """How an IMU logged faster than the grid reaches it."""
+
+    sample = "sample"
+    """The IMU interpolated at each grid point. Rotor vibration above the grid's Nyquist rate
+    aliases into the band: Indiflight's 504 Hz ``accUnfiltered`` on a 100 Hz grid carries
+    1.4–2.2 m/s² RMS of it below 5 Hz, where rotor drag puts 0.3–0.5 m/s² per m/s."""
+    mean = "mean"
+    """The mean over each grid interval (τ − 1/rate, τ] of the IMU's piecewise-linear signal
+    (:func:`aeroio.geometry.interval_means`): a box filter whose nulls at multiples of the grid
+    rate keep vibration from aliasing to near zero (0.06–0.19 m/s² left on Indiflight). It delays
+    the signal by half an interval, which a network trained on it learns."""
+
+
+def imu_on_grid(t_new: np.ndarray, t: np.ndarray, x: np.ndarray, rate: float,
+                how: ImuResampling) -> np.ndarray:
+    """IMU samples ``x`` (N, 3) at times ``t`` on the grid ``t_new`` (M,) s of ``rate`` Hz, as
+    ``how`` says → (M, 3)."""
+    if how == ImuResampling.mean:
+        return interval_means(np.asarray(t_new, np.float64), 1.0 / rate, t, x)
+    return interp_vectors(t_new, t, x)
 
 
 def uniform_grid(t0: float, t1: float, rate: float) -> np.ndarray:
@@ -26,8 +52,10 @@ def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     return sosfiltfilt(butter(2, cutoff, fs=rate, output="sos"), x, axis=0)
 
 
-def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
-    """``log`` on a uniform grid at ``rate`` Hz over the span every stream covers.
+def resample(log: FlightLog, rate: float = 100.0,
+             imu: ImuResampling = ImuResampling.sample) -> FlightLog:
+    """``log`` on a uniform grid at ``rate`` Hz over the span every stream covers, the IMU as
+    ``imu`` says.
 
     All streams of the result share one timestamp array (s). Rotor speeds are interpolated
     linearly, which also bridges short telemetry gaps (recorded by the reader)."""
@@ -39,8 +67,8 @@ def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
     if t.size < 2:
         raise LogError(f"common span of {log.duration:.3f} s is too short for {rate} Hz",
                        file=log.origin)
-    imu = Imu(t, interp_vectors(t, log.imu.t, log.imu.acc),
-              interp_vectors(t, log.imu.t, log.imu.gyr))
+    on_grid = Imu(t, imu_on_grid(t, log.imu.t, log.imu.acc, rate, imu),
+                  imu_on_grid(t, log.imu.t, log.imu.gyr, rate, imu))
     rotors = None
     if log.rotors is not None:
         rotors = Rotors(t, interp_vectors(t, log.rotors.t, log.rotors.speed),
@@ -50,4 +78,4 @@ def resample(log: FlightLog, rate: float = 100.0) -> FlightLog:
         g = log.gt
         gt = GroundTruth(t, interp_vectors(t, g.t, g.p), slerp_quaternions(t, g.t, g.q),
                          interp_vectors(t, g.t, g.v))
-    return log.replace(imu=imu, rotors=rotors, gt=gt)
+    return log.replace(imu=on_grid, rotors=rotors, gt=gt)

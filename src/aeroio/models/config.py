@@ -7,6 +7,7 @@ from enum import StrEnum
 
 from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
+from aeroio.log.resample import ImuResampling
 
 
 class ModelKind(StrEnum):
@@ -49,7 +50,7 @@ class Target(StrEnum):
 
 
 _CHOICES = {"kind": ModelKind, "backbone": Backbone, "embedding": Embedding,
-            "rotor_input": RotorInput, "physics": Physics}
+            "rotor_input": RotorInput, "physics": Physics, "imu_resampling": ImuResampling}
 
 
 LIMITS = {"n_motors": 16, "window": 2000, "branch_channels": 256, "kernel": 255,
@@ -79,6 +80,10 @@ class ModelConfig:
     """Input window, samples."""
     rate: float = 100.0
     """Sample rate of the window, Hz."""
+    imu_resampling: ImuResampling = ImuResampling.sample
+    """How a faster IMU reaches the window's grid: sample (interpolated at each point: vibration
+    aliases into the band) or mean (over each grid interval: a box filter against aliasing;
+    aeroio.log.resample.ImuResampling). Checkpoints without it are sample."""
     branch_channels: int = 16
     """Channels of each modality branch; d_model = sum over branches."""
     kernel: int = 5

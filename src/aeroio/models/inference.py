@@ -74,6 +74,12 @@ class Predictor:
     def rate(self) -> float:
         return self.cfg.rate
 
+    def sequence(self, log, require_gt: bool = False):
+        """``log`` on this network's grid: its rate and its IMU resampling."""
+        from aeroio.data.sequence import from_log
+
+        return from_log(log, self.rate, require_gt, self.cfg.imu_resampling)
+
     @property
     def window(self) -> int:
         return self.cfg.window
@@ -84,6 +90,10 @@ class Predictor:
         if abs(seq.rate - self.rate) > 1e-9:
             raise AeroioError(f"sequence {seq.name} is at {seq.rate} Hz, the model at "
                               f"{self.rate} Hz")
+        if seq.imu_resampling != self.cfg.imu_resampling:
+            raise AeroioError(f"sequence {seq.name} has its IMU resampled by "
+                              f"{seq.imu_resampling.value}, the model by "
+                              f"{self.cfg.imu_resampling.value} (Predictor.sequence)")
         if self.cfg.uses_rotors and not seq.has_rotors:
             raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
         if self.cfg.uses_rotors and seq.command != self.trained_command:

@@ -2,7 +2,8 @@
 each with its own timestamp, resampled onto the checkpoint's uniform grid (e.g. 100 Hz, origin
 at the first time both streams exist) exactly as the offline resampler does
 (:func:`aeroio.geometry.lerp` between the bracketing samples, the formula of
-:func:`aeroio.geometry.interp_vectors`).
+:func:`aeroio.geometry.interp_vectors`; for a network whose IMU is the mean over each grid
+interval, :func:`aeroio.geometry.interval_means` over the samples around it).
 
 A grid point gets its IMU values when the IMU has passed it, and closes (its rotor value is
 fixed) once rotor data covers it or the wait runs out (:class:`RotorPolicy`):
@@ -27,7 +28,8 @@ from enum import IntEnum
 
 import numpy as np
 
-from aeroio.geometry import TIME_TOL, lerp
+from aeroio.geometry import TIME_TOL, interval_means, lerp
+from aeroio.log.resample import ImuResampling
 from aeroio.realtime.rows import make_room
 
 
@@ -56,23 +58,33 @@ class Point(IntEnum):
 
 
 _STALE, _HELD = int(Point.STALE), int(Point.HELD)
+PRE_ORIGIN = 0.2
+"""s: IMU history kept before the grid's origin is known (interval means; a sampled IMU keeps
+its last 16 samples)."""
 
 
 class InputGrid:
     """Network inputs on a uniform ``rate`` Hz grid (see the module docstring). ``origin`` s:
     the grid's first point (default: the first time both streams exist). ``fixed_rotor``
     (n,): the rotor value of every grid point, for a network without rotor input (packets are
-    then not waited for, and the grid starts with the IMU). Grid values live in preallocated
-    float32 buffers, so that a window is a slice."""
+    then not waited for, and the grid starts with the IMU). ``imu``: how the IMU reaches the
+    grid (the network's own). Grid values live in preallocated float32 buffers, so that a
+    window is a slice."""
 
     def __init__(self, rate: float, window: int, policy: RotorPolicy = RotorPolicy(),
-                 origin: float | None = None, fixed_rotor: np.ndarray | None = None) -> None:
+                 origin: float | None = None, fixed_rotor: np.ndarray | None = None,
+                 imu: ImuResampling = ImuResampling.sample) -> None:
         self.rate = rate
         self.length = window
         """Window length, grid points."""
         self.policy = policy
         self.origin = origin
-        self.imu: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=16)
+        self.mean = ImuResampling(imu) == ImuResampling.mean
+        """Whether the IMU is the mean over each grid interval (else sampled at each point)."""
+        # sampled: the newest bracket suffices; a mean needs every sample of the interval (any
+        # IMU rate), so that deque is trimmed by time instead (_trim_imu)
+        self.imu: deque[tuple[float, np.ndarray, np.ndarray]] = deque(
+            maxlen=None if self.mean else 16)
         self._rot_t: list[float] = []
         self._rot_w: list[np.ndarray] = []
         self.closed_until = -np.inf
@@ -97,6 +109,20 @@ class InputGrid:
 
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         self.imu.append((t, acc, gyr))
+        if self.mean:
+            self._trim_imu()
+
+    def _trim_imu(self) -> None:
+        """Drop IMU samples no grid point still to fill needs: those before the last one at or
+        before the next point's interval start (before the grid's origin is known: older than
+        :data:`PRE_ORIGIN` s)."""
+        pts = self.imu
+        if self.origin is None:
+            keep = pts[-1][0] - PRE_ORIGIN
+        else:
+            keep = self.time(self._filled) - 1.0 / self.rate
+        while len(pts) > 2 and pts[1][0] <= keep:
+            pts.popleft()
 
     def add_rotor(self, t: float, speed: np.ndarray) -> bool:
         """Insert a packet by its timestamp; False when it comes after its time was closed
@@ -180,6 +206,13 @@ class InputGrid:
 
     def _imu_at(self, tau: float) -> tuple[np.ndarray | float, np.ndarray | float]:
         pts = self.imu
+        if self.mean:
+            if not pts or pts[0][0] > tau + TIME_TOL:
+                return np.nan, np.nan
+            t = np.array([p[0] for p in pts])
+            x = np.array([np.concatenate([p[1], p[2]]) for p in pts], dtype=np.float64)
+            m = interval_means(np.array([tau]), 1.0 / self.rate, t, x)[0]
+            return m[:3], m[3:]
         if len(pts) == 1 and abs(pts[0][0] - tau) <= TIME_TOL:  # the grid starts on it
             return pts[0][1], pts[0][2]
         for n in range(len(pts) - 2, -1, -1):  # newest bracket first

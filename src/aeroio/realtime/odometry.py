@@ -116,7 +116,7 @@ class Odometry:
         self.rate = cfg.rate
         # a network without rotor input runs on the IMU alone: rotor packets are not waited for
         fixed = None if cfg.uses_rotors else np.zeros(cfg.n_motors)
-        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin, fixed)
+        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin, fixed, cfg.imu_resampling)
         self._q = np.zeros((1, cfg.window, 4), dtype=np.float32)
         self._q[..., 3] = 1.0  # networks without attitude input get identity
         self._init: InitialState | None = None if isinstance(init, str) else init

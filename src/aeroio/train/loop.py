@@ -52,7 +52,8 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
     if not cfg.data.reference.is_truth:
         return _prepare_reference(cfg, [] if fits is None else fits)
     for src in cfg.data.sources:
-        seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source))
+        seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source),
+                            cfg.model.imu_resampling)
         if src.split is None:
             for k, v in split_by_fraction(seqs, cfg.data.fractions).items():
                 if src.keeps(k):
@@ -70,7 +71,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
     from aeroio.data.splits import split_in_time
     from aeroio.train import sources
 
-    ref, d = cfg.data.reference, cfg.data
+    ref, d, imu = cfg.data.reference, cfg.data, cfg.model.imu_resampling
     logs = [(src, src.read(p, str(ref.source))) for src in d.sources
             for p in sources.expand(src, Path(d.root))]
     refs = [reference.degrade(log, ref) for _, log in logs]
@@ -96,9 +97,9 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
             if not src.keeps(split):
                 continue
             if split == "test" and ref.degrade is not None:  # scored against the truth
-                out[split].append(from_log(truth[split], d.rate))
+                out[split].append(from_log(truth[split], d.rate, imu=imu))
                 continue
-            out[split].append(reference.mark(from_log(part, d.rate), part, ref,
+            out[split].append(reference.mark(from_log(part, d.rate, imu=imu), part, ref,
                                              np.asarray(applied["noise"])))
     return out
 
@@ -244,6 +245,11 @@ class Trainer:
                               "processes")
         self.fits: list[dict] = []
         seqs = data if data is not None else prepare_data(cfg, self.fits)
+        other = [s.name for v in seqs.values() for s in v
+                 if s.imu_resampling != cfg.model.imu_resampling]
+        if other:
+            raise AeroioError(f"sequence {other[0]} has its IMU resampled otherwise than the "
+                              f"model's {cfg.model.imu_resampling.value}")
         self.seqs = seqs
         wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.window_mode)
         self.train_w = WindowSet(seqs["train"], wcfg)

@@ -10,6 +10,7 @@ from pathlib import Path
 from aeroio.data.sequence import Sequence, from_log
 from aeroio.data.splits import SPLITS, split_in_time
 from aeroio.errors import AeroioError
+from aeroio.log.resample import ImuResampling
 from aeroio.log.types import reference_kind
 
 GPS_READER = {"px4": "px4-gps", "ardupilot": "ardupilot-gps"}
@@ -117,8 +118,8 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
     return out
 
 
-def load(source: Source, rate: float, root: Path | None = None, reference: str = "mocap"
-         ) -> list[Sequence]:
-    """Read and resample every log of ``source`` (whose reference must be ``reference``)."""
-
-    return [from_log(source.read(p, reference), rate) for p in expand(source, root)]
+def load(source: Source, rate: float, root: Path | None = None, reference: str = "mocap",
+         imu: ImuResampling = ImuResampling.sample) -> list[Sequence]:
+    """Read and resample every log of ``source`` (whose reference must be ``reference``), the
+    IMU as ``imu`` says."""
+    return [from_log(source.read(p, reference), rate, imu=imu) for p in expand(source, root)]
