@@ -134,7 +134,8 @@ def replay(
 
     flight = read_log(log, fmt)
     backend, fcfg = _backend_and_filter(model, filter_settings)
-    start = from_ground_truth(flight, flight.t0) if init == "gt" else "static"
+    start = (from_ground_truth(flight, flight.t0, level=fcfg.level_at_rest) if init == "gt"
+             else "static")
     cal = None
     if flight.mag is not None and fcfg.mag:  # as `aeroio run` calibrates it, on the log
         from aeroio.filter.sensors.mag import calibrate

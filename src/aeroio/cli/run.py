@@ -125,6 +125,8 @@ def _run_one(flight, predictor, cfg, init, opts: dict, output: Path, mcap: bool)
     typer.echo(f"{flight.name}: {res.t[-1] - res.t[0]:.1f} s, {res.n_accepted} updates "
                f"({meas.source}), {res.n_rejected} rejected by the χ² gate, "
                f"{res.n_recovered} gate recoveries")
+    if "at rest" in res.init.how:
+        typer.echo(f"  (start: {res.init.how})")
     for line in sensor_lines(flight, res, cfg, odo.gps_outage):
         typer.echo(line)
     if res.gated_fraction > GATED_WARN:

@@ -165,8 +165,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         meas = network(log, pred, base.update_rate)
         net = network_only(log, pred, "net")
         mn = compute(net.t, net.p, net.v, log.gt, net.q)
-        cases.append(_Case(log, meas, from_ground_truth(log), max(mn.ate, 1e-3),
-                           max(mn.ave, 1e-3)))
+        cases.append(_Case(log, meas, from_ground_truth(log, level=base.level_at_rest),
+                           max(mn.ate, 1e-3), max(mn.ave, 1e-3)))
     if not cases:
         raise AeroioError(f"{checkpoint}: no {tcfg.split} log with ground truth is long enough "
                           "to tune on")

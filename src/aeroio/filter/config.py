@@ -51,6 +51,10 @@ class FilterConfig:
     """Gyroscope bias random walk, rad/s²/√Hz."""
     sigma_att0: float = 0.02
     """Initial attitude std, rad."""
+    level_at_rest: bool = True
+    """A start from the reference while the vehicle is at rest takes roll and pitch from the
+    accelerometer (aeroio.filter.init.level_at_rest): a rigid body's attitude is 1–3° off the
+    IMU's gravity on Indiflight's starts, which leaks 0.2–0.5 m/s² into the first second."""
     sigma_vel0: float = 0.1
     """Initial velocity std, m/s."""
     sigma_pos0: float = 0.01

@@ -3,6 +3,7 @@ and gyro bias from the first still second — no ground truth needed), or given 
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 
 import numpy as np
@@ -27,14 +28,49 @@ def _first_imu_time(log: FlightLog, t: float) -> float:
     return float(log.imu.t[i])
 
 
-def from_ground_truth(log: FlightLog, t: float | None = None) -> InitialState:
+def from_ground_truth(log: FlightLog, t: float | None = None, level: bool = False
+                      ) -> InitialState:
     """Attitude, velocity and position from ground truth at the first IMU sample ≥ ``t``
-    (default: the start of the common span); biases zero."""
+    (default: the start of the common span); biases zero. ``level``: a start at rest takes its
+    roll and pitch from the accelerometer (:func:`level_at_rest`)."""
     if log.gt is None:
         raise AeroioError(f"{log.origin}: --init gt needs ground truth; use --init static")
     t0 = _first_imu_time(log, log.t0 if t is None else max(t, log.t0))
     p, q, v = log.gt.at(t0)
-    return InitialState(t0, q[0], v[0], p[0], how="ground truth")
+    init = InitialState(t0, q[0], v[0], p[0], how="ground truth")
+    return level_at_rest(log, init) if level else init
+
+
+REST_SPAN = 0.5
+"""s: how long after a start the vehicle must rest for :func:`level_at_rest`."""
+REST_SPEED = 0.2
+"""m/s: the reference's speed stays below this over :data:`REST_SPAN` (the spline velocity of
+relayed motion capture wanders by 0.1 m/s on a vehicle at rest)."""
+
+
+def level_at_rest(log: FlightLog, init: InitialState) -> InitialState:
+    """``init`` with roll and pitch from the mean specific force over the :data:`REST_SPAN` s
+    after it (heading, velocity and position kept) when the vehicle rests then: the reference's
+    speed below :data:`REST_SPEED` and the gyroscope's std below :data:`STILL_GYR_STD` on every
+    axis. At rest the accelerometer measures gravity itself, and the filter integrates that
+    accelerometer: a reference attitude whose tilt is off (a rigid body's marker noise and
+    definition, 1–3° on Indiflight's starts) would leak g·sin(error) into the velocity until the
+    first update. Otherwise ``init`` itself."""
+    from aeroio.geometry import heading
+
+    t = log.imu.t
+    sel = (t >= init.t - TIME_TOL) & (t <= init.t + REST_SPAN)
+    if log.gt is None or sel.sum() < 10 or t[sel][-1] < init.t + 0.9 * REST_SPAN \
+            or init.t + REST_SPAN > log.gt.t[-1]:
+        return init
+    speed = np.linalg.norm(log.gt.at(np.linspace(init.t, init.t + REST_SPAN, 26))[2], axis=1)
+    if speed.max() >= REST_SPEED or log.imu.gyr[sel].std(axis=0).max() >= STILL_GYR_STD:
+        return init
+    tilt = gravity_aligned(log.imu.acc[sel].mean(axis=0))
+    turn = float(heading(init.q[None])[0] - heading(tilt[None])[0])  # the reference's heading
+    q = (Rotation.from_euler("z", turn) * Rotation.from_quat(tilt)).as_quat()
+    return dataclasses.replace(init, q=q, how=init.how + ", roll and pitch from the "
+                               f"accelerometer at rest over {REST_SPAN} s")
 
 
 def gravity_aligned(acc_mean: np.ndarray, yaw: float = 0.0) -> np.ndarray:

@@ -66,7 +66,7 @@ def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None,
     magnetometer when ``cfg`` fuses it (magnetic north); without one its heading is 0 and not
     geographic (``north`` False: GPS is then not fused)."""
     if opts.init == InitMode.gt:
-        return initial.from_ground_truth(log, t)
+        return initial.from_ground_truth(log, t, level=cfg is not None and cfg.level_at_rest)
     yaw = float(np.radians(opts.start_yaw or 0.0))
     p0 = None if opts.start_position is None else np.asarray(opts.start_position, float)
     if opts.init == InitMode.static:
