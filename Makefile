@@ -56,10 +56,12 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/aiio-neurobem aiio-neurobem \
 	    "AI-IO with the rotor-drag prior on the 3.5 and 6.5 m/s NeuroBEM segments"
 	$(BIN)/aeroio tune -m aiio-neurobem
-	$(BIN)/aeroio train configs/indiflight.toml -o runs/aiio-indiflight \
-	    --init-from src/aeroio/models/weights/aiio-sim.pt
-	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight aiio-indiflight \
-	    "AI-IO on Indiflight (15 train, 3 val, 3 test whole flights), fine-tuned from aiio-sim"
+	for s in 1 2 3; do $(BIN)/aeroio train configs/indiflight.toml -o runs/aiio-indiflight-s$$s \
+	    --seed $$s --init-from src/aeroio/models/weights/aiio-sim.pt; done
+	$(BIN)/aeroio ensemble runs/aiio-indiflight-s1/best.pt runs/aiio-indiflight-s2/best.pt \
+	    runs/aiio-indiflight-s3/best.pt -o runs/aiio-indiflight/ensemble.pt
+	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight/ensemble.pt aiio-indiflight \
+	    "AI-IO on Indiflight, ensemble of seeds 1-3 fine-tuned from aiio-sim, IMU as interval means"
 	$(BIN)/aeroio tune -m aiio-indiflight
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s1 --seed 1
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s2 --seed 2 \

@@ -90,6 +90,19 @@ MUTANTS = [
     ("a late measurement erases the updates after it", "realtime/rollback.py",
      "if not self._applied or self._applied[-1][0] <= t_j:", "if True:",
      "tests/realtime/test_odometry.py"),
+    ("reference alignment applied the wrong way round", "log/align.py",
+     "q = (Rotation.from_quat(log.gt.q) * Rotation.from_rotvec(found.rotvec)).as_quat()",
+     "q = (Rotation.from_quat(log.gt.q) * Rotation.from_rotvec(-found.rotvec)).as_quat()",
+     "tests/log/test_align.py"),
+    ("interval means taken at the piece's start, not its middle", "geometry.py",
+     "acc += (w - u) * (x[j] + d * (0.5 * (u + w) - t[j]))",
+     "acc += (w - u) * (x[j] + d * (u - t[j]))", "tests/test_geometry.py"),
+    ("streaming grid samples the IMU of a mean-IMU network", "realtime/grid.py",
+     "self.mean = ImuResampling(imu) == ImuResampling.mean", "self.mean = False",
+     "tests/realtime/test_rollback.py"),
+    ("levelled start loses the reference's heading", "filter/init.py",
+     "turn = float(heading(init.q[None])[0] - heading(tilt[None])[0])", "turn = 0.0",
+     "tests/filter/test_init.py"),
 ]
 
 
