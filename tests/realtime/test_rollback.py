@@ -93,3 +93,11 @@ def test_input_grid_grows_while_rotor_data_is_late_and_stays_exact(log):
     assert len(ks) > 240
     np.testing.assert_array_equal([seen[k] for k in ks],
                                   u.require_rotors().speed[ks].astype(np.float32))
+
+
+@pytest.mark.parametrize("imu", list(ImuResampling))
+def test_a_grid_with_its_origin_given_waits_for_the_first_imu_sample(imu):
+    grid = InputGrid(100.0, 10, origin=0.0, fixed_rotor=np.zeros(4), imu=imu)
+    assert grid.advance() == []
+    grid.add_imu(0.0, np.ones(3), np.zeros(3))
+    assert grid.advance() == [0]

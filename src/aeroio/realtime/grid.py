@@ -146,6 +146,8 @@ class InputGrid:
             if not self.imu or (not self._rot_t and self._fixed is None):
                 return []
             self.origin = max(self.imu[0][0], self._rot_t[0] if self._rot_t else -np.inf)
+        if not self.imu:  # a given origin, and no IMU sample yet
+            return []
         t_now = self.imu[-1][0]
         while True:  # 1. IMU values at every grid point the IMU has passed
             tau = self.time(self._filled)
