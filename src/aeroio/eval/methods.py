@@ -117,8 +117,8 @@ def evaluate_method(log: FlightLog, method: Method, filter_cfg: FilterConfig = F
     if log.gt is None:
         raise AeroioError(f"{log.origin}: evaluation needs ground truth")
     predictors = {} if predictors is None else predictors
-    if method.kind == MethodKind.preintegration:
-        t, q, v, p = preintegration(log, from_ground_truth(log))
+    if method.kind == MethodKind.preintegration:  # from the start the filters take
+        t, q, v, p = preintegration(log, from_ground_truth(log, level=filter_cfg.level_at_rest))
         return Estimate(method.name, t, p, v, q)
     ck = method.checkpoint
     if ck is None:
