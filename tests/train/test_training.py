@@ -365,3 +365,46 @@ def test_a_model_trains_only_on_sequences_resampled_as_it_takes_its_imu(tmp_path
     cfg = replace(SMALL, model=replace(SMALL.model, imu_resampling="mean"))
     with pytest.raises(AeroioError, match="resampled otherwise than the model's mean"):
         train(cfg, tmp_path, data=data)
+
+
+@pytest.mark.parametrize("bad", [[1, 2, 3, 0], [0, 1, 2], [2, 3, 0, 0], "2301"])
+def test_a_mirror_that_is_no_left_right_permutation_is_refused(bad):
+    with pytest.raises(AeroioError, match="augment_mirror"):
+        replace(SMALL, augment_mirror=bad)
+    with pytest.raises(AeroioError, match="augment_mirror"):
+        replace(SMALL, model=PRESET_MODELS["airio"], augment_mirror=[2, 3, 0, 1])
+
+
+def test_mirrored_windows_are_the_vehicles_mirror_image(data):
+    """Mirroring in y (M = diag(1, −1, 1)): specific force and velocity are polar vectors (M f),
+    the rate an axial one (det(M) M ω), and each rotor takes its mirror partner's speed; about
+    half the windows are mirrored, the rest untouched, and the targets follow their inputs."""
+    from aeroio.data.windows import WindowConfig, WindowSet
+    from aeroio.train.loop import _augment
+
+    ws = WindowSet(data["train"], WindowConfig(rate=100.0, length=100))
+    raw = ws.batch(np.arange(200))
+    b = {k: v.copy() for k, v in raw.items()}
+    cfg = replace(SMALL, augment_mirror=(2, 3, 0, 1))
+    _augment(b, cfg, np.random.default_rng(5))
+    M = np.diag([1.0, -1.0, 1.0]).astype(np.float32)
+    flipped = np.array([not np.array_equal(b["acc"][i], raw["acc"][i]) for i in range(200)])
+    assert 60 < flipped.sum() < 140
+    for i in range(200):
+        if flipped[i]:
+            np.testing.assert_array_equal(b["acc"][i], raw["acc"][i] @ M)
+            np.testing.assert_array_equal(b["gyr"][i], -(raw["gyr"][i] @ M))
+            np.testing.assert_array_equal(b["v_b"][i], raw["v_b"][i] @ M)
+            np.testing.assert_array_equal(b["rotor"][i], raw["rotor"][i][:, [2, 3, 0, 1]])
+        else:
+            for k in ("acc", "gyr", "v_b", "rotor"):
+                np.testing.assert_array_equal(b[k][i], raw[k][i])
+
+
+def test_training_with_the_mirror_runs_and_is_recorded(tmp_path, data):
+    cfg = replace(SMALL, epochs=1, nll_from_epoch=1, augment_mirror=[2, 3, 0, 1])
+    train(cfg, tmp_path, data=data)
+    stored = load_checkpoint(tmp_path / "best.pt").data["config"]["augment_mirror"]
+    assert list(stored) == [2, 3, 0, 1]
+    assert TrainConfig.from_dict(json.loads(json.dumps(
+        load_checkpoint(tmp_path / "best.pt").data["config"]))).augment_mirror == (2, 3, 0, 1)

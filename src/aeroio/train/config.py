@@ -117,6 +117,13 @@ class TrainConfig:
     """Std of extra white accelerometer noise, m/s²."""
     augment_gyr_noise: float = 0.0
     """Std of extra white gyroscope noise, rad/s."""
+    augment_mirror: tuple[int, ...] | None = None
+    """The rotor columns of the vehicle mirrored left to right (body y → −y): column i of the
+    mirror image is column ``augment_mirror[i]``. Given, each training window is mirrored with
+    probability ½ (accelerometer and velocity y and gyroscope x, z negated, rotor columns
+    permuted): an exact symmetry of a left-right symmetric vehicle, whose mirrored rotors spin
+    the other way as their counterparts do. A quad X in Betaflight's motor order (rear right,
+    front right, rear left, front left) is [2, 3, 0, 1]. AI-IO body-velocity models only."""
     device: Device = Device.auto
     """auto (CUDA when present), cpu or cuda."""
     threads: int = 0
@@ -157,6 +164,16 @@ class TrainConfig:
         for name, kind in _CHOICES.items():
             object.__setattr__(self, name, parse_choice(kind, getattr(self, name),
                                                         f"training option {name}"))
+        if self.augment_mirror is not None:
+            perm = self.augment_mirror
+            ok = (isinstance(perm, list | tuple) and all(is_int(i) for i in perm)
+                  and sorted(perm) == list(range(self.model.n_motors))
+                  and all(perm[i] == j and perm[j] == i for i, j in enumerate(perm)))
+            need(ok, "augment_mirror", f"a permutation of 0..{self.model.n_motors - 1} that "
+                 "is its own inverse (the left-right mirror)")
+            need(self.model.kind == "aiio" and not self.model.uses_attitude, "augment_mirror",
+                 "given only for AI-IO models (no attitude input)")
+            object.__setattr__(self, "augment_mirror", tuple(perm))
         if abs(self.data.rate - self.model.rate) > 1e-9:
             raise AeroioError(f"data rate {self.data.rate} Hz differs from the model rate "
                               f"{self.model.rate} Hz")

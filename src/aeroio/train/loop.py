@@ -142,6 +142,13 @@ def _augment(b: dict[str, np.ndarray], cfg: TrainConfig, rng: np.random.Generato
         b["acc"] += rng.normal(0, cfg.augment_acc_noise, b["acc"].shape).astype(np.float32)
     if cfg.augment_gyr_noise:
         b["gyr"] += rng.normal(0, cfg.augment_gyr_noise, b["gyr"].shape).astype(np.float32)
+    if cfg.augment_mirror is not None:  # the left-right mirror image: y → −y; ω axial
+        flip = np.flatnonzero(rng.random(n) < 0.5)
+        b["acc"][flip, :, 1] *= -1
+        b["gyr"][flip, :, 0] *= -1
+        b["gyr"][flip, :, 2] *= -1
+        b["v_b"][flip, :, 1] *= -1
+        b["rotor"][flip] = b["rotor"][flip][:, :, list(cfg.augment_mirror)]
 
 
 def training_loss(pred: torch.Tensor, logsig: torch.Tensor, tgt: torch.Tensor, cfg: TrainConfig,
