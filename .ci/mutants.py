@@ -103,6 +103,9 @@ MUTANTS = [
     ("levelled start loses the reference's heading", "filter/init.py",
      "turn = float(heading(init.q[None])[0] - heading(tilt[None])[0])", "turn = 0.0",
      "tests/filter/test_init.py"),
+    ("mirror augmentation negates the rate about y, not x", "train/loop.py",
+     'b["gyr"][flip, :, 0] *= -1', 'b["gyr"][flip, :, 1] *= -1',
+     "tests/train/test_training.py"),
 ]
 
 
