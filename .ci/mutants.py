@@ -106,6 +106,11 @@ MUTANTS = [
     ("mirror augmentation negates the rate about y, not x", "train/loop.py",
      'b["gyr"][flip, :, 0] *= -1', 'b["gyr"][flip, :, 1] *= -1',
      "tests/train/test_training.py"),
+    ("re-applied measurements keep the gate counters of their first application",
+     "realtime/rollback.py",
+     "self._applied = [m for m in self._applied if m[0] <= t_j] + _met(batch, upd, start)",
+     "self._applied = [m for m in self._applied if m[0] <= t_j] + batch",
+     "tests/realtime/test_rollback.py"),
 ]
 
 

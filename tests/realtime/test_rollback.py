@@ -101,3 +101,53 @@ def test_a_grid_with_its_origin_given_waits_for_the_first_imu_sample(imu):
     assert grid.advance() == []
     grid.add_imu(0.0, np.ones(3), np.zeros(3))
     assert grid.advance() == [0]
+
+
+def test_measurements_out_of_order_around_gated_ones_give_the_offline_filter(log):
+    """Network updates and GPS velocities, both with runs of outliers (rejected, then recovered
+    after 3), each arriving late by its own random delay (up to 0.3 s, so out of order among
+    themselves too): every arrival rolls the filter back over measurements already applied, and
+    the history must end where the offline filter does, in time order, so every re-applied
+    measurement has to meet the consecutive-rejection count it meets there."""
+    from aeroio.filter.kinds import Kind
+    from aeroio.filter.measurements import Measurements
+
+    cfg = FilterConfig(recover_after=3)
+    init = from_ground_truth(log, log.t0)
+    rng = np.random.default_rng(3)
+
+    def outliers(m, kind, every):
+        z = m.z.copy()
+        z[(np.arange(z.shape[0]) % every) < 4] += 3.0  # four outliers in every ``every``
+        S = cfg.measurement_cov(m.Sigma) if kind == Kind.BODY_VELOCITY else m.Sigma
+        return Measurements(m.t, z, S, str(kind), np.full(m.t.size, int(kind)))
+
+    net = outliers(gt_noisy(log, 20.0, 0.1, seed=1, t_start=init.t), Kind.BODY_VELOCITY, 10)
+    g = gt_noisy(log, 10.0, 0.1, seed=2, t_start=init.t + 0.013)
+    g = Measurements(g.t, log.gt.at(g.t)[2] + rng.normal(0, 0.1, g.z.shape), g.Sigma, "gps")
+    gps = outliers(g, Kind.GPS_VELOCITY, 9)
+    t, acc, gyr = log.imu.t, log.imu.acc, log.imu.gyr
+    arrivals = sorted([(m.t[k] + rng.uniform(0.0, d), m, k) for m, d in ((net, 0.08),
+                      (gps, 0.3)) for k in range(m.t.size)], key=lambda x: x[0])
+    arrivals = [x for x in arrivals if x[0] <= t[-1]]  # what arrives before the log ends
+    came = {(id(m), k) for _, m, k in arrivals}
+
+    def arrived(m):
+        keep = np.array([(id(m), k) in came for k in range(m.t.size)])
+        return Measurements(m.t[keep], m.z[keep], m.Sigma[keep], m.source, m.kind[keep])
+
+    res = run_filter(log, Measurements.concat([arrived(net), arrived(gps)]), init, cfg)
+    for kind in (Kind.BODY_VELOCITY, Kind.GPS_VELOCITY):
+        st = res.of(kind)[:, 0]
+        assert (st == 0).sum() > 10 and (st == 2).sum() > 3, kind  # gated and recovered
+    i0 = int(np.searchsorted(t, init.t))
+    f = RollbackFilter(cfg, init.state(cfg), t[i0], acc[i0], gyr[i0], keep=0.5)
+    a = 0
+    for i in range(i0 + 1, t.size):
+        f.add_imu(t[i], acc[i], gyr[i])
+        while a < len(arrivals) and arrivals[a][0] <= t[i]:
+            _, m, k = arrivals[a]
+            f.apply_at(m.t[k], m.z[k], m.Sigma[k], Kind(int(m.kind[k])))
+            a += 1
+    np.testing.assert_array_equal(f.state.p, res.p[-1])
+    np.testing.assert_array_equal(f.state.v, res.v[-1])

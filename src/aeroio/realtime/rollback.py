@@ -110,7 +110,8 @@ class RollbackFilter:
             self._applied.append(new)
             return kernel.UpdateStatus(int(upd[0, 0]))
         later = [m for m in self._applied if m[0] > t_j]
-        self._rejected[:] = later[0][5]
+        start = later[0][5]  # the counters the roll-back starts from
+        self._rejected[:] = start
         batch = sorted([*later, new], key=lambda m: m[0])  # stable: equal times keep arrival
         pos = next(i for i, m in enumerate(batch) if m is new)
         upd = kernel.replay(
@@ -120,9 +121,7 @@ class RollbackFilter:
             np.array([m[4] for m in batch]), c.noise, c.gates, c.masks, c.recover, TIME_TOL,
             self._rejected)
         self._x.load_record(self._X[n - 1], self._P[n - 1])  # the current state: the last
-        counts = [m[5] for m in batch]  # the counters each re-applied measurement met, for
-        batch = [(*m[:5], counts[i]) for i, m in enumerate(batch)]  # the next roll-back
-        self._applied = [m for m in self._applied if m[0] <= t_j] + batch
+        self._applied = [m for m in self._applied if m[0] <= t_j] + _met(batch, upd, start)
         return kernel.UpdateStatus(int(upd[pos, 0]))
 
     def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
@@ -146,3 +145,19 @@ class RollbackFilter:
         self._n -= dropped
         if self._applied and self._applied[0][0] < self._t[0]:  # never replayed again
             self._applied = [m for m in self._applied if m[0] >= self._t[0]]
+
+
+def _met(batch: list[tuple], upd: np.ndarray, start: np.ndarray) -> list[tuple]:
+    """``batch`` (τ, kind, z, Σ, aux, counters) as just replayed from the consecutive
+    rejections ``start`` (N_KINDS,), each with the counters it met this time (a later roll-back
+    starts from them): a rejection counts one more for its kind, an acceptance or a recovery
+    resets it (as :func:`kernel.gated_update` counts them)."""
+    c = np.array(start)
+    out = []
+    for m, status in zip(batch, upd[:, 0], strict=True):
+        out.append((*m[:5], c.copy()))
+        if status == kernel.STATUS_GATED:
+            c[m[1]] += 1
+        elif status != kernel.STATUS_OUTSIDE:
+            c[m[1]] = 0
+    return out
