@@ -181,6 +181,17 @@ def _sphere(m: np.ndarray, weak: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 _TRIU = np.triu_indices(3)
+MIN_FIT = 20
+"""Fewer magnetometer samples than this are taken as logged (too few to fit a calibration)."""
+ACCEPT = 1.05
+"""A simpler calibration is kept when its residual is within this factor of the best one."""
+
+
+def plausible(offset: np.ndarray, A: np.ndarray, scale: float) -> bool:
+    """Whether a fitted calibration can be a real one: offsets below the field's strength
+    ``scale`` µT (the logged median magnitude), soft iron within ±30 % of a sphere."""
+    w = np.linalg.eigvalsh(0.5 * (A + A.T)) * scale
+    return bool(np.linalg.norm(offset) < scale and w.min() > 0.7 and w.max() < 1.3)
 
 
 def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
@@ -201,6 +212,13 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     step = max(1, m.shape[0] // 3000)
     m = m[::step]
     s = np.zeros(len(m)) if load is None else np.asarray(load, np.float64)[::step]
+
+    def misfit(b, k, A):  # |m_cal| − 1 of every sample
+        return np.linalg.norm((m - b - np.outer(s, k)) @ A.T, axis=1) - 1.0
+
+    def rms(b, k, A) -> float:
+        return float(np.sqrt(np.mean(misfit(b, k, A) ** 2)))
+
     c = m - m.mean(axis=0)
     w, V = np.linalg.eigh(c.T @ c / len(c))
     scale = float(np.median(np.linalg.norm(m, axis=1)))
@@ -209,8 +227,7 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     logged = as_logged(m)
     if len(weak) >= 2:
         return dataclasses.replace(logged, how=logged.how + "; the flight did not turn enough "
-                                   "to fit one", residual=float(np.sqrt(np.mean(
-                                       (np.linalg.norm(m @ logged.A.T, axis=1) - 1) ** 2))))
+                                   "to fit one", residual=rms(np.zeros(3), np.zeros(3), logged.A))
     b0, r0 = _sphere(m, weak)
     motor = load is not None and np.ptp(s) > 0.05
 
@@ -222,15 +239,10 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
 
     def residual(x):
         b, k, A = unpack(x)
-        fit = np.linalg.norm((m - b - np.outer(s, k)) @ A.T, axis=1) - 1.0
         prior = [PRIOR * r0 * (A - np.eye(3) / r0)[_TRIU], PRIOR * (weak @ (b - b0)) / r0]
         if motor:
             prior.append(k / r0)
-        return np.concatenate([fit, *prior])
-
-    def rms(b, k, A) -> float:
-        return float(np.sqrt(np.mean((np.linalg.norm((m - b - np.outer(s, k)) @ A.T, axis=1)
-                                      - 1) ** 2)))
+        return np.concatenate([misfit(b, k, A), *prior])
 
     x0 = np.concatenate([b0, np.zeros(3), (np.eye(3) / r0)[_TRIU]])
     b, k, A = unpack(least_squares(residual, x0, loss="soft_l1", f_scale=0.05).x)
@@ -247,18 +259,6 @@ def fit_calibration(raw: np.ndarray, load: np.ndarray | None = None,
     f, r = next((f, r) for f, r in ok if r <= ACCEPT * best)
     return MagCalibration(f[0], f[2], f[3], r, f[1])
 
-
-MIN_FIT = 20
-"""Fewer magnetometer samples than this are taken as logged (too few to fit a calibration)."""
-ACCEPT = 1.05
-"""A simpler calibration is kept when its residual is within this factor of the best one."""
-
-
-def plausible(offset: np.ndarray, A: np.ndarray, scale: float) -> bool:
-    """Whether a fitted calibration can be a real one: offsets below the field's strength
-    ``scale`` µT (the logged median magnitude), soft iron within ±30 % of a sphere."""
-    w = np.linalg.eigvalsh(0.5 * (A + A.T)) * scale
-    return bool(np.linalg.norm(offset) < scale and w.min() > 0.7 and w.max() < 1.3)
 
 
 def start_attitude(t_imu: np.ndarray, gyr: np.ndarray, t0: float, q0: np.ndarray,
