@@ -14,7 +14,6 @@ from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, run_filter
 from aeroio.filter.measurements import Measurements
 from aeroio.filter.sources import gt_noisy, network
-from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
 
 
@@ -78,14 +77,10 @@ def initial_state(log: FlightLog, opts: OdometryOptions, t: float | None = None,
         return init
     if cfg is None or not cfg.mag or log.mag is None:
         return dataclasses.replace(init, north=False)
-    from aeroio.filter.sensors.mag import ANCHOR_S, calibrate, rotor_load, start_north
+    from aeroio.filter.sensors.mag import calibrate, rotor_load, start_north
 
-    g = log.mag
-    near = (g.t >= init.t - ANCHOR_S) & (g.t <= init.t + TIME_TOL)  # what a stream has then
-    if not near.any():
-        return dataclasses.replace(init, north=False)
-    cal = calibrate(log)
-    return start_north(init, g.field[near], cal, rotor_load(log, g.t[near], cal.load_ref))
+    g, cal = log.mag, calibrate(log)
+    return start_north(init, g.t, g.field, cal, rotor_load(log, g.t, cal.load_ref))
 
 
 def measurements(log: FlightLog, opts: OdometryOptions, cfg: FilterConfig, predictor=None,

@@ -301,15 +301,13 @@ class Odometry:
         (magnetic north, as ``aeroio run``'s), else heading 0, not north (GPS then unfused)."""
         import dataclasses
 
-        recent = [(t, m) for t, m in self._mag_recent if init.t - ANCHOR_S <= t <= init.t
-                  + TIME_TOL]
-        if not self.cfg.mag or not recent:
+        if not self.cfg.mag or not self._mag_recent:
             return dataclasses.replace(init, north=False)
-        field = np.array([m for _, m in recent])
-        cal = self.mag_calibration or as_logged(field)
+        t = np.array([t for t, _ in self._mag_recent])
         load = None if self._load is None or self.mag_calibration is None else \
-            np.full(len(recent), self._load)
-        return start_north(init, field, cal, load)
+            np.full(t.size, self._load)
+        return start_north(init, t, np.array([m for _, m in self._mag_recent]),
+                           self.mag_calibration, load)
 
     def _start_aiding(self, init: InitialState) -> None:
         """The sensors' preparation, from the filter's start (as ``aeroio run``'s)."""

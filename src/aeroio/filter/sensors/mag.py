@@ -135,13 +135,21 @@ def magnetic_heading(field: np.ndarray, q_tilt: np.ndarray, cal: MagCalibration,
     return float(np.pi / 2 - np.arctan2(u[1], u[0]))
 
 
-def start_north(init: InitialState, field: np.ndarray, cal: MagCalibration,
-                load: np.ndarray | None = None) -> InitialState:
-    """``init`` (heading 0) turned to point at magnetic north by the body field samples
-    ``field`` (N, 3) µT of its last half second (:func:`magnetic_heading`); where the field is
-    vertical there is no north from it, and ``init`` comes back marked not north."""
+def start_north(init: InitialState, t: np.ndarray, field: np.ndarray,
+                cal: MagCalibration | None = None, load: np.ndarray | None = None
+                ) -> InitialState:
+    """``init`` (heading 0) turned to point at magnetic north by those of the body field samples
+    ``field`` (N, 3) µT at ``t`` (N,) s (rotor ``load`` (N,) or None) that fall in its last
+    :data:`ANCHOR_S` s (:func:`magnetic_heading`), calibrated by ``cal`` (None: as logged,
+    :func:`as_logged`); without such samples, or where the field is vertical, there is no north
+    from it, and ``init`` comes back marked not north."""
+    near = (np.asarray(t) >= init.t - ANCHOR_S) & (np.asarray(t) <= init.t + TIME_TOL)
+    if not near.any():
+        return dataclasses.replace(init, north=False)
+    field = np.asarray(field, np.float64)[near]
     try:
-        psi = magnetic_heading(field, init.q, cal, load)
+        psi = magnetic_heading(field, init.q, as_logged(field) if cal is None else cal,
+                               None if load is None else np.asarray(load)[near])
     except AeroioError:
         return dataclasses.replace(init, north=False)
     q = (Rotation.from_euler("z", psi) * Rotation.from_quat(init.q)).as_quat()
