@@ -27,6 +27,12 @@ RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 """Multiply revolutions per minute by this to get rad/s."""
 MILLI_G = 9.80665e-3
 """m/s² per milli-g: standard gravity, as autopilots scale MAVLink's ``SCALED_IMU``."""
+GAUSS_TO_UT = 100.0
+"""µT per gauss (PX4's ``vehicle_magnetometer``, MAVLink's ``HIGHRES_IMU``)."""
+MILLIGAUSS_TO_UT = 0.1
+"""µT per milligauss (ArduPilot's ``MAG``, MAVLink's ``SCALED_IMU``)."""
+TESLA_TO_UT = 1e6
+"""µT per tesla (ROS ``sensor_msgs/MagneticField``)."""
 US_TO_S = 1e-6
 """Multiply µs (flight-controller timestamps) by this to get s."""
 NS_TO_S = 1e-9

@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
 from aeroio.geometry import (
+    MILLIGAUSS_TO_UT,
     RPM_TO_RAD_S,
     US_TO_S,
     geodetic_to_enu,
@@ -55,8 +56,6 @@ from aeroio.readers.base import (
 )
 
 TYPES = ("IMU", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS", "MAG", "BARO")
-MILLIGAUSS_TO_UT = 0.1
-"""µT per milligauss."""
 
 
 @contextlib.contextmanager

@@ -34,6 +34,7 @@ import numpy as np
 
 from aeroio.errors import LogError
 from aeroio.geometry import (
+    GAUSS_TO_UT,
     RPM_TO_RAD_S,
     US_TO_S,
     geodetic_to_enu,
@@ -254,9 +255,6 @@ def _sensors(topics: dict) -> tuple[dict[str, tuple], list[str]]:
                         "velocity NED → ENU")
     return out, said
 
-
-GAUSS_TO_UT = 100.0
-"""µT per gauss."""
 
 
 def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = False

@@ -31,7 +31,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.geometry import NS_TO_S, RPM_TO_RAD_S, geodetic_to_enu, pressure_altitude
+from aeroio.geometry import (
+    NS_TO_S,
+    RPM_TO_RAD_S,
+    TESLA_TO_UT,
+    geodetic_to_enu,
+    interp_vectors,
+    pressure_altitude,
+)
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import build_log, require, unit_quaternions
@@ -144,7 +151,7 @@ def _mavros_sensors(msgs: dict[str, list]) -> tuple[dict[str, tuple], list[str]]
     mag = msgs.get(MAVROS_SENSORS["mag"], [])
     if len(mag) > 1:
         out["mag"] = (np.array([_stamp(m.header.stamp) for m in mag]),
-                      np.array([_vec(m.magnetic_field) for m in mag]) * 1e6)
+                      np.array([_vec(m.magnetic_field) for m in mag]) * TESLA_TO_UT)
         said.append(f"magnetometer from {MAVROS_SENSORS['mag']}: T → µT, body FLU")
     baro = msgs.get(MAVROS_SENSORS["baro"], [])
     if len(baro) > 1:
@@ -160,7 +167,7 @@ def _mavros_sensors(msgs: dict[str, list]) -> tuple[dict[str, tuple], list[str]]
         tv = np.array([_stamp(m.header.stamp) for m in vel])
         v = np.array([_vec(m.twist.linear) for m in vel])
         p = geodetic_to_enu(lla[:, 0], lla[:, 1], lla[:, 2], *lla[0])
-        out["gps"] = (t, p, np.stack([np.interp(t, tv, v[:, j]) for j in range(3)], axis=1))
+        out["gps"] = (t, p, interp_vectors(t, tv, v))
         said.append(f"GPS from {MAVROS_SENSORS['fix']} ({len(fix)} fixes → ENU about the "
                     f"first, WGS84) and {MAVROS_SENSORS['gps_vel']} (ENU, at each fix)")
     return out, said

@@ -36,7 +36,15 @@ from enum import StrEnum
 import numpy as np
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import FRD_TO_FLU, MILLI_G, RPM_TO_RAD_S, US_TO_S, pressure_altitude
+from aeroio.geometry import (
+    FRD_TO_FLU,
+    GAUSS_TO_UT,
+    MILLI_G,
+    MILLIGAUSS_TO_UT,
+    RPM_TO_RAD_S,
+    US_TO_S,
+    pressure_altitude,
+)
 from aeroio.realtime.events import BaroEvent, Event, GpsEvent, ImuEvent, MagEvent, RotorEvent
 
 RESTART_JUMP = 1.0
@@ -48,8 +56,6 @@ HIGHRES_MAG = 0b111 << 6
 """``HIGHRES_IMU.fields_updated`` bits of the magnetometer axes."""
 HIGHRES_PRESSURE_ALT = 1 << 11
 """``HIGHRES_IMU.fields_updated`` bit of ``pressure_alt``."""
-GAUSS_TO_UT = 100.0
-"""µT per gauss."""
 UNKNOWN_U16 = 65535
 """``GPS_RAW_INT``'s value for an unknown ``vel`` or ``cog``."""
 
@@ -244,7 +250,7 @@ class MavlinkDecoder:
             if msg.fields_updated & HIGHRES_PRESSURE_ALT:
                 out.append(self._sensor(BaroEvent(t, float(msg.pressure_alt))))
         elif np.any(mag != 0):  # SCALED_IMU: mgauss, 0 where there is no magnetometer
-            out.append(self._sensor(MagEvent(t, FRD_TO_FLU @ (mag * 0.1))))
+            out.append(self._sensor(MagEvent(t, FRD_TO_FLU @ (mag * MILLIGAUSS_TO_UT))))
         return out
 
     # ------------------------------------------------------------------------------ aiding

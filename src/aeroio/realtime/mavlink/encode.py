@@ -30,6 +30,7 @@ from aeroio.errors import AeroioError
 from aeroio.filter.kinds import NX
 from aeroio.geometry import (
     FRD_TO_FLU,
+    GAUSS_TO_UT,
     NED_TO_ENU,
     RPM_TO_RAD_S,
     enu_to_geodetic,
@@ -47,7 +48,6 @@ from aeroio.realtime.events import (
     log_events,
 )
 from aeroio.realtime.mavlink.decode import (
-    GAUSS_TO_UT,
     HIGHRES_ACC_GYR,
     HIGHRES_MAG,
     HIGHRES_PRESSURE_ALT,
