@@ -267,11 +267,12 @@ def _gps(s) -> tuple[tuple | None, list[str]]:
             keep[k], last = True, t[k]
     if keep.sum() < 3:
         return None, []
-    lat, lon = g["GPS_coord[0]"][ok][keep] * 1e-7, g["GPS_coord[1]"][ok][keep] * 1e-7
-    alt = g["GPS_altitude"][ok][keep] * 0.1
+    g = {k: x[np.flatnonzero(ok)[keep]] for k, x in g.items()}  # the fixes kept
+    lat, lon = g["GPS_coord[0]"] * 1e-7, g["GPS_coord[1]"] * 1e-7
+    alt = g["GPS_altitude"] * 0.1
     t = t[keep]
-    spd = g["GPS_speed"][ok][keep] * 0.01
-    course = g["GPS_ground_course"][ok][keep]
+    spd = g["GPS_speed"] * 0.01
+    course = g["GPS_ground_course"]
     course = np.where(course >= 32768, course - 65536, course)  # some firmware logs it signed
     crs = np.radians(course * 0.1)
     up = np.gradient(alt, t)
