@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import FilterResult
 from aeroio.filter.sensors.gps import anchored
-from aeroio.geometry import interp_vectors, slerp_quaternions
+from aeroio.geometry import heading, interp_vectors, slerp_quaternions
 from aeroio.log.types import FlightLog, reference_kind
 
 ELAPSED = (10.0, 30.0, 60.0, 120.0, 300.0, 600.0)
@@ -82,7 +82,7 @@ def outage_errors(res: FilterResult, log: FlightLog, outage: tuple[float, float]
     head = np.full(t.size, np.nan)
     if q_ref is not None:
         d = Rotation.from_quat(slerp_quaternions(t, res.t, res.q)) * Rotation.from_quat(q_ref).inv()
-        head = np.abs(np.degrees(d.as_euler("ZYX")[:, 0]))
+        head = np.abs(np.degrees(heading(d.as_quat())))
     return OutageErrors(marks, np.linalg.norm(err, axis=1), np.linalg.norm(err[:, :2], axis=1),
                         head, what, float(t1 - t0))
 
