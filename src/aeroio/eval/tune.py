@@ -114,6 +114,26 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
     return np.sqrt(np.mean(np.concatenate(r2), axis=0))
 
 
+def _descend(cases: list[_Case], cur: FilterConfig, cur_j: float, cur_rows: list[dict],
+             grids: dict, trail: list[dict], tick: Callable[[str], None], aided: bool = False
+             ) -> tuple[FilterConfig, float, list[dict]]:
+    """One coordinate-descent pass over ``grids`` from ``cur`` (objective ``cur_j``, its rows
+    ``cur_rows``): each option's candidates in turn, a better one kept (and appended to
+    ``trail``); ``tick(option)`` before each candidate. Returns the settings reached, their
+    objective and rows."""
+    for name, values in grids.items():
+        for x in values:
+            tick(name)
+            if x == getattr(cur, name):
+                continue
+            cand = FilterConfig.from_dict({**asdict(cur), name: x})
+            j, rows = _objective(cases, cand, aided)
+            if j < cur_j - 1e-6:
+                cur, cur_j, cur_rows = cand, j, rows
+                trail.append({"option": name, "value": x, "objective": j})
+    return cur, cur_j, cur_rows
+
+
 def _objective(cases: list[_Case], cfg: FilterConfig, aided: bool = False
                ) -> tuple[float, list[dict]]:
     """J of ``cfg`` over ``cases`` (module docstring); ``aided``: with the logs' magnetometer,
@@ -191,19 +211,15 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         trail = [{"option": "start", "value": start, "objective": j0},
                  {"option": "imu_prior", "value": prior, "objective": jp}]
         done += 1
+
+        def tick(name: str, k: int = k) -> None:
+            nonlocal done
+            done += 1
+            if progress:
+                progress(f"start {k + 1}/{len(STARTS)}: tuning {name}", done, total)
+
         for _ in range(tcfg.sweeps):
-            for name, values in GRIDS.items():
-                for x in values:
-                    done += 1
-                    if progress:
-                        progress(f"start {k + 1}/{len(STARTS)}: tuning {name}", done, total)
-                    if x == getattr(cur, name):
-                        continue
-                    cand = FilterConfig.from_dict({**asdict(cur), name: x})
-                    j, rows = _objective(cases, cand)
-                    if j < cur_j - 1e-6:
-                        cur, cur_j, cur_rows = cand, j, rows
-                        trail.append({"option": name, "value": x, "objective": j})
+            cur, cur_j, cur_rows = _descend(cases, cur, cur_j, cur_rows, GRIDS, trail, tick)
         path.append({"start": start, "objective": cur_j, "steps": trail})
         if cur_j < best:
             cfg_best, best, best_rows, use_prior = cur, cur_j, cur_rows, prior
@@ -213,17 +229,13 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         # the sensor stage: one coordinate-descent pass from the chosen settings
         cur_j, cur_rows = _objective(cases, cfg, aided=True)
         sensors.append({"option": "start", "value": None, "objective": cur_j})
-        for name, values in SENSOR_GRIDS.items():
-            for x in values:
-                if progress:
-                    progress(f"tuning {name} (sensors)", done, total)
-                if x == getattr(cfg, name):
-                    continue
-                cand = FilterConfig.from_dict({**asdict(cfg), name: x})
-                j, rows = _objective(cases, cand, aided=True)
-                if j < cur_j - 1e-6:
-                    cfg, cur_j, cur_rows = cand, j, rows
-                    sensors.append({"option": name, "value": x, "objective": j})
+
+        def say(name: str) -> None:
+            if progress:
+                progress(f"tuning {name} (sensors)", done, total)
+
+        cfg, _, _ = _descend(cases, cfg, cur_j, cur_rows, SENSOR_GRIDS, sensors, say,
+                             aided=True)
     report = {
         "split": tcfg.split, "objective": best,
         "objective_definition": "mean over logs of (ATE_EKF/ATE_Net + AVE_EKF/AVE_Net)/2",
