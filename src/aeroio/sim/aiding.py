@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from aeroio.sim.gps import gauss_markov
+
 if TYPE_CHECKING:
     from aeroio.log.types import Barometer, Gps, Magnetometer
 
@@ -72,19 +74,6 @@ class AidingConfig:
 
 GPS_BIAS_TAU = 60.0
 """s: correlation time of the GPS position bias."""
-
-
-def gauss_markov(n: int, dt: float, sigma: float, tau: float, rng: np.random.Generator
-                 ) -> np.ndarray:
-    """(n, 3) stationary first-order Gauss–Markov process of std ``sigma`` and correlation time
-    ``tau`` s sampled every ``dt`` s: b_{k+1} = φ b_k + sqrt(1 − φ²) σ ξ, φ = exp(−dt/τ)."""
-    phi = math.exp(-dt / tau)
-    xi = rng.standard_normal((n, 3))
-    b = np.empty((n, 3))
-    b[0] = sigma * xi[0]
-    for k in range(1, n):
-        b[k] = phi * b[k - 1] + math.sqrt(1 - phi * phi) * sigma * xi[k]
-    return b
 
 
 def magnetometer(t: np.ndarray, q: np.ndarray, rotor_ratio: np.ndarray, cfg: AidingConfig,

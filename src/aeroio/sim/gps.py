@@ -44,6 +44,19 @@ class GpsReference:
                                   f"got {x!r}")
 
 
+def gauss_markov(n: int, dt: float, sigma: float, tau: float, rng: np.random.Generator
+                 ) -> np.ndarray:
+    """(n, 3) stationary first-order Gauss–Markov process of std ``sigma`` and correlation time
+    ``tau`` s sampled every ``dt`` s: b_{k+1} = φ b_k + sqrt(1 − φ²) σ ξ, φ = exp(−dt/τ)."""
+    phi = math.exp(-dt / tau)
+    xi = rng.standard_normal((n, 3))
+    b = np.empty((n, 3))
+    b[0] = sigma * xi[0]
+    for k in range(1, n):
+        b[k] = phi * b[k - 1] + math.sqrt(1 - phi * phi) * sigma * xi[k]
+    return b
+
+
 def gps_reference(gt: GroundTruth, spec: GpsReference, rng: np.random.Generator) -> GroundTruth:
     """The reference a GPS-grade source would report for the truth ``gt``.
 
@@ -55,12 +68,7 @@ def gps_reference(gt: GroundTruth, spec: GpsReference, rng: np.random.Generator)
     if t.size < 2:
         raise AeroioError(f"ground truth of {gt.t[-1] - gt.t[0]:.2f} s is too short for a "
                           f"{spec.rate} Hz reference delayed by {spec.latency} s")
-    phi = math.exp(-1.0 / (spec.rate * spec.bias_tau))
-    xi = rng.standard_normal((t.size, 3))
-    b = np.empty((t.size, 3))
-    b[0] = spec.bias * xi[0]
-    for k in range(1, t.size):
-        b[k] = phi * b[k - 1] + math.sqrt(1 - phi * phi) * spec.bias * xi[k]
+    b = gauss_markov(t.size, 1.0 / spec.rate, spec.bias, spec.bias_tau, rng)
     delayed = t - spec.latency
     v = interp_vectors(delayed, gt.t, gt.v) + b + spec.noise * rng.standard_normal((t.size, 3))
     return GroundTruth(t, interp_vectors(delayed, gt.t, gt.p), slerp_quaternions(t, gt.t, gt.q),
