@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
 from aeroio.filter.ekf import InitialState
-from aeroio.geometry import TIME_TOL
+from aeroio.geometry import TIME_TOL, heading
 from aeroio.log.types import FlightLog, Imu
 
 STILL_ACC_STD = 0.6
@@ -56,8 +56,6 @@ def level_at_rest(log: FlightLog, init: InitialState) -> InitialState:
     accelerometer: a reference attitude whose tilt is off (a rigid body's marker noise and
     definition, 1–3° on Indiflight's starts) would leak g·sin(error) into the velocity until the
     first update. Otherwise ``init`` itself."""
-    from aeroio.geometry import heading
-
     t = log.imu.t
     sel = (t >= init.t - TIME_TOL) & (t <= init.t + REST_SPAN)
     if log.gt is None or sel.sum() < 10 or t[sel][-1] < init.t + 0.9 * REST_SPAN \
