@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeroio.geometry import interp_vectors, slerp_quaternions
+from aeroio.log.resample import lowpass
 
 CUTOFF_HZ = 2.0
 """Hz: low-pass of both rates (a quarter of relayed motion capture's ~8 Hz Nyquist)."""
@@ -74,13 +75,6 @@ class Alignment:
         return self.angle_deg >= MIN_DEG and self.angle_deg >= MIN_SIGMAS * self.sigma_deg
 
 
-def _lowpass(x: np.ndarray) -> np.ndarray:
-    from scipy.signal import butter, sosfiltfilt
-
-    sos = butter(2, CUTOFF_HZ, fs=RATE_HZ, output="sos")
-    return sosfiltfilt(sos, x, axis=0)
-
-
 def estimate(t_imu: np.ndarray, gyr: np.ndarray, t_ref: np.ndarray, q_ref: np.ndarray
              ) -> Alignment | None:
     """The rotation ``C`` of (1) between a gyroscope (``t_imu`` (N,) s, ``gyr`` (N, 3) rad/s, IMU
@@ -94,11 +88,11 @@ def estimate(t_imu: np.ndarray, gyr: np.ndarray, t_ref: np.ndarray, q_ref: np.nd
     dt = 1.0 / RATE_HZ
     t = np.arange(a, b, dt)
     r = Rotation.from_quat(slerp_quaternions(t, t_ref, q_ref))
-    w_ref = _lowpass((r[:-1].inv() * r[1:]).as_rotvec() / dt)
+    w_ref = lowpass((r[:-1].inv() * r[1:]).as_rotvec() / dt, RATE_HZ, CUTOFF_HZ)
     tm = t[:-1] + dt / 2  # the increments' midpoints
     best: tuple | None = None
     for lag in np.arange(-MAX_LAG, MAX_LAG + LAG_STEP / 2, LAG_STEP):
-        w = _lowpass(interp_vectors(tm - lag, t_imu, gyr))
+        w = lowpass(interp_vectors(tm - lag, t_imu, gyr), RATE_HZ, CUTOFF_HZ)
         keep = np.linalg.norm(w, axis=1) < MAX_RATE
         if keep.sum() * dt < MIN_SPAN:
             return None
