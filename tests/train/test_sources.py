@@ -1,5 +1,6 @@
 """Training data sources: globs, splits, and the first-N-seconds cut of few-data experiments."""
 
+import numpy as np
 import pytest
 
 from aeroio.errors import AeroioError
@@ -81,3 +82,61 @@ def test_a_log_whose_reference_differs_from_the_configured_one_is_an_error(share
     sim = sim_files / "f0.h5"
     with pytest.raises(AeroioError, match="is gps-receiver but this log's is mocap"):
         Source(str(sim)).read(sim, "gps-receiver")
+
+
+@pytest.mark.parametrize("kw", [{"share": 0}, {"share": 1.5}, {"share": True},
+                                {"share": "0.5"}, {"share": 0.5, "split": "val"}])
+def test_bad_shares_are_refused(kw):
+    with pytest.raises(AeroioError, match="share must be a number in"):
+        Source("x", **kw)
+
+
+def test_shares_summing_past_one_are_refused():
+    from aeroio.train.config import TrainConfig
+
+    with pytest.raises(AeroioError, match=r"shares sum to 1\.2"):
+        TrainConfig.from_dict({"data": {"sources": [{"path": "a", "share": 0.6},
+                                                    {"path": "b", "share": 0.6}]}})
+
+
+def _trainer(tmp_path, sources, max_windows=4000):
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import Trainer, prepare_data
+
+    cfg = TrainConfig.from_dict({"data": {"sources": sources}, "epochs": 1,
+                                 "max_windows_per_epoch": max_windows, "threads": 1})
+    return Trainer(cfg, tmp_path, data=prepare_data(cfg))
+
+
+def test_an_epoch_draws_each_source_by_its_share(tmp_path, sim_files):
+    """f0's training part (70 % of an 8 s flight) is a quarter of an epoch's windows beside f1's
+    training part and all of f0 + f1 again; the rest is drawn alike over the others' windows."""
+    t = _trainer(tmp_path, [{"path": f"{sim_files}/f0.h5", "parts": ["train"], "share": 0.25},
+                            {"path": f"{sim_files}/*.h5", "split": "train"},
+                            {"path": f"{sim_files}/f1.h5", "parts": ["val"]}])
+    w = t.train_w
+    first = w.seq_id == 0  # the shared source's sequence comes first
+    assert t.window_p[first].sum() == pytest.approx(0.25)
+    np.testing.assert_allclose(t.window_p[first], 0.25 / first.sum())
+    np.testing.assert_allclose(t.window_p[~first], 0.75 / (~first).sum())
+    order = t.order(1)
+    assert order.size == 4000
+    assert np.mean(first[order]) == pytest.approx(0.25, abs=0.03)  # 4σ of a binomial draw
+    assert not np.array_equal(order, t.order(2))
+
+
+def test_without_shares_an_epoch_is_a_permutation(tmp_path, sim_files):
+    t = _trainer(tmp_path, [{"path": f"{sim_files}/*.h5"}], max_windows=None)
+    assert t.window_p is None
+    np.testing.assert_array_equal(np.sort(t.order(1)), np.arange(len(t.train_w)))
+
+
+def test_shares_that_leave_nothing_for_the_other_sources_are_refused(tmp_path, sim_files):
+    with pytest.raises(AeroioError, match="leave nothing for the sources without a share"):
+        _trainer(tmp_path, [{"path": f"{sim_files}/f0.h5", "share": 1.0},
+                            {"path": f"{sim_files}/f1.h5"}])
+
+
+def test_a_share_on_a_source_without_training_data_is_refused():
+    with pytest.raises(AeroioError, match="share must be a number in"):
+        Source("x", parts=["val", "test"], share=0.5)

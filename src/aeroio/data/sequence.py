@@ -44,6 +44,10 @@ class Sequence:
     """``rotor`` holds motor commands (fractions of full), not speeds (``Rotors.command``)."""
     imu_resampling: ImuResampling = ImuResampling.sample
     """How the IMU reached the grid (a network runs only on its own kind)."""
+    share: float | None = None
+    """Fraction of each training epoch's windows drawn from this sequence (its source's
+    :attr:`~aeroio.train.sources.Source.share` spread over the source's training sequences by
+    length); None: in proportion to its windows, as every window is drawn alike."""
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -67,7 +71,7 @@ class Sequence:
             kw[k] = None if x is None else x[start:stop]
         return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
                         collective=self.collective, has_gt=self.has_gt, command=self.command,
-                        imu_resampling=self.imu_resampling, **kw)
+                        imu_resampling=self.imu_resampling, share=self.share, **kw)
 
 
 def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True,

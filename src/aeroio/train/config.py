@@ -77,6 +77,10 @@ class DataConfig:
             raise AeroioError(f"data fractions must be three numbers ≥ 0 summing to 1, got {f}")
         if not (isinstance(self.rate, int | float) and self.rate > 0):
             raise AeroioError(f"data rate must be a positive number (Hz), got {self.rate!r}")
+        shares = sum(src.share or 0.0 for src in self.sources)
+        if shares > 1 + 1e-9:
+            raise AeroioError(f"the data sources' shares sum to {shares:g}: at most 1 (the "
+                              "fractions of each epoch's training windows)")
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import json
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,7 @@ from aeroio.models.checkpoint import load_checkpoint, load_weights, save_checkpo
 from aeroio.models.config import Target
 from aeroio.train.config import TrainConfig
 from aeroio.train.losses import gaussian_nll, huber
+from aeroio.train.sources import Source
 
 METRICS = ("epoch", "loss_kind", "train_loss", "val_rmse", "val_nll", "lr", "windows")
 
@@ -54,15 +55,43 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
     for src in cfg.data.sources:
         seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source),
                             cfg.model.imu_resampling)
-        if src.split is None:
-            for k, v in split_by_fraction(seqs, cfg.data.fractions).items():
-                if src.keeps(k):
-                    out[k] += v
-        elif src.split in out:
-            out[src.split] += seqs
-        else:
-            raise AeroioError(f"unknown split {src.split!r} for source {src.path!r}")
+        parts = (split_by_fraction(seqs, cfg.data.fractions) if src.split is None
+                 else {src.split: seqs})
+        for k, v in parts.items():
+            if src.keeps(k):
+                out[k] += with_share(v, src) if k == "train" else v
     return out
+
+
+def with_share(seqs: list[Sequence], src: Source) -> list[Sequence]:
+    """The training sequences ``seqs`` of source ``src`` carrying its share of each epoch,
+    spread over them by length (unchanged without one)."""
+    if src.share is None:
+        return seqs
+    if not seqs:
+        raise AeroioError(f"data source {src.path!r} has a share but no training data")
+    total = sum(len(s) for s in seqs)
+    return [replace(s, share=src.share * len(s) / total) for s in seqs]
+
+
+def window_weights(windows: WindowSet) -> np.ndarray | None:
+    """(len(windows),) probability of drawing each training window, from its sequence's
+    :attr:`~aeroio.data.sequence.Sequence.share` (the rest of an epoch split alike over the
+    windows of sequences without one); None when no sequence has a share (every window
+    alike)."""
+    shares = [s.share for s in windows.usable]
+    if all(x is None for x in shares):
+        return None
+    counts = np.bincount(windows.seq_id, minlength=len(shares)).astype(float)
+    free = sum(c for c, x in zip(counts, shares, strict=True) if x is None)
+    rest = 1.0 - sum(x for x in shares if x is not None)
+    if free and rest <= 1e-9:
+        raise AeroioError("the data sources' shares sum to 1 and leave nothing for the "
+                          "sources without a share")
+    per = np.array([(rest / free if free else 0.0) if x is None else x / max(c, 1.0)
+                    for c, x in zip(counts, shares, strict=True)])
+    w = per[windows.seq_id]
+    return w / w.sum()
 
 
 def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Sequence]]:
@@ -84,6 +113,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
                 est[i] = reference.estimate(r)
         pool = reference.pooled(est, "training data")
     out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
+    mine: dict[int, tuple[Source, list[int]]] = {}
     for (src, log), r, fit in zip(logs, refs, est, strict=True):
         cond, applied = reference.compensate(r, ref, fit or pool)
         fits.append({"log": log.name, "estimated": fit is not None, **applied})
@@ -101,6 +131,11 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
                 continue
             out[split].append(reference.mark(from_log(part, d.rate, imu=imu), part, ref,
                                              np.asarray(applied["noise"])))
+            if split == "train" and src.share is not None:
+                mine.setdefault(id(src), (src, []))[1].append(len(out["train"]) - 1)
+    for src, idx in mine.values():  # each source's share over its training parts
+        for i, s in zip(idx, with_share([out["train"][i] for i in idx], src), strict=True):
+            out["train"][i] = s
     return out
 
 
@@ -261,6 +296,7 @@ class Trainer:
         wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.window_mode)
         self.train_w = WindowSet(seqs["train"], wcfg)
         self.val_w = WindowSet(seqs["val"] or seqs["train"], wcfg)
+        self.window_p = window_weights(self.train_w)
         if cfg.model.per_motor and cfg.model.n_motors != self.train_w.n_motors:
             raise AeroioError(f"model expects {cfg.model.n_motors} motors, data has "
                               f"{self.train_w.n_motors}")
@@ -346,14 +382,22 @@ class Trainer:
         """The weights that are validated and saved (the EMA's when on)."""
         return self.net if self.ema is None else self.ema.module
 
+    def order(self, epoch: int) -> np.ndarray:
+        """The training windows of ``epoch`` (1-based), in the order they are trained on: a
+        permutation (its first ``max_windows_per_epoch``), or drawn with replacement by the
+        sources' shares."""
+        cfg = self.cfg
+        rng = np.random.default_rng([cfg.seed, epoch])
+        n = len(self.train_w)
+        if self.window_p is not None:
+            return rng.choice(n, cfg.max_windows_per_epoch or n, p=self.window_p)
+        return rng.permutation(n)[: cfg.max_windows_per_epoch or n]
+
     def epoch(self, epoch: int) -> tuple[float, int]:
         """Train one epoch (1-based); returns (mean training loss, windows seen)."""
         cfg, net = self.cfg, self.net
         use_nll = epoch >= cfg.nll_from_epoch
-        rng = np.random.default_rng([cfg.seed, epoch])
-        order = rng.permutation(len(self.train_w))
-        if cfg.max_windows_per_epoch:
-            order = order[: cfg.max_windows_per_epoch]
+        order = self.order(epoch)
         n_steps = order.size // cfg.batch_size
         per = cfg.batch_size // self.world
         offset = getattr(net, "offset", 0)

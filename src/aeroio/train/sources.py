@@ -33,6 +33,11 @@ class Source:
     parts: tuple[str, ...] | None = None
     """When split in time (``split`` None): only these parts of each log, e.g. ["train"] for
     few-data training beside a source giving ["val", "test"] of every flight (None: all)."""
+    share: float | None = None
+    """Fraction (0…1] of each epoch's training windows drawn from this source's training
+    parts, with replacement when it has fewer: fine-tuning on a few real flights beside
+    simulated ones that keep the envelope the real ones lack (e.g. 0.5). Sources without a share
+    split what is left in proportion to their windows; None: every training window alike."""
 
     def __post_init__(self) -> None:
         if self.split is not None and self.split not in SPLITS:
@@ -44,6 +49,13 @@ class Source:
             if bad or not self.parts or self.split is not None:
                 raise AeroioError(f"data source {self.path!r}: parts must be a non-empty list "
                                   "of train, val and test, and needs split unset")
+        if self.share is not None and (isinstance(self.share, bool)
+                                       or not isinstance(self.share, int | float)
+                                       or not 0 < self.share <= 1
+                                       or self.split not in (None, "train")
+                                       or "train" not in (self.parts or ("train",))):
+            raise AeroioError(f"data source {self.path!r}: share must be a number in (0, 1] on "
+                              f"a source of training data, got {self.share!r}")
         if self.seconds is not None and not (isinstance(self.seconds, int | float)
                                              and not isinstance(self.seconds, bool)
                                              and self.seconds > 0):
