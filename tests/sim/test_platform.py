@@ -105,7 +105,18 @@ def test_fit_platform_and_simulate_through_the_cli(tmp_path, sim_files, capsys):
     assert main(["fit-platform", str(sim_files / "f0.h5"), str(sim_files / "f1.h5"), "-o",
                  str(out), "--first", "0.5", "--no-check"]) == 0
     assert "the first 50 % of each" in capsys.readouterr().out
-    assert PlatformModel.load(out).fit["seconds"] == pytest.approx(whole / 2, abs=0.05)
+    fitted = PlatformModel.load(out)
+    assert fitted.fit["seconds"] == pytest.approx(whole / 2, abs=0.05)
+    # --beyond: the simulated envelope as a multiple of the logs' top speed and acceleration
+    assert main(["fit-platform", str(sim_files / "f0.h5"), str(sim_files / "f1.h5"), "-o",
+                 str(out), "--first", "0.5", "--no-check", "--beyond", "2.8"]) == 0
+    env = PlatformModel.load(out).randomise
+    assert env.beyond == 2.8 and fitted.randomise.beyond == 1.25
+    assert env.speed_max == fitted.randomise.speed_max
+    assert env.top_accel == pytest.approx(2.8 * fitted.randomise.accel_max)
+    assert f"within {env.top_accel:.1f} m/s²" in capsys.readouterr().out
+    assert main(["fit-platform", str(sim_files / "f0.h5"), "-o", str(out), "--beyond",
+                 "0.5"]) == 2
 
 
 @pytest.mark.shared_data

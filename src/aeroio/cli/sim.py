@@ -203,6 +203,10 @@ def fit_platform_cmd(
         min=0.01, max=1.0,
         help="Use only this first fraction of each log (its training part when the data "
         "are split in time, e.g. 0.7 for DIDO's 70/15/15).")] = 1.0,
+    beyond: Annotated[float | None, typer.Option(
+        min=1.0, help="Simulated flights reach this times the logs' top speed and acceleration "
+        "(default: the platform model's randomise.beyond; e.g. 2.8 to pretrain for flight "
+        "far faster than the logs).")] = None,
 ) -> None:
     """Identify from real logs what the simulator needs to imitate the vehicle — equation (2)
     aerodynamics, rotor-speed range, IMU rate, noise, vibration and biases, rotor telemetry,
@@ -216,7 +220,7 @@ def fit_platform_cmd(
     flights = [read_log(p, fmt) for p in logs]
     if first < 1.0:
         flights = [g.crop(g.t0, g.t0 + first * g.duration) for g in flights]
-    m = save_fitted_platform(flights, base, output)
+    m = save_fitted_platform(flights, base, output, beyond)
     routes = m.randomise.routes
     a, i, r, f = m.aero, m.imu, m.rotors, m.fit
     part = "" if first == 1.0 else f" (the first {100 * first:.0f} % of each)"

@@ -320,17 +320,21 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
                          imu=imu, rotors=rotors, gt=gt, randomise=envelope, fit=fit)
 
 
-def save_fitted_platform(logs: Sequence[FlightLog], base: str, output: str | Path
-                         ) -> PlatformModel:
+def save_fitted_platform(logs: Sequence[FlightLog], base: str, output: str | Path,
+                         beyond: float | None = None) -> PlatformModel:
     """:func:`fit_platform` of ``logs`` written as the platform file ``output`` (TOML), with the
     logs' routes beside it (``output`` with suffix ``.routes.npz``) for the simulated flights
-    that replay them; returns the model as saved."""
+    that replay them, and simulated flights reaching ``beyond`` × the logs' top speed and
+    acceleration (:attr:`Randomisation.beyond`; None: its default); returns the model as
+    saved."""
     from aeroio.sim.routes import extract_routes, save_routes
 
     output = Path(output)
     m = fit_platform(logs, base)
     routes = save_routes(output.with_suffix(".routes.npz"), extract_routes(list(logs)))
-    m = dataclasses.replace(m, randomise=dataclasses.replace(m.randomise, routes=str(routes)))
+    env = dataclasses.replace(m.randomise, routes=str(routes))
+    m = dataclasses.replace(m, randomise=env if beyond is None
+                            else dataclasses.replace(env, beyond=beyond))
     m.save(output)
     return m
 
