@@ -111,6 +111,8 @@ MUTANTS = [
      "self._applied = [m for m in self._applied if m[0] <= t_j] + _met(batch, upd, start)",
      "self._applied = [m for m in self._applied if m[0] <= t_j] + batch",
      "tests/realtime/test_rollback.py"),
+    ("a source's share given to each of its windows, not spread over them", "train/loop.py",
+     "else x / max(c, 1.0)", "else x", "tests/train/test_sources.py"),
 ]
 
 
