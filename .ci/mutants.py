@@ -113,6 +113,9 @@ MUTANTS = [
      "tests/realtime/test_rollback.py"),
     ("a source's share given to each of its windows, not spread over them", "train/loop.py",
      "else x / max(c, 1.0)", "else x", "tests/train/test_sources.py"),
+    ("rotor order read with the pitch moment's sign reversed", "sim/identify_sensors.py",
+     "np.stack([ROTOR_Y, -ROTOR_X, ROTOR_SPIN])", "np.stack([ROTOR_Y, ROTOR_X, ROTOR_SPIN])",
+     "tests/sim/test_identify_sensors.py"),
 ]
 
 

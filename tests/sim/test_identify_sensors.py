@@ -7,9 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
+from aeroio.errors import AeroioError
 from aeroio.sim.identify import fit_platform
-from aeroio.sim.identify_sensors import allan_variance, latency_of, random_walk
-from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+from aeroio.sim.identify_sensors import (
+    allan_variance,
+    latency_of,
+    random_walk,
+    rotor_order,
+    rotor_order_of,
+)
+from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig, rotor_telemetry
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 
@@ -83,3 +90,64 @@ def test_a_negative_latency_is_drawn_around_and_not_clipped(tmp_path):
     assert all(-0.020 <= x <= -0.012 for x in lat)
     back = PlatformModel.load(m.save(tmp_path / "p.toml"))
     assert dataclasses.astuple(back.rotors) == dataclasses.astuple(m.rotors)
+
+
+BETAFLIGHT = (3, 0, 1, 2)
+"""Betaflight's motor order (rear right, front right, rear left, front left) as the simulator's
+rotors (front-right, rear-left, front-left, rear-right)."""
+
+
+def test_a_rotor_order_permutes_the_logged_columns_and_nothing_else():
+    t = np.arange(0, 2, 0.005)
+    omega = 1000 + np.outer(t, [1.0, 2.0, 3.0, 4.0]) * 100
+    cfg = RotorConfig(rate=50.0, drop_prob=0.0, burst_rate=0.0)
+    t0, plain = rotor_telemetry(t, omega, cfg, np.random.default_rng(0))
+    t1, mixed = rotor_telemetry(t, omega, dataclasses.replace(cfg, order=BETAFLIGHT),
+                                np.random.default_rng(0))
+    np.testing.assert_array_equal(t0, t1)
+    np.testing.assert_array_equal(mixed, plain[:, list(BETAFLIGHT)])
+    # the rear-right rotor (the simulator's 3) is logged first, as Betaflight's motor 1
+    np.testing.assert_array_equal(mixed[:, 0], plain[:, 3])
+
+
+@pytest.mark.parametrize("bad", [(0, 1, 2), (0, 0, 1, 2), (1, 2, 3, 4)])
+def test_a_rotor_order_that_is_no_permutation_is_refused(bad):
+    with pytest.raises(AeroioError, match="rotor order must list the rotors"):
+        RotorConfig(order=bad)
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2, 3), BETAFLIGHT, (2, 3, 1, 0)])
+def test_the_rotor_order_a_simulator_logged_is_recovered(order, tmp_path):
+    """The corners come from the roll, pitch and yaw moments of the logged rotors; a platform
+    fitted on such a log simulates its flights in the same order, and the order survives the
+    platform file."""
+    from aeroio.sim.platform import PlatformModel
+
+    log = simulate(SimConfig(
+        platform="dido", duration=30.0, seed=5,
+        trajectory=TrajectoryConfig(kind="manual", level="medium"),
+        imu=ImuConfig(rate=200.0), rotors=RotorConfig(rate=200.0, order=order),
+        gt=GtConfig(rate=100.0)))[0]
+    assert rotor_order_of(log) == order
+    m = fit_platform([log], base="dido")
+    assert m.rotors.order == order and "rotor order" not in m.fit["not_identified"]
+    assert PlatformModel.load(m.save(tmp_path / "p.toml")).rotors.order == order
+
+
+def test_a_collective_rotor_speed_names_no_order():
+    log = simulate(SimConfig(platform="dido", duration=10.0, seed=5,
+                             trajectory=TrajectoryConfig(kind="manual", level="medium"),
+                             rotors=RotorConfig(collective=True)))[0]
+    assert rotor_order_of(log) is None
+    assert rotor_order([log, log]) == (None, [None, None])
+
+
+@pytest.mark.shared_data
+def test_indiflight_blackbox_rotors_are_in_betaflights_motor_order(shared_data):
+    """Betaflight numbers a quad X's motors rear right, front right, rear left, front left (its
+    documentation's mixer); the Indiflight flights' own rotor speeds and gyroscope say so."""
+    from aeroio.readers import read_log
+
+    root = shared_data / "fc/indiflight"
+    logs = [read_log(root / f"iros2024_LOG00{n}.BFL") for n in (230, 261)]
+    assert rotor_order(logs) == (BETAFLIGHT, [BETAFLIGHT, BETAFLIGHT])

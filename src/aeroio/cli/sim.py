@@ -250,7 +250,8 @@ def fit_platform_cmd(
     per_log = ", ".join(f["rotor_latency_ms"])
     typer.echo(f"  rotor packets {r.rate:g} Hz, step {step:.3g} rad/s, "
                f"{100 * r.drop_prob:.1f} % dropped, latency {1e3 * r.latency:+.1f} ms against "
-               f"the IMU (median; per log {per_log} ms)")
+               f"the IMU (median; per log {per_log} ms), columns in the simulator's rotors "
+               f"{list(r.order)} (per log {', '.join(f['rotor_order'])})")
     typer.echo(f"  ground truth  {m.gt.rate:g} Hz, position noise {m.gt.pos_noise * 1e3:.2f} mm")
     d = m.randomise
     typer.echo(f"  envelope      top speed {d.speed_max:.2f} m/s, acceleration "

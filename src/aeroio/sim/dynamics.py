@@ -21,10 +21,11 @@ from numba import njit
 from aeroio.geometry import G0, quat_to_matrix
 from aeroio.sim.aero import eq2
 
-# rotor layout (front-right, rear-left, front-left, rear-right): x, y unit signs and yaw sign
-_RX = np.array([1.0, -1.0, 1.0, -1.0])
-_RY = np.array([-1.0, 1.0, 1.0, -1.0])
-_RZ = np.array([1.0, 1.0, -1.0, -1.0])
+# rotor layout (front-right, rear-left, front-left, rear-right): the signs of each rotor's body x
+# and y (FLU) and of its yaw moment
+ROTOR_X = np.array([1.0, -1.0, 1.0, -1.0])
+ROTOR_Y = np.array([-1.0, 1.0, 1.0, -1.0])
+ROTOR_SPIN = np.array([1.0, 1.0, -1.0, -1.0])
 
 MODE_POSITION = 0
 MODE_MANUAL = 1
@@ -87,7 +88,7 @@ def mixer_inverse(P: np.ndarray) -> np.ndarray:
     allocation matrix of :func:`derivative`'s rotor geometry."""
     d = P[4] / np.sqrt(2.0)
     cT, cQ = P[5], P[6]
-    A = np.stack([np.full(4, cT), d * cT * _RY, -d * cT * _RX, cQ * _RZ])
+    A = np.stack([np.full(4, cT), d * cT * ROTOR_Y, -d * cT * ROTOR_X, cQ * ROTOR_SPIN])
     return np.linalg.inv(A)
 
 

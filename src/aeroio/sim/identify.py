@@ -59,7 +59,7 @@ from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading
 from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
-from aeroio.sim.identify_sensors import bias_random_walks, telemetry_latency
+from aeroio.sim.identify_sensors import bias_random_walks, rotor_order, telemetry_latency
 from aeroio.sim.params import get_preset
 from aeroio.sim.platform import PlatformModel, Randomisation
 from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
@@ -270,8 +270,9 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     step = float(np.min(steps)) if steps.size else 0.0  # rad/s
     base_rot = RotorConfig()
     latency, latencies = telemetry_latency(logs)
+    order, orders = rotor_order(logs)
     rotors = dataclasses.replace(
-        base_rot, rate=round(_rate(t_r), 1),
+        base_rot, rate=round(_rate(t_r), 1), order=base_rot.order if order is None else order,
         latency=base_rot.latency if latency is None else round(latency, 4),
         collective=all(g.require_rotors().collective for g in logs),
         drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
@@ -293,12 +294,15 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
            "acc_noise_r2": round(r2_a, 3), "gyr_noise_r2": round(r2_g, 3),
            "hover_speed_rad_s": round(w_hover, 1),
            "rotor_latency_ms": ["flat" if x is None else f"{1e3 * x:+.1f}" for x in latencies],
+           "rotor_order": ["none" if o is None else "".join(map(str, o)) for o in orders],
            "acc_line_hz": lines,
            "not_identified": "mass, inertia, arm, c_Q, motor_tau (base preset)" + "".join(
                f"; {name} bias random walk (not resolved over the logs: default)"
                for name, k in (("accelerometer", acc_rw), ("gyroscope", gyr_rw)) if k == 0)
            + ("; rotor telemetry latency (no log's thrust varies enough: default)"
-              if latency is None else "")}
+              if latency is None else "")
+           + ("; rotor order (the logs' roll and pitch moments name no one order: the "
+              "simulator's own)" if order is None else "")}
     q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
     speed = np.concatenate([np.linalg.norm(g.require_gt().v, axis=1) for g in logs])
     offset, r_heading = heading_lock(logs)

@@ -8,6 +8,12 @@
   50 ms within 6 ms on manual flights and 14 ms on position-mode patterns, whose thrust hardly
   changes; the median over the logs whose residual curve has a clear minimum is taken, and a
   platform whose logs show none keeps the default.
+* Rotor order: which simulated rotor each logged column is, from which assignment of the
+  columns to the corners makes their ω² explain the body's angular acceleration (both
+  low-passed at 10 Hz) with the moments' right signs. Simulated flights give the simulator's
+  own order back, Indiflight's blackbox Betaflight's (rear right, front right, rear left, front
+  left); NeuroBEM's slow training segments name none (their rotor differences explain under 5 %
+  of the angular acceleration), and the simulator's order is kept.
 * Bias random walks: the Allan variance (IEEE Std 952) of the IMU minus the ground truth's
   specific force / rate, both low-passed, over cluster times from 1 s to a sixth of the log, is
   fitted non-negatively as N²/τ + B² + K²τ/3 (white noise, instability floor, rate random
@@ -38,6 +44,13 @@ DEPTH = 1.2
 circle flown at constant thrust: 1.02; manual flights: above 1.5; Blackbird clover: 3.0)."""
 EDGE = 50
 """Samples dropped at each end (the zero-phase filters' transients)."""
+ORDER_MIN_R2 = 0.3
+"""The rotor assignment's angular acceleration R², summed over the three axes, below which a
+log names no rotor order (simulated flights: 2.4–2.7; Indiflight: 1.3–1.4; NeuroBEM's slow
+training segments: under 0.05)."""
+ORDER_MARGIN = 1.25
+"""… and the factor by which it must beat the next assignment (simulated: 2.4; Indiflight:
+1.5)."""
 
 
 def latency_of(log: FlightLog, cutoff: float = 5.0) -> tuple[float, np.ndarray]:
@@ -82,6 +95,47 @@ def telemetry_latency(logs: Sequence[FlightLog]) -> tuple[float | None, list[flo
         per.append(round(best, 4) if rms.max() >= DEPTH * rms.min() else None)
     found = [x for x in per if x is not None]
     return (float(np.median(found)) if found else None), per
+
+
+def rotor_order_of(log: FlightLog, cutoff: float = 10.0) -> tuple[int, ...] | None:
+    """The simulator's rotor (the corners of :data:`aeroio.sim.dynamics.ROTOR_X` and
+    ``ROTOR_Y``) that each of the four rotor columns of ``log`` is: of the 24 assignments, the
+    one under which the columns' ω² about their mean, summed with the signs of each rotor's
+    roll, pitch and yaw moment, explains the body's angular acceleration best (R² summed over
+    the axes, each axis counted against it when its moment comes out reversed). None when no
+    assignment stands out — :data:`ORDER_MARGIN` × the next one's and :data:`ORDER_MIN_R2` in
+    all — as over a collective speed, or flights too gentle for their rotors to show it."""
+    from itertools import permutations
+
+    from aeroio.sim.dynamics import ROTOR_SPIN, ROTOR_X, ROTOR_Y
+
+    rot = log.require_rotors()
+    if rot.speed.shape[1] != 4 or rot.collective:
+        return None
+    u = resample(log, RATE)
+    w2 = lowpass(u.require_rotors().speed ** 2, RATE, cutoff)[EDGE:-EDGE]
+    d = w2 - w2.mean(axis=1, keepdims=True)
+    dw = np.gradient(lowpass(u.imu.gyr, RATE, cutoff), u.imu.t, axis=0)[EDGE:-EDGE]
+    dw = dw - dw.mean(axis=0)
+    moments = np.stack([ROTOR_Y, -ROTOR_X, ROTOR_SPIN])  # (3, 4): τ = r × T ẑ, and the drag torque
+    scores = []
+    for p in permutations(range(4)):
+        r = d @ moments[:, list(p)].T  # (N, 3): each axis' moment under this assignment
+        r = r - r.mean(axis=0)
+        gain = np.sum(r * dw, axis=0) / np.maximum(np.sum(r * r, axis=0), 1e-300)
+        r2 = 1 - np.sum((dw - gain * r) ** 2, axis=0) / np.maximum(np.sum(dw**2, axis=0), 1e-300)
+        scores.append((float(np.sum(np.where(gain > 0, r2, -r2))), p))
+    scores.sort(reverse=True)
+    (best, order), (second, _) = scores[0], scores[1]
+    return order if best >= ORDER_MIN_R2 and best >= ORDER_MARGIN * max(second, 0.0) else None
+
+
+def rotor_order(logs: Sequence[FlightLog]) -> tuple[tuple[int, ...] | None, list]:
+    """(the order every log that names one agrees on, or None; each log's
+    :func:`rotor_order_of`)."""
+    per = [rotor_order_of(g) for g in logs]
+    found = {o for o in per if o is not None}
+    return (found.pop() if len(found) == 1 else None), per
 
 
 def allan_variance(x: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:

@@ -93,6 +93,17 @@ class RotorConfig:
     """Report the motor commands instead of speeds (no ESC telemetry, as most PX4, ArduPilot
     and Betaflight logs): ω_cmd / ω_max, the ESC input as a fraction of full (0..1), which the
     motor follows with its lag (:func:`motor_commands`), in steps of 1/1000 (a PWM µs)."""
+    order: tuple[int, ...] = (0, 1, 2, 3)
+    """The simulator's rotor logged in each column (0–3: front-right, rear-left, front-left,
+    rear-right, :class:`~aeroio.sim.params.QuadParams`): column j holds rotor ``order[j]``, so
+    that simulated logs list the rotors as the vehicle's own do — e.g. (3, 0, 1, 2) for
+    Betaflight's rear-right, front-right, rear-left, front-left (``fit-platform`` finds it)."""
+
+    def __post_init__(self) -> None:
+        if sorted(self.order) != [0, 1, 2, 3]:
+            raise AeroioError(f"rotor order must list the rotors 0, 1, 2, 3 once each, got "
+                              f"{self.order!r}")
+        object.__setattr__(self, "order", tuple(int(i) for i in self.order))
 
 
 @dataclass(frozen=True)
@@ -186,12 +197,12 @@ MAX_GAP = 0.2
 def rotor_telemetry(t: np.ndarray, omega: np.ndarray, cfg: RotorConfig, rng: np.random.Generator
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Rotor packets from true rotor speeds ``omega`` (N, 4) rad/s (with ``cfg.command``, the
-    motor commands 0..1): stamped at t, holding the value at t − latency (within the truth's
-    span), quantised (eRPM steps, or :data:`COMMAND_STEP`), with random packet loss and burst
-    dropouts."""
+    motor commands 0..1), columns in ``cfg.order``: stamped at t, holding the value at
+    t − latency (within the truth's span), quantised (eRPM steps, or :data:`COMMAND_STEP`),
+    with random packet loss and burst dropouts."""
     t_pkt = np.arange(t[0] + max(cfg.latency, 0.0), t[-1] + min(cfg.latency, 0.0) + TIME_TOL,
                       1.0 / cfg.rate)
-    meas = interp_vectors(t_pkt - cfg.latency, t, omega)
+    meas = interp_vectors(t_pkt - cfg.latency, t, omega)[:, list(cfg.order)]
     if cfg.collective:
         meas = np.repeat(np.sqrt(np.mean(meas**2, axis=1, keepdims=True)), meas.shape[1], axis=1)
     step = (COMMAND_STEP if cfg.command  # rad/s per eRPM step, or one PWM µs of a command
