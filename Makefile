@@ -54,16 +54,16 @@ models: install
 	    NOTE="AI-IO on DIDO v_* flights, 70/15/15 in-flight split, ensemble of 2 seeds"
 	$(BIN)/aeroio fit-platform ../shared/data/neurobem/bemnn20210218170320seg2.mat \
 	    ../shared/data/neurobem/bemnn20210223104803seg2.mat --first 0.7 --base neurobem \
-	    --beyond 2.8 -o runs/nb25/platform.toml
-	$(BIN)/aeroio simulate-dataset -o runs/nb25/sim --platform runs/nb25/platform.toml \
-	    --n-flights 48 --duration 60 --seed 7 --workers 2
-	$(BIN)/aeroio train configs/pretrain-fast-neurobem.toml -o runs/nb25/pre-plain
-	for s in 0 1; do $(BIN)/aeroio train configs/fast-neurobem.toml -o runs/nb25/mix-s$$s \
-	    --seed $$s --init-from runs/nb25/pre-plain/best.pt; done
-	$(BIN)/aeroio ensemble runs/nb25/mix-s0/best.pt runs/nb25/mix-s1/best.pt \
-	    -o runs/nb25/mix-ens/ensemble.pt
-	$(BIN)/python -m aeroio.train.ship runs/nb25/mix-ens/ensemble.pt aiio-neurobem \
-	    "AI-IO on the 3.5 and 6.5 m/s NeuroBEM segments, ensemble of 2 seeds fine-tuned from flights of the fitted platform to 17.9 m/s, half of every epoch simulated"
+	    --beyond 3.5 -o runs/nb25b/platform.toml
+	$(BIN)/aeroio simulate-dataset -o runs/nb25b/sim --platform runs/nb25b/platform.toml \
+	    --n-flights 64 --duration 60 --seed 8 --workers 2
+	$(BIN)/aeroio train configs/pretrain-fast-neurobem.toml -o runs/nb25b/pre-plain
+	for s in 0 1; do $(BIN)/aeroio train configs/fast-neurobem.toml -o runs/nb25b/mix-s$$s \
+	    --seed $$s --init-from runs/nb25b/pre-plain/best.pt; done
+	$(BIN)/aeroio ensemble runs/nb25b/mix-s0/best.pt runs/nb25b/mix-s1/best.pt \
+	    -o runs/nb25b/mix-ens/ensemble.pt
+	$(BIN)/python -m aeroio.train.ship runs/nb25b/mix-ens/ensemble.pt aiio-neurobem \
+	    "AI-IO on the 3.5 and 6.5 m/s NeuroBEM segments, ensemble of 2 seeds fine-tuned from flights of the fitted platform to 22.4 m/s, half of every epoch simulated"
 	$(BIN)/aeroio tune -m aiio-neurobem
 	for s in 1 2 3; do $(BIN)/aeroio train configs/indiflight.toml -o runs/aiio-indiflight-s$$s \
 	    --seed $$s --init-from src/aeroio/models/weights/aiio-sim.pt; done

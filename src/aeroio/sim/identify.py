@@ -301,7 +301,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
                for name, k in (("accelerometer", acc_rw), ("gyroscope", gyr_rw)) if k == 0)
            + ("; rotor telemetry latency (no log's thrust varies enough: default)"
               if latency is None else "")
-           + ("; rotor order (the logs' roll and pitch moments name no one order: the "
+           + ("; rotor order (the logs' rotor moments name no one order: the "
               "simulator's own)" if order is None else "")}
     q = get_preset(base)  # logs rarely reach the motors' limits: the base's are kept if wider
     speed = np.concatenate([np.linalg.norm(g.require_gt().v, axis=1) for g in logs])
