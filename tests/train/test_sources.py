@@ -140,3 +140,20 @@ def test_shares_that_leave_nothing_for_the_other_sources_are_refused(tmp_path, s
 def test_a_share_on_a_source_without_training_data_is_refused():
     with pytest.raises(AeroioError, match="share must be a number in"):
         Source("x", parts=["val", "test"], share=0.5)
+
+
+def test_shares_hold_when_the_reference_is_conditioned(sim_files):
+    """A GPS-grade reference cuts and conditions each log before it is windowed; the share is
+    still spread over the shared source's training parts by length."""
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    cfg = TrainConfig.from_dict({"data": {
+        "sources": [{"path": f"{sim_files}/f0.h5", "share": 0.4},
+                    {"path": f"{sim_files}/f1.h5"}],
+        "reference": {"source": "gps-grade", "degrade": {"seed": 4}}}})
+    seqs = prepare_data(cfg)
+    shares = {s.name: s.share for s in seqs["train"]}  # f0 flies the random route, f1 a circle
+    assert shares == {"sim-fpv5-random-s200[train]": pytest.approx(0.4),
+                      "sim-fpv5-circle-s201[train]": None}
+    assert all(s.share is None for s in seqs["val"] + seqs["test"])
