@@ -157,3 +157,13 @@ def test_shares_hold_when_the_reference_is_conditioned(sim_files):
     assert shares == {"sim-fpv5-random-s200[train]": pytest.approx(0.4),
                       "sim-fpv5-circle-s201[train]": None}
     assert all(s.share is None for s in seqs["val"] + seqs["test"])
+
+
+def test_a_share_on_a_source_left_without_training_parts_is_refused(sim_files):
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    cfg = TrainConfig.from_dict({"data": {"fractions": [0.0, 0.5, 0.5], "sources": [
+        {"path": f"{sim_files}/f0.h5", "share": 0.5}, {"path": f"{sim_files}/f1.h5"}]}})
+    with pytest.raises(AeroioError, match="has a share but no training data"):
+        prepare_data(cfg)

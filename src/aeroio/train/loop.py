@@ -52,6 +52,7 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
         raise AeroioError("the training config names no data sources")
     if not cfg.data.reference.is_truth:
         return _prepare_reference(cfg, [] if fits is None else fits)
+    train_src: list[Source] = []  # the source of each training sequence
     for src in cfg.data.sources:
         seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source),
                             cfg.model.imu_resampling)
@@ -59,19 +60,29 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
                  else {src.split: seqs})
         for k, v in parts.items():
             if src.keeps(k):
-                out[k] += with_share(v, src) if k == "train" else v
+                out[k] += v
+                if k == "train":
+                    train_src += [src] * len(v)
+    out["train"] = with_shares(out["train"], train_src, cfg.data.sources)
     return out
 
 
-def with_share(seqs: list[Sequence], src: Source) -> list[Sequence]:
-    """The training sequences ``seqs`` of source ``src`` carrying its share of each epoch,
-    spread over them by length (unchanged without one)."""
-    if src.share is None:
-        return seqs
-    if not seqs:
-        raise AeroioError(f"data source {src.path!r} has a share but no training data")
-    total = sum(len(s) for s in seqs)
-    return [replace(s, share=src.share * len(s) / total) for s in seqs]
+def with_shares(seqs: list[Sequence], srcs: list[Source], sources: tuple[Source, ...]
+                ) -> list[Sequence]:
+    """The training sequences ``seqs``, each read from ``srcs``' source, carrying their
+    source's share of each epoch, spread over that source's sequences by length (unchanged
+    where it has none); a source of ``sources`` with a share must have training sequences."""
+    out = list(seqs)
+    for src in sources:
+        if src.share is None:
+            continue
+        mine = [i for i, s in enumerate(srcs) if s is src]
+        if not mine:
+            raise AeroioError(f"data source {src.path!r} has a share but no training data")
+        total = sum(len(seqs[i]) for i in mine)
+        for i in mine:
+            out[i] = replace(seqs[i], share=src.share * len(seqs[i]) / total)
+    return out
 
 
 def window_weights(windows: WindowSet) -> np.ndarray | None:
@@ -113,7 +124,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
                 est[i] = reference.estimate(r)
         pool = reference.pooled(est, "training data")
     out: dict[str, list[Sequence]] = {"train": [], "val": [], "test": []}
-    mine: dict[int, tuple[Source, list[int]]] = {}
+    train_src: list[Source] = []  # the source of each training part
     for (src, log), r, fit in zip(logs, refs, est, strict=True):
         cond, applied = reference.compensate(r, ref, fit or pool)
         fits.append({"log": log.name, "estimated": fit is not None, **applied})
@@ -131,11 +142,9 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
                 continue
             out[split].append(reference.mark(from_log(part, d.rate, imu=imu), part, ref,
                                              np.asarray(applied["noise"])))
-            if split == "train" and src.share is not None:
-                mine.setdefault(id(src), (src, []))[1].append(len(out["train"]) - 1)
-    for src, idx in mine.values():  # each source's share over its training parts
-        for i, s in zip(idx, with_share([out["train"][i] for i in idx], src), strict=True):
-            out["train"][i] = s
+            if split == "train":
+                train_src.append(src)
+    out["train"] = with_shares(out["train"], train_src, d.sources)
     return out
 
 
