@@ -116,6 +116,9 @@ MUTANTS = [
     ("rotor order read with the pitch moment's sign reversed", "sim/identify_sensors.py",
      "np.stack([ROTOR_Y, -ROTOR_X, ROTOR_SPIN])", "np.stack([ROTOR_Y, ROTOR_X, ROTOR_SPIN])",
      "tests/sim/test_identify_sensors.py"),
+    ("blackbox acc_lpf_hz read as Hz, not hundredths of Hz", "readers/betaflight.py",
+     'hz = float(raw.split(",")[0]) * ACC_LPF_UNIT', 'hz = float(raw.split(",")[0])',
+     "tests/readers/test_betaflight.py"),
 ]
 
 

@@ -178,3 +178,32 @@ def test_a_unit_suffixed_csv_export_reads(shared_data):
     # the first row's gyroADC[2] (deg/s) is -1.00 and accSmooth[2] 1866 counts of 2048 per g
     assert log.imu.gyr[0, 2] == pytest.approx(np.radians(-1.0))
     assert log.imu.acc[0, 2] == pytest.approx(1866 / 2048 * 9.80665, rel=1e-3)
+
+
+def test_indiflight_accelerometer_is_the_filtered_one_and_dead_reckons_better(shared_data):
+    """Over 0.5 s windows of the launch (its first 3 s), the velocity change the reader's
+    accelerometer integrates (with the reference's attitude) is nearer the reference's than the
+    logged ``accUnfiltered``'s, which aliases rotor vibration (all 21 flights: 0.45 against
+    0.67 m/s RMS). Checked on two training flights."""
+    from aeroio.readers.betaflight import choose_session
+
+    def error(t, acc, gt):
+        _, q, v = gt.at(np.clip(t, gt.t[0], gt.t[-1]))
+        dv = (Rotation.from_quat(q).apply(acc) + [0, 0, -9.80665]) * np.gradient(t)[:, None]
+        c = np.concatenate([np.zeros((1, 3)), np.cumsum(dv, axis=0)])
+        e = []
+        for t0 in np.arange(gt.t[0] + 0.5, gt.t[0] + 2.5, 0.1):
+            i, j = np.searchsorted(t, [t0, t0 + 0.5])
+            e.append(np.sum((c[j] - c[i] - (v[j] - v[i])) ** 2))
+        return np.sqrt(np.mean(e))
+
+    for name in ("iros2024_LOG00262.BFL", "iros2024_LOG00264.BFL"):
+        f = shared_data / "fc" / "indiflight" / name
+        log = read_log(f)
+        assert any(c.startswith("accSmooth read 9.0 ms later") for c in log.conversions)
+        s, _ = choose_session([x for x in read_sessions(f) if x.main.shape[0] >= 2], None,
+                              str(f))
+        raw = np.stack([s.column(f"accUnfiltered[{i}]") for i in range(3)], 1) / 2048 * 9.80665
+        read, unfiltered = error(log.imu.t, log.imu.acc, log.gt), \
+            error(s.column("time") * 1e-6, raw, log.gt)
+        assert read < 0.7 * unfiltered, (name, read, unfiltered)
