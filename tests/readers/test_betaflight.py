@@ -118,6 +118,9 @@ def test_undelayed_reads_the_accelerometer_later_and_never_across_a_gap():
     np.testing.assert_array_equal(~np.isin(t, tk), want_dropped)
     assert want_dropped.sum() == 10  # 0.990..0.998 and 1.990..1.998
     assert undelayed(t, acc, gyr, 0.0)[1] is acc
+    back = t.copy()
+    back[10] = back[9]  # a repeated timestamp: left for the log's own check to name
+    assert undelayed(back, acc, gyr, 0.009)[0] is back
 
 
 def test_an_export_with_the_filter_in_its_header_takes_its_delay_out(tmp_path, flight):
@@ -130,3 +133,21 @@ def test_an_export_with_the_filter_in_its_header_takes_its_delay_out(tmp_path, f
     np.testing.assert_allclose(log.imu.acc, want, atol=1e-5)
     assert log.imu.t[-1] <= flight.imu.t[-1] + 123e-6 - tau + 1e-9
     assert any(c.startswith("accSmooth read 9.0 ms later") for c in log.conversions)
+
+
+def test_an_export_with_a_repeated_time_is_repaired_and_still_undelayed(tmp_path, flight):
+    path = tmp_path / "btfl_003.csv"
+    _write(path, flight, acc_lpf=1000)
+    lines = path.read_text().splitlines()
+    row = next(i for i, x in enumerate(lines) if x.startswith("loopIteration")) + 20
+    cells = lines[row].split(",")
+    cells[1] = lines[row - 1].split(",")[1]  # the time of the row before, repeated
+    lines[row] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    log = read_log(path)  # the repeated row is dropped, as the log's repairs say; the delay is
+    # still taken out of every sample (the reader applies it after the repairs)
+    assert any("duplicate" in r for r in log.repairs), log.repairs
+    tau = np.sqrt(2) / (2 * np.pi * 10.0)
+    want = np.stack([np.interp(log.imu.t - 123e-6 + tau, flight.imu.t, flight.imu.acc[:, i])
+                     for i in range(3)], axis=1)
+    np.testing.assert_allclose(log.imu.acc, want, atol=1e-5)

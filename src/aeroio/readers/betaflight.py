@@ -194,8 +194,7 @@ def read_betaflight(path: str | Path, policy: GapPolicy | None = None,
     m, said_u = mapping(_columns(path, row), poles, acc_1g, file, motor_output)
     log = read_csv_mapped(path, m, policy, skiprows=row, source="betaflight")
     _, delay, said_lpf = _accelerometer(["accSmooth[0]"], meta, file)
-    if delay > 0:
-        log = log.replace(imu=Imu(*undelayed(log.imu.t, log.imu.acc, log.imu.gyr, delay)))
+    log = _undelay(log, delay)
     said = [said_u, said_a, said_lpf]
     rotors = m.get("rotors", {})
     said += ([said_p, "eRPM/100 × 100 / (poles/2) × 2π/60 → rad/s"] if "speed" in rotors
@@ -265,8 +264,9 @@ def undelayed(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, delay: float
     """The IMU with ``delay`` (s) taken out of the accelerometer: ``acc`` (N, 3) read at
     ``t + delay`` (linear interpolation), kept where that instant lies within one sample
     interval of the log (none of it bridges a logging gap, none extrapolates) → ``t`` (M,),
-    ``acc`` (M, 3), ``gyr`` (M, 3), M ≤ N."""
-    if delay <= 0:
+    ``acc`` (M, 3), ``gyr`` (M, 3), M ≤ N. Timestamps that do not increase are returned as they
+    are, for the log's checks to name."""
+    if delay <= 0 or t.size < 2 or not np.all(np.diff(t) > 0):
         return t, acc, gyr
     j = np.searchsorted(t, t + delay)
     step = 2.0 * np.median(np.diff(t))
@@ -274,6 +274,14 @@ def undelayed(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, delay: float
     keep = np.zeros(t.size, dtype=bool)
     keep[inside] = t[j[inside]] - t[np.maximum(j[inside] - 1, 0)] <= step
     return t[keep], interp_vectors(t[keep] + delay, t, acc), gyr[keep]
+
+
+def _undelay(log: FlightLog, delay: float) -> FlightLog:
+    """``log`` with :func:`undelayed` applied to its IMU (after the log's repairs and checks,
+    so its timestamps increase)."""
+    if delay <= 0:
+        return log
+    return log.replace(imu=Imu(*undelayed(log.imu.t, log.imu.acc, log.imu.gyr, delay)))
 
 
 def _gyro_scale(header: dict[str, str], file: str) -> tuple[float, str]:
@@ -415,7 +423,6 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
                        "blackbox's fields)", file=file, stream="imu")
     g_scale, said_g = _gyro_scale(h, file)
     acc_1g, _ = _number(h, "acc_1G", DEFAULT_ACC_1G, file)
-    t_imu, acc, gyro = undelayed(t, acc, gyro, delay)
     n_motors = len([k for k in s.main_names if re.fullmatch(r"motor\[\d+\]", k)])
     conversions = [f"binary blackbox ({h.get('Firmware revision', 'unknown firmware')}), "
                    + said_session, f"time µs → s; {said_g}",
@@ -457,9 +464,9 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
     name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")
     log = build_log(file=file, name=path.stem, source="blackbox",
-                    imu=(t_imu, acc / acc_1g * G0, gyro * g_scale), rotors=rotors,
+                    imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors,
                     command=command, gt=gt,
                     platform=Platform(name=name, n_motors=n_motors or None),
                     conversions=conversions, policy=policy, split=True,
                     sensors={"gps": gps} if gps is not None else None)
-    return log.replace(repairs=(*repairs, *log.repairs))
+    return _undelay(log, delay).replace(repairs=(*repairs, *log.repairs))
