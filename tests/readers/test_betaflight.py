@@ -101,6 +101,8 @@ def test_the_accelerometer_filter_delay_is_the_biquads_group_delay(header_value,
     assert acc_filter_delay({"acc_lpf_hz": "0"}, "x.bbl") == 0.0
     with pytest.raises(LogError, match=r"x\.bbl: header value acc_lpf_hz = 'fast'"):
         acc_filter_delay({"acc_lpf_hz": "fast"}, "x.bbl")
+    with pytest.raises(LogError, match=r"x\.bbl: header value acc_lpf_hz = '-100' must be ≥ 0"):
+        acc_filter_delay({"acc_lpf_hz": "-100"}, "x.bbl")
 
 
 def test_undelayed_reads_the_accelerometer_later_and_never_across_a_gap():

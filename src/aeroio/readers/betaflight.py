@@ -230,6 +230,8 @@ def acc_filter_delay(header: dict[str, str], file: str) -> float | None:
         hz = float(raw.split(",")[0]) * ACC_LPF_UNIT
     except ValueError:
         raise LogError(f"header value acc_lpf_hz = {raw!r} is not a number", file=file) from None
+    if not hz >= 0:
+        raise LogError(f"header value acc_lpf_hz = {raw!r} must be ≥ 0", file=file)
     return np.sqrt(2.0) / (2.0 * np.pi * hz) if hz > 0 else 0.0
 
 
