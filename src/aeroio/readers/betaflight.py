@@ -255,10 +255,9 @@ def _accelerometer(names: Sequence[str], header: dict[str, str], file: str
                                   "on-board filter's delay is not taken out)")
     if delay == 0:
         return "accSmooth", 0.0, "accSmooth as logged (acc_lpf_hz = 0: not filtered on board)"
+    cutoff = np.sqrt(2.0) / (2.0 * np.pi * delay)  # (1) read back
     return "accSmooth", delay, (f"accSmooth read {delay * 1e3:.1f} ms later: the delay of its "
-                                "on-board low-pass (biquad at acc_lpf_hz = "
-                                f"{float(header['acc_lpf_hz'].split(',')[0]) * ACC_LPF_UNIT:g} "
-                                "Hz)")
+                                f"on-board low-pass (biquad at acc_lpf_hz = {cutoff:.4g} Hz)")
 
 
 def undelayed(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, delay: float
