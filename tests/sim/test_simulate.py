@@ -1,10 +1,13 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from aeroio.errors import AeroioError
 from aeroio.log.checks import check_conventions
 from aeroio.log.native import read_native
-from aeroio.sim.dataset import DatasetConfig, simulate_dataset
+from aeroio.sim.dataset import DatasetConfig, flight_configs, simulate_dataset
 from aeroio.sim.fit import fit_aero
 from aeroio.sim.params import PRESETS, get_preset
 from aeroio.sim.sensors import ImuConfig, RotorConfig, imu, rotor_telemetry
@@ -174,3 +177,37 @@ def test_simulated_commands_drive_the_true_rotor_speeds_through_the_lag(platform
     err = np.abs(w[spin] - truth.state[spin, 13:17])
     # (without the lead τ ω̇ the error is 15–50× larger: median 0.2–0.3 %, max 0.8–1.8 %)
     assert np.median(err) < 0.0005 * quad.hover_speed and err.max() < 0.003 * quad.hover_speed
+
+
+def test_a_race_data_set_climbs_and_dives_past_ninety_degrees_of_tilt():
+    """``vertical`` gives up-down patterns an amplitude of that fraction of their size and
+    ``max_accel`` caps every position-mode flight (manual ones fly rate mode, uncapped). At 7 m/s
+    the dives tilt the thrust past 90° for more than 1 % of the flight (tilt from the true
+    attitude: the angle between body z and world up), which the same flight with the default
+    amplitude of 0.5 m does not."""
+    base = DatasetConfig(n_flights=6, duration=12.0, seed=4, platforms=("neurobem",),
+                         trajectories=("updown-circle", "updown-eight", "manual-high"))
+    capped = dataclasses.replace(base, max_accel=40.0)
+    race = dataclasses.replace(capped, vertical=0.5)
+    for (_, a), (_, b) in zip(flight_configs(base), flight_configs(race), strict=True):
+        assert a.seed == b.seed and a.trajectory.max_speed == b.trajectory.max_speed
+        if b.trajectory.kind == "manual":
+            assert b.trajectory.max_accel is None and a == b
+            continue
+        assert a.trajectory.height == TrajectoryConfig.height
+        assert b.trajectory.height == pytest.approx(0.5 * b.trajectory.size)
+        assert b.trajectory.max_accel == 40.0 and a.trajectory.max_accel is None
+
+    def tilts(sim):
+        sim = dataclasses.replace(sim, trajectory=dataclasses.replace(sim.trajectory,
+                                                                      max_speed=7.0))
+        log, _ = simulate(sim)
+        up = Rotation.from_quat(log.gt.q).apply([0.0, 0.0, 1.0])[:, 2]
+        return np.degrees(np.arccos(np.clip(up, -1, 1)))
+
+    steep, level = tilts(flight_configs(race)[0][1]), tilts(flight_configs(capped)[0][1])
+    assert np.percentile(steep, 99) > 90.0 > np.percentile(level, 99)
+    for bad, match in ((dict(vertical=-0.1), "--vertical"), (dict(max_accel=0.0), "--max-accel"),
+                       (dict(trajectories=("loop",)), "unknown --trajectory 'loop'")):
+        with pytest.raises(AeroioError, match=match):
+            dataclasses.replace(base, **bad)

@@ -99,19 +99,30 @@ def simulate_dataset(
     rotor_command: Annotated[bool, typer.Option(
         help="Log motor commands (fractions of full, 0..1) instead of rotor speeds, as logs "
         "without ESC telemetry have.")] = False,
+    trajectory: Annotated[list[str] | None, typer.Option(
+        help="Trajectory kind to cycle through, repeatable: circle, eight, updown-circle, "
+        "updown-eight, random, manual-low, manual-medium, manual-high (default: all).")] = None,
+    vertical: Annotated[float, typer.Option(
+        help="Vertical amplitude of up-down patterns and random waypoints as a fraction of "
+        "their size (0: 0.5 m); at 0.5 fast climbs and dives tilt the thrust past 90°.")] = 0.0,
+    max_accel: Annotated[float | None, typer.Option(
+        help="Acceleration cap of position-mode flights, m/s² (default: a platform file's own "
+        "envelope; none for presets).")] = None,
 ) -> None:
     """Simulate many flights over all platforms and trajectory kinds with a 70/15/15
     train/val/test split; writes manifest.json with every flight's configuration."""
+    from dataclasses import replace
+
     from rich.progress import Progress
 
     from aeroio.sim.dataset import DatasetConfig
     from aeroio.sim.dataset import simulate_dataset as run
 
     cfg = DatasetConfig(n_flights=n_flights, duration=duration, seed=seed,
-                        rotor_command=rotor_command)
+                        rotor_command=rotor_command, vertical=vertical, max_accel=max_accel)
+    if trajectory:
+        cfg = replace(cfg, trajectories=tuple(trajectory))
     if platform:
-        from dataclasses import replace
-
         from aeroio.sim.platform import load_platform
 
         for p in platform:

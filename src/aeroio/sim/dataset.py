@@ -49,6 +49,26 @@ class DatasetConfig:
     """Log the motor commands instead of rotor speeds (:class:`RotorConfig` ``command``), to
     pretrain models for logs without ESC telemetry, at a rate cycled through
     :data:`COMMAND_RATES`."""
+    vertical: float = 0.0
+    """Vertical amplitude of up-down patterns and of the random waypoints' box, as a fraction of
+    their size (0: the fixed 0.5 m of :class:`TrajectoryConfig`): at 0.5, climbs and dives pull
+    a fast flight's thrust past 90° of tilt, where a vehicle flies in a race."""
+    max_accel: float | None = None
+    """m/s²: the acceleration cap of position-mode flights (None: a platform file's own, from its
+    logs × ``beyond``; the presets have none)."""
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.vertical) and 0 <= self.vertical <= 2):
+            raise AeroioError(f"--vertical must be in 0..2 (a fraction of the pattern's size), "
+                              f"got {self.vertical}")
+        if self.max_accel is not None and not (np.isfinite(self.max_accel)
+                                               and self.max_accel > 0):
+            raise AeroioError(f"--max-accel must be > 0 m/s², got {self.max_accel}")
+        known = (*PATTERNS, "random", "manual", *(f"manual-{x}" for x in MANUAL_LEVELS))
+        for kind in self.trajectories:
+            if kind not in known:
+                raise AeroioError(f"unknown --trajectory {kind!r} (choose from "
+                                  f"{', '.join(known)})")
 
 
 def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
@@ -74,6 +94,9 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         model = load_platform(platform)[1]
         top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
         speed, size = float(rng.uniform(1.0, top)), float(rng.uniform(2.0, 6.0))
+        height = TrajectoryConfig.height
+        if cfg.vertical > 0 and kind != "manual":
+            height = cfg.vertical * size
         heading = accel = route = logged = None
         env = None if model is None else model.randomise
         if env is not None and env.routes is not None and rng.uniform() < env.replay:
@@ -85,8 +108,11 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
             speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
         elif env is not None:  # a platform's heading and acceleration envelope
             heading, accel = env.heading_offset, env.top_accel
+        if cfg.max_accel is not None and kind != "manual":
+            accel = cfg.max_accel
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
-                                heading_offset=heading, max_accel=accel, route=route)
+                                height=height, heading_offset=heading, max_accel=accel,
+                                route=route)
         duration = cfg.duration
         if logged is not None:  # no longer than the whole route takes
             duration = min(duration, flight_time(logged, pace(logged, speed, accel), traj.ramp))
