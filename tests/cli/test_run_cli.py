@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -311,6 +313,38 @@ def test_run_fuses_every_sensor_of_the_log_and_says_what_became_of_each(tmp_path
     upd = np.loadtxt(next((tmp_path / "c").glob("*.updates.csv")), delimiter=",", skiprows=1)
     gps = upd[np.isin(upd[:, 6], [1, 2])]
     assert gps[:, 0].max() < 3.0
+
+
+def test_the_magnetometer_calibration_a_run_fits_is_what_a_stream_takes(tmp_path, sim_files,
+                                                                         capsys):
+    """``run`` writes the calibration it fused as NAME.mag.json; ``replay --mag-calibration``
+    with it streams exactly what ``replay`` fitting on the log does (a live session has no log
+    to fit on: ``live --mag-calibration``); a missing file is one line naming it."""
+    log = sim_files / "f0.h5"
+    assert main(["run", str(log), "-o", str(tmp_path / "r"), "--no-gps"]) == 0
+    assert ".mag.json" not in capsys.readouterr().err
+    cal = next((tmp_path / "r").glob("*.mag.json"))
+    assert main(["run", str(log), "-o", str(tmp_path / "n"), "--no-mag"]) == 0
+    assert not list((tmp_path / "n").glob("*.mag.json"))  # not fused: none written
+    a, b = tmp_path / "a.tum", tmp_path / "b.tum"
+    assert main(["replay", str(log), "--no-gps", "-o", str(a)]) == 0
+    assert main(["replay", str(log), "--no-gps", "--mag-calibration", str(cal), "-o",
+                 str(b)]) == 0
+    assert np.array_equal(np.loadtxt(a), np.loadtxt(b))
+    from aeroio.filter.sensors.mag import MagCalibration
+
+    c = MagCalibration.load(cal)  # and it is the file that calibrates: 3° of soft iron turn it
+    turn = Rotation.from_euler("z", 3, degrees=True).as_matrix()
+    dataclasses.replace(c, A=turn @ c.A).save(tmp_path / "turned.mag.json")
+    assert main(["replay", str(log), "--no-gps", "--mag-calibration",
+                 str(tmp_path / "turned.mag.json"), "-o", str(tmp_path / "t.tum")]) == 0
+    assert not np.allclose(np.loadtxt(tmp_path / "t.tum")[:, 4:], np.loadtxt(b)[:, 4:],
+                           atol=1e-3)
+    capsys.readouterr()
+    for cmd in (["replay", str(log)], ["live", "--timeout", "1"]):
+        assert main([*cmd, "--mag-calibration", str(tmp_path / "none.mag.json")]) == 2
+        err = capsys.readouterr().err
+        assert "none.mag.json" in err and err.count("\n") == 1 and "Traceback" not in err
 
 
 def test_evaluate_compares_inertial_odometry_unless_told_to_aid(tmp_path, sim_files, capsys,

@@ -52,6 +52,36 @@ def test_calibration_recovers_hard_and_soft_iron_and_the_motor_term():
     assert np.degrees(np.arccos(np.clip((got * true_dir).sum(1), -1, 1))).max() < 1.0
 
 
+def test_a_calibration_file_reads_back_to_the_last_bit_and_bad_ones_are_named(tmp_path):
+    """What ``aeroio run`` writes (NAME.mag.json) and ``live --mag-calibration`` reads: every
+    value back exactly, so a live session calibrates as the run did; a missing, undecodable,
+    foreign or malformed file is one error naming it."""
+    rng = np.random.default_rng(2)
+    soft = np.array([[0.04, 0.01, 0.0], [0.01, -0.03, 0.02], [0.0, 0.02, 0.02]])
+    load = rng.uniform(0.0, 1.6, 2000)
+    raw = _raw_field(2000, rng, np.array([12.0, -8.0, 20.0]), soft, np.array([0.5, -0.3, 2.5]),
+                     load)
+    cal = dataclasses.replace(mag.fit_calibration(raw, load), load_ref=1.7e6 / 3)
+    back = mag.MagCalibration.load(cal.save(tmp_path / "v.mag.json"))
+    for name in ("offset", "A", "motor"):
+        assert np.array_equal(getattr(back, name), getattr(cal, name))
+    assert (back.load_ref, back.how, back.residual) == (cal.load_ref, cal.how, cal.residual)
+    assert np.array_equal(back.apply(raw, load), cal.apply(raw, load))
+    logged = mag.as_logged(raw)  # no residual (NaN) survives too
+    assert np.isnan(mag.MagCalibration.load(logged.save(tmp_path / "l.json")).residual)
+    good = (tmp_path / "v.mag.json").read_text()
+    cases = {"missing.json": None, "garbage.json": "{not json",
+             "foreign.json": '{"kind": "filter"}',
+             "short.json": good.replace('"offset_uT": [', '"offset_uT": [1.0, '),
+             "singular.json": good.replace('"load_ref": ', '"A_per_uT": [[0,0,0],[0,0,0],'
+                                                          '[0,0,0]], "load_ref": ')}
+    for name, text in cases.items():
+        if text is not None:
+            (tmp_path / name).write_text(text)
+        with pytest.raises(AeroioError, match=name):
+            mag.MagCalibration.load(tmp_path / name)
+
+
 def test_a_field_the_autopilot_calibrated_is_taken_as_logged():
     """Few attitudes (a patch of the sphere) admit an ellipsoid through the patch: the fit
     must not invent hard iron where the logged field already has a constant magnitude."""

@@ -76,6 +76,15 @@ class _Latency:
         return f"p50 {np.percentile(x, 50):.3f} ms  p99 {np.percentile(x, 99):.3f} ms"
 
 
+def _mag_calibration(path: Path | None):
+    """The calibration file given with --mag-calibration, or None."""
+    if path is None:
+        return None
+    from aeroio.filter.sensors.mag import MagCalibration
+
+    return MagCalibration.load(path)
+
+
 @app.command()
 @filter_options
 def replay(
@@ -86,6 +95,9 @@ def replay(
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
     fmt: FormatOpt = None,
+    mag_calibration: Annotated[Path | None, typer.Option(
+        "--mag-calibration", help="Magnetometer calibration (the NAME.mag.json `aeroio run` "
+        "writes) instead of the one fitted on this log, as a live session takes it.")] = None,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="Write the streamed trajectory (TUM).")] = None,
     mcap: Annotated[Path | None, typer.Option(
@@ -114,7 +126,8 @@ def replay(
         from aeroio.readers import read_log
 
         for given, hint in ((model, "--model"), (output, "--output"), (mcap, "--mcap"),
-                            (None if init == "gt" else init, "--init")):
+                            (None if init == "gt" else init, "--init"),
+                            (mag_calibration, "--mag-calibration")):
             if given is not None:
                 raise typer.BadParameter("does not apply with --mavlink: the peer runs the "
                                          "odometry", param_hint=hint)
@@ -136,8 +149,8 @@ def replay(
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = (from_ground_truth(flight, flight.t0, level=fcfg.level_at_rest) if init == "gt"
              else "static")
-    cal = None
-    if flight.mag is not None and fcfg.mag:  # as `aeroio run` calibrates it, on the log
+    cal = _mag_calibration(mag_calibration)
+    if cal is None and flight.mag is not None and fcfg.mag:  # as `aeroio run` does, on the log
         from aeroio.filter.sensors.mag import calibrate
 
         cal = calibrate(flight)
@@ -233,6 +246,10 @@ def live(
     backend: Annotated[str, typer.Option(
         help="onnx: onnxruntime on the model's ONNX export (made once, then cached; the "
         "fastest) or torch. An .onnx model always runs on onnxruntime.")] = "onnx",
+    mag_calibration: Annotated[Path | None, typer.Option(
+        "--mag-calibration", help="Magnetometer calibration to fuse the field through: the "
+        "NAME.mag.json `aeroio run` writes for a log of this vehicle (default: the field as "
+        "the autopilot calibrated it, scaled to unit over the start's half second).")] = None,
     filter_settings=None,
 ) -> None:
     """Live odometry from a flight computer: IMU and rotor packets in, poses out, as
@@ -255,17 +272,19 @@ def live(
                                      "to the stream, or to --mavlink-out", param_hint="--reply")
         live_mavlink(mavlink, mavlink_out,
                      lambda: _backend_and_filter(model, filter_settings, backend),
-                     odometry_frame, vision_messages, system_id, pwm_range, timeout, output)
+                     odometry_frame, vision_messages, system_id, pwm_range, timeout, output,
+                     _mag_calibration(mag_calibration))
         return
     if mavlink_out is not None:
         raise typer.BadParameter("needs --mavlink", param_hint="--mavlink-out")
     require_positive(timeout=timeout)
+    cal = _mag_calibration(mag_calibration)
     host, port = host_port(listen, "--listen")
     dest = host_port(reply, "--reply") if reply else None
     src = UdpJsonSource(host, port, timeout)
     sink = UdpJsonSink(*dest) if dest else None
     net, fcfg = _backend_and_filter(model, filter_settings, backend)
-    odo = Odometry(net, fcfg, init="static")
+    odo = Odometry(net, fcfg, init="static", mag_calibration=cal)
     typer.echo(f"listening on {src.address[0]}:{src.address[1]}")
     rows: list = []
     keep = (lambda s: rows.append(np.concatenate([[s.t], s.p, s.q]))) if output else None

@@ -20,8 +20,9 @@ def save_trajectory(path: Path, rows: list) -> None:
 
 def live_mavlink(url: str, out_url: str | None, load, frame: str, vision: bool,
                  system: int | None, pwm_range: PwmRange, timeout: float,
-                 output: Path | None) -> None:
-    """Companion-computer odometry: an autopilot's IMU and ESC stream in, ODOMETRY back.
+                 output: Path | None, mag_calibration=None) -> None:
+    """Companion-computer odometry: an autopilot's IMU and ESC stream in, ODOMETRY back
+    (the magnetometer through ``mag_calibration`` when given).
     ``load()`` gives the backend and filter settings; it runs once the link is open, so that
     the kernel keeps what the autopilot sends while the model loads (an export on first use,
     the warm-up) instead of dropping it."""
@@ -65,7 +66,8 @@ def live_mavlink(url: str, out_url: str | None, load, frame: str, vision: bool,
                f"{'the stream' if back is conn else out_url}")
     try:
         stats = serve_mavlink(
-            lambda: Odometry(backend, fcfg, init="static"), source,
+            lambda: Odometry(backend, fcfg, init="static", mag_calibration=mag_calibration),
+            source,
             lambda buf: write(back, buf), options,
             on_sent=(lambda s, _: rows.append(np.concatenate([[s.t], s.p, s.q])))
             if output else None,

@@ -118,6 +118,10 @@ def _run_one(flight, predictor, cfg, init, opts: dict, output: Path, mcap: bool)
                    "trained on collective data fits better (`aeroio models`)", err=True)
     res, meas = run_odometry(flight, odo, cfg, predictor)
     files = res.write(output, flight.name)
+    if flight.mag is not None and {"mag-field", "mag-heading"} & set(res.sensor_counts()):
+        from aeroio.filter.sensors.mag import calibrate  # the fit the run fused, for `live`
+
+        files["mag_calibration"] = calibrate(flight).save(output / f"{flight.name}.mag.json")
     if mcap:
         from aeroio.eval.mcap import write_mcap
 

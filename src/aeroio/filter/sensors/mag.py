@@ -27,9 +27,11 @@ currents, steel) and dropped before the χ² gate sees it."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -111,6 +113,51 @@ class MagCalibration:
         if load is not None:
             m = m - np.outer(load, self.motor)
         return m @ self.A.T
+
+    def save(self, path: str | Path) -> Path:
+        """Write the calibration as JSON (``aeroio run`` writes NAME.mag.json; ``aeroio live
+        --mag-calibration`` reads it back with :meth:`load`, to the last bit: JSON keeps a
+        float's shortest exact repr)."""
+        path = Path(path)
+        path.write_text(json.dumps({
+            "kind": CALIBRATION_KIND, "offset_uT": self.offset.tolist(),
+            "A_per_uT": self.A.tolist(), "motor_uT": self.motor.tolist(),
+            "load_ref": self.load_ref, "how": self.how,
+            "residual": None if self.residual != self.residual else self.residual}, indent=1))
+        return path
+
+    @staticmethod
+    def load(path: str | Path) -> MagCalibration:
+        """A calibration :meth:`save` wrote; one-line errors naming the file."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise AeroioError(f"{path}: magnetometer calibration not found") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise AeroioError(f"{path}: not a magnetometer calibration ({e})") from None
+        if not isinstance(d, dict) or d.get("kind") != CALIBRATION_KIND:
+            raise AeroioError(f"{path}: not a magnetometer calibration (aeroio run writes one "
+                              "as NAME.mag.json)")
+        try:
+            offset, A, motor = (np.array(d[k], dtype=np.float64) for k in
+                                ("offset_uT", "A_per_uT", "motor_uT"))
+            load_ref = float(d["load_ref"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise AeroioError(f"{path}: malformed magnetometer calibration ({e})") from None
+        ok = (offset.shape == (3,) and A.shape == (3, 3) and motor.shape == (3,)
+              and np.all(np.isfinite(offset)) and np.all(np.isfinite(A))
+              and np.all(np.isfinite(motor)) and load_ref > 0)
+        if not ok or abs(np.linalg.det(A)) < 1e-12:
+            raise AeroioError(f"{path}: malformed magnetometer calibration (offset and motor "
+                              "need 3 finite values, A an invertible 3×3, load_ref > 0)")
+        residual = d.get("residual")
+        return MagCalibration(offset, A, str(d.get("how", "from " + path.name)),
+                              float("nan") if residual is None else float(residual), motor,
+                              load_ref)
+
+
+CALIBRATION_KIND = "aeroio magnetometer calibration"
 
 
 def as_logged(raw: np.ndarray) -> MagCalibration:
