@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from aeroio.cli.app import app
 from aeroio.cli.options import FormatOpt, field_docs, filter_options
 from aeroio.realtime.mavlink.options import OutputOptions
+
+if TYPE_CHECKING:
+    from aeroio.filter.sensors.mag import MagCalibration
 
 MAVLINK = "MAVLink (docs/live.md)"
 PwmRangeOpt = Annotated[tuple[float, float], typer.Option(
@@ -76,7 +79,7 @@ class _Latency:
         return f"p50 {np.percentile(x, 50):.3f} ms  p99 {np.percentile(x, 99):.3f} ms"
 
 
-def _mag_calibration(path: Path | None):
+def _mag_calibration(path: Path | None) -> MagCalibration | None:
     """The calibration file given with --mag-calibration, or None."""
     if path is None:
         return None

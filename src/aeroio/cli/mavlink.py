@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:
+    from aeroio.filter.sensors.mag import MagCalibration
 
 PwmRange = tuple[float, float]
 
@@ -20,7 +24,7 @@ def save_trajectory(path: Path, rows: list) -> None:
 
 def live_mavlink(url: str, out_url: str | None, load, frame: str, vision: bool,
                  system: int | None, pwm_range: PwmRange, timeout: float,
-                 output: Path | None, mag_calibration=None) -> None:
+                 output: Path | None, mag_calibration: MagCalibration | None = None) -> None:
     """Companion-computer odometry: an autopilot's IMU and ESC stream in, ODOMETRY back
     (the magnetometer through ``mag_calibration`` when given).
     ``load()`` gives the backend and filter settings; it runs once the link is open, so that
