@@ -119,6 +119,12 @@ MUTANTS = [
     ("blackbox acc_lpf_hz read as Hz, not hundredths of Hz", "readers/betaflight.py",
      'hz = float(raw.split(",")[0]) * ACC_LPF_UNIT', 'hz = float(raw.split(",")[0])',
      "tests/readers/test_betaflight.py"),
+    ("a race data set's vertical amplitude left at 0.5 m", "sim/dataset.py",
+     "height = cfg.vertical * size", "height = TrajectoryConfig.height",
+     "tests/sim/test_simulate.py"),
+    ("a magnetometer calibration file read back without its motor term", "filter/sensors/mag.py",
+     '("offset_uT", "A_per_uT", "motor_uT")', '("offset_uT", "A_per_uT", "offset_uT")',
+     "tests/filter/test_sensors.py"),
 ]
 
 
