@@ -232,7 +232,13 @@ def acc_filter_delay(header: dict[str, str], file: str) -> float | None:
         raise LogError(f"header value acc_lpf_hz = {raw!r} is not a number", file=file) from None
     if not hz >= 0:
         raise LogError(f"header value acc_lpf_hz = {raw!r} must be ≥ 0", file=file)
-    return np.sqrt(2.0) / (2.0 * np.pi * hz) if hz > 0 else 0.0
+    return _biquad_delay(hz) if hz > 0 else 0.0
+
+
+def _biquad_delay(x: float) -> float:
+    """Equation (1) either way: the delay τ (s) of a cutoff f_c (Hz), or the cutoff of a delay
+    (x ↦ √2 / (2π x) is its own inverse)."""
+    return float(np.sqrt(2.0) / (2.0 * np.pi * x))
 
 
 def _accelerometer(names: Sequence[str], header: dict[str, str], file: str
@@ -255,7 +261,7 @@ def _accelerometer(names: Sequence[str], header: dict[str, str], file: str
                                   "on-board filter's delay is not taken out)")
     if delay == 0:
         return "accSmooth", 0.0, "accSmooth as logged (acc_lpf_hz = 0: not filtered on board)"
-    cutoff = np.sqrt(2.0) / (2.0 * np.pi * delay)  # (1) read back
+    cutoff = _biquad_delay(delay)  # (1) read back
     return "accSmooth", delay, (f"accSmooth read {delay * 1e3:.1f} ms later: the delay of its "
                                 f"on-board low-pass (biquad at acc_lpf_hz = {cutoff:.4g} Hz)")
 
