@@ -39,6 +39,7 @@ from numba import njit
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
+from aeroio.files import read_json
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import Kind
 from aeroio.filter.measurements import Item, Measurements, from_items, item
@@ -130,12 +131,7 @@ class MagCalibration:
     def load(path: str | Path) -> MagCalibration:
         """A calibration :meth:`save` wrote; one-line errors naming the file."""
         path = Path(path)
-        try:
-            d = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise AeroioError(f"{path}: magnetometer calibration not found") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise AeroioError(f"{path}: not a magnetometer calibration ({e})") from None
+        d = read_json(path, "magnetometer calibration")
         if not isinstance(d, dict) or d.get("kind") != CALIBRATION_KIND:
             raise AeroioError(f"{path}: not a magnetometer calibration (aeroio run writes one "
                               "as NAME.mag.json)")
