@@ -16,7 +16,7 @@ from aeroio.sim.params import PRESETS
 from aeroio.sim.platform import GENERIC_TOP_SPEED, load_platform
 from aeroio.sim.routes import flight_time, load_routes, pace
 from aeroio.sim.simulate import SimConfig, simulate, with_platform
-from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TrajectoryConfig
+from aeroio.sim.trajectories import MANUAL_LEVELS, PATTERNS, TRAJECTORIES, TrajectoryConfig
 
 COMMAND_RATES = (10.0, 50.0, 250.0)
 """Hz: motor-command log rates of a command data set's flights, cycled (PX4 and ArduPilot log
@@ -64,7 +64,7 @@ class DatasetConfig:
         if self.max_accel is not None and not (np.isfinite(self.max_accel)
                                                and self.max_accel > 0):
             raise AeroioError(f"--max-accel must be > 0 m/s², got {self.max_accel}")
-        known = (*PATTERNS, "random", "manual", *(f"manual-{x}" for x in MANUAL_LEVELS))
+        known = (*TRAJECTORIES, *(f"manual-{x}" for x in MANUAL_LEVELS))
         for kind in self.trajectories:
             if kind not in known:
                 raise AeroioError(f"unknown --trajectory {kind!r} (choose from "
@@ -85,18 +85,13 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
         rng = np.random.default_rng(seqs[i])
         kind = cfg.trajectories[i % len(cfg.trajectories)]
         level = None
-        if kind.startswith("manual"):
+        if kind.startswith("manual"):  # manual-LEVEL (checked in DatasetConfig)
             kind, _, level = kind.partition("-")
             level = level or "medium"
-            if level not in MANUAL_LEVELS:
-                raise AeroioError(f"unknown manual level {level!r}")
         platform = cfg.platforms[i % len(cfg.platforms)]
         model = load_platform(platform)[1]
         top = GENERIC_TOP_SPEED if model is None else model.randomise.top_speed
         speed, size = float(rng.uniform(1.0, top)), float(rng.uniform(2.0, 6.0))
-        height = TrajectoryConfig.height
-        if cfg.vertical > 0 and kind != "manual":
-            height = cfg.vertical * size
         heading = accel = route = logged = None
         env = None if model is None else model.randomise
         if env is not None and env.routes is not None and rng.uniform() < env.replay:
@@ -108,8 +103,12 @@ def flight_configs(cfg: DatasetConfig) -> list[tuple[str, SimConfig]]:
             speed, level = min(MANUAL_LEVELS[level], top), None  # the level, within the envelope
         elif env is not None:  # a platform's heading and acceleration envelope
             heading, accel = env.heading_offset, env.top_accel
-        if cfg.max_accel is not None and kind != "manual":
-            accel = cfg.max_accel
+        height = TrajectoryConfig.height
+        if kind != "manual":  # position mode: the data set's own shape and envelope
+            if cfg.vertical > 0:
+                height = cfg.vertical * size
+            if cfg.max_accel is not None:
+                accel = cfg.max_accel
         traj = TrajectoryConfig(kind=kind, level=level, max_speed=speed, size=size,
                                 height=height, heading_offset=heading, max_accel=accel,
                                 route=route)
