@@ -5,7 +5,7 @@ import pytest
 
 from aeroio.data.sequence import from_log
 from aeroio.models import inference
-from aeroio.models.inference import Predictor, bf16_supported
+from aeroio.models.inference import Predictor
 from aeroio.models.precision import Precision
 from aeroio.models.shipped import shipped_checkpoint
 from aeroio.sim.simulate import SimConfig, simulate
@@ -16,8 +16,10 @@ def seq():
     return from_log(simulate(SimConfig(duration=6.0, seed=8))[0])
 
 
-@pytest.mark.skipif(not bf16_supported(), reason="this CPU has no bf16 units")
-def test_bf16_is_close_to_fp32_and_its_outputs_are_float32(seq):
+def test_bf16_is_close_to_fp32_and_its_outputs_are_float32(seq, monkeypatch):
+    # the numbers, not the speed: a CPU without bf16 units runs the same bf16 arithmetic
+    # emulated, so the check runs everywhere
+    monkeypatch.setattr(inference, "bf16_supported", lambda device="cpu": True)
     ck = str(shipped_checkpoint())
     a = Predictor.from_checkpoint(ck).predict(seq, stride=5)
     b = Predictor.from_checkpoint(ck, precision=Precision.bf16).predict(seq, stride=5)
