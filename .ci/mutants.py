@@ -125,6 +125,12 @@ MUTANTS = [
     ("a magnetometer calibration file read back without its motor term", "filter/sensors/mag.py",
      '("offset_uT", "A_per_uT", "motor_uT")', '("offset_uT", "A_per_uT", "offset_uT")',
      "tests/filter/test_sensors.py"),
+    ("offline resampling takes rotor telemetry as stamped despite the model's delay",
+     "log/resample.py", "log = advance_rotors(log, rotor_delay)", "log = advance_rotors(log, 0.0)",
+     "tests/log/test_resample.py tests/train/test_sources.py"),
+    ("the streaming grid does not wait the rotor delay longer", "realtime/grid.py",
+     "self._wait = policy.hold + self.rotor_delay", "self._wait = policy.hold",
+     "tests/realtime/test_odometry.py"),
 ]
 
 

@@ -21,6 +21,24 @@ def test_grid_clipped_to_common_span_and_linear_exact():
     assert u.rotors.t is not None and np.array_equal(u.rotors.t, u.imu.t)
 
 
+@pytest.mark.parametrize("delay", [0.048, 0.1])
+def test_a_rotor_delay_takes_each_rotor_sample_that_much_earlier(delay):
+    """Telemetry stamped ``delay`` late: on the grid, the rotor value at τ is the one stamped
+    τ + delay (np.interp of the stamps, an independent interpolation), and the grid ends where
+    the advanced telemetry does."""
+    t_imu = np.arange(0.0, 5.0, 1 / 504)
+    t_rot = np.arange(0.0, 5.0, 1 / 480) + 1e-4
+    w = np.stack([1000 + 300 * np.sin(3 * t_rot), 1200 + 100 * np.cos(7 * t_rot)], axis=1)
+    log = FlightLog("x", Imu(t_imu, np.zeros((t_imu.size, 3)), np.zeros((t_imu.size, 3))),
+                    rotors=Rotors(t_rot, w))
+    u = resample(log, 100.0, rotor_delay=delay)
+    assert u.imu.t[0] == pytest.approx(0.0) and u.imu.t[-1] == pytest.approx(
+        t_rot[-1] - delay, abs=0.01)
+    for k in range(2):
+        np.testing.assert_allclose(u.rotors.speed[:, k],
+                                   np.interp(u.imu.t + delay, t_rot, w[:, k]), atol=1e-9)
+
+
 def test_slerp_matches_constant_rate_rotation():
     # constant rate about a tilted axis: R(t) = Exp(w t); slerp between samples is exact
     axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])

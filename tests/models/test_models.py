@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -95,6 +97,27 @@ def test_model_sizes_are_bounded_before_anything_is_allocated(field, value):
     want = rf"model {field} must be an integer in 1\.\.{LIMITS[field]}"
     with pytest.raises(AeroioError, match=want):
         ModelConfig(**{field: value})
+
+
+@pytest.mark.parametrize("value,want", [(-0.01, "rotor_delay must be a number of seconds"),
+                                        (float("nan"), "rotor_delay must be a number"),
+                                        (0.6, r"in 0\.\.0\.5"), ("48ms", "got '48ms'"),
+                                        (True, "rotor_delay must be")])
+def test_a_rotor_delay_outside_0_to_half_a_second_is_refused(value, want):
+    from aeroio.errors import AeroioError
+    from aeroio.models.config import ModelConfig
+
+    with pytest.raises(AeroioError, match=want):
+        ModelConfig(rotor_delay=value)
+    assert ModelConfig(rotor_delay=0.048).rotor_delay == 0.048
+
+
+def test_a_rotor_delay_needs_a_model_with_rotor_input():
+    from aeroio.errors import AeroioError
+    from aeroio.models.config import PRESET_MODELS
+
+    with pytest.raises(AeroioError, match="rotor_delay needs a model with rotor input"):
+        replace(PRESET_MODELS["aiio-norotor"], rotor_delay=0.05)
 
 
 @pytest.mark.parametrize("collective", [False, True])

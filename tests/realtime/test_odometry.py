@@ -72,20 +72,47 @@ def mean_checkpoint(checkpoints, tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("imu", ["sample", "mean"])
-def test_streaming_equals_offline_run(clean_log, checkpoints, mean_checkpoint, imu):
+@pytest.fixture(scope="module")
+def delayed_checkpoints(checkpoints, tmp_path_factory):
+    """The tiny AI-IO checkpoint as networks whose rotor telemetry is stamped late: the mean
+    IMU and the 48 ms of the shipped aiio-indiflight, and 80 ms (beyond the 50 ms hold)."""
+    import torch
+
+    out = {}
+    for delay in (0.048, 0.08):
+        ck = torch.load(checkpoints["aiio"], map_location="cpu", weights_only=True)
+        ck["config"]["model"].update(imu_resampling="mean", rotor_delay=delay)
+        out[delay] = tmp_path_factory.mktemp("delayed") / "best.pt"
+        torch.save(ck, out[delay])
+    return out
+
+
+@pytest.mark.parametrize("imu", ["sample", "mean", "delay 48 ms", "delay 80 ms"])
+def test_streaming_equals_offline_run(clean_log, checkpoints, mean_checkpoint,
+                                      delayed_checkpoints, imu):
+    """The same states and measurements as ``aeroio run``. A network with a rotor delay D
+    gets the packets stamped as logged (D late), so its grid waits for them and a state
+    holds the measurements up to D before it: there the measurements and the final state
+    (every measurement in) are ``aeroio run``'s."""
     log = clean_log
-    ck = checkpoints["aiio"] if imu == "sample" else mean_checkpoint
+    ck = {"sample": checkpoints["aiio"], "mean": mean_checkpoint,
+          "delay 48 ms": delayed_checkpoints[0.048],
+          "delay 80 ms": delayed_checkpoints[0.08]}[imu]
     pred = Predictor.from_checkpoint(str(ck))
-    assert pred.cfg.imu_resampling == imu
+    assert pred.cfg.imu_resampling == ("sample" if imu == "sample" else "mean")
     res, meas = run_odometry(log, OdometryOptions(), FilterConfig(), pred)
     odo = _odo(ck, log)
     states = replay_log(odo, log)
     assert len(states) == res.t.size
     np.testing.assert_array_equal([s.t for s in states], res.t)
-    assert np.abs(np.array([s.p for s in states]) - res.p).max() < 1e-6
-    assert np.abs(np.array([s.v for s in states]) - res.v).max() < 1e-6
     np.testing.assert_array_equal([m[0] for m in odo.measurements], meas.t)
+    assert np.abs(np.array([m[1] for m in odo.measurements]) - meas.z).max() < 1e-5
+    assert np.abs(np.array([m[2] for m in odo.measurements]) - meas.Sigma).max() < 1e-5
+    k = slice(None) if pred.cfg.rotor_delay == 0 else slice(-1, None)
+    assert np.abs(np.array([s.p for s in states])[k] - res.p[k]).max() < 1e-6
+    assert np.abs(np.array([s.v for s in states])[k] - res.v[k]).max() < 1e-6
+    if pred.cfg.rotor_delay:  # without the wait, the points would close on held values
+        assert odo.state().health.rotor_held is False and odo.health.late == 0
 
 
 def test_a_network_refuses_a_sequence_whose_imu_it_did_not_take(clean_log, mean_checkpoint):
@@ -95,6 +122,17 @@ def test_a_network_refuses_a_sequence_whose_imu_it_did_not_take(clean_log, mean_
     pred = Predictor.from_checkpoint(str(mean_checkpoint))
     with pytest.raises(AeroioError, match="resampled by sample, the model by mean"):
         pred.predict(from_log(clean_log, pred.rate, require_gt=False))
+    assert pred.predict(pred.sequence(clean_log)).t.size > 0
+
+
+def test_a_network_refuses_a_sequence_whose_rotor_delay_it_did_not_take(clean_log,
+                                                                         delayed_checkpoints):
+    from aeroio.data.sequence import from_log
+    from aeroio.errors import AeroioError
+
+    pred = Predictor.from_checkpoint(str(delayed_checkpoints[0.048]))
+    with pytest.raises(AeroioError, match=r"advanced by 0 s, the model by 0\.048 s"):
+        pred.predict(from_log(clean_log, pred.rate, require_gt=False, imu="mean"))
     assert pred.predict(pred.sequence(clean_log)).t.size > 0
 
 

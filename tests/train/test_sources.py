@@ -167,3 +167,23 @@ def test_a_share_on_a_source_left_without_training_parts_is_refused(sim_files):
         {"path": f"{sim_files}/f0.h5", "share": 0.5}, {"path": f"{sim_files}/f1.h5"}]}})
     with pytest.raises(AeroioError, match="has a share but no training data"):
         prepare_data(cfg)
+
+
+@pytest.mark.parametrize("reference", [{}, {"source": "gps-grade", "degrade": {"seed": 4}}])
+def test_training_data_take_the_models_rotor_delay(sim_files, reference):
+    """Every part of every split carries the model's rotor delay, with the reference as it is
+    and conditioned: its rotor values are the telemetry stamped that much later."""
+    from aeroio.readers import read_log
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.loop import prepare_data
+
+    cfg = TrainConfig.from_dict({"model": {"rotor_delay": 0.05},
+                                 "data": {"sources": [{"path": f"{sim_files}/f0.h5"}],
+                                          "reference": reference}})
+    seqs = prepare_data(cfg)
+    log = read_log(f"{sim_files}/f0.h5")
+    for split in ("train", "val", "test"):
+        (s,) = seqs[split]
+        assert s.rotor_delay == 0.05
+        want = np.interp(s.t + 0.05, log.rotors.t, log.rotors.speed[:, 0])
+        np.testing.assert_allclose(s.rotor[:, 0], want, rtol=1e-9)

@@ -367,6 +367,15 @@ def test_a_model_trains_only_on_sequences_resampled_as_it_takes_its_imu(tmp_path
         train(cfg, tmp_path, data=data)
 
 
+def test_a_model_trains_only_on_sequences_with_its_rotor_delay(tmp_path, data):
+    """A network with a rotor delay given sequences whose telemetry was taken as stamped would
+    learn one pairing of rotors and IMU and run on another: refused, naming the sequence."""
+    cfg = replace(SMALL, model=replace(SMALL.model, rotor_delay=0.048))
+    with pytest.raises(AeroioError, match=r"advanced otherwise than the model's rotor_delay "
+                                          r"0\.048 s"):
+        train(cfg, tmp_path, data=data)
+
+
 @pytest.mark.parametrize("bad", [[1, 2, 3, 0], [0, 1, 2], [2, 3, 0, 0], "2301"])
 def test_a_mirror_that_is_no_left_right_permutation_is_refused(bad):
     with pytest.raises(AeroioError, match="augment_mirror"):

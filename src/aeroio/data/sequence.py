@@ -44,6 +44,9 @@ class Sequence:
     """``rotor`` holds motor commands (fractions of full), not speeds (``Rotors.command``)."""
     imu_resampling: ImuResampling = ImuResampling.sample
     """How the IMU reached the grid (a network runs only on its own kind)."""
+    rotor_delay: float = 0.0
+    """s: how much earlier than stamped the rotor telemetry was taken (the network's
+    :attr:`~aeroio.models.config.ModelConfig.rotor_delay`; a network runs only on its own)."""
     share: float | None = None
     """Fraction of each training epoch's windows drawn from this sequence (its source's
     :attr:`~aeroio.train.sources.Source.share` spread over the source's training sequences by
@@ -71,16 +74,18 @@ class Sequence:
             kw[k] = None if x is None else x[start:stop]
         return Sequence(name=self.name + suffix, rate=self.rate, has_rotors=self.has_rotors,
                         collective=self.collective, has_gt=self.has_gt, command=self.command,
-                        imu_resampling=self.imu_resampling, share=self.share, **kw)
+                        imu_resampling=self.imu_resampling, rotor_delay=self.rotor_delay,
+                        share=self.share, **kw)
 
 
 def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True,
-             imu: ImuResampling = ImuResampling.sample) -> Sequence:
-    """Resample ``log`` at ``rate`` Hz into a :class:`Sequence`, the IMU as ``imu`` says (a
-    network's :attr:`~aeroio.models.config.ModelConfig.imu_resampling`)."""
+             imu: ImuResampling = ImuResampling.sample, rotor_delay: float = 0.0) -> Sequence:
+    """Resample ``log`` at ``rate`` Hz into a :class:`Sequence`, the IMU as ``imu`` says and the
+    rotor telemetry taken ``rotor_delay`` s earlier than stamped (a network's
+    :attr:`~aeroio.models.config.ModelConfig.imu_resampling` and ``rotor_delay``)."""
     if require_gt and log.gt is None:
         raise LogError("training and evaluation need ground truth", file=log.origin, stream="gt")
-    u = resample(log, rate, imu)
+    u = resample(log, rate, imu, rotor_delay)
     n = u.imu.t.size
     if u.rotors is not None:
         rotor, has_rot, coll, cmd = u.rotors.speed, True, u.rotors.collective, u.rotors.command
@@ -95,4 +100,5 @@ def from_log(log: FlightLog, rate: float = 100.0, require_gt: bool = True,
     return Sequence(name=log.name, rate=rate, t=u.imu.t, acc=u.imu.acc, gyr=u.imu.gyr,
                     rotor=np.ascontiguousarray(rotor), q=q, v_w=v_w, v_b=v_b, p=p,
                     has_rotors=has_rot, collective=coll, has_gt=u.gt is not None, command=cmd,
-                    imu_resampling=ImuResampling(imu))
+                    imu_resampling=ImuResampling(imu),
+                    rotor_delay=float(rotor_delay))

@@ -5,6 +5,7 @@ signals on such a grid."""
 
 from __future__ import annotations
 
+import dataclasses
 from enum import StrEnum
 
 import numpy as np
@@ -52,15 +53,26 @@ def lowpass(x: np.ndarray, rate: float, cutoff: float) -> np.ndarray:
     return sosfiltfilt(butter(2, cutoff, fs=rate, output="sos"), x, axis=0)
 
 
+def advance_rotors(log: FlightLog, delay: float) -> FlightLog:
+    """``log`` with its rotor telemetry stamped ``delay`` s earlier (telemetry that the log
+    stamps that much later than the IMU it goes with; a network's
+    :attr:`~aeroio.models.config.ModelConfig.rotor_delay`)."""
+    if not delay or log.rotors is None:
+        return log
+    return log.replace(rotors=dataclasses.replace(log.rotors, t=log.rotors.t - delay))
+
+
 def resample(log: FlightLog, rate: float = 100.0,
-             imu: ImuResampling = ImuResampling.sample) -> FlightLog:
+             imu: ImuResampling = ImuResampling.sample, rotor_delay: float = 0.0) -> FlightLog:
     """``log`` on a uniform grid at ``rate`` Hz over the span every stream covers, the IMU as
-    ``imu`` says.
+    ``imu`` says, the rotor telemetry ``rotor_delay`` s earlier than stamped
+    (:func:`advance_rotors`; before the span is found).
 
     All streams of the result share one timestamp array (s). Rotor speeds are interpolated
     linearly, which also bridges short telemetry gaps (recorded by the reader)."""
     if rate <= 0:
         raise LogError(f"resampling rate must be positive, got {rate}", file=log.origin)
+    log = advance_rotors(log, rotor_delay)
     if log.duration <= 0:
         raise LogError("streams do not overlap in time", file=log.origin)
     t = uniform_grid(log.t0, log.t1, rate)

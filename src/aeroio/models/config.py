@@ -53,6 +53,9 @@ _CHOICES = {"kind": ModelKind, "backbone": Backbone, "embedding": Embedding,
             "rotor_input": RotorInput, "physics": Physics, "imu_resampling": ImuResampling}
 
 
+MAX_ROTOR_DELAY = 0.5
+"""s: the largest accepted ``ModelConfig.rotor_delay`` (half a window of the default)."""
+
 LIMITS = {"n_motors": 16, "window": 2000, "branch_channels": 256, "kernel": 255,
           "n_layers": 12, "n_heads": 64, "ff": 4096, "drag_samples": 2000, "members": 8}
 """Largest accepted value of each integer size (a typo such as window = 100000 would otherwise
@@ -84,6 +87,12 @@ class ModelConfig:
     """How a faster IMU reaches the window's grid: sample (interpolated at each point: vibration
     aliases into the band) or mean (over each grid interval: a box filter against aliasing;
     aeroio.log.resample.ImuResampling). Checkpoints without it are sample."""
+    rotor_delay: float = 0.0
+    """s: how much later the log stamps rotor telemetry than the IMU it goes with (the ESC's or
+    flight controller's filtering and telemetry latency: Indiflight's logged ``omega`` lags its
+    accelerometer by 48 ms). Each rotor sample is taken this much earlier, offline and in
+    streaming (where a grid point then waits this much longer for its rotor value). 0: as
+    stamped; at most MAX_ROTOR_DELAY."""
     branch_channels: int = 16
     """Channels of each modality branch; d_model = sum over branches."""
     kernel: int = 5
@@ -121,6 +130,12 @@ class ModelConfig:
             if not isinstance(x, int | float) or isinstance(x, bool) or x != x or abs(x) == float(
                     "inf"):
                 raise AeroioError(f"model {name} must be a finite number, got {x!r}")
+        d = self.rotor_delay
+        if not isinstance(d, int | float) or isinstance(d, bool) or not 0 <= d <= MAX_ROTOR_DELAY:
+            raise AeroioError("model rotor_delay must be a number of seconds in "
+                              f"0..{MAX_ROTOR_DELAY}, got {d!r}")
+        if d and not self.uses_rotors:
+            raise AeroioError("model rotor_delay needs a model with rotor input")
         if self.rate <= 0 or not (0 <= self.dropout < 1) or not (0 <= self.attn_dropout < 1):
             raise AeroioError("model rate must be > 0 and dropouts in [0, 1)")
         if self.window <= self.kernel:

@@ -75,10 +75,11 @@ class Predictor:
         return self.cfg.rate
 
     def sequence(self, log, require_gt: bool = False):
-        """``log`` on this network's grid: its rate and its IMU resampling."""
+        """``log`` on this network's grid: its rate, its IMU resampling and its rotor delay."""
         from aeroio.data.sequence import from_log
 
-        return from_log(log, self.rate, require_gt, self.cfg.imu_resampling)
+        return from_log(log, self.rate, require_gt, self.cfg.imu_resampling,
+                        self.cfg.rotor_delay)
 
     @property
     def window(self) -> int:
@@ -94,6 +95,10 @@ class Predictor:
             raise AeroioError(f"sequence {seq.name} has its IMU resampled by "
                               f"{seq.imu_resampling.value}, the model by "
                               f"{self.cfg.imu_resampling.value} (Predictor.sequence)")
+        if self.cfg.uses_rotors and seq.rotor_delay != self.cfg.rotor_delay:
+            raise AeroioError(f"sequence {seq.name} has its rotor telemetry advanced by "
+                              f"{seq.rotor_delay:g} s, the model by {self.cfg.rotor_delay:g} s "
+                              "(Predictor.sequence)")
         if self.cfg.uses_rotors and not seq.has_rotors:
             raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
         if self.cfg.uses_rotors and seq.command != self.trained_command:

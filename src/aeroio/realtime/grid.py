@@ -68,13 +68,16 @@ class InputGrid:
     the grid's first point (default: the first time both streams exist). ``fixed_rotor``
     (n,): the rotor value of every grid point, for a network without rotor input (packets are
     then not waited for, and the grid starts with the IMU). ``imu``: how the IMU reaches the
-    grid (the network's own). Grid values live in preallocated float32 buffers, so that a
-    window is a slice."""
+    grid (the network's own). ``rotor_delay`` s: packets are taken this much earlier than
+    stamped (see the module docstring). Grid values live in preallocated float32 buffers, so
+    that a window is a slice."""
 
     def __init__(self, rate: float, window: int, policy: RotorPolicy = RotorPolicy(),
                  origin: float | None = None, fixed_rotor: np.ndarray | None = None,
-                 imu: ImuResampling = ImuResampling.sample) -> None:
+                 imu: ImuResampling = ImuResampling.sample, rotor_delay: float = 0.0) -> None:
         self.rate = rate
+        self.rotor_delay = float(rotor_delay)
+        self._wait = policy.hold + self.rotor_delay  # s of IMU past a point before it closes
         self.length = window
         """Window length, grid points."""
         self.policy = policy
@@ -125,10 +128,12 @@ class InputGrid:
             pts.popleft()
 
     def add_rotor(self, t: float, speed: np.ndarray) -> bool:
-        """Insert a packet by its timestamp; False when it comes after its time was closed
-        (dropped). A repeated timestamp keeps the first packet."""
+        """Insert a packet by its timestamp ``t`` s (as stamped; taken ``rotor_delay`` earlier);
+        False when it comes after its time was closed (dropped). A repeated timestamp keeps the
+        first packet."""
         if self._fixed is not None:  # not an input of this network
             return True
+        t -= self.rotor_delay
         if t <= self.closed_until:
             return False
         if self._rotor is None:
@@ -140,8 +145,10 @@ class InputGrid:
         return True
 
     def advance(self, final: bool = False) -> list[int]:
-        """Fill and close what the data now allow (``final``: no more rotor packets will come);
-        returns the absolute indices of the grid points closed by this call, in order."""
+        """Fill and close what the data now allow (``final``: no more rotor packets will come,
+        and the points still open past the last one are stale, as offline, where the grid ends
+        with the rotor data); returns the absolute indices of the grid points closed by this
+        call, in order."""
         if self.origin is None:
             if not self.imu or (not self._rot_t and self._fixed is None):
                 return []
@@ -232,7 +239,7 @@ class InputGrid:
             return self._fixed, Point.MEASURED
         i = bisect.bisect_left(self._rot_t, tau)
         covered = bool(self._rot_t) and self._rot_t[-1] >= tau + self.policy.reorder - TIME_TOL
-        timed_out = final or t_now - tau >= self.policy.hold
+        timed_out = final or t_now - tau >= self._wait
         if i < len(self._rot_t) and (covered or timed_out):
             t1, w1 = self._rot_t[i], self._rot_w[i]
             if i == 0 or t1 == tau:
@@ -240,7 +247,10 @@ class InputGrid:
             return lerp(tau, self._rot_t[i - 1], self._rot_w[i - 1], t1, w1), Point.MEASURED
         if not timed_out:
             return None, None
-        if self._rot_t and tau - self._rot_t[-1] <= self.policy.hold:
+        # at the end of the stream nothing past the last packet is held: the offline grid ends
+        # with the rotor data (within rounding)
+        limit = TIME_TOL if final else self.policy.hold
+        if self._rot_t and tau - self._rot_t[-1] <= limit:
             return self._rot_w[-1], Point.HELD
         return None, Point.STALE
 

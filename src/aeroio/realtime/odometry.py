@@ -116,7 +116,8 @@ class Odometry:
         self.rate = cfg.rate
         # a network without rotor input runs on the IMU alone: rotor packets are not waited for
         fixed = None if cfg.uses_rotors else np.zeros(cfg.n_motors)
-        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin, fixed, cfg.imu_resampling)
+        self.grid = InputGrid(cfg.rate, cfg.window, rotor, grid_origin, fixed, cfg.imu_resampling,
+                              cfg.rotor_delay)
         self._q = np.zeros((1, cfg.window, 4), dtype=np.float32)
         self._q[..., 3] = 1.0  # networks without attitude input get identity
         self._init: InitialState | None = None if isinstance(init, str) else init
@@ -288,7 +289,8 @@ class Odometry:
             return
         if self._static is not None:
             init = self._north(init)
-        keep = self.policy.hold + self.policy.reorder + 2.0 / self.rate + 0.05
+        keep = (self.policy.hold + self.policy.reorder + self.backend.cfg.rotor_delay
+                + 2.0 / self.rate + 0.05)
         c = self.cfg
         if c.gps or c.baro or c.mag:  # a fix's delay,
             # the magnetometer's first half second and an interval of averaging

@@ -5,6 +5,7 @@ with the optional extra), exact resume, DistributedDataParallel under ``torchrun
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import json
 import math
@@ -55,7 +56,7 @@ def prepare_data(cfg: TrainConfig, fits: list[dict] | None = None) -> dict[str, 
     train_src: list[Source] = []  # the source of each training sequence
     for src in cfg.data.sources:
         seqs = sources.load(src, cfg.data.rate, root, str(cfg.data.reference.source),
-                            cfg.model.imu_resampling)
+                            cfg.model.imu_resampling, cfg.model.rotor_delay)
         parts = (split_by_fraction(seqs, cfg.data.fractions) if src.split is None
                  else {src.split: seqs})
         for k, v in parts.items():
@@ -111,7 +112,9 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
     from aeroio.data.splits import split_in_time
     from aeroio.train import sources
 
-    ref, d, imu = cfg.data.reference, cfg.data, cfg.model.imu_resampling
+    ref, d = cfg.data.reference, cfg.data
+    on_grid = functools.partial(from_log, rate=d.rate, imu=cfg.model.imu_resampling,
+                                rotor_delay=cfg.model.rotor_delay)  # the network's grid
     logs = [(src, src.read(p, str(ref.source))) for src in d.sources
             for p in sources.expand(src, Path(d.root))]
     refs = [reference.degrade(log, ref) for _, log in logs]
@@ -129,7 +132,7 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
         cond, applied = reference.compensate(r, ref, fit or pool)
         fits.append({"log": log.name, "estimated": fit is not None, **applied})
         # one grid (the flight's own) cuts both the conditioned reference and the truth
-        grid = None if src.split else from_log(log, d.rate, require_gt=False).t
+        grid = None if src.split else on_grid(log, require_gt=False).t
         parts = ({src.split: cond} if src.split else
                  split_in_time(cond, d.fractions, d.rate, grid=grid))
         truth = ({src.split: log} if src.split else
@@ -138,9 +141,9 @@ def _prepare_reference(cfg: TrainConfig, fits: list[dict]) -> dict[str, list[Seq
             if not src.keeps(split):
                 continue
             if split == "test" and ref.degrade is not None:  # scored against the truth
-                out[split].append(from_log(truth[split], d.rate, imu=imu))
+                out[split].append(on_grid(truth[split]))
                 continue
-            out[split].append(reference.mark(from_log(part, d.rate, imu=imu), part, ref,
+            out[split].append(reference.mark(on_grid(part), part, ref,
                                              np.asarray(applied["noise"])))
             if split == "train":
                 train_src.append(src)
@@ -301,6 +304,11 @@ class Trainer:
         if other:
             raise AeroioError(f"sequence {other[0]} has its IMU resampled otherwise than the "
                               f"model's {cfg.model.imu_resampling.value}")
+        other = [s.name for v in seqs.values() for s in v
+                 if s.rotor_delay != cfg.model.rotor_delay]
+        if other:
+            raise AeroioError(f"sequence {other[0]} has its rotor telemetry advanced otherwise "
+                              f"than the model's rotor_delay {cfg.model.rotor_delay:g} s")
         self.seqs = seqs
         wcfg = WindowConfig(rate=cfg.data.rate, length=cfg.model.window, mode=cfg.window_mode)
         self.train_w = WindowSet(seqs["train"], wcfg)

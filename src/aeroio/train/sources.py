@@ -131,7 +131,8 @@ def split_logs(sources: tuple[Source, ...], fractions: tuple[float, float, float
 
 
 def load(source: Source, rate: float, root: Path | None = None, reference: str = "mocap",
-         imu: ImuResampling = ImuResampling.sample) -> list[Sequence]:
+         imu: ImuResampling = ImuResampling.sample, rotor_delay: float = 0.0) -> list[Sequence]:
     """Read and resample every log of ``source`` (whose reference must be ``reference``), the
-    IMU as ``imu`` says."""
-    return [from_log(source.read(p, reference), rate, imu=imu) for p in expand(source, root)]
+    IMU as ``imu`` says, the rotor telemetry ``rotor_delay`` s earlier than stamped."""
+    return [from_log(source.read(p, reference), rate, imu=imu, rotor_delay=rotor_delay)
+            for p in expand(source, root)]
