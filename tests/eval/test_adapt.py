@@ -63,10 +63,39 @@ def test_logs_too_short_to_hold_back_a_part_are_refused(vehicle_logs, tmp_path):
 
 @pytest.mark.parametrize(("kw", "what"), [({"epochs": 0}, "--epochs"),
                                           ({"held_back": 0.9}, "--held-back"),
-                                          ({"name": "../x"}, "--name")])
+                                          ({"name": "../x"}, "--name"),
+                                          ({"rotor_delay": -0.01}, "--rotor-delay"),
+                                          ({"rotor_delay": 2.0}, "--rotor-delay"),
+                                          ({"imu_resampling": "box"}, "--imu-resampling")])
 def test_nonsense_options_are_one_line(kw, what):
     with pytest.raises(AeroioError, match=what):
         AdaptConfig(**kw)
+
+
+def test_adapt_takes_the_start_models_grid_unless_told_otherwise(tmp_path, vehicle_logs):
+    """The start's IMU resampling and rotor delay carry over (a network fine-tuned on another
+    input than it was trained on starts from the wrong place); --rotor-delay and
+    --imu-resampling set them, and ``run`` takes the adapted model's own."""
+    import torch
+
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.shipped import shipped_checkpoint
+
+    ck = torch.load(shipped_checkpoint("aiio-sim"), map_location="cpu", weights_only=False)
+    ck["config"]["model"].update(imu_resampling="mean", rotor_delay=0.03)
+    start = tmp_path / "start.pt"
+    torch.save(ck, start)
+    kept = adapt(vehicle_logs, tmp_path / "kept", AdaptConfig(name="q", epochs=1,
+                                                                start=str(start)),
+                 say=lambda s: None)
+    cfg = load_checkpoint(kept).model_config
+    assert (cfg.imu_resampling, cfg.rotor_delay) == ("mean", 0.03)
+    told = adapt(vehicle_logs, tmp_path / "told",
+                 AdaptConfig(name="q", epochs=1, start=str(start), rotor_delay=0.05,
+                             imu_resampling="sample"), say=lambda s: None)
+    cfg = load_checkpoint(told).model_config
+    assert (cfg.imu_resampling, cfg.rotor_delay) == ("sample", 0.05)
+    assert main(["run", str(vehicle_logs[0]), "-m", str(told), "-o", str(tmp_path / "r")]) == 0
 
 
 def test_adapt_the_fsyr_octocopter_against_its_gps(shared_data, tmp_path):

@@ -38,11 +38,14 @@ def adapt(
         help="Simulated 60 s flights with --simulate.")] = _D.sim.flights,
     sim_epochs: Annotated[int, typer.Option(
         help="Pretraining epochs on them.")] = _D.sim.epochs,
-    imu_resampling: Annotated[ImuResampling, typer.Option(
-        help="How the IMU reaches the network's grid: sample (interpolated, as the "
-        "pretrained models were trained) or mean (over each grid interval: rotor vibration "
-        "does not alias into the band).")] =
-    _D.imu_resampling,
+    imu_resampling: Annotated[ImuResampling | None, typer.Option(
+        help="How the IMU reaches the network's grid: sample (interpolated) or mean (over "
+        "each grid interval: rotor vibration does not alias into the band); default: the "
+        "start model's own.")] = _D.imu_resampling,
+    rotor_delay: Annotated[float | None, typer.Option(
+        help="s: how much later the logs stamp rotor telemetry than the IMU it goes with "
+        "(aeroio fit-platform identifies it); default: the start model's own.")] =
+    _D.rotor_delay,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
@@ -56,6 +59,7 @@ def adapt(
 
     cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
                       start=start, simulate=simulate, imu_resampling=imu_resampling,
+                      rotor_delay=rotor_delay,
                       sim=SimPretrain(flights=sim_flights, epochs=sim_epochs))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:

@@ -32,6 +32,7 @@ from aeroio.errors import AeroioError
 from aeroio.eval.adapt_sim import SimPretrain
 from aeroio.log.resample import ImuResampling
 from aeroio.log.types import FlightLog, reference_kind
+from aeroio.models.config import MAX_ROTOR_DELAY
 from aeroio.train.sources import GPS_READER
 
 MIN_HELD_BACK = 4.0
@@ -59,11 +60,16 @@ class AdaptConfig:
     start: str | None = None
     """Model to fine-tune (a shipped name or a checkpoint file); default: chosen from the logs
     (stated)."""
-    imu_resampling: ImuResampling = ImuResampling.sample
-    """How the IMU reaches the network's grid: sample (interpolated, as the pretrained models
-    were trained) or mean (over each grid interval, so that rotor vibration does not alias into
-    the band). On the FSYR proxy (docs/results.md) sample scores 0.887 m/s and mean 0.991: 55 s
-    of flight do not move the pretrained network onto the other input."""
+    imu_resampling: ImuResampling | None = None
+    """How the IMU reaches the network's grid: sample (interpolated) or mean (over each grid
+    interval, so that rotor vibration does not alias into the band); default: the start
+    model's own (sample but for aiio-indiflight's mean). On the FSYR proxy (docs/results.md)
+    sample scores 0.887 m/s and mean 0.991: 55 s of flight do not move the pretrained network
+    onto the other input."""
+    rotor_delay: float | None = None
+    """s: how much later the logs stamp rotor telemetry than the IMU it goes with (the model
+    option :attr:`~aeroio.models.config.ModelConfig.rotor_delay`; ``aeroio fit-platform``
+    identifies it); default: the start model's own (0 but for aiio-indiflight's 0.048)."""
     simulate: bool = False
     """Pretrain the start on simulated flights of the platform fitted to the logs' training
     parts first (a vehicle unlike any pretrained one; needs rotor speeds)."""
@@ -79,8 +85,14 @@ class AdaptConfig:
             raise AeroioError(f"--lr must be > 0, got {self.lr!r}")
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise AeroioError(f"--name must be a plain file name, got {self.name!r}")
-        object.__setattr__(self, "imu_resampling", parse_choice(
-            ImuResampling, self.imu_resampling, "--imu-resampling"))
+        if self.imu_resampling is not None:
+            object.__setattr__(self, "imu_resampling", parse_choice(
+                ImuResampling, self.imu_resampling, "--imu-resampling"))
+        d = self.rotor_delay
+        if d is not None and (isinstance(d, bool) or not isinstance(d, int | float)
+                              or not 0 <= d <= MAX_ROTOR_DELAY):
+            raise AeroioError(f"--rotor-delay must be a number of seconds in "
+                              f"0..{MAX_ROTOR_DELAY}, got {d!r}")
 
 
 def choose_reference(path: Path, fmt: str | None = None) -> tuple[str | None, FlightLog, str]:
@@ -219,8 +231,12 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
     if not tc.model.per_motor and logs[0].rotors is not None:  # a collective input: any count
         tc = dataclasses.replace(tc, model=dataclasses.replace(
             tc.model, n_motors=logs[0].rotors.n_motors))
+    delay = tc.model.rotor_delay if cfg.rotor_delay is None else cfg.rotor_delay
+    if delay and not tc.model.uses_rotors:
+        raise AeroioError(f"--rotor-delay: the start {start} takes no rotor input")
     tc = dataclasses.replace(tc, model=dataclasses.replace(
-        tc.model, imu_resampling=cfg.imu_resampling))
+        tc.model, imu_resampling=cfg.imu_resampling or tc.model.imu_resampling,
+        rotor_delay=delay))
     tcfg = dataclasses.replace(tc, data=data, epochs=cfg.epochs, nll_from_epoch=1,
                                nll_mode=NllMode.detached, lr=cfg.lr,
                                lr_schedule=LrSchedule.none,
