@@ -69,7 +69,7 @@ class AdaptConfig:
     rotor_delay: float | None = None
     """s: how much later the logs stamp rotor telemetry than the IMU it goes with (the model
     option :attr:`~aeroio.models.config.ModelConfig.rotor_delay`; ``aeroio fit-platform``
-    identifies it); default: the start model's own (0 but for aiio-indiflight's 0.048)."""
+    identifies it); default: the start model's own (0 in every shipped model)."""
     simulate: bool = False
     """Pretrain the start on simulated flights of the platform fitted to the logs' training
     parts first (a vehicle unlike any pretrained one; needs rotor speeds)."""
