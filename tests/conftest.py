@@ -24,6 +24,17 @@ def varying_rotors(log: FlightLog, mean: float, amplitude: float, step: float) -
                                                                             + np.arange(4))))
 
 
+def with_model(checkpoint: Path, out: Path, **model) -> Path:
+    """A copy of ``checkpoint`` at ``out`` whose model configuration has ``model``'s values
+    (the same weights; e.g. another IMU resampling or rotor delay)."""
+    import torch
+
+    ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    ck["config"]["model"].update(model)
+    torch.save(ck, out)
+    return out
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED.is_dir():

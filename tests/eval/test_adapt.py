@@ -76,15 +76,12 @@ def test_adapt_takes_the_start_models_grid_unless_told_otherwise(tmp_path, vehic
     """The start's IMU resampling and rotor delay carry over (a network fine-tuned on another
     input than it was trained on starts from the wrong place); --rotor-delay and
     --imu-resampling set them, and ``run`` takes the adapted model's own."""
-    import torch
-
     from aeroio.models.checkpoint import load_checkpoint
     from aeroio.models.shipped import shipped_checkpoint
+    from tests.conftest import with_model
 
-    ck = torch.load(shipped_checkpoint("aiio-sim"), map_location="cpu", weights_only=False)
-    ck["config"]["model"].update(imu_resampling="mean", rotor_delay=0.03)
-    start = tmp_path / "start.pt"
-    torch.save(ck, start)
+    start = with_model(shipped_checkpoint("aiio-sim"), tmp_path / "start.pt",
+                       imu_resampling="mean", rotor_delay=0.03)
     kept = adapt(vehicle_logs, tmp_path / "kept", AdaptConfig(name="q", epochs=1,
                                                                 start=str(start)),
                  say=lambda s: None)

@@ -16,6 +16,7 @@ from aeroio.realtime.odometry import Odometry
 from aeroio.sim.aiding import AidingConfig
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
+from tests.conftest import with_model
 
 
 @pytest.fixture(scope="module")
@@ -63,28 +64,17 @@ def _events(log, rotor_delay=0.0):
 @pytest.fixture(scope="module")
 def mean_checkpoint(checkpoints, tmp_path_factory):
     """The tiny AI-IO checkpoint as a network whose IMU is the mean over each grid interval."""
-    import torch
-
-    ck = torch.load(checkpoints["aiio"], map_location="cpu", weights_only=True)
-    ck["config"]["model"]["imu_resampling"] = "mean"
-    path = tmp_path_factory.mktemp("mean") / "best.pt"
-    torch.save(ck, path)
-    return path
+    return with_model(checkpoints["aiio"], tmp_path_factory.mktemp("mean") / "best.pt",
+                      imu_resampling="mean")
 
 
 @pytest.fixture(scope="module")
 def delayed_checkpoints(checkpoints, tmp_path_factory):
-    """The tiny AI-IO checkpoint as networks whose rotor telemetry is stamped late: the mean
-    IMU and the 48 ms of the shipped aiio-indiflight, and 80 ms (beyond the 50 ms hold)."""
-    import torch
-
-    out = {}
-    for delay in (0.048, 0.08):
-        ck = torch.load(checkpoints["aiio"], map_location="cpu", weights_only=True)
-        ck["config"]["model"].update(imu_resampling="mean", rotor_delay=delay)
-        out[delay] = tmp_path_factory.mktemp("delayed") / "best.pt"
-        torch.save(ck, out[delay])
-    return out
+    """The tiny AI-IO checkpoint as networks whose rotor telemetry is stamped late, with the
+    mean IMU: 48 ms (the Indiflight's lag) and 80 ms (beyond the 50 ms hold)."""
+    return {delay: with_model(checkpoints["aiio"], tmp_path_factory.mktemp("delayed") / "best.pt",
+                              imu_resampling="mean", rotor_delay=delay)
+            for delay in (0.048, 0.08)}
 
 
 @pytest.mark.parametrize("imu", ["sample", "mean", "delay 48 ms", "delay 80 ms"])
