@@ -131,6 +131,13 @@ MUTANTS = [
     ("the streaming grid does not wait the rotor delay longer", "realtime/grid.py",
      "self._wait = policy.hold + self.rotor_delay", "self._wait = policy.hold",
      "tests/realtime/test_odometry.py"),
+    ("IMU bias residuals taken at the interval's start attitude, not its middle",
+     "filter/calibration.py",
+     "R_mid = R[:-1] * Rotation.from_rotvec(0.5 * (R[:-1].inv() * R[1:]).as_rotvec())",
+     "R_mid = R[:-1]", "tests/filter/test_calibration.py"),
+    ("an offline window kept although its last target has no reference", "data/windows.py",
+     "ok[j - cfg.length + 1:j + 1].all()", "ok[j - cfg.length + 1:j].all()",
+     "tests/data/test_windows.py"),
 ]
 
 

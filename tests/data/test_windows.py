@@ -24,6 +24,26 @@ def test_offline_stride_is_the_window_length(sim_sequences):
     assert np.all(np.diff(ws.ends) == 100) and ws.ends[0] == 99
 
 
+@pytest.mark.parametrize("mode", ["online", "offline"])
+def test_a_sample_without_a_reference_drops_exactly_the_windows_it_must(sim_sequences, mode):
+    """Online windows are dropped when their target (last) sample has no reference; offline
+    windows, whose targets are every sample, when any of theirs has none — the last included."""
+    from dataclasses import replace
+
+    s = sim_sequences[0]
+    ok = np.ones(len(s), dtype=bool)
+    bad = (199, 350)  # the last sample of the second offline window; one inside the fourth
+    ok[list(bad)] = False
+    ws = WindowSet([replace(s, target_ok=ok)], WindowConfig(length=100, mode=mode))
+    every = np.arange(99, len(s), 1 if mode == "online" else 100)
+    if mode == "online":
+        want = every[~np.isin(every, bad)]
+    else:
+        want = every[[ok[e - 99:e + 1].all() for e in every]]
+        assert 199 not in want and 399 not in want and 299 in want
+    np.testing.assert_array_equal(ws.ends, want)
+
+
 def test_rotor_stats_equal_training_set(sim_sequences):
     ws = WindowSet(sim_sequences, WindowConfig())
     w2 = np.concatenate([s.rotor for s in sim_sequences]) ** 2
