@@ -136,3 +136,13 @@ def test_heading_is_the_zyx_yaw_and_body_x_projected_on_the_horizontal(pitch_deg
     x = r.apply([1.0, 0.0, 0.0])  # and the direction of body x seen from above
     assert np.allclose(np.angle(np.exp(1j * (h - np.arctan2(x[:, 1], x[:, 0])))), 0.0,
                        atol=1e-9)
+
+
+@pytest.mark.parametrize(("erpm", "poles", "rad_s"), [
+    (7000.0, 14, 1000 * 2 * np.pi / 60),  # a 14-pole racing motor: 7 pole pairs
+    (14400.0, 12, 2400 * 2 * np.pi / 60),  # the Crazyflie Brushless's 6 pole pairs
+])
+def test_an_electrical_rpm_is_one_pole_pairs_turn(erpm, poles, rad_s):
+    from aeroio.geometry import erpm_to_rad_s
+
+    assert float(erpm_to_rad_s(np.array(erpm), poles)) == pytest.approx(rad_s, rel=1e-12)

@@ -25,8 +25,18 @@ times of 1.6e9 s, so a tighter tolerance would compare rounding noise)."""
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
 """Multiply revolutions per minute by this to get rad/s."""
-MILLI_G = 9.80665e-3
-"""m/s² per milli-g: standard gravity, as autopilots scale MAVLink's ``SCALED_IMU``."""
+STANDARD_G = 9.80665
+"""m/s² per g, the unit accelerometers count in (standard gravity; the world's gravity is
+:data:`G0`)."""
+MILLI_G = 1e-3 * STANDARD_G
+"""m/s² per milli-g, as autopilots scale MAVLink's ``SCALED_IMU``."""
+
+
+def erpm_to_rad_s(erpm: np.ndarray, poles: float) -> np.ndarray:
+    """Mechanical rad/s of a motor's electrical RPM: an electrical turn is one pole pair's, so
+    ω = eRPM / (poles / 2) · 2π/60 for a motor with ``poles`` magnet poles (14 on most racing
+    motors: 7000 eRPM is 1000 RPM, 104.7 rad/s)."""
+    return np.asarray(erpm, dtype=float) / (poles / 2.0) * RPM_TO_RAD_S
 GAUSS_TO_UT = 100.0
 """µT per gauss (PX4's ``vehicle_magnetometer``, MAVLink's ``HIGHRES_IMU``)."""
 MILLIGAUSS_TO_UT = 0.1

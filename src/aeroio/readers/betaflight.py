@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import G0, RPM_TO_RAD_S, US_TO_S, geodetic_to_enu, interp_vectors
+from aeroio.geometry import STANDARD_G, US_TO_S, erpm_to_rad_s, geodetic_to_enu, interp_vectors
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Imu, Platform
 from aeroio.readers.base import (
@@ -433,7 +433,7 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     n_motors = len([k for k in s.main_names if re.fullmatch(r"motor\[\d+\]", k)])
     conversions = [f"binary blackbox ({h.get('Firmware revision', 'unknown firmware')}), "
                    + said_session, f"time µs → s; {said_g}",
-                   f"{acc_name} ÷ acc_1G {acc_1g:g} × {G0} → m/s²; axes FLU as logged",
+                   f"{acc_name} ÷ acc_1G {acc_1g:g} × {STANDARD_G} → m/s²; axes FLU as logged",
                    said_lpf]
     if s.corrupt:
         conversions.append(f"{s.corrupt} corrupt frames skipped (decoding resumed at the next "
@@ -447,7 +447,7 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
         conversions.append(f"rotor speeds from omega[0..{n_motors - 1}] (rad/s as logged)")
     elif erpm is not None:
         poles, said_p = _number(h, "motor_poles", DEFAULT_POLES, file)
-        rotors = (t, np.abs(erpm) * 100.0 / (poles / 2.0) * RPM_TO_RAD_S)
+        rotors = (t, erpm_to_rad_s(np.abs(erpm) * 100.0, poles))
         conversions.append(f"rotor speeds from eRPM[i]/100 × 100 / (poles/2) × 2π/60; {said_p}")
     elif motor is not None:
         (lo, hi), said_m = _motor_output(h, file)
@@ -471,7 +471,7 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     firmware = h.get("Firmware revision", "").split(" ")[0] or "blackbox"
     name = firmware + (f" ({h['Craft name']})" if h.get("Craft name") else "")
     log = build_log(file=file, name=path.stem, source="blackbox",
-                    imu=(t, acc / acc_1g * G0, gyro * g_scale), rotors=rotors,
+                    imu=(t, acc / acc_1g * STANDARD_G, gyro * g_scale), rotors=rotors,
                     command=command, gt=gt,
                     platform=Platform(name=name, n_motors=n_motors or None),
                     conversions=conversions, policy=policy, split=True,

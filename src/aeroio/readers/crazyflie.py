@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import RPM_TO_RAD_S
+from aeroio.geometry import erpm_to_rad_s
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -132,7 +132,7 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None, *,
         "smoothing spline through it, attitude from the onboard estimate (mocap-fused; the log "
         "has no mocap attitude)",
     ]
-    rotors = (t, erpm * RPM_TO_RAD_S / POLE_PAIRS)
+    rotors = (t, erpm_to_rad_s(erpm, 2 * POLE_PAIRS))
     if command:
         u = np.stack([x[c] for c in COMMANDS], 1)
         bad = np.flatnonzero(~np.all(np.isfinite(u), axis=1))

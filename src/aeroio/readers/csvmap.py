@@ -47,7 +47,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import LogError
-from aeroio.geometry import RPM_TO_RAD_S, wxyz_to_xyzw
+from aeroio.geometry import RPM_TO_RAD_S, STANDARD_G, erpm_to_rad_s, wxyz_to_xyzw
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -58,7 +58,7 @@ from aeroio.readers.base import (
     unit_quaternions,
 )
 
-ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665, "counts": None}
+ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": STANDARD_G, "counts": None}
 GYR_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
 ROTOR_UNITS = {"rad/s": 1.0, "rpm": RPM_TO_RAD_S, "krpm": 1e3 * RPM_TO_RAD_S, "erpm100": None}
 """None: the factor comes from another key (acc_1g counts per g; poles: mechanical RPM =
@@ -144,8 +144,8 @@ def _scale(table: dict, key: str, options: dict, default: str, file: str, sectio
     if not (isinstance(n, int | float) and not isinstance(n, bool) and n > 0):
         raise LogError(f"{key} {table[key]!r} needs {per} ({what}) > 0", file=file,
                        stream=f"[{section}]")
-    return {"acc_1g": lambda: 9.80665 / n,
-            "poles": lambda: 100.0 / (n / 2) * RPM_TO_RAD_S}[per]()
+    return {"acc_1g": lambda: STANDARD_G / n,
+            "poles": lambda: float(erpm_to_rad_s(np.array(100.0), n))}[per]()
 
 
 def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
