@@ -89,3 +89,47 @@ def test_no_command_offers_a_doubled_negative_flag():
         for param in cmd.params:
             names = [*getattr(param, "opts", []), *getattr(param, "secondary_opts", [])]
             assert not any(n.startswith("--no-no-") for n in names), (name, names)
+
+
+def _manual(latency: float, duration: float = 40.0):
+    from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    return simulate(SimConfig(
+        platform="dido", duration=duration, seed=3,
+        trajectory=TrajectoryConfig(kind="manual", level="medium"), imu=ImuConfig(rate=200.0),
+        rotors=RotorConfig(rate=100.0, latency=latency, burst_rate=0.0),
+        gt=GtConfig(rate=100.0)))[0]
+
+
+@pytest.mark.parametrize(("latency", "says"), [
+    (0.04, r"the rotor telemetry lags the IMU \(thrust fit\); a model trained with rotor_delay = "
+           r"0\.0[345]\d? s takes it out \(aeroio adapt --rotor-delay 0\.0[345]\d?\)$"),
+    (-0.02, r"the IMU lags the rotor telemetry \(thrust fit; an IMU filter's delay"),
+    (0.0, r"nothing to take out$|the IMU lags the rotor telemetry"),
+])
+def test_inspect_measures_how_late_the_rotor_telemetry_is(tmp_path, capsys, latency, says):
+    """The simulator's telemetry latency comes back on inspect's rotor line (within the 8 ms of
+    the fit's own test), with the model option that takes it out when it is worth one (a
+    100 Hz grid step or more)."""
+    import re
+
+    src = write_native(_manual(latency), tmp_path / "a.h5")
+    assert main(["inspect", str(src)]) == 0
+    line = [x for x in capsys.readouterr().out.splitlines() if "rotor latency" in x]
+    assert len(line) == 1, line
+    m = re.fullmatch(r"  rotor latency   (\d+\.\d) ms: (.*)", line[0])
+    assert m and re.search(says, m[2]), line
+    signed = float(m[1]) * (-1 if "the IMU lags" in m[2] else 1) / 1e3
+    assert signed == pytest.approx(latency, abs=0.008)
+
+
+def test_inspect_says_when_the_rotor_latency_cannot_be_measured():
+    from aeroio.cli.logs import latency_line
+
+    assert "not measured (the log is under 5 s)" in latency_line(_manual(0.04, duration=4.0))
+    log = _manual(0.04)
+    flat = log.replace(rotors=type(log.rotors)(log.rotors.t, np.full_like(log.rotors.speed,
+                                                                          800.0)))
+    assert "not resolved (the thrust hardly changes" in latency_line(flat)

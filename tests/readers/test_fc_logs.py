@@ -103,6 +103,9 @@ def test_every_indiflight_log_passes_the_checks_and_a_flipped_gyro_fails(shared_
     """Relayed 16–24 Hz mocap is judged on its attitude rate against the gyroscope (its twice
     differentiated position disagrees with the IMU in throws even on correct logs); an axis
     flipped by a reader still fails."""
+    import re
+
+    from aeroio.cli.logs import latency_line
     from aeroio.log.checks import check_conventions
     from aeroio.log.types import Imu
 
@@ -110,6 +113,14 @@ def test_every_indiflight_log_passes_the_checks_and_a_flipped_gyro_fails(shared_
         rep = check_conventions(log)
         assert rep.passed, (f.name, rep.problems())
         assert rep.rate_correlation is not None and np.all(rep.rate_correlation > 0.6), f.name
+        # its omega telemetry comes ~48 ms late (docs/results.md); February's flights, at
+        # nearly constant thrust, do not show it
+        if f.name[-7:-4] in ("257", "264", "272"):
+            m = re.search(r"(\d+\.\d) ms: the rotor telemetry lags the IMU .*rotor_delay = "
+                          r"0\.0[45]\d", line := latency_line(log))
+            assert m and 42 <= float(m[1]) <= 55, (f.name, line)
+        elif f.name[-7:-4] == "230":
+            assert "not resolved" in latency_line(log), f.name
     flip = np.diag([1.0, -1.0, 1.0])
     bad = log.replace(imu=Imu(log.imu.t, log.imu.acc @ flip, log.imu.gyr @ flip))
     rep = check_conventions(bad)

@@ -49,6 +49,38 @@ def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float | Non
     return read_input(path, fmt, imu_gap, session, mapping=mapping, policy=policy)
 
 
+LATENCY_MIN_S = 5.0
+"""s: the shortest log whose rotor latency inspect measures (the fit's filters need the span)."""
+LATENCY_STEP_S = 0.01
+"""s: a latency under this (one step of the 100 Hz network grid) is not worth a model option."""
+
+
+def latency_line(log) -> str:
+    """inspect's line on how late the rotor input is against the IMU: the lag at which the
+    thrust explains the accelerometer best (:func:`aeroio.sim.identify_sensors.latency_of`),
+    and the model option that takes it out."""
+    from aeroio.sim.identify_sensors import LAGS, telemetry_latency
+
+    what, lags = ("motor commands", "lag") if log.rotors.command else ("rotor telemetry", "lags")
+    head = "  rotor latency   "
+    if log.duration < LATENCY_MIN_S:
+        return f"{head}not measured (the log is under {LATENCY_MIN_S:.0f} s)"
+    lag, _ = telemetry_latency([log])
+    if lag is None:
+        return (f"{head}not resolved (the thrust hardly changes: the residual of its fit to the "
+                f"accelerometer is flat over {LAGS[0] * 1e3:.0f}..{LAGS[-1] * 1e3:.0f} ms)")
+    ms = f"{head}{abs(lag) * 1e3:.1f} ms: "
+    if lag < 0:
+        return (f"{ms}the IMU lags the {what} (thrust fit; an IMU filter's delay, which "
+                "rotor_delay cannot take out)")
+    if lag < LATENCY_STEP_S:
+        return (f"{ms}the {what} {lags} the IMU (thrust fit), under one 100 Hz grid step: "
+                "nothing to take out")
+    d = round(lag, 3)
+    return (f"{ms}the {what} {lags} the IMU (thrust fit); a model trained with rotor_delay = {d:g} "
+            f"s takes it out (aeroio adapt --rotor-delay {d:g})")
+
+
 def summary(log) -> list[str]:
     """Lines describing a log: span, rates, speeds, rotor range, checks, gaps, repairs."""
     import numpy as np
@@ -106,6 +138,8 @@ def summary(log) -> list[str]:
             lines.append(f"  warning         rotor telemetry at {rate:.1f} Hz is too slow for the "
                          f"network's rotor input (≥ {SLOW_ROTOR_HZ:.0f} Hz; log it faster: "
                          "docs/formats.md)")
+    if log.rotors is not None and log.gt is not None and rotors_usable(log):
+        lines.append(latency_line(log))
     rep = check_conventions(log)
     f = rep.hover_force
     lines.append(f"  hover force     ({f[0]:+.2f}, {f[1]:+.2f}, {f[2]:+.2f}) m/s² body over "
