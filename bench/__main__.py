@@ -23,6 +23,13 @@ def machine() -> str:
 
 
 def main(names: list[str]) -> int:
+    if any(n in ("-h", "--help") for n in names):
+        print(__doc__.split("\n\n")[0] + "\nbenchmarks: " + ", ".join(BENCHES))
+        return 0
+    unknown = [n for n in names if n not in BENCHES]
+    if unknown:
+        print(f"unknown benchmark {unknown[0]!r}: one of {', '.join(BENCHES)}", file=sys.stderr)
+        return 2
     print(f"machine: {machine()}")
     for name in names or BENCHES:
         mod = importlib.import_module(f"bench.{name}")
