@@ -26,6 +26,12 @@ class Predictions:
     """Time spanned by one window (s): displacement / window_s is an average velocity."""
 
 
+BATCH = (128, 1024)
+"""Windows per forward pass on CPU and on CUDA. On CPU the activations of 128 windows (about
+2.5 MB at width 48) stay in cache: on a 2-core EPYC, 2381 windows took 1.0 s at 64 or 128 and
+1.3–1.5 s at 256 or 512."""
+
+
 def bf16_supported(device: str = "cpu") -> bool:
     """Whether ``device`` runs bf16 matrix products natively (oneDNN's check on CPU)."""
     if torch.device(device).type == "cuda":
@@ -86,8 +92,9 @@ class Predictor:
         return self.cfg.window
 
     @torch.no_grad()
-    def predict(self, seq: Sequence, stride: int = 1, batch: int = 512) -> Predictions:
-        """Predict at every ``stride``-th window end of ``seq`` (resampled at the model's rate)."""
+    def predict(self, seq: Sequence, stride: int = 1, batch: int | None = None) -> Predictions:
+        """Predict at every ``stride``-th window end of ``seq`` (resampled at the model's rate),
+        ``batch`` windows per forward pass (default :data:`BATCH` for the device)."""
         if abs(seq.rate - self.rate) > 1e-9:
             raise AeroioError(f"sequence {seq.name} is at {seq.rate} Hz, the model at "
                               f"{self.rate} Hz")
@@ -113,6 +120,7 @@ class Predictor:
             raise AeroioError(f"{seq.name}: {seq.t.size / self.rate:.2f} s of data, shorter than "
                               f"the model's {self.window / self.rate:.1f} s window")
         ws = WindowSet([seq], WindowConfig(rate=self.rate, length=self.window, stride=stride))
+        batch = batch or BATCH[self.device.type == "cuda"]
         means, logs = [], []
         bf16 = self.precision == Precision.bf16
         for i in range(0, len(ws), batch):

@@ -59,8 +59,13 @@ class RollbackFilter:
         return float(self._t[0])
 
     def _sample_at(self, tau: float) -> int:
-        """Index of the last stored IMU sample at or before τ s (the first one if none)."""
-        return max(int(np.searchsorted(self._t[:self._n], tau + TIME_TOL, side="right")) - 1, 0)
+        """Index of the last stored IMU sample at or before τ s (the first one if none). A
+        network update is a sample or two old: the newest samples are looked at first."""
+        t, n, lim = self._t, self._n, tau + TIME_TOL
+        for j in range(n - 1, max(n - 5, 0) - 1, -1):
+            if t[j] <= lim:
+                return j
+        return max(int(np.searchsorted(t[:n], lim, side="right")) - 1, 0)
 
     def attitude_at(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """R (3, 3) body→world and the gyroscope bias (3,) rad/s of the posterior at the last

@@ -32,13 +32,15 @@ def observe(R, v, p, bg, bh, z, aux, H, r):
 class Binned:
     """Means of samples over consecutive intervals of 1/``rate`` s from ``t0`` s, each stamped at
     the mean time of its samples; samples before ``t0`` are not taken. ``add`` returns the
-    intervals it closed, ``close`` the last one."""
+    intervals it closed, ``close`` the last one. Running sums, not lists: a sample costs a few
+    additions (the barometer and magnetometer give one every few ms, offline and streaming)."""
 
     def __init__(self, rate: float, t0: float) -> None:
         self.rate, self.t0 = rate, t0
         self._bin = -1
-        self._t: list[float] = []
-        self._x: list[np.ndarray] = []
+        self._n = 0
+        self._t = 0.0
+        self._x: np.ndarray | None = None
 
     def add(self, t: float, x: np.ndarray) -> list[tuple[float, np.ndarray]]:
         if t < self.t0 - TIME_TOL:
@@ -46,15 +48,18 @@ class Binned:
         b = math.floor((t - self.t0) * self.rate + TIME_TOL)
         out = self.close() if b != self._bin else []
         self._bin = b
-        self._t.append(t)
-        self._x.append(np.asarray(x, np.float64))
+        self._n += 1
+        self._t += t
+        x = np.asarray(x, np.float64)
+        self._x = x.copy() if self._x is None else self._x + x
         return out
 
     def close(self) -> list[tuple[float, np.ndarray]]:
-        if not self._t:
+        if not self._n:
             return []
-        out = [(float(np.mean(self._t)), np.mean(self._x, axis=0))]
-        self._t, self._x = [], []
+        assert self._x is not None
+        out = [(self._t / self._n, self._x / self._n)]
+        self._n, self._t, self._x = 0, 0.0, None
         return out
 
 
