@@ -143,3 +143,17 @@ def checkpoints(tmp_path_factory, sim_sequences):
         train(cfg, root / name, data=data)
         out[name] = root / name / "best.pt"
     return out
+
+
+def manual_flight(latency: float, duration: float = 40.0):
+    """A simulated manual flight (DIDO's platform) whose rotor telemetry is stamped ``latency``
+    s late (negative: early), IMU at 200 Hz, rotors and truth at 100 Hz."""
+    from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
+    from aeroio.sim.simulate import SimConfig, simulate
+    from aeroio.sim.trajectories import TrajectoryConfig
+
+    return simulate(SimConfig(
+        platform="dido", duration=duration, seed=3,
+        trajectory=TrajectoryConfig(kind="manual", level="medium"), imu=ImuConfig(rate=200.0),
+        rotors=RotorConfig(rate=100.0, latency=latency, burst_rate=0.0),
+        gt=GtConfig(rate=100.0)))[0]

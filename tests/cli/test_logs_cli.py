@@ -6,7 +6,7 @@ import pytest
 
 from aeroio.cli import main
 from aeroio.log.native import read_native, write_native
-from tests.conftest import analytic_log
+from tests.conftest import analytic_log, manual_flight
 
 
 def test_inspect_and_convert(tmp_path, capsys):
@@ -91,18 +91,6 @@ def test_no_command_offers_a_doubled_negative_flag():
             assert not any(n.startswith("--no-no-") for n in names), (name, names)
 
 
-def _manual(latency: float, duration: float = 40.0):
-    from aeroio.sim.sensors import GtConfig, ImuConfig, RotorConfig
-    from aeroio.sim.simulate import SimConfig, simulate
-    from aeroio.sim.trajectories import TrajectoryConfig
-
-    return simulate(SimConfig(
-        platform="dido", duration=duration, seed=3,
-        trajectory=TrajectoryConfig(kind="manual", level="medium"), imu=ImuConfig(rate=200.0),
-        rotors=RotorConfig(rate=100.0, latency=latency, burst_rate=0.0),
-        gt=GtConfig(rate=100.0)))[0]
-
-
 @pytest.mark.parametrize(("latency", "says"), [
     (0.04, r"the rotor telemetry lags the IMU \(thrust fit\); a model trained with rotor_delay = "
            r"0\.0[345]\d? s takes it out \(aeroio adapt --rotor-delay 0\.0[345]\d?\)$"),
@@ -115,7 +103,7 @@ def test_inspect_measures_how_late_the_rotor_telemetry_is(tmp_path, capsys, late
     100 Hz grid step or more)."""
     import re
 
-    src = write_native(_manual(latency), tmp_path / "a.h5")
+    src = write_native(manual_flight(latency), tmp_path / "a.h5")
     assert main(["inspect", str(src)]) == 0
     line = [x for x in capsys.readouterr().out.splitlines() if "rotor latency" in x]
     assert len(line) == 1, line
@@ -128,8 +116,8 @@ def test_inspect_measures_how_late_the_rotor_telemetry_is(tmp_path, capsys, late
 def test_inspect_says_when_the_rotor_latency_cannot_be_measured():
     from aeroio.cli.logs import latency_line
 
-    assert "not measured (the log is under 5 s)" in latency_line(_manual(0.04, duration=4.0))
-    log = _manual(0.04)
+    assert "not measured (the log is under 5 s)" in latency_line(manual_flight(0.04, duration=4.0))
+    log = manual_flight(0.04)
     flat = log.replace(rotors=type(log.rotors)(log.rotors.t, np.full_like(log.rotors.speed,
                                                                           800.0)))
     assert "not resolved (the thrust hardly changes" in latency_line(flat)

@@ -34,6 +34,7 @@ def test_adapt_writes_a_model_that_run_uses(tmp_path, vehicle_logs, capsys):
     assert ckpt == tmp_path / "m" / "quad.pt" and ckpt.exists()
     assert any("reference: motion capture" in s for s in said)  # simulator truth
     assert any(s.startswith("start: aiio-sim") for s in said)
+    assert any(s.startswith("rotor latency: ") for s in said)
     settings = json.loads(ckpt.with_suffix(".json").read_text())
     assert settings["tune"]["split"] == "val"  # chosen on the held-back part
     record = json.loads((tmp_path / "m" / "quad.adapt.json").read_text())
@@ -70,6 +71,21 @@ def test_logs_too_short_to_hold_back_a_part_are_refused(vehicle_logs, tmp_path):
 def test_nonsense_options_are_one_line(kw, what):
     with pytest.raises(AeroioError, match=what):
         AdaptConfig(**kw)
+
+
+def test_adapt_says_how_late_the_rotor_input_is_and_the_option_that_takes_it_out():
+    from aeroio.eval.adapt import latency_note
+    from tests.conftest import manual_flight
+
+    late, short = manual_flight(0.04), manual_flight(0.04, duration=4.0)
+    said = latency_note([late, short], 0.0)
+    assert said.startswith("rotor latency: the rotor input lags the IMU by ")
+    assert 32 <= float(said.split(" by ")[1].split(" ms")[0]) <= 48
+    assert "median of 1 of 2 logs); the model takes out 0 s (--rotor-delay 0.0" in said
+    assert "--rotor-delay" not in latency_note([late], 0.04)  # already taken out
+    flat = late.replace(rotors=type(late.rotors)(late.rotors.t, late.rotors.speed * 0 + 900.0))
+    assert latency_note([flat, short], 0.0).startswith(
+        "rotor latency: not resolved on any of the 2 log(s) (thrust too steady or logs under 5 s)")
 
 
 def test_adapt_takes_the_start_models_grid_unless_told_otherwise(tmp_path, vehicle_logs):

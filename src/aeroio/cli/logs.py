@@ -49,17 +49,11 @@ def load(path: Path, fmt: str | None, mapping: Path | None, imu_gap: float | Non
     return read_input(path, fmt, imu_gap, session, mapping=mapping, policy=policy)
 
 
-LATENCY_MIN_S = 5.0
-"""s: the shortest log whose rotor latency inspect measures (the fit's filters need the span)."""
-LATENCY_STEP_S = 0.01
-"""s: a latency under this (one step of the 100 Hz network grid) is not worth a model option."""
-
-
 def latency_line(log) -> str:
     """inspect's line on how late the rotor input is against the IMU: the lag at which the
     thrust explains the accelerometer best (:func:`aeroio.sim.identify_sensors.latency_of`),
     and the model option that takes it out."""
-    from aeroio.sim.identify_sensors import LAGS, telemetry_latency
+    from aeroio.sim.identify_sensors import LAGS, LATENCY_MIN_S, LATENCY_STEP_S, telemetry_latency
 
     what, lags = ("motor commands", "lag") if log.rotors.command else ("rotor telemetry", "lags")
     head = "  rotor latency   "

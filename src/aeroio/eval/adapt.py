@@ -152,6 +152,27 @@ def choose_start(logs: list[FlightLog]) -> tuple[str, str]:
                       "many rotor speeds, so the IMU-only network")
 
 
+def latency_note(logs: list[FlightLog], delay: float) -> str:
+    """adapt's line on how late the logs' rotor input comes against the IMU (the thrust fit of
+    :func:`~aeroio.sim.identify_sensors.telemetry_latency`, median over the logs that resolve
+    it) and the ``delay`` s the model takes out."""
+    from aeroio.sim.identify_sensors import LATENCY_MIN_S, LATENCY_STEP_S, telemetry_latency
+
+    usable = [g for g in logs if g.gt is not None and g.rotors is not None]
+    lag, per = telemetry_latency(usable)
+    keeps = f"the model takes out {delay:g} s"
+    if lag is None:
+        return (f"rotor latency: not resolved on any of the {len(usable)} log(s) (thrust too "
+                f"steady or logs under {LATENCY_MIN_S:g} s); {keeps}")
+    n = sum(x is not None for x in per)
+    who = ("the rotor input lags the IMU" if lag >= 0 else "the IMU lags the rotor input")
+    said = (f"rotor latency: {who} by {abs(lag) * 1e3:.1f} ms (thrust fit, median of {n} of "
+            f"{len(usable)} logs); {keeps}")
+    if lag >= LATENCY_STEP_S and abs(lag - delay) >= LATENCY_STEP_S:
+        said += f" (--rotor-delay {round(lag, 3):g} would take it out)"
+    return said
+
+
 def check_start(start: str, logs: list[FlightLog]) -> tuple[Path, str]:
     """The checkpoint of a start the user named, checked against the logs' rotor input."""
     from aeroio.models.checkpoint import load_checkpoint
@@ -234,6 +255,8 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
     delay = tc.model.rotor_delay if cfg.rotor_delay is None else cfg.rotor_delay
     if delay and not tc.model.uses_rotors:
         raise AeroioError(f"--rotor-delay: the start {start} takes no rotor input")
+    if tc.model.uses_rotors:
+        say(latency_note(logs, delay))
     tc = dataclasses.replace(tc, model=dataclasses.replace(
         tc.model, imu_resampling=cfg.imu_resampling or tc.model.imu_resampling,
         rotor_delay=delay))

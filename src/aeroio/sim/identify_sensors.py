@@ -44,6 +44,11 @@ DEPTH = 1.2
 circle flown at constant thrust: 1.02; manual flights: above 1.5; Blackbird clover: 3.0)."""
 EDGE = 50
 """Samples dropped at each end (the zero-phase filters' transients)."""
+LATENCY_STEP_S = 0.01
+"""s: a latency under this (one step of the 100 Hz network grid) is not worth taking out."""
+LATENCY_MIN_S = 5.0
+"""s: the shortest log whose latency is fitted (the filters' transients and the scanned lags
+need the span)."""
 ORDER_MIN_R2 = 0.3
 """The rotor assignment's angular acceleration R², summed over the three axes, below which a
 log names no rotor order (simulated flights: 2.4–2.7; Indiflight: 1.3–1.4; NeuroBEM's slow
@@ -88,9 +93,13 @@ def latency_of(log: FlightLog, cutoff: float = 5.0) -> tuple[float, np.ndarray]:
 def telemetry_latency(logs: Sequence[FlightLog]) -> tuple[float | None, list[float | None]]:
     """(s or None, per log s or None): the median of :func:`latency_of` over the ``logs`` that
     resolve it — whose residual over the scanned lags rises to :data:`DEPTH` × its minimum —
-    and each log's value (None: its thrust hardly changes, the curve is flat)."""
+    and each log's value (None: its thrust hardly changes, the curve is flat, or it is shorter
+    than :data:`LATENCY_MIN_S`)."""
     per: list[float | None] = []
     for g in logs:
+        if g.duration < LATENCY_MIN_S:
+            per.append(None)
+            continue
         best, rms = latency_of(g)
         per.append(round(best, 4) if rms.max() >= DEPTH * rms.min() else None)
     found = [x for x in per if x is not None]
