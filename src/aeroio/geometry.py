@@ -30,13 +30,6 @@ STANDARD_G = 9.80665
 :data:`G0`)."""
 MILLI_G = 1e-3 * STANDARD_G
 """m/s² per milli-g, as autopilots scale MAVLink's ``SCALED_IMU``."""
-
-
-def erpm_to_rad_s(erpm: np.ndarray, poles: float) -> np.ndarray:
-    """Mechanical rad/s of a motor's electrical RPM: an electrical turn is one pole pair's, so
-    ω = eRPM / (poles / 2) · 2π/60 for a motor with ``poles`` magnet poles (14 on most racing
-    motors: 7000 eRPM is 1000 RPM, 104.7 rad/s)."""
-    return np.asarray(erpm, dtype=float) / (poles / 2.0) * RPM_TO_RAD_S
 GAUSS_TO_UT = 100.0
 """µT per gauss (PX4's ``vehicle_magnetometer``, MAVLink's ``HIGHRES_IMU``)."""
 MILLIGAUSS_TO_UT = 0.1
@@ -55,6 +48,13 @@ NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Rotation of north-east-down coordinates into east-north-up (x, y swapped, z negated)."""
 FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
 """Rotation of forward-right-down body coordinates into forward-left-up."""
+
+
+def erpm_to_rad_s(erpm: np.ndarray, poles: float) -> np.ndarray:
+    """Mechanical rad/s of a motor's electrical RPM: an electrical turn is one pole pair's, so
+    ω = eRPM / (poles / 2) · 2π/60 for a motor with ``poles`` magnet poles (14 on most racing
+    motors: 7000 eRPM is 1000 RPM, 104.7 rad/s)."""
+    return np.asarray(erpm, dtype=float) / (poles / 2.0) * RPM_TO_RAD_S
 
 
 def lerp(tq, t0, x0, t1, x1):

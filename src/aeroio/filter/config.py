@@ -206,7 +206,8 @@ class FilterConfig:
     @cached_property
     def update_mask(self) -> np.ndarray:
         """(NX,) 1 where velocity updates may correct the error state, 0 for consider states
-        (the barometer's bias is one: body velocity says nothing of it)."""
+        (heading and the gyroscope bias when so set; the barometer's bias stays 1: body
+        velocity does not observe it, but moves it through its correlation with height)."""
         m = np.ones(NX)
         if not self.update_heading:
             m[2] = 0.0
