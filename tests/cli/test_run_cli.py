@@ -47,6 +47,13 @@ def test_run_with_the_shipped_default_model_and_static_start(tmp_path, capsys):
     assert main(["run", str(path), "--init", "static", "-o", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
     assert "yaw + translation alignment" in out and "(network)" in out
+    assert out.startswith("model: aiio-sim (recommended for this log: trained on this vehicle")
+    # without -m, a log the default cannot take runs with the model recommended for it
+    nor = write_native(log.replace(rotors=None), tmp_path / "nor.h5")
+    assert main(["run", str(nor), "-o", str(tmp_path / "n")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("model: airio-sim (recommended for this log: no rotor speeds")
+    assert "AVE" in out
 
 
 def test_run_bad_inputs(tmp_path, sim_files, capsys):

@@ -27,7 +27,9 @@ GATED_WARN = 0.05
 @filter_options
 def run_cmd(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
-    model: ShippedModelOpt = None,
+    model: Annotated[str | None, typer.Option(
+        "--model", "-m", help="Shipped model name (`aeroio models`) or checkpoint (.pt); "
+        "default: the one `aeroio inspect` recommends for the log (said).")] = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
     fmt: FormatOpt = None,
@@ -62,17 +64,23 @@ def run_cmd(
     """EKF odometry over a log: writes the trajectory (TUM: t x y z qx qy qz qw), velocities,
     biases, covariance diagonals and update records; prints ATE/AVE when the log has ground
     truth. The filter uses the model's tuned settings (``aeroio tune``); options override them."""
-    from aeroio.models.shipped import resolve
-
-    ckpt = resolve(model) if velocity_source == "network" else None
-    cfg = filter_settings(ckpt)
     from aeroio.cli.options import parse_outage
     from aeroio.models.inference import Predictor
+    from aeroio.models.shipped import resolve
 
     opts = dict(source=velocity_source, gt_sigma=gt_sigma, seed=seed,
                 start_position=start_position, start_velocity=start_velocity,
                 start_yaw=start_yaw, gps_outage=parse_outage(gps_outage))
     flights = read_input(log, fmt, max_imu_gap, session, parts=True)
+    if model is None and velocity_source == "network":
+        from aeroio.models.recommend import recommend
+        from aeroio.models.shipped import available
+
+        rec = recommend(flights[0], available())
+        model = rec.model
+        typer.echo(f"model: {model} (recommended for this log: {rec.why}; -m to choose)")
+    ckpt = resolve(model) if velocity_source == "network" else None
+    cfg = filter_settings(ckpt)
     if len(flights) > 1:
         typer.echo(f"{log}: IMU gaps split the log into {len(flights)} parts; each is run on its "
                    f"own and written as {', '.join(f.name for f in flights)}")
