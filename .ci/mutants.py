@@ -138,6 +138,9 @@ MUTANTS = [
     ("an offline window kept although its last target has no reference", "data/windows.py",
      "ok[j - cfg.length + 1:j + 1].all()", "ok[j - cfg.length + 1:j].all()",
      "tests/data/test_windows.py"),
+    ("the barometer bias's random walk left out of the process noise", "filter/kernel.py",
+     "    Pn[15, 15] += noise[4] ** 2 * dt", "    Pn[15, 15] += 0.0 * dt",
+     "tests/filter/test_kernel.py"),
 ]
 
 

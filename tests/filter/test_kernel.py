@@ -231,6 +231,25 @@ def test_one_step_process_noise_is_the_covariance_of_the_sampled_noise():
     np.testing.assert_allclose(P[3:6, 6:9], sa**2 * dt**2 / 2 * np.eye(3), rtol=1e-9)
 
 
+def test_bias_random_walks_grow_their_variances_by_density_squared_times_time():
+    """The accelerometer, gyroscope and barometer biases are random walks with identity
+    transition: from a certain state their variances after T s are σ_w² T exactly, whatever the
+    motion (densities 0.03 m/s²/√s, 0.002 rad/s/√s, 0.05 m/√s; IMU noise off)."""
+    wa, wg, wh = 0.03, 0.002, 0.05
+    noise = np.array([0.0, 0.0, wa, wg, wh])
+    R = Rotation.from_rotvec([0.2, 0.4, -0.3]).as_matrix()
+    v, p, ba, bg = np.array([1.0, 0.0, 0.5]), np.zeros(3), np.zeros(3), np.zeros(3)
+    P = np.zeros((NX, NX))
+    dt, steps = 0.005, 400
+    for _ in range(steps):
+        kernel.propagate(R, v, p, ba, bg, P, np.array([0.4, -0.2, 9.9]),
+                         np.array([0.3, 0.1, -0.2]), dt, noise)
+    T = dt * steps
+    np.testing.assert_allclose(np.diag(P)[9:12], wa**2 * T, rtol=1e-9)
+    np.testing.assert_allclose(np.diag(P)[12:15], wg**2 * T, rtol=1e-9)
+    assert P[15, 15] == pytest.approx(wh**2 * T, rel=1e-9)
+
+
 def _residual(kind, state, z, aux):
     """z − h(x) of each kind, written independently of the kernel (numpy, scipy's rotations)."""
     R, v, p, _, bg, bh = state
