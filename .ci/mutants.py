@@ -141,6 +141,9 @@ MUTANTS = [
     ("the barometer bias's random walk left out of the process noise", "filter/kernel.py",
      "    Pn[15, 15] += noise[4] ** 2 * dt", "    Pn[15, 15] += 0.0 * dt",
      "tests/filter/test_kernel.py"),
+    ("the detached phase's Huber loss at the default δ whatever the recipe says", "train/loop.py",
+     "return huber(pred, tgt, cfg.huber_delta) + gaussian_nll(",
+     "return huber(pred, tgt, 0.1) + gaussian_nll(", "tests/train/test_training.py"),
 ]
 
 

@@ -225,7 +225,7 @@ def test_detached_nll_trains_sigma_alone_and_leaves_the_features_to_huber(tmp_pa
     from aeroio.models import build_model
     from aeroio.train.loop import training_loss
 
-    cfg = replace(SMALL, nll_mode="detached")
+    cfg = replace(SMALL, nll_mode="detached", huber_delta=0.5)  # not the default 0.1
     torch.manual_seed(0)
     net = build_model(cfg.model, torch.full((4,), 2e6), torch.full((4,), 4e5))
     g = torch.Generator().manual_seed(1)
@@ -242,6 +242,12 @@ def test_detached_nll_trains_sigma_alone_and_leaves_the_features_to_huber(tmp_pa
         return {k: (p.grad.clone() if p.grad is not None else torch.zeros_like(p))
                 for k, p in net.named_parameters()}
 
+    # the Huber phase against its closed form at δ = 0.5: ½e² inside δ, δ(|e| − ½δ) outside
+    e = torch.linspace(-1.5, 1.5, 24).reshape(8, 3)
+    d = cfg.huber_delta
+    want = torch.where(e.abs() <= d, 0.5 * e**2, d * (e.abs() - 0.5 * d)).mean()
+    got = training_loss(e, torch.zeros(8, 3), torch.zeros(8, 3), cfg, False)
+    torch.testing.assert_close(got, want)
     full = grads(lambda p, s: training_loss(p, s, tgt, cfg, True), True)
     hub = grads(lambda p, s: F.huber_loss(p, tgt, delta=cfg.huber_delta), False)
     for k in full:
