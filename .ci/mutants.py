@@ -144,6 +144,9 @@ MUTANTS = [
     ("the detached phase's Huber loss at the default δ whatever the recipe says", "train/loop.py",
      "return huber(pred, tgt, cfg.huber_delta) + gaussian_nll(",
      "return huber(pred, tgt, 0.1) + gaussian_nll(", "tests/train/test_training.py"),
+    ("a dense network's prediction taken at the window's first token, not its last",
+     "models/inference.py", "m, s = m[:, -1], s[:, -1]\n            means",
+     "m, s = m[:, 0], s[:, 0]\n            means", "tests/models/test_inference.py"),
 ]
 
 
