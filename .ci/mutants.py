@@ -147,6 +147,10 @@ MUTANTS = [
     ("a dense network's prediction taken at the window's first token, not its last",
      "models/inference.py", "m, s = m[:, -1], s[:, -1]\n            means",
      "m, s = m[:, 0], s[:, 0]\n            means", "tests/models/test_inference.py"),
+    ("an accelerometer-bias augmentation drawn per sample, not per window", "train/loop.py",
+     'b["acc"] += rng.normal(0, cfg.augment_acc_bias, (n, 1, 3))',
+     'b["acc"] += rng.normal(0, cfg.augment_acc_bias, b["acc"].shape)',
+     "tests/train/test_training.py"),
 ]
 
 

@@ -423,3 +423,25 @@ def test_training_with_the_mirror_runs_and_is_recorded(tmp_path, data):
     assert list(stored) == [2, 3, 0, 1]
     assert TrainConfig.from_dict(json.loads(json.dumps(
         load_checkpoint(tmp_path / "best.pt").data["config"]))).augment_mirror == (2, 3, 0, 1)
+
+
+@pytest.mark.parametrize(("field", "stream", "per_window"), [
+    ("augment_acc_bias", "acc", True), ("augment_gyr_bias", "gyr", True),
+    ("augment_acc_noise", "acc", False), ("augment_gyr_noise", "gyr", False)])
+def test_each_imu_augmentation_adds_what_it_says_to_its_own_stream(field, stream, per_window):
+    """A bias augmentation adds one offset per window (constant over its samples), a noise one
+    white noise per sample, each of the configured std and to its own stream only."""
+    from aeroio.train.loop import _augment
+
+    rng = np.random.default_rng(0)
+    b = {k: rng.normal(size=(400, 100, 3)).astype(np.float32) for k in ("acc", "gyr", "v_b")}
+    b["rotor"] = rng.random((400, 100, 4)).astype(np.float32)
+    before = {k: v.copy() for k, v in b.items()}
+    _augment(b, replace(SMALL, **{field: 0.2}), np.random.default_rng(1))
+    d = (b[stream] - before[stream]).astype(np.float64)
+    assert all(np.array_equal(b[k], before[k]) for k in b if k != stream)
+    if per_window:
+        np.testing.assert_allclose(d, np.broadcast_to(d[:, :1], d.shape), atol=1e-6)
+        assert np.std(d[:, 0]) == pytest.approx(0.2, rel=0.1)
+    else:
+        assert np.std(np.diff(d, axis=1)) == pytest.approx(0.2 * np.sqrt(2), rel=0.05)
