@@ -151,6 +151,9 @@ MUTANTS = [
      'b["acc"] += rng.normal(0, cfg.augment_acc_bias, (n, 1, 3))',
      'b["acc"] += rng.normal(0, cfg.augment_acc_bias, b["acc"].shape)',
      "tests/train/test_training.py"),
+    ("the binary blackbox's eRPM divided by the motor's poles, not its pole pairs",
+     "readers/betaflight.py", "erpm_to_rad_s(np.abs(erpm) * 100.0, poles)",
+     "erpm_to_rad_s(np.abs(erpm) * 100.0, poles / 2.0)", "tests/readers/test_blackbox.py"),
 ]
 
 

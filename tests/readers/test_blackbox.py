@@ -207,3 +207,37 @@ def test_indiflight_accelerometer_is_the_filtered_one_and_dead_reckons_better(sh
         read, unfiltered = error(log.imu.t, log.imu.acc, log.gt), \
             error(s.column("time") * 1e-6, raw, log.gt)
         assert read < 0.7 * unfiltered, (name, read, unfiltered)
+
+
+def test_erpm_and_accelerometer_counts_read_in_si_units(tmp_path):
+    """A hand-encoded session with accSmooth and eRPM fields (Betaflight's bidirectional-DShot
+    telemetry, eRPM/100): rotor speeds are eRPM·100 / (motor_poles/2) · 2π/60 rad/s (70 on a
+    14-pole motor: 1000 RPM), the accelerometer counts / acc_1G standard g."""
+    fields = (["loopIteration", "time"] + [f"gyroADC[{i}]" for i in range(3)]
+              + [f"accSmooth[{i}]" for i in range(3)] + [f"motor[{i}]" for i in range(4)]
+              + [f"eRPM[{i}]" for i in range(4)])
+    n = len(fields)
+    head = ["Data version:2", "I interval:32", "P interval:1", "P ratio:32",
+            "Field I name:" + ",".join(fields),
+            "Field I signed:" + ",".join(["0", "0"] + ["1"] * 6 + ["0"] * 8),
+            "Field I predictor:" + ",".join(["0"] * n),
+            "Field I encoding:" + ",".join(["1", "1"] + ["0"] * 6 + ["1"] * 8),
+            "Field P predictor:" + ",".join(["6"] + ["1"] * (n - 1)),
+            "Field P encoding:" + ",".join(["9"] + ["0"] * (n - 1)),
+            "motorOutput:100,2000", "acc_1G:2048", "motor_poles:14",
+            "Firmware revision:Betaflight 4.4.0"]
+    erpm = [70, 80, 90, 100]
+    data = SESSION_MARKER + b"".join(f"H {h}\n".encode() for h in head)
+    for k in range(0, 320, 32):  # 1 kHz: an I frame, then 31 P frames 1 ms apart, the rest kept
+        data += (b"I" + uvb(k) + uvb(1_000_000 + 1000 * k) + b"".join(svb(x) for x in
+                                                                       (0, 0, 0, 0, 0, 2048))
+                 + b"".join(uvb(x) for x in (1200, 1200, 1200, 1200, *erpm)))
+        data += (b"P" + svb(1000) + bytes(n - 2)) * 31
+    f = tmp_path / "LOG00001.BFL"
+    f.write_bytes(data + b"E\xffEnd of log\x00")
+    log = read_log(f)
+    rpm = np.array(erpm) * 100 / 7
+    np.testing.assert_allclose(log.rotors.speed, np.broadcast_to(rpm * 2 * np.pi / 60,
+                                                                 log.rotors.speed.shape))
+    np.testing.assert_allclose(log.imu.acc[:, 2], 9.80665)
+    assert log.rotors.speed.shape[0] >= 300 and not log.rotors.command
