@@ -93,7 +93,8 @@ def test_no_command_offers_a_doubled_negative_flag():
 
 @pytest.mark.parametrize(("latency", "says"), [
     (0.04, r"the rotor telemetry lags the IMU \(thrust fit\); a model trained with rotor_delay = "
-           r"0\.0[345]\d? s takes it out \(aeroio adapt --rotor-delay 0\.0[345]\d?\)$"),
+           r"0\.0[345]\d? s takes it out \(aeroio adapt --rotor-delay 0\.0[345]\d?; keep it "
+           r"where the held-back error drops\)$"),
     (-0.02, r"the IMU lags the rotor telemetry \(thrust fit; an IMU filter's delay"),
     (0.0, r"nothing to take out$|the IMU lags the rotor telemetry"),
 ])
@@ -120,4 +121,5 @@ def test_inspect_says_when_the_rotor_latency_cannot_be_measured():
     log = manual_flight(0.04)
     flat = log.replace(rotors=type(log.rotors)(log.rotors.t, np.full_like(log.rotors.speed,
                                                                           800.0)))
-    assert "not resolved (the thrust hardly changes" in latency_line(flat)
+    assert "not resolved (the residual of the thrust's fit to the accelerometer is flat" in \
+        latency_line(flat)

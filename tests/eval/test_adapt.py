@@ -85,7 +85,8 @@ def test_adapt_says_how_late_the_rotor_input_is_and_the_option_that_takes_it_out
     assert "--rotor-delay" not in latency_note([late], 0.04)  # already taken out
     flat = late.replace(rotors=type(late.rotors)(late.rotors.t, late.rotors.speed * 0 + 900.0))
     assert latency_note([flat, short], 0.0).startswith(
-        "rotor latency: not resolved on any of the 2 log(s) (thrust too steady or logs under 5 s)")
+        "rotor latency: not resolved on any of the 2 log(s) (thrust too steady, rotor data too "
+        "coarse or logs under 5 s)")
 
 
 def test_adapt_takes_the_start_models_grid_unless_told_otherwise(tmp_path, vehicle_logs):

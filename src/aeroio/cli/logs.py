@@ -61,8 +61,9 @@ def latency_line(log) -> str:
         return f"{head}not measured (the log is under {LATENCY_MIN_S:.0f} s)"
     lag, _ = telemetry_latency([log])
     if lag is None:
-        return (f"{head}not resolved (the thrust hardly changes: the residual of its fit to the "
-                f"accelerometer is flat over {LAGS[0] * 1e3:.0f}..{LAGS[-1] * 1e3:.0f} ms)")
+        return (f"{head}not resolved (the residual of the thrust's fit to the accelerometer is "
+                f"flat over {LAGS[0] * 1e3:.0f}..{LAGS[-1] * 1e3:.0f} ms: thrust too steady, or "
+                "rotor data too coarse)")
     ms = f"{head}{abs(lag) * 1e3:.1f} ms: "
     if lag < 0:
         return (f"{ms}the IMU lags the {what} (thrust fit; an IMU filter's delay, which "
@@ -72,7 +73,8 @@ def latency_line(log) -> str:
                 "nothing to take out")
     d = round(lag, 3)
     return (f"{ms}the {what} {lags} the IMU (thrust fit); a model trained with rotor_delay = {d:g} "
-            f"s takes it out (aeroio adapt --rotor-delay {d:g})")
+            f"s takes it out (aeroio adapt --rotor-delay {d:g}; keep it where the held-back "
+            "error drops)")
 
 
 def summary(log) -> list[str]:

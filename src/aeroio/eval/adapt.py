@@ -163,13 +163,14 @@ def latency_note(logs: list[FlightLog], delay: float) -> str:
     keeps = f"the model takes out {delay:g} s"
     if lag is None:
         return (f"rotor latency: not resolved on any of the {len(usable)} log(s) (thrust too "
-                f"steady or logs under {LATENCY_MIN_S:g} s); {keeps}")
+                f"steady, rotor data too coarse or logs under {LATENCY_MIN_S:g} s); {keeps}")
     n = sum(x is not None for x in per)
     who = ("the rotor input lags the IMU" if lag >= 0 else "the IMU lags the rotor input")
     said = (f"rotor latency: {who} by {abs(lag) * 1e3:.1f} ms (thrust fit, median of {n} of "
             f"{len(usable)} logs); {keeps}")
     if lag >= LATENCY_STEP_S and abs(lag - delay) >= LATENCY_STEP_S:
-        said += f" (--rotor-delay {round(lag, 3):g} would take it out)"
+        said += (f" (--rotor-delay {round(lag, 3):g} would take it out: keep it if the held-back "
+                 "error drops)")
     return said
 
 
