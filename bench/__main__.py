@@ -10,6 +10,8 @@ import sys
 
 BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "precision",
            "accuracy", "sim2real", "reference", "fc", "fuzz", "aiding"]
+LONG = ["cv"]
+"""Run only when named (``cv``: an hour of trainings)."""
 
 
 def machine() -> str:
@@ -24,11 +26,13 @@ def machine() -> str:
 
 def main(names: list[str]) -> int:
     if any(n in ("-h", "--help") for n in names):
-        print(__doc__.split("\n\n")[0] + "\nbenchmarks: " + ", ".join(BENCHES))
+        print(__doc__.split("\n\n")[0] + "\nbenchmarks: " + ", ".join(BENCHES)
+              + "; run only when named: " + ", ".join(LONG))
         return 0
-    unknown = [n for n in names if n not in BENCHES]
+    unknown = [n for n in names if n not in BENCHES + LONG]
     if unknown:
-        print(f"unknown benchmark {unknown[0]!r}: one of {', '.join(BENCHES)}", file=sys.stderr)
+        print(f"unknown benchmark {unknown[0]!r}: one of {', '.join(BENCHES + LONG)}",
+              file=sys.stderr)
         return 2
     print(f"machine: {machine()}")
     for name in names or BENCHES:

@@ -1,0 +1,123 @@
+"""Cross-validation of the Indiflight recipe over whole flights (needs ../shared/data/fc): the 18
+non-test flights of ``configs/indiflight.toml`` in three folds of six (sorted by name, every
+third held out), each fold trained on the other twelve as the recipe says (seed 1, fine-tuned
+from ``aiio-sim``, the checkpoint chosen on the held-out six) once per variant, and scored on its
+held-out flights by the EKF with the shipped model's filter settings — as they are, and with the
+σ scale calibrated on the fold's flights (every variant alike). Three flights of val resolve
+about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own vehicle").
+
+One training per core, two at a time: about an hour on two cores. Writes ``runs/cv/`` (each
+fold's config as JSON, its run folder, ``cv.json`` with every flight's AVE and ATE). Finished
+runs are kept and not retrained."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RECIPE = ROOT / "configs" / "indiflight.toml"
+OUT = ROOT / "runs" / "cv"
+FOLDS = 3
+VARIANTS = {"as shipped": {}, "rotor_delay 48 ms": {"rotor_delay": 0.048}}
+"""Variant name → the model options it changes."""
+
+
+def fold_configs() -> list[tuple[str, list[str], Path]]:
+    """(variant, held-out flight names, config path) of every fold, the configs written."""
+    recipe = tomllib.loads(RECIPE.read_text())
+    sources = [dict(s, path=str((RECIPE.parent / s["path"]).resolve()))
+               for s in recipe["data"]["sources"] if s["split"] != "test"]
+    names = sorted(Path(s["path"]).stem for s in sources)
+    out = []
+    for k in range(FOLDS):
+        held = names[k::FOLDS]
+        for i, (variant, model) in enumerate(VARIANTS.items()):
+            cfg = dict(recipe, model={**recipe["model"], **model}, data=dict(
+                recipe["data"], sources=[dict(s, split="val" if Path(s["path"]).stem in held
+                                              else "train") for s in sources]))
+            path = OUT / f"fold{k + 1}-v{i}.json"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(cfg, indent=1))
+            out.append((variant, held, path))
+    return out
+
+
+def train_all(configs: list[tuple[str, list[str], Path]]) -> None:
+    """Train every fold that has no best.pt yet, two at a time."""
+    todo = [p for _, _, p in configs if not (p.with_suffix("") / "best.pt").exists()]
+    init = ROOT / "src" / "aeroio" / "models" / "weights" / "aiio-sim.pt"
+    running: list[tuple[Path, subprocess.Popen]] = []
+    while todo or running:
+        while todo and len(running) < 2:
+            p = todo.pop(0)
+            log = p.with_suffix(".log").open("w")
+            running.append((p, subprocess.Popen(
+                [sys.executable, "-m", "aeroio", "train", str(p), "-o", str(p.with_suffix("")),
+                 "--seed", "1", "--init-from", str(init)], stdout=log, stderr=log)))
+        p, proc = running.pop(0)
+        if proc.wait():
+            raise RuntimeError(f"the training of {p} failed: see {p.with_suffix('.log')}")
+
+
+def score(run: Path) -> dict[str, dict[str, tuple[float, float]]]:
+    """{settings: {flight: (EKF AVE m/s, ATE m)}} of the run's best checkpoint on its val
+    flights, with the shipped aiio-indiflight filter settings ("shipped") and with their σ
+    scale calibrated on those flights ("calibrated")."""
+    from dataclasses import replace
+
+    from aeroio.eval.metrics import compute
+    from aeroio.eval.tune import calibrate_sigma
+    from aeroio.filter.ekf import run_filter
+    from aeroio.filter.init import from_ground_truth
+    from aeroio.filter.settings import filter_config
+    from aeroio.filter.sources import network
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.inference import Predictor
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.sources import split_logs
+
+    ship = filter_config(shipped_checkpoint("aiio-indiflight"))
+    ck = run / "best.pt"
+    d = TrainConfig.of(load_checkpoint(ck)).data
+    logs = split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",),
+                      str(d.reference.source))["val"]
+    pred = Predictor.from_checkpoint(str(ck))
+    meas = [network(g, pred, ship.update_rate) for g in logs]
+    cal = replace(ship, sigma_scale=tuple(calibrate_sigma(logs, meas)))
+    out: dict[str, dict[str, tuple[float, float]]] = {}
+    for name, cfg in (("shipped", ship), ("calibrated", cal)):
+        for g, m in zip(logs, meas, strict=True):
+            res = run_filter(g, m, from_ground_truth(g, level=cfg.level_at_rest), cfg)
+            r = compute(res.t, res.p, res.v, g.require_gt(), res.q)
+            out.setdefault(name, {})[g.name] = (r.ave, r.ate)
+    return out
+
+
+def run() -> dict:
+    import numpy as np
+
+    if not (ROOT.parent / "shared" / "data" / "fc" / "indiflight").is_dir():
+        print("cv: ../shared/data/fc/indiflight not found: skipped")
+        return {}
+    configs = fold_configs()
+    train_all(configs)
+    results: dict = {}
+    for variant, held, path in configs:
+        results.setdefault(variant, {})[path.stem] = {"held_out": held,
+                                                      **score(path.with_suffix(""))}
+    (OUT / "cv.json").write_text(json.dumps(results, indent=1))
+    summary = {}
+    for variant, folds in results.items():
+        for settings in ("shipped", "calibrated"):
+            ave = [a for f in folds.values() for a, _ in f[settings].values()]
+            summary[f"{variant}, {settings} filter"] = float(np.mean(ave))
+            print(f"cv {variant:<18} {settings:<10} filter: mean EKF AVE {np.mean(ave):.3f} m/s "
+                  f"over {len(ave)} flights (per fold "
+                  + ", ".join(f"{np.mean([a for a, _ in f[settings].values()]):.3f}"
+                              for f in folds.values()) + ")")
+    return summary
