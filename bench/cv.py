@@ -65,36 +65,25 @@ def train_all(configs: list[tuple[str, list[str], Path]]) -> None:
 
 def score(run: Path) -> dict[str, dict[str, tuple[float, float]]]:
     """{settings: {flight: (EKF AVE m/s, ATE m)}} of the run's best checkpoint on its val
-    flights, with the shipped aiio-indiflight filter settings ("shipped") and with their σ
-    scale calibrated on those flights ("calibrated")."""
+    flights, as ``aeroio tune`` scores a candidate (:func:`aeroio.eval.tune.objective`), with
+    the shipped aiio-indiflight filter settings ("shipped") and with their σ scale calibrated on
+    those flights ("calibrated")."""
     from dataclasses import replace
 
-    from aeroio.eval.metrics import compute
-    from aeroio.eval.tune import calibrate_sigma
-    from aeroio.filter.ekf import run_filter
-    from aeroio.filter.init import from_ground_truth
+    from aeroio.eval.tune import calibrate_sigma, cases_of, objective
     from aeroio.filter.settings import filter_config
-    from aeroio.filter.sources import network
     from aeroio.models.checkpoint import load_checkpoint
-    from aeroio.models.inference import Predictor
     from aeroio.models.shipped import shipped_checkpoint
     from aeroio.train.config import TrainConfig
-    from aeroio.train.sources import split_logs
 
     ship = filter_config(shipped_checkpoint("aiio-indiflight"))
     ck = run / "best.pt"
-    d = TrainConfig.of(load_checkpoint(ck)).data
-    logs = split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",),
-                      str(d.reference.source))["val"]
-    pred = Predictor.from_checkpoint(str(ck))
-    meas = [network(g, pred, ship.update_rate) for g in logs]
-    cal = replace(ship, sigma_scale=tuple(calibrate_sigma(logs, meas)))
+    cases, _ = cases_of(ck, TrainConfig.of(load_checkpoint(ck)))
+    scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
     out: dict[str, dict[str, tuple[float, float]]] = {}
-    for name, cfg in (("shipped", ship), ("calibrated", cal)):
-        for g, m in zip(logs, meas, strict=True):
-            res = run_filter(g, m, from_ground_truth(g, level=cfg.level_at_rest), cfg)
-            r = compute(res.t, res.p, res.v, g.require_gt(), res.q)
-            out.setdefault(name, {})[g.name] = (r.ave, r.ate)
+    for name, cfg in (("shipped", ship), ("calibrated", replace(ship, sigma_scale=tuple(scale)))):
+        _, rows = objective(cases, cfg)
+        out[name] = {r["log"]: (r["ave"], r["ate"]) for r in rows}
     return out
 
 

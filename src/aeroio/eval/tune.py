@@ -41,6 +41,7 @@ from aeroio.filter.sources import network
 from aeroio.log.types import FlightLog
 from aeroio.models.config import Target
 from aeroio.models.inference import Predictor
+from aeroio.train.config import TrainConfig
 from aeroio.train.sources import split_logs
 
 GRIDS: dict[str, tuple[float | bool, ...]] = {
@@ -127,15 +128,15 @@ def _descend(cases: list[_Case], cur: FilterConfig, cur_j: float, cur_rows: list
             if x == getattr(cur, name):
                 continue
             cand = FilterConfig.from_dict({**asdict(cur), name: x})
-            j, rows = _objective(cases, cand, aided)
+            j, rows = objective(cases, cand, aided)
             if j < cur_j - 1e-6:
                 cur, cur_j, cur_rows = cand, j, rows
                 trail.append({"option": name, "value": x, "objective": j})
     return cur, cur_j, cur_rows
 
 
-def _objective(cases: list[_Case], cfg: FilterConfig, aided: bool = False
-               ) -> tuple[float, list[dict]]:
+def objective(cases: list[_Case], cfg: FilterConfig, aided: bool = False
+              ) -> tuple[float, list[dict]]:
     """J of ``cfg`` over ``cases`` (module docstring); ``aided``: with the logs' magnetometer,
     barometer and standstill fused as ``cfg`` says (GPS left out)."""
     from aeroio.filter.pipeline import aiding
@@ -158,28 +159,22 @@ def _objective(cases: list[_Case], cfg: FilterConfig, aided: bool = False
     return float(np.mean(score)), rows
 
 
-def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
-         progress: Callable[[str, int, int], None] | None = None
-         ) -> tuple[FilterConfig, dict]:
-    """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
-    (module docstring). Returns the settings and the report."""
-    from aeroio.models.checkpoint import load_checkpoint
-    from aeroio.train.config import TrainConfig
-
-    ck = load_checkpoint(checkpoint)
-    tc = TrainConfig.of(ck)
+def cases_of(checkpoint: str | Path, tc: TrainConfig, tcfg: TuneConfig = TuneConfig()
+             ) -> tuple[list[_Case], dict[str, list[FlightLog]]]:
+    """The logs of ``checkpoint``'s own data (``tc``, its training configuration) that
+    ``tcfg.split`` holds, each with its network measurements, its start and the network's own
+    ATE and AVE (what :func:`objective` scores a candidate against), and the split's logs by
+    part (``tcfg.split`` and train)."""
     if tc.model.target != Target.v_b:
         raise AeroioError(f"{checkpoint}: tune needs a body-velocity model (this one predicts "
                           f"{tc.model.target})")
     pred = Predictor.from_checkpoint(str(checkpoint))
     d = tc.data
-    root = Path(d.root)
-    split = split_logs(d.sources, d.fractions, d.rate, root, (tcfg.split, "train"),
+    split = split_logs(d.sources, d.fractions, d.rate, Path(d.root), (tcfg.split, "train"),
                        str(d.reference.source))
-    logs = split[tcfg.split]
     base = FilterConfig()
     cases: list[_Case] = []
-    for log in logs:
+    for log in split[tcfg.split]:
         if log.gt is None or log.duration < pred.window / pred.rate + tcfg.min_duration:
             continue
         meas = network(log, pred, base.update_rate)
@@ -190,6 +185,20 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     if not cases:
         raise AeroioError(f"{checkpoint}: no {tcfg.split} log with ground truth is long enough "
                           "to tune on")
+    return cases, split
+
+
+def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
+         progress: Callable[[str, int, int], None] | None = None
+         ) -> tuple[FilterConfig, dict]:
+    """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
+    (module docstring). Returns the settings and the report."""
+    from aeroio.models.checkpoint import load_checkpoint
+
+    tc = TrainConfig.of(load_checkpoint(checkpoint))
+    cases, split = cases_of(checkpoint, tc, tcfg)
+    d = tc.data
+    base = FilterConfig()
     scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
     train_logs = [g for g in split["train"] if g.gt is not None]
     bias = fit_biases(train_logs, d.rate)
@@ -204,8 +213,8 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         # each start: IMU prior on or off, then coordinate descent; the best start wins
         c0 = FilterConfig.from_dict({**asdict(cfg), **start})
         cp = FilterConfig.from_dict({**asdict(c0), **prior_bias})
-        j0, rows0 = _objective(cases, c0)
-        jp, rowsp = _objective(cases, cp)
+        j0, rows0 = objective(cases, c0)
+        jp, rowsp = objective(cases, cp)
         prior = jp < j0
         cur, cur_j, cur_rows = (cp, jp, rowsp) if prior else (c0, j0, rows0)
         trail = [{"option": "start", "value": start, "objective": j0},
@@ -227,7 +236,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
     sensors: list[dict] = []
     if any(c.log.mag is not None or c.log.baro is not None for c in cases):
         # the sensor stage: one coordinate-descent pass from the chosen settings
-        cur_j, cur_rows = _objective(cases, cfg, aided=True)
+        cur_j, cur_rows = objective(cases, cfg, aided=True)
         sensors.append({"option": "start", "value": None, "objective": cur_j})
 
         def say(name: str) -> None:
