@@ -187,3 +187,17 @@ def test_training_data_take_the_models_rotor_delay(sim_files, reference):
         assert s.rotor_delay == 0.05
         want = np.interp(s.t + 0.05, log.rotors.t, log.rotors.speed[:, 0])
         np.testing.assert_allclose(s.rotor[:, 0], want, rtol=1e-9)
+
+
+def test_a_source_is_found_through_a_recorded_root_that_does_not_exist(tmp_path):
+    """A checkpoint records its data's root as it was (``runs``); on a fresh clone that folder
+    is absent, and ``runs/../data/x*`` must still name ``data/x*``."""
+    from aeroio.train.sources import expand
+
+    (tmp_path / "data").mkdir()
+    for name in ("x1.h5", "x2.h5", "x.json"):
+        (tmp_path / "data" / name).write_bytes(b"")
+    got = expand(Source(path="../data/x*"), tmp_path / "runs")
+    assert [p.name for p in got] == ["x1.h5", "x2.h5"]
+    with pytest.raises(AeroioError, match="matches no file"):
+        expand(Source(path="../data/y*"), tmp_path / "runs")

@@ -4,6 +4,7 @@ and split as training cuts them (the reading is here, above the data layer, whic
 from __future__ import annotations
 
 import glob
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,10 +95,12 @@ class Source:
 
 
 def expand(source: Source, root: Path | None = None) -> list[Path]:
-    """Paths matched by ``source.path`` (sorted)."""
+    """Paths matched by ``source.path`` (sorted), relative to ``root``. The joined pattern is
+    normalised first: a checkpoint's recorded root (``runs``) need not exist for
+    ``runs/../../shared/…`` to name ``../shared/…``."""
     pattern = source.path
     if root is not None and not Path(pattern).is_absolute():
-        pattern = str(root / pattern)
+        pattern = os.path.normpath(root / pattern)
     paths = sorted(Path(p) for p in glob.glob(pattern))
     if not paths:
         raise AeroioError(f"data source {source.path!r} matches no file")
