@@ -151,3 +151,49 @@ def test_measurements_out_of_order_around_gated_ones_give_the_offline_filter(log
             a += 1
     np.testing.assert_array_equal(f.state.p, res.p[-1])
     np.testing.assert_array_equal(f.state.v, res.v[-1])
+
+
+def test_updates_at_the_newest_sample_gate_and_recover_as_offline(log):
+    """A measurement stamped at the newest IMU sample (every network update) takes the short
+    path (the update alone, no replay): its status, the gate counters it leaves and the state
+    after it are those of the offline filter, to the bit, through runs of outliers that are
+    rejected and then recovered from."""
+    from aeroio.filter import kernel
+
+    cfg = FilterConfig(recover_after=3, meas_scale=16.0, sigma_scale=(1.3, 0.8, 1.1))
+    init = from_ground_truth(log, log.t0)
+    meas = gt_noisy(log, 20.0, 0.1, seed=4, t_start=init.t + 0.01)
+    t = log.imu.t
+    meas = replace(meas, t=t[np.searchsorted(t, meas.t - 1e-9)])  # at IMU timestamps
+    z = meas.z.copy()
+    z[(np.arange(z.shape[0]) % 12) < 4] += 3.0  # four outliers in every twelve
+    Sig = cfg.measurement_cov(meas.Sigma)
+    res = run_filter(log, replace(meas, z=z), init, cfg)
+    st_off = res.of(0)[:, 0]
+    assert (st_off == kernel.STATUS_GATED).sum() > 10
+    assert (st_off == kernel.STATUS_RECOVERED).sum() > 3
+    acc, gyr = log.imu.acc, log.imu.gyr
+    i0 = int(np.searchsorted(t, init.t))
+    f = RollbackFilter(cfg, init.state(cfg), t[i0], acc[i0], gyr[i0], keep=0.1)
+    calls = []
+    short = kernel.update_record
+
+    def spy(*a):
+        calls.append(1)
+        return short(*a)
+
+    kernel.update_record = spy
+    try:
+        j, st = 0, []
+        for i in range(i0 + 1, t.size):
+            f.add_imu(t[i], acc[i], gyr[i])
+            while j < meas.t.size and meas.t[j] <= t[i]:
+                st.append(int(f.apply_at(meas.t[j], z[j], Sig[j])))
+                j += 1
+                np.testing.assert_array_equal(f.state.v, res.v[i - i0])
+                np.testing.assert_array_equal(f.state.P, f._P[f._n - 1])  # the record too
+    finally:
+        kernel.update_record = short
+    assert len(calls) == len(st) == st_off.size  # every one took the short path
+    np.testing.assert_array_equal(st, st_off)
+    np.testing.assert_array_equal(f.state.p, res.p[-1])

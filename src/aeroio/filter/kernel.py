@@ -362,6 +362,44 @@ def run_events(x, P, t_imu, acc, gyr, t_meas, kind, z, Sig, aux, noise, gates, m
 
 
 @njit(cache=True, nogil=True)
+def _write_record(R, v, p, ba, bg, bh, P, x_out, P_out):
+    for a in range(3):
+        for b in range(3):
+            x_out[3 * a + b] = R[a, b]
+    x_out[9:12] = v
+    x_out[12:15] = p
+    x_out[15:18] = ba
+    x_out[18:21] = bg
+    x_out[21] = bh[0]
+    P_out[:, :] = P
+
+
+@njit(cache=True, nogil=True)
+def propagate_record(R, v, p, ba, bg, bh, P, acc, gyr, dt, noise, x_out, P_out):
+    """:func:`propagate` over ``dt`` s (none unless dt > 0), then the posterior written as a
+    :func:`run_events` record into ``x_out`` (NR,) and ``P_out`` (NX, NX): the streaming
+    filter's step per IMU sample, in one call."""
+    if dt > 0:
+        propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise)
+    _write_record(R, v, p, ba, bg, bh, P, x_out, P_out)
+
+
+@njit(cache=True, nogil=True)
+def update_record(R, v, p, ba, bg, bh, P, kind, z, Sig, aux, gates, masks, recover, n_rejected,
+                  x_out, P_out):
+    """The gated update :func:`run_events` applies to a measurement at an IMU timestamp, on the
+    state in place, then the posterior written as a record into ``x_out`` (NR,) and ``P_out``
+    (NX, NX): the streaming filter's update at its newest sample (whose record the state
+    equals), without :func:`replay`'s loop and arrays. ``n_rejected`` (N_KINDS,) is updated in
+    place. Returns the update's status."""
+    status, _, _, n_rejected[kind] = gated_update(
+        kind, R, v, p, ba, bg, bh, P, z, Sig, aux, gates[kind], masks[kind], n_rejected[kind],
+        recover[kind])
+    _write_record(R, v, p, ba, bg, bh, P, x_out, P_out)
+    return status
+
+
+@njit(cache=True, nogil=True)
 def replay(Xh, Ph, t, acc, gyr, j, n, tm, kind, z, Sig, aux, noise, gates, masks, recover, tol,
            n_rejected):
     """The streaming filter's roll-back-and-replay: from the posterior recorded at history row

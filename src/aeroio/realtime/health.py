@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from aeroio.filter.kernel import UpdateStatus
 
@@ -65,6 +65,14 @@ class HealthMonitor:
         self.rejected_last = not ok
 
     def report(self, initialised: bool) -> Health:
-        return Health(initialised, self.rotor_held, self.network_skipped, self.rejected_last,
-                      self.late, self.updates, self.rejected, self.skipped, self.recovered,
-                      self.imu_gaps, self.imu_gap)
+        """The flags now (the same object as long as nothing changed: one per IMU sample)."""
+        key = (initialised, self.rotor_held, self.network_skipped, self.rejected_last,
+               self.late, self.updates, self.rejected, self.skipped, self.recovered,
+               self.imu_gaps, self.imu_gap)
+        if key != self._key:
+            self._key, self._report = key, Health(*key)
+        assert self._report is not None
+        return self._report
+
+    _key: tuple = field(default=(), init=False, repr=False, compare=False)
+    _report: Health | None = field(default=None, init=False, repr=False, compare=False)

@@ -79,9 +79,16 @@ class RollbackFilter:
 
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         """Propagate to ``t`` with the previous sample held (as offline) and store the sample."""
-        n = self._n - 1
-        self._x.propagate(self._acc[n], self._gyr[n], t - self._t[n], self.cfg)
-        self._store(t, acc, gyr)
+        if self._n == self._t.size:
+            self._make_room(t)
+        n, x = self._n, self._x
+        kernel.propagate_record(x.R, x.v, x.p, x.ba, x.bg, x.bh, x.P, self._acc[n - 1],
+                                self._gyr[n - 1], t - self._t[n - 1], self.cfg.noise,
+                                self._X[n], self._P[n])
+        self._t[n] = t
+        self._acc[n] = acc
+        self._gyr[n] = gyr
+        self._n = n + 1
 
     @property
     def n_rejected(self) -> int:
@@ -107,6 +114,14 @@ class RollbackFilter:
         new = (float(tau), int(kind), z, Sigma, aux, self._rejected.copy())
         c = self.cfg
         if not self._applied or self._applied[-1][0] <= t_j:  # in time order: the one
+            if j == n - 1 and abs(tau - self._t[j]) <= TIME_TOL:  # at the newest sample (a network
+                # update): the update alone, on the newest posterior (which its record equals)
+                x = self._x
+                status = kernel.update_record(x.R, x.v, x.p, x.ba, x.bg, x.bh, x.P, int(kind), z,
+                                              Sigma, aux, c.gates, c.masks, c.recover,
+                                              self._rejected, self._X[j], self._P[j])
+                self._applied.append(new)
+                return kernel.UpdateStatus(int(status))
             one = self._one  # measurement alone, through preallocated arrays
             one[0][0], one[1][0], one[2][0], one[3][0], one[4][0] = tau, int(kind), z, Sigma, aux
             upd = kernel.replay(self._X, self._P, self._t, self._acc, self._gyr, j, n, *one,
