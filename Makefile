@@ -70,7 +70,7 @@ models: install
 	$(BIN)/aeroio ensemble runs/aiio-indiflight-s1/best.pt runs/aiio-indiflight-s2/best.pt \
 	    runs/aiio-indiflight-s3/best.pt -o runs/aiio-indiflight/ensemble.pt
 	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight/ensemble.pt aiio-indiflight \
-	    "AI-IO on Indiflight, ensemble of seeds 1-3 fine-tuned from aiio-sim, accSmooth with its filter delay taken out, IMU as interval means"
+	    "AI-IO on Indiflight, ensemble of seeds 1-3 fine-tuned from aiio-sim, accSmooth with its filter delay taken out, IMU as interval means, 0.5 s window"
 	$(BIN)/aeroio tune -m aiio-indiflight
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s1 --seed 1
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s2 --seed 2 \

@@ -6,7 +6,8 @@ held-out flights by the EKF with the shipped model's filter settings — as they
 σ scale calibrated on the fold's flights (every variant alike). Three flights of val resolve
 about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own vehicle").
 
-One training per core, two at a time: about an hour on two cores. Writes ``runs/cv/`` (each
+One training per core, two at a time: about 11 minutes per training here, so the four variants
+take about 75 minutes on two cores. Writes ``runs/cv/`` (each
 fold's config as JSON, its run folder, ``cv.json`` with every flight's AVE and ATE). Finished
 runs are kept and not retrained."""
 
@@ -22,8 +23,15 @@ ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "configs" / "indiflight.toml"
 OUT = ROOT / "runs" / "cv"
 FOLDS = 3
-VARIANTS = {"as shipped": {}, "rotor_delay 48 ms": {"rotor_delay": 0.048}}
-"""Variant name → the model options it changes."""
+VARIANTS: dict[str, dict] = {
+    "window 1 s (before)": {"model": {"window": 100}},
+    "as shipped (window 0.5 s)": {},
+    "lr 1e-4, window 1 s": {"lr": 1e-4, "model": {"window": 100}},
+    "window 0.25 s": {"model": {"window": 25}},
+}
+"""Variant name → the recipe options it changes (``model``: a table of model options merged into
+the recipe's). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}`` against the recipe of
+then (window 1 s); stop 39 these (docs/results.md)."""
 
 
 def fold_configs() -> list[tuple[str, list[str], Path]]:
@@ -35,10 +43,11 @@ def fold_configs() -> list[tuple[str, list[str], Path]]:
     out = []
     for k in range(FOLDS):
         held = names[k::FOLDS]
-        for i, (variant, model) in enumerate(VARIANTS.items()):
-            cfg = dict(recipe, model={**recipe["model"], **model}, data=dict(
-                recipe["data"], sources=[dict(s, split="val" if Path(s["path"]).stem in held
-                                              else "train") for s in sources]))
+        for i, (variant, change) in enumerate(VARIANTS.items()):
+            cfg = {**recipe, **change, "model": {**recipe["model"], **change.get("model", {})},
+                   "data": dict(recipe["data"], sources=[
+                       dict(s, split="val" if Path(s["path"]).stem in held else "train")
+                       for s in sources])}
             path = OUT / f"fold{k + 1}-v{i}.json"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(cfg, indent=1))
