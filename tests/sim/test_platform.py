@@ -402,3 +402,28 @@ def test_fit_platform_judges_its_noise_model_on_logs_held_back_in_turn():
     other = np.array(fit_platform([a, c], base="dido").fit["acc_spectrum_holdout_db"])
     assert np.all(other[:2] < 1.0) and other[2] == pytest.approx(10.0, abs=1.5), other
     assert "acc_spectrum_holdout_db" not in fit_platform([a], base="dido").fit
+
+
+def test_jittered_imu_stamps_do_not_change_the_fitted_noise_shape(fitted):
+    """A computer that stamps its IMU messages on arrival jitters the stamps, not the samples
+    (DIDO: 1.4 ms RMS at a 2.4 ms period). The noise is judged on the samples as taken:
+    interpolating them at the jittered stamps would add the stamps' error times the signal's
+    slope, here a 120 Hz rotor line's, across the band (DIDO's quiet z axis 8 dB louder)."""
+    log, _ = fitted
+    imu = log.imu
+    tone = np.zeros_like(imu.acc)
+    tone[:, 2] = 5.0 * np.sin(2 * np.pi * 120.0 * imu.t)
+    lined = dataclasses.replace(log, imu=dataclasses.replace(imu, acc=imu.acc + tone))
+    period = float(np.median(np.diff(imu.t)))
+    jitter = np.random.default_rng(0).uniform(-0.4, 0.4, imu.t.size) * period
+    jitter[[0, -1]] = 0.0
+    jittered = dataclasses.replace(lined, imu=dataclasses.replace(lined.imu, t=imu.t + jitter))
+
+    def z_over_x(m):  # dB, 30–40 Hz, of the fitted accelerometer shape
+        f = np.asarray(m.imu.shape_freq)
+        g = np.reshape(m.imu.acc_shape, (3, -1))
+        band = (f >= 30) & (f <= 40)
+        return 10 * np.log10(np.mean(g[2, band] ** 2) / np.mean(g[0, band] ** 2))
+
+    clean = z_over_x(fit_platform([lined], base="dido"))
+    assert z_over_x(fit_platform([jittered], base="dido")) == pytest.approx(clean, abs=1.0)

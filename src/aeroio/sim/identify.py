@@ -55,7 +55,7 @@ from scipy.signal import welch
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading
+from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading, interp_vectors
 from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
@@ -232,9 +232,14 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         f_gt = R.inv().apply(np.gradient(ugt.v, u.imu.t, axis=0) - GRAVITY)
         w_gt = np.vstack([(R[:-1].inv() * R[1:]).as_rotvec() * rate, np.zeros((1, 3))])
         lp_a, lp_g = lowpass(u.imu.acc, rate, CUTOFF), lowpass(u.imu.gyr, rate, CUTOFF)
-        hf_a.append(u.imu.acc - lp_a)
-        hf_g.append(u.imu.gyr - lp_g)
-        w = np.sqrt(np.mean(u.require_rotors().speed**2, axis=1))
+        # the noise above the cutoff from the samples as the sensor took them, one per period:
+        # interpolating them at their stamps, which jitter on logs a computer stamped (DIDO:
+        # 1.4 ms RMS at 2.4 ms), adds the stamps' error times the signal's slope (z at
+        # 30-40 Hz: -42 instead of -50 dB)
+        hf_a.append(log.imu.acc - lowpass(log.imu.acc, rate, CUTOFF))
+        hf_g.append(log.imu.gyr - lowpass(log.imu.gyr, rate, CUTOFF))
+        rot = log.require_rotors()
+        w = np.sqrt(np.mean(interp_vectors(log.imu.t, rot.t, rot.speed)**2, axis=1))
         ratios.append(w / w_hover)
         res_a, res_g = lp_a - lowpass(f_gt, rate, CUTOFF), lp_g - lowpass(w_gt, rate, CUTOFF)
         bias_a.append(np.mean(res_a, axis=0))
