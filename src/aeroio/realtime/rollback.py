@@ -38,10 +38,10 @@ class RollbackFilter:
         self._rejected = np.zeros(N_KINDS, np.int64)
         """Consecutive gate rejections of each kind (gate recovery)."""
         self._applied: list[tuple] = []
-        self._one = (np.empty(1), np.empty(1, np.int64), np.empty((1, 3)), np.empty((1, 3, 3)),
-                     np.empty((1, 3)))  # one measurement's arrays for the kernel
         """(τ, kind, z, Σ, aux, gate counters before it) of each measurement applied within
         the history, in time order."""
+        self._one = (np.empty(1), np.empty(1, np.int64), np.empty((1, 3)), np.empty((1, 3, 3)),
+                     np.empty((1, 3)))  # one measurement's arrays for the kernel
 
     @property
     def state(self) -> FilterState:
