@@ -280,16 +280,23 @@ def gated_update(kind, R, v, p, ba, bg, bh, P, z, Sigma, aux, gate, mask, n_reje
 
 
 @njit(cache=True, nogil=True)
-def _record(k, t, R, v, p, ba, bg, bh, P, T, X, Pd, Pf):
-    T[k] = t
+def _write_state(R, v, p, ba, bg, bh, x):
+    """The nominal state into ``x`` (NR,), the record layout: R row-major, v, p, b_a, b_g,
+    b_h."""
     for a in range(3):
         for b in range(3):
-            X[k, 3 * a + b] = R[a, b]
-    X[k, 9:12] = v
-    X[k, 12:15] = p
-    X[k, 15:18] = ba
-    X[k, 18:21] = bg
-    X[k, 21] = bh[0]
+            x[3 * a + b] = R[a, b]
+    x[9:12] = v
+    x[12:15] = p
+    x[15:18] = ba
+    x[18:21] = bg
+    x[21] = bh[0]
+
+
+@njit(cache=True, nogil=True)
+def _record(k, t, R, v, p, ba, bg, bh, P, T, X, Pd, Pf):
+    T[k] = t
+    _write_state(R, v, p, ba, bg, bh, X[k])
     for a in range(NX):
         Pd[k, a] = P[a, a]
     if Pf.shape[0] > 0:
@@ -356,22 +363,8 @@ def run_events(x, P, t_imu, acc, gyr, t_meas, kind, z, Sig, aux, noise, gates, m
                 stop = t_meas[j]
             propagate(R, v, p, ba, bg, P, acc[i], gyr[i], stop - t, noise)
             t = stop if stop < t_end else t_end
-    x[0:9] = R.ravel()
-    x[9:12], x[12:15], x[15:18], x[18:21], x[21] = v, p, ba, bg, bh[0]
+    _write_state(R, v, p, ba, bg, bh, x)
     return T[:k], X[:k], Pd[:k], upd, Pf[:k] if full_cov else Pf
-
-
-@njit(cache=True, nogil=True)
-def _write_record(R, v, p, ba, bg, bh, P, x_out, P_out):
-    for a in range(3):
-        for b in range(3):
-            x_out[3 * a + b] = R[a, b]
-    x_out[9:12] = v
-    x_out[12:15] = p
-    x_out[15:18] = ba
-    x_out[18:21] = bg
-    x_out[21] = bh[0]
-    P_out[:, :] = P
 
 
 @njit(cache=True, nogil=True)
@@ -381,7 +374,8 @@ def propagate_record(R, v, p, ba, bg, bh, P, acc, gyr, dt, noise, x_out, P_out):
     filter's step per IMU sample, in one call."""
     if dt > 0:
         propagate(R, v, p, ba, bg, P, acc, gyr, dt, noise)
-    _write_record(R, v, p, ba, bg, bh, P, x_out, P_out)
+    _write_state(R, v, p, ba, bg, bh, x_out)
+    P_out[:, :] = P
 
 
 @njit(cache=True, nogil=True)
@@ -395,7 +389,8 @@ def update_record(R, v, p, ba, bg, bh, P, kind, z, Sig, aux, gates, masks, recov
     status, _, _, n_rejected[kind] = gated_update(
         kind, R, v, p, ba, bg, bh, P, z, Sig, aux, gates[kind], masks[kind], n_rejected[kind],
         recover[kind])
-    _write_record(R, v, p, ba, bg, bh, P, x_out, P_out)
+    _write_state(R, v, p, ba, bg, bh, x_out)
+    P_out[:, :] = P
     return status
 
 

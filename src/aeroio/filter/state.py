@@ -7,8 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aeroio.filter import kernel
-from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import NR, NX
 from aeroio.geometry import matrix_to_quat
 
@@ -68,9 +66,3 @@ class FilterState:
     def q(self) -> np.ndarray:
         """(4,) body→world quaternion x,y,z,w (w ≥ 0)."""
         return matrix_to_quat(self.R)
-
-    def propagate(self, acc: np.ndarray, gyr: np.ndarray, dt: float, cfg: FilterConfig) -> None:
-        """One IMU step of ``dt`` s with the sample held over it, in place (eqs. 4-6)."""
-        if dt > 0:
-            kernel.propagate(self.R, self.v, self.p, self.ba, self.bg, self.P, acc, gyr, dt,
-                             cfg.noise)

@@ -45,6 +45,9 @@ class HealthMonitor:
     skipped: int = 0
     recovered: int = 0
     imu_gaps: int = 0
+    _key: tuple = field(default=(), init=False, repr=False, compare=False)
+    _report: Health | None = field(default=None, init=False, repr=False, compare=False)
+    """The last report and the flags it was built from."""
 
     def imu(self, gap: bool) -> None:
         self.imu_gap = gap
@@ -74,5 +77,3 @@ class HealthMonitor:
         assert self._report is not None
         return self._report
 
-    _key: tuple = field(default=(), init=False, repr=False, compare=False)
-    _report: Health | None = field(default=None, init=False, repr=False, compare=False)

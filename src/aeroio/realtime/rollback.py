@@ -34,7 +34,7 @@ class RollbackFilter:
         self._P = np.empty((capacity, NX, NX))
         self._n = 0
         self._x = x.copy()
-        self._store(t, acc, gyr)
+        self._store(t, acc, gyr, 0.0)
         self._rejected = np.zeros(N_KINDS, np.int64)
         """Consecutive gate rejections of each kind (gate recovery)."""
         self._applied: list[tuple] = []
@@ -79,16 +79,7 @@ class RollbackFilter:
 
     def add_imu(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
         """Propagate to ``t`` with the previous sample held (as offline) and store the sample."""
-        if self._n == self._t.size:
-            self._make_room(t)
-        n, x = self._n, self._x
-        kernel.propagate_record(x.R, x.v, x.p, x.ba, x.bg, x.bh, x.P, self._acc[n - 1],
-                                self._gyr[n - 1], t - self._t[n - 1], self.cfg.noise,
-                                self._X[n], self._P[n])
-        self._t[n] = t
-        self._acc[n] = acc
-        self._gyr[n] = gyr
-        self._n = n + 1
+        self._store(t, acc, gyr, t - self._t[self._n - 1])
 
     @property
     def n_rejected(self) -> int:
@@ -120,15 +111,15 @@ class RollbackFilter:
                 status = kernel.update_record(x.R, x.v, x.p, x.ba, x.bg, x.bh, x.P, int(kind), z,
                                               Sigma, aux, c.gates, c.masks, c.recover,
                                               self._rejected, self._X[j], self._P[j])
-                self._applied.append(new)
-                return kernel.UpdateStatus(int(status))
-            one = self._one  # measurement alone, through preallocated arrays
-            one[0][0], one[1][0], one[2][0], one[3][0], one[4][0] = tau, int(kind), z, Sigma, aux
-            upd = kernel.replay(self._X, self._P, self._t, self._acc, self._gyr, j, n, *one,
-                                c.noise, c.gates, c.masks, c.recover, TIME_TOL, self._rejected)
-            self._x.load_record(self._X[n - 1], self._P[n - 1])
+            else:  # the measurement alone, through preallocated arrays
+                o = self._one
+                o[0][0], o[1][0], o[2][0], o[3][0], o[4][0] = tau, int(kind), z, Sigma, aux
+                status = kernel.replay(self._X, self._P, self._t, self._acc, self._gyr, j, n,
+                                       *o, c.noise, c.gates, c.masks, c.recover, TIME_TOL,
+                                       self._rejected)[0, 0]
+                self._x.load_record(self._X[n - 1], self._P[n - 1])
             self._applied.append(new)
-            return kernel.UpdateStatus(int(upd[0, 0]))
+            return kernel.UpdateStatus(int(status))
         later = [m for m in self._applied if m[0] > t_j]
         start = later[0][5]  # the counters the roll-back starts from
         self._rejected[:] = start
@@ -144,16 +135,18 @@ class RollbackFilter:
         self._applied = [m for m in self._applied if m[0] <= t_j] + _met(batch, upd, start)
         return kernel.UpdateStatus(int(upd[pos, 0]))
 
-    def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray) -> None:
+    def _store(self, t: float, acc: np.ndarray, gyr: np.ndarray, dt: float) -> None:
+        """Propagate over ``dt`` s with the previous sample held (0: none, the first sample),
+        then store the sample and the posterior at it, in one kernel call."""
         if self._n == self._t.size:
             self._make_room(t)
-        n = self._n
+        n, x = self._n, self._x
+        kernel.propagate_record(x.R, x.v, x.p, x.ba, x.bg, x.bh, x.P, self._acc[n - 1],
+                                self._gyr[n - 1], dt, self.cfg.noise, self._X[n], self._P[n])
         self._t[n] = t
         self._acc[n] = acc
         self._gyr[n] = gyr
-        self._x.write_record(self._X[n])
-        self._P[n] = self._x.P
-        self._n += 1
+        self._n = n + 1
 
     def _make_room(self, t: float) -> None:
         """Drop samples older than ``keep`` (the newest one before it stays), or grow."""
