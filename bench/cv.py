@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tomllib
 from pathlib import Path
+from typing import IO
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "configs" / "indiflight.toml"
@@ -59,16 +60,18 @@ def train_all(configs: list[tuple[str, list[str], Path]]) -> None:
     """Train every fold that has no best.pt yet, two at a time."""
     todo = [p for _, _, p in configs if not (p.with_suffix("") / "best.pt").exists()]
     init = ROOT / "src" / "aeroio" / "models" / "weights" / "aiio-sim.pt"
-    running: list[tuple[Path, subprocess.Popen]] = []
+    running: list[tuple[Path, subprocess.Popen, IO]] = []
     while todo or running:
         while todo and len(running) < 2:
             p = todo.pop(0)
             log = p.with_suffix(".log").open("w")
             running.append((p, subprocess.Popen(
                 [sys.executable, "-m", "aeroio", "train", str(p), "-o", str(p.with_suffix("")),
-                 "--seed", "1", "--init-from", str(init)], stdout=log, stderr=log)))
-        p, proc = running.pop(0)
-        if proc.wait():
+                 "--seed", "1", "--init-from", str(init)], stdout=log, stderr=log), log))
+        p, proc, log = running.pop(0)
+        failed = proc.wait()
+        log.close()
+        if failed:
             raise RuntimeError(f"the training of {p} failed: see {p.with_suffix('.log')}")
 
 
