@@ -111,6 +111,12 @@ def _spread(per_log: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.var(per_log, axis=0, ddof=1))))
 
 
+def _above_cutoff(x: np.ndarray, rate: float) -> np.ndarray:
+    """(N, 3) samples at ``rate`` Hz minus their low-pass at :data:`CUTOFF`: the part an IMU
+    noise model reproduces."""
+    return x - lowpass(x, rate, CUTOFF)
+
+
 def _rate(t: np.ndarray) -> float:
     return float(1.0 / np.median(np.diff(t)))
 
@@ -203,7 +209,7 @@ def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
     minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
     rate = _rate(log.imu.t)
-    hf = log.imu.acc - lowpass(log.imu.acc, rate, CUTOFF)
+    hf = _above_cutoff(log.imu.acc, rate)
     f, p = welch(hf, fs=rate, axis=0, nperseg=min(1024, hf.shape[0]))
     return f, p.mean(axis=1)
 
@@ -236,8 +242,8 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
         # interpolating them at their stamps, which jitter on logs a computer stamped (DIDO:
         # 1.4 ms RMS at 2.4 ms), adds the stamps' error times the signal's slope (z at
         # 30-40 Hz: -42 instead of -50 dB)
-        hf_a.append(log.imu.acc - lowpass(log.imu.acc, rate, CUTOFF))
-        hf_g.append(log.imu.gyr - lowpass(log.imu.gyr, rate, CUTOFF))
+        hf_a.append(_above_cutoff(log.imu.acc, rate))
+        hf_g.append(_above_cutoff(log.imu.gyr, rate))
         rot = log.require_rotors()
         w = np.sqrt(np.mean(interp_vectors(log.imu.t, rot.t, rot.speed)**2, axis=1))
         ratios.append(w / w_hover)
