@@ -205,11 +205,20 @@ def update(kind, R, v, p, ba, bg, bh, P, z, Sigma, aux, gate, mask):
     observe(kind, R, v, p, bg, bh, z, aux, H, r)
     Sig = np.eye(3)
     Sig[:m, :m] = Sigma[:m, :m]
-    HP = H @ P
-    S = HP @ H.T
-    for i in range(3):
-        for j in range(3):
-            S[i, j] += Sig[i, j]
+    HP = np.zeros((3, NX))  # the products written out: a few µs against BLAS calls on
+    for a in range(3):  # 3 × 16 blocks (the streaming filter runs this at every update)
+        for k in range(NX):
+            h = H[a, k]
+            if h != 0.0:  # H is sparse: each kind observes a few error-state blocks
+                for j in range(NX):
+                    HP[a, j] += h * P[k, j]
+    S = Sig.copy()
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(NX):
+                s += HP[a, k] * H[b, k]
+            S[a, b] += s
     Sinv = _inv3(S)
     Sr = mv3(Sinv, r)
     nis = r[0] * Sr[0] + r[1] * Sr[1] + r[2] * Sr[2]
@@ -222,8 +231,21 @@ def update(kind, R, v, p, ba, bg, bh, P, z, Sigma, aux, gate, mask):
             K[i, j] = mask[i] * (HP[0, i] * Sinv[0, j] + HP[1, i] * Sinv[1, j]
                                  + HP[2, i] * Sinv[2, j])
         dx[i] = K[i, 0] * r[0] + K[i, 1] * r[1] + K[i, 2] * r[2]
-    L = P - K @ HP
-    Pn = L + (K @ Sig - L @ H.T) @ K.T
+    L = np.empty((NX, NX))  # L = P − K (H P)
+    for i in range(NX):
+        for j in range(NX):
+            L[i, j] = P[i, j] - (K[i, 0] * HP[0, j] + K[i, 1] * HP[1, j] + K[i, 2] * HP[2, j])
+    C = np.empty((NX, 3))  # C = K Σ − L Hᵀ
+    for i in range(NX):
+        for b in range(3):
+            s = K[i, 0] * Sig[0, b] + K[i, 1] * Sig[1, b] + K[i, 2] * Sig[2, b]
+            for k in range(NX):
+                s -= L[i, k] * H[b, k]
+            C[i, b] = s
+    Pn = np.empty((NX, NX))  # P⁺ = L + C Kᵀ
+    for i in range(NX):
+        for j in range(NX):
+            Pn[i, j] = L[i, j] + C[i, 0] * K[j, 0] + C[i, 1] * K[j, 1] + C[i, 2] * K[j, 2]
     # error reset G = I + ½[δθ]× on the attitude block: G Pn Gᵀ, rows then columns
     F = 0.5 * skew(dx[0:3])
     M = Pn.copy()
