@@ -6,8 +6,8 @@ held-out flights by the EKF with the shipped model's filter settings — as they
 σ scale calibrated on the fold's flights (every variant alike). Three flights of val resolve
 about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own vehicle").
 
-One training per core, two at a time: about 11 minutes per training here, so the four variants
-take about 75 minutes on two cores. Writes ``runs/cv/`` (each
+One training per core, two at a time: about 12 minutes per training here, so three variants
+take about an hour on two cores. Writes ``runs/cv/`` (each
 fold's config as JSON, its run folder, ``cv.json`` with every flight's AVE and ATE). Finished
 runs are kept and not retrained."""
 
@@ -25,14 +25,14 @@ RECIPE = ROOT / "configs" / "indiflight.toml"
 OUT = ROOT / "runs" / "cv"
 FOLDS = 3
 VARIANTS: dict[str, dict] = {
-    "window 1 s (before)": {"model": {"window": 100}},
     "as shipped (window 0.5 s)": {},
-    "lr 1e-4, window 1 s": {"lr": 1e-4, "model": {"window": 100}},
-    "window 0.25 s": {"model": {"window": 25}},
+    "mirror": {"augment_mirror": [2, 3, 0, 1]},
+    "bias augmentation": {"augment_acc_bias": 0.1, "augment_gyr_bias": 0.005},
 }
 """Variant name → the recipe options it changes (``model``: a table of model options merged into
 the recipe's). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}`` against the recipe of
-then (window 1 s); stop 39 these (docs/results.md)."""
+then (window 1 s); stop 39 windows of 1, 0.5 and 0.25 s and a learning rate of 1e-4; stop 40
+these (docs/results.md)."""
 
 
 def fold_configs() -> list[tuple[str, list[str], Path]]:
