@@ -157,6 +157,10 @@ MUTANTS = [
     ("the binary blackbox's eRPM divided by the motor's poles, not its pole pairs",
      "readers/betaflight.py", "erpm_to_rad_s(np.abs(erpm) * 100.0, poles)",
      "erpm_to_rad_s(np.abs(erpm) * 100.0, poles / 2.0)", "tests/readers/test_blackbox.py"),
+    ("the Joseph form's correction dropped (exact only for the optimal gain, not with consider "
+     "states)", "filter/kernel.py",
+     "Pn[i, j] = L[i, j] + C[i, 0] * K[j, 0] + C[i, 1] * K[j, 1] + C[i, 2] * K[j, 2]",
+     "Pn[i, j] = L[i, j]", "tests/filter/test_kernel.py"),
 ]
 
 

@@ -271,12 +271,21 @@ def _residual(kind, state, z, aux):
     return z - bg
 
 
+CONSIDER = np.ones(NX)
+CONSIDER[2] = 0.0  # heading and the gyroscope bias as consider states (update_heading and
+CONSIDER[12:15] = 0.0  # update_gyr_bias off): the gain is not the optimal one
+
+
 @pytest.mark.parametrize("kind", list(Kind))
 @pytest.mark.parametrize("angle", [0.0, 1e-4, 0.5, 3.1])
-def test_every_kind_updates_as_the_kalman_update_of_its_finite_difference_jacobian(kind, angle):
+@pytest.mark.parametrize("mask", [np.ones(NX), CONSIDER], ids=["all", "consider"])
+def test_every_kind_updates_as_the_kalman_update_of_its_finite_difference_jacobian(kind, angle,
+                                                                                   mask):
     """Each measurement kind's update in the kernel (its own model and the shared Joseph step)
     against the Kalman update built from a finite-difference Jacobian of an independent
-    residual z − h(x): the correction, the NIS and the posterior covariance."""
+    residual z − h(x): the correction, the NIS and the posterior covariance. With consider
+    states the gain is M K (M = diag(mask)) and only the Joseph form gives its covariance (for
+    the optimal gain it equals (I − K H) P)."""
     state = _state(7, angle)
     rng = np.random.default_rng(3)
     m_w = np.array([0.1, 0.45, -0.88])
@@ -299,12 +308,12 @@ def test_every_kind_updates_as_the_kalman_update_of_its_finite_difference_jacobi
     P = A @ A.T + np.diag([0.05] * 3 + [0.02] * 13)
     Sigma = np.diag([0.01, 0.02, 0.03])[:m, :m]
     S = H @ P @ H.T + Sigma
-    K = P @ H.T @ np.linalg.inv(S)
+    K = np.diag(mask) @ P @ H.T @ np.linalg.inv(S)
     st = [x.copy() for x in state]
     P1 = P.copy()
     Sig3 = np.eye(3)
     Sig3[:m, :m] = Sigma
-    ok, nis, r = kernel.update(int(kind), *st, P1, z, Sig3, aux, 0.0, np.ones(NX))
+    ok, nis, r = kernel.update(int(kind), *st, P1, z, Sig3, aux, 0.0, mask)
     assert ok
     np.testing.assert_allclose(r[:m], r0, atol=1e-12)
     np.testing.assert_allclose(_error(tuple(st), state), K @ r0, rtol=1e-4, atol=1e-6)
