@@ -196,12 +196,14 @@ class FilterConfig:
     @cached_property
     def gates(self) -> np.ndarray:
         """(N_KINDS,) χ² thresholds on the NIS for ``gate_prob``, each with its kind's
-        dimension as degrees of freedom; 0: no gate."""
-        from scipy.stats import chi2
+        dimension as degrees of freedom; 0: no gate. The χ²_m quantile is 2 P⁻¹(m/2, p), P the
+        regularised lower incomplete gamma function (scipy.special, loaded with the rotations;
+        scipy.stats would add a third of a second to every run's start)."""
+        from scipy.special import gammaincinv
 
         if self.gate_prob == 0:
             return _frozen(np.zeros(N_KINDS))
-        return _frozen(np.array([chi2.ppf(self.gate_prob, m) for m in DIM], dtype=np.float64))
+        return _frozen(2.0 * gammaincinv(DIM / 2.0, self.gate_prob))
 
     @cached_property
     def update_mask(self) -> np.ndarray:
