@@ -26,13 +26,16 @@ OUT = ROOT / "runs" / "cv"
 FOLDS = 3
 VARIANTS: dict[str, dict] = {
     "as shipped (window 0.5 s)": {},
-    "mirror": {"augment_mirror": [2, 3, 0, 1]},
-    "bias augmentation": {"augment_acc_bias": 0.1, "augment_gyr_bias": 0.005},
+    "weight decay 1e-3": {"weight_decay": 1e-3},
+    "50 epochs": {"epochs": 50},
 }
 """Variant name → the recipe options it changes (``model``: a table of model options merged into
 the recipe's). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}`` against the recipe of
 then (window 1 s); stop 39 windows of 1, 0.5 and 0.25 s and a learning rate of 1e-4; stop 40
-these (docs/results.md)."""
+mirror images ``augment_mirror = [2, 3, 0, 1]`` and bias augmentation (``augment_acc_bias``
+0.1, ``augment_gyr_bias`` 0.005); stop 41 ``lr_schedule = "cosine"`` and ``weight_decay = 1e-4``,
+then these (docs/results.md). Runs are kept by their variant's position (``fold1-v1``): move
+``runs/cv/`` aside before changing this table."""
 
 
 def fold_configs() -> list[tuple[str, list[str], Path]]:
