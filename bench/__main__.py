@@ -11,7 +11,7 @@ import sys
 BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "precision",
            "accuracy", "sim2real", "reference", "fc", "fuzz", "aiding"]
 LONG = ["cv"]
-"""Run only when named (``cv``: about 75 minutes of trainings on two cores)."""
+"""Run only when named (``cv``: about 15 minutes of trainings per variant on two cores)."""
 
 
 def machine() -> str:

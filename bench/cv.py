@@ -1,13 +1,15 @@
 """Cross-validation of the Indiflight recipe over whole flights (needs ../shared/data/fc): the 18
 non-test flights of ``configs/indiflight.toml`` in three folds of six (sorted by name, every
 third held out), each fold trained on the other twelve as the recipe says (seed 1, fine-tuned
-from ``aiio-sim``, the checkpoint chosen on the held-out six) once per variant, and scored on its
-held-out flights by the EKF with the shipped model's filter settings — as they are, and with the
-σ scale calibrated on the fold's flights (every variant alike). Three flights of val resolve
-about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own vehicle").
+from ``aiio-sim``) once per variant, and scored on its held-out flights by the EKF with the
+shipped model's filter settings — as they are, and with the σ scale calibrated on the fold's
+flights (every variant alike) — once with the checkpoint chosen on the held-out six
+(``best.pt``) and once with the final epoch's (``last.pt``, what a final fit keeps). Three
+flights of val resolve about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own
+vehicle").
 
-One training per core, two at a time: about 12 minutes per training here, so three variants
-take about an hour on two cores. Writes ``runs/cv/`` (each
+One training per core, two at a time: 4–5 minutes per training on an AVX-512 machine (12 on
+stop 38's AVX2 one), so a variant takes about 15 minutes on two cores. Writes ``runs/cv/`` (each
 fold's config as JSON, its run folder, ``cv.json`` with every flight's AVE and ATE). Finished
 runs are kept and not retrained."""
 
@@ -26,16 +28,16 @@ OUT = ROOT / "runs" / "cv"
 FOLDS = 3
 VARIANTS: dict[str, dict] = {
     "as shipped (window 0.5 s)": {},
-    "weight decay 1e-3": {"weight_decay": 1e-3},
-    "50 epochs": {"epochs": 50},
+    "8 of the 12 training flights": {"train_flights": (0, 1)},
 }
 """Variant name → the recipe options it changes (``model``: a table of model options merged into
-the recipe's). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}`` against the recipe of
+the recipe's; ``train_flights``: which of every three training flights, by name, the fold trains
+on — a learning curve). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}`` against the recipe of
 then (window 1 s); stop 39 windows of 1, 0.5 and 0.25 s and a learning rate of 1e-4; stop 40
 mirror images ``augment_mirror = [2, 3, 0, 1]`` and bias augmentation (``augment_acc_bias``
-0.1, ``augment_gyr_bias`` 0.005); stop 41 ``lr_schedule = "cosine"`` and ``weight_decay = 1e-4``,
-then these (docs/results.md). Runs are kept by their variant's position (``fold1-v1``): move
-``runs/cv/`` aside before changing this table."""
+0.1, ``augment_gyr_bias`` 0.005); stop 41 ``lr_schedule = "cosine"``, ``weight_decay = 1e-4``,
+then weight decay 1e-3 and 50 epochs; stop 42 these (docs/results.md). Runs are kept by their
+variant's position (``fold1-v1``): move ``runs/cv/`` aside before changing this table."""
 
 
 def fold_configs() -> list[tuple[str, list[str], Path]]:
@@ -47,11 +49,15 @@ def fold_configs() -> list[tuple[str, list[str], Path]]:
     out = []
     for k in range(FOLDS):
         held = names[k::FOLDS]
+        train = [n for n in names if n not in held]
         for i, (variant, change) in enumerate(VARIANTS.items()):
+            change = dict(change)
+            keep = change.pop("train_flights", (0, 1, 2))
+            used = set(held) | {n for j, n in enumerate(train) if j % 3 in keep}
             cfg = {**recipe, **change, "model": {**recipe["model"], **change.get("model", {})},
                    "data": dict(recipe["data"], sources=[
                        dict(s, split="val" if Path(s["path"]).stem in held else "train")
-                       for s in sources])}
+                       for s in sources if Path(s["path"]).stem in used])}
             path = OUT / f"fold{k + 1}-v{i}.json"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(cfg, indent=1))
@@ -78,11 +84,12 @@ def train_all(configs: list[tuple[str, list[str], Path]]) -> None:
             raise RuntimeError(f"the training of {p} failed: see {p.with_suffix('.log')}")
 
 
-def score(run: Path) -> dict[str, dict[str, tuple[float, float]]]:
-    """{settings: {flight: (EKF AVE m/s, ATE m)}} of the run's best checkpoint on its val
-    flights, as ``aeroio tune`` scores a candidate (:func:`aeroio.eval.tune.objective`), with
-    the shipped aiio-indiflight filter settings ("shipped") and with their σ scale calibrated on
-    those flights ("calibrated")."""
+def score(run: Path, checkpoint: str = "best.pt") -> dict[str, dict[str, tuple[float, float]]]:
+    """{settings: {flight: (EKF AVE m/s, ATE m)}} of a checkpoint of the run (``best.pt``,
+    chosen on the held-out flights, or ``last.pt``, the final epoch's) on its val flights, as
+    ``aeroio tune`` scores a candidate (:func:`aeroio.eval.tune.objective`), with the shipped
+    aiio-indiflight filter settings ("shipped") and with their σ scale calibrated on those
+    flights ("calibrated")."""
     from dataclasses import replace
 
     from aeroio.eval.tune import calibrate_sigma, cases_of, objective
@@ -92,7 +99,7 @@ def score(run: Path) -> dict[str, dict[str, tuple[float, float]]]:
     from aeroio.train.config import TrainConfig
 
     ship = filter_config(shipped_checkpoint("aiio-indiflight"))
-    ck = run / "best.pt"
+    ck = run / checkpoint
     cases, _ = cases_of(ck, TrainConfig.of(load_checkpoint(ck)))
     scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
     out: dict[str, dict[str, tuple[float, float]]] = {}
@@ -112,15 +119,17 @@ def run() -> dict:
     train_all(configs)
     results: dict = {}
     for variant, held, path in configs:
-        results.setdefault(variant, {})[path.stem] = {"held_out": held,
-                                                      **score(path.with_suffix(""))}
+        last = score(path.with_suffix(""), "last.pt")
+        results.setdefault(variant, {})[path.stem] = {
+            "held_out": held, **score(path.with_suffix("")),
+            **{f"{k}, last.pt": v for k, v in last.items()}}
     (OUT / "cv.json").write_text(json.dumps(results, indent=1))
     summary = {}
     for variant, folds in results.items():
-        for settings in ("shipped", "calibrated"):
+        for settings in ("shipped", "calibrated", "shipped, last.pt", "calibrated, last.pt"):
             ave = [a for f in folds.values() for a, _ in f[settings].values()]
             summary[f"{variant}, {settings} filter"] = float(np.mean(ave))
-            print(f"cv {variant:<18} {settings:<10} filter: mean EKF AVE {np.mean(ave):.3f} m/s "
+            print(f"cv {variant:<18} {settings:<19} filter: mean EKF AVE {np.mean(ave):.3f} m/s "
                   f"over {len(ave)} flights (per fold "
                   + ", ".join(f"{np.mean([a for a, _ in f[settings].values()]):.3f}"
                               for f in folds.values()) + ")")

@@ -121,3 +121,34 @@ def test_tune_cli_stores_settings_that_run_uses(tiny_run, sim_files, tmp_path, c
     assert main(["run", str(sim_files / "f0.h5"), "-m", str(tiny_run), "--filter-config",
                  str(toml)]) == 2
     assert "gate_prob" in capsys.readouterr().err
+
+
+def test_a_final_fit_is_tuned_on_the_val_split_of_a_model_trained_without_it(
+        tiny_run, tmp_path, capsys):
+    """``train --final-fit`` leaves no val split: ``tune`` says so, and ``--choose-with`` a
+    model of the recipe trained without it stores that model's choice beside the final fit."""
+    from aeroio.models.checkpoint import load_checkpoint
+
+    cfg = json.loads((tiny_run.parent / "config.json").read_text())
+    path = tmp_path / "train.json"
+    path.write_text(json.dumps(cfg))
+    assert main(["train", str(path), "-o", str(tmp_path / "final"), "--final-fit"]) == 0
+    assert "final fit: the epoch-2 weights kept" in capsys.readouterr().out
+    final = tmp_path / "final" / "best.pt"
+    assert list(load_checkpoint(final).data["config"]["data"]["fractions"]) == [1.0, 0.0, 0.0]
+    assert main(["tune", "-m", str(final), "--sweeps", "1"]) == 2
+    assert "--choose-with" in capsys.readouterr().err
+    assert main(["tune", "-m", str(tiny_run), "--choose-with", str(final)]) == 2
+    assert "trained on its val split" in capsys.readouterr().err
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({**cfg, "model": {**cfg["model"], "window": 50}}))
+    assert main(["train", str(other), "-o", str(tmp_path / "other"), "--epochs", "1"]) == 0
+    assert main(["tune", "-m", str(final), "--choose-with", str(tmp_path / "other" / "best.pt")
+                 ]) == 2
+    assert "its network differs" in capsys.readouterr().err
+    assert main(["tune", "-m", str(final), "--choose-with", str(tiny_run), "--sweeps", "1"]) == 0
+    rec = json.loads(final.with_suffix(".json").read_text())
+    want, report = tune(tiny_run, TuneConfig(sweeps=1))
+    assert load_settings(final) == want
+    assert rec["tune"]["chosen_with"] == str(tiny_run)
+    assert [r["log"] for r in rec["tune"]["logs"]] == [r["log"] for r in report["logs"]]

@@ -217,6 +217,46 @@ def test_config_values_are_validated_with_the_option_named(bad):
         TrainConfig.from_dict(bad)
 
 
+def test_a_final_fit_trains_on_val_and_leaves_test_apart(sim_files):
+    from aeroio.train.config import DataConfig
+    from aeroio.train.sources import Source, split_logs
+
+    srcs = (Source("a.h5", split="train"), Source("b.h5", split="val"),
+            Source("c.h5", split="test"), Source("d*.h5"), Source("e*.h5", parts=("val", "test")),
+            Source("f*.h5", parts=("train", "val")))
+    cfg = TrainConfig(data=DataConfig(sources=srcs, fractions=(0.6, 0.25, 0.15)), final_fit=True)
+    assert [s.split for s in cfg.data.sources] == ["train", "train", "test", None, None, None]
+    assert [s.parts for s in cfg.data.sources[3:]] == [None, ("train", "test"), ("train",)]
+    assert cfg.data.fractions == pytest.approx((0.85, 0.0, 0.15))
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg  # a saved final fit reloads as itself
+    assert TrainConfig(data=DataConfig(sources=srcs)).data.sources == srcs
+    with pytest.raises(AeroioError, match="final_fit"):
+        TrainConfig(final_fit="yes")  # type: ignore[arg-type]
+    # split in time, the training part runs on to the end of what was val; test is untouched
+    src = (Source(path=str(sim_files / "*.h5")),)
+    before = split_logs(src, (0.6, 0.25, 0.15), 100.0)
+    after = split_logs(src, TrainConfig(data=DataConfig(sources=src, fractions=(
+        0.6, 0.25, 0.15)), final_fit=True).data.fractions, 100.0)
+    assert after["val"] == []
+    for a, tr, va, te, at in zip(after["train"], before["train"], before["val"], before["test"],
+                                 after["test"], strict=True):
+        assert a.imu.t[0] == tr.imu.t[0] and a.imu.t[-1] == pytest.approx(va.imu.t[-1], abs=0.011)
+        np.testing.assert_array_equal(at.imu.t, te.imu.t)
+
+
+def test_a_final_fit_keeps_the_last_epoch_whatever_validation_says(tmp_path, data,
+                                                                    monkeypatch):
+    from aeroio.train import loop
+
+    for final, want in ((True, SMALL.epochs), (False, SMALL.nll_from_epoch)):
+        worse = iter(np.arange(1.0, 20.0))  # every epoch validates worse than the one before
+        monkeypatch.setattr(loop.Trainer, "validate", lambda self, w=worse: (float(next(w)), 0.0))
+        res = train(replace(SMALL, final_fit=final), tmp_path / str(final), data=data)
+        assert res.best_epoch == want
+        best, last = (_weights(tmp_path / str(final) / f) for f in ("best.pt", "last.pt"))
+        assert all(torch.equal(best[k], last[k]) for k in best) == final
+
+
 def test_detached_nll_trains_sigma_alone_and_leaves_the_features_to_huber(tmp_path, data):
     """Detached NLL phase: every parameter but the σ head gets exactly the Huber gradient (the
     NLL cannot reshape the velocity features for confidence); the σ head gets the NLL's."""

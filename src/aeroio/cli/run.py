@@ -203,17 +203,25 @@ def tune(
     model: ShippedModelOpt = None,
     sweeps: Annotated[int, typer.Option(help="Coordinate-descent passes.")] = 2,
     split: Annotated[str, typer.Option(help="Split to choose on: val (or train).")] = "val",
+    choose_with: Annotated[str | None, typer.Option(
+        help="Choose on this model's split instead (name or .pt): one of the same recipe "
+        "trained without it, for a model trained on its val split (train --final-fit).")
+    ] = None,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Print the choice without storing it.")] = False,
 ) -> None:
     """Choose the model's filter settings on its validation split — σ calibration, IMU bias
     prior, noise model — and store them beside the checkpoint (``X.json`` for ``X.pt``), where
     ``aeroio run`` and ``aeroio evaluate`` find them. Needs the model's training data."""
-    from aeroio.eval.tune import TuneConfig
+    from aeroio.eval.tune import TuneConfig, check_stand_in
     from aeroio.models.shipped import resolve
 
     tcfg = TuneConfig(sweeps=sweeps, split=split)
     ckpt = resolve(model)
+    on = ckpt
+    if choose_with is not None:
+        on = resolve(choose_with)
+        check_stand_in(ckpt, on)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from aeroio.eval.tune import tune as run
@@ -222,10 +230,12 @@ def tune(
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:
         task = bar.add_task("predicting", total=None)
-        cfg, report = run(ckpt, tcfg, lambda d, i, n: bar.update(task, description=d,
-                                                                 completed=i, total=n))
+        cfg, report = run(on, tcfg, lambda d, i, n: bar.update(task, description=d,
+                                                               completed=i, total=n))
+    if on != ckpt:
+        report["chosen_with"] = str(on)
     mean = report["mean"]
-    typer.echo(f"{ckpt.name} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
+    typer.echo(f"{on.name} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
                f"m/s ATE {mean['ate']:.3f} m; network with ground-truth attitude AVE "
                f"{mean['ave_net']:.3f} ATE {mean['ate_net']:.3f}; objective "
                f"{report['objective']:.3f} (< 1: the filter adds to the network)")

@@ -25,6 +25,9 @@ def train(
         help="Training windows per epoch (random subset).")] = None,
     seed: Annotated[int | None, typer.Option(
         help="Override the seed (ensemble members differ only by it).")] = None,
+    final_fit: Annotated[bool, typer.Option(
+        "--final-fit", help="Train on the val split too and keep the final epoch (the recipe's "
+        "choices made before, on val or by cross-validation).")] = False,
 ) -> None:
     """Train a velocity network. Under ``torchrun --nproc_per_node N -m aeroio train ...`` it
     trains with DistributedDataParallel."""
@@ -45,7 +48,7 @@ def train(
     cfg = TrainConfig.load(config)
     changes: dict[str, Any] = {k: v for k, v in (
         ("device", device), ("epochs", epochs), ("max_windows_per_epoch", max_windows),
-        ("seed", seed)) if v is not None}
+        ("seed", seed), ("final_fit", final_fit or None)) if v is not None}
     cfg = replace(cfg, **changes)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -58,11 +61,16 @@ def train(
             bar.update(whole, description="whole run", completed=run_done, total=run_total)
 
         res = run(cfg, output, resume=resume, init_from=init_from, progress=tick)
+    on = "train" if cfg.final_fit else "val"
     for row in res.history[-3:]:
         typer.echo(f"epoch {row['epoch']:3d} {row['loss_kind']:5s} loss {row['train_loss']:.4f}"
-                   f"  val RMSE {row['val_rmse']:.3f} m/s")
-    typer.echo(f"best val RMSE {res.best_val_rmse:.3f} m/s at epoch {res.best_epoch}; "
-               f"checkpoints in {output}")
+                   f"  {on} RMSE {row['val_rmse']:.3f} m/s")
+    if cfg.final_fit:
+        typer.echo(f"final fit: the epoch-{res.best_epoch} weights kept "
+                   f"(no val split left); checkpoints in {output}")
+    else:
+        typer.echo(f"best val RMSE {res.best_val_rmse:.3f} m/s at epoch {res.best_epoch}; "
+                   f"checkpoints in {output}")
 
 
 @app.command()
@@ -150,7 +158,13 @@ def models_cmd() -> None:
             figs.append(f"val network RMSE {rmse:.3f} m/s")
         if r.get("test_velocity_rmse") is not None:
             figs.append(f"test {r['test_velocity_rmse']:.3f} m/s")
-        if tuned:
+        if r.get("recipe", {}).get("final_fit"):
+            figs.append("a final fit on train and val")
+        by = r.get("tune", {}).get("chosen_with")
+        if tuned and by:
+            figs.append(f"filter chosen with {Path(by).name} (its val EKF AVE {tuned['ave']:.3f} "
+                        f"m/s ATE {tuned['ate']:.3f} m)")
+        elif tuned:
             figs.append(f"val EKF AVE {tuned['ave']:.3f} m/s ATE {tuned['ate']:.3f} m")
         figs.append("filter tuned" if "filter" in r else "default filter settings")
         typer.echo("    " + "; ".join(figs))

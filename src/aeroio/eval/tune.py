@@ -183,9 +183,29 @@ def cases_of(checkpoint: str | Path, tc: TrainConfig, tcfg: TuneConfig = TuneCon
         cases.append(_Case(log, meas, from_ground_truth(log, level=base.level_at_rest),
                            max(mn.ate, 1e-3), max(mn.ave, 1e-3)))
     if not cases:
+        if tc.final_fit and tcfg.split == "val":
+            raise AeroioError(f"{checkpoint}: trained on its val split (final_fit): tune it "
+                              "with --choose-with a model of its recipe trained without it")
         raise AeroioError(f"{checkpoint}: no {tcfg.split} log with ground truth is long enough "
                           "to tune on")
     return cases, split
+
+
+def check_stand_in(model: str | Path, stand_in: str | Path) -> None:
+    """Refuse ``stand_in`` as the model whose validation split chooses ``model``'s filter
+    settings (``aeroio tune --choose-with``) unless both are the same network on the same
+    inputs (their :class:`~aeroio.models.config.ModelConfig` equal but for the ensemble size)
+    and ``stand_in`` still has a val split; its training data otherwise may differ."""
+    from aeroio.models.checkpoint import load_checkpoint
+
+    a, b = (TrainConfig.of(load_checkpoint(c)) for c in (model, stand_in))
+    if replace(a.model, members=1) != replace(b.model, members=1):
+        raise AeroioError(f"--choose-with {stand_in}: its network differs from {model}'s "
+                          "(window, rate, inputs or architecture): filter settings do not carry "
+                          "over")
+    if b.final_fit:
+        raise AeroioError(f"--choose-with {stand_in}: it was trained on its val split too "
+                          "(final_fit): it cannot stand in for choosing")
 
 
 def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),

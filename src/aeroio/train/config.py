@@ -82,6 +82,23 @@ class DataConfig:
             raise AeroioError(f"the data sources' shares sum to {shares:g}: at most 1 (the "
                               "fractions of each epoch's training windows)")
 
+    def with_val_trained(self) -> DataConfig:
+        """The same data with the val split trained on: sources split ``val`` become ``train``,
+        the time fractions (train, val, test) become (train + val, 0, test), so that the
+        training part runs on into what was val, and ``parts`` name train for val. The test
+        split is untouched."""
+        def fold(src: Source) -> Source:
+            if src.split == "val":
+                return dataclasses.replace(src, split="train")
+            if src.parts is not None and "val" in src.parts:
+                parts = tuple(dict.fromkeys("train" if p == "val" else p for p in src.parts))
+                return dataclasses.replace(src, parts=parts)
+            return src
+
+        a, b, c = self.fractions
+        return dataclasses.replace(self, sources=tuple(fold(s) for s in self.sources),
+                                   fractions=(a + b, 0.0, c))
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -128,6 +145,12 @@ class TrainConfig:
     permuted): an exact symmetry of a left-right symmetric vehicle, whose mirrored rotors spin
     the other way as their counterparts do. A quad X in Betaflight's motor order (rear right,
     front right, rear left, front left) is [2, 3, 0, 1]. AI-IO body-velocity models only."""
+    final_fit: bool = False
+    """Train on the val split too and keep the final epoch's weights: the last fit of a recipe
+    whose choices (epochs, options, filter settings) were made before, on val or by
+    cross-validation (``python -m bench cv``). The saved configuration has no val split left
+    (:meth:`DataConfig.with_val_trained`); tune such a model with ``aeroio tune
+    --choose-with`` a model of its recipe trained without it."""
     device: Device = Device.auto
     """auto (CUDA when present), cpu or cuda."""
     threads: int = 0
@@ -153,6 +176,9 @@ class TrainConfig:
         need(is_int(self.step_every) and self.step_every >= 1, "step_every", "an integer ≥ 1")
         need(is_int(self.seed), "seed", "an integer")
         need(is_int(self.threads) and self.threads >= 0, "threads", "an integer ≥ 0")
+        need(isinstance(self.final_fit, bool), "final_fit", "true or false")
+        if self.final_fit:
+            object.__setattr__(self, "data", self.data.with_val_trained())
         need(self.max_windows_per_epoch is None or (is_int(self.max_windows_per_epoch)
              and self.max_windows_per_epoch >= 1), "max_windows_per_epoch",
              "an integer ≥ 1 (or absent: all windows)")

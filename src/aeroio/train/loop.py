@@ -507,7 +507,7 @@ class Trainer:
             # the pretrained network of epoch 0, whose σ head was
             if use_nll and 0 < self.best_epoch < cfg.nll_from_epoch:
                 self.best = math.inf
-            improved = rmse < self.best
+            improved = rmse < self.best or cfg.final_fit  # a final fit keeps the last epoch
             if improved:
                 self.best, self.best_epoch = rmse, epoch
             self.checkpoint(epoch, row, improved)

@@ -48,7 +48,8 @@ def ship(run_dir: str | Path, name: str, note: str = "", which: str = "best.pt")
            "final_epoch": history[-1]}
     recipe = ("epochs", "nll_from_epoch", "nll_mode", "lr", "lr_schedule", "batch_size",
               "max_windows_per_epoch", "ema_decay", "weight_decay", "augment_acc_bias",
-              "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise", "augment_mirror")
+              "augment_gyr_bias", "augment_acc_noise", "augment_gyr_noise", "augment_mirror",
+              "final_fit")
     full = TrainConfig.of(ck).to_dict()  # defaults filled in for options newer than the run
     rec["recipe"] = {k: full[k] for k in recipe}
     rec["trained_against"] = describe(TrainConfig.of(ck).data.reference)
