@@ -28,10 +28,12 @@ lint: install
 bench: install
 	$(BIN)/python -m bench
 
-# Retrain the shipped models from scratch (CPU: about four hours on one core; see docs/models.md).
+# Retrain the shipped models from scratch (CPU: about five hours on one core; see docs/models.md).
 # Blackbird and DIDO: two seeds of the recipe combined into a deep ensemble; NeuroBEM: one network
 # (a second seed did not pay on its validation split). Each is shipped with its record, then its
-# filter settings are tuned on its validation split.
+# filter settings are tuned on its validation split. Indiflight: the recipe's seeds are trained on
+# the train flights (the filter tuned on the val flights), then again on train and val (a final
+# fit, shipped, with the filter settings chosen by the first ensemble on val).
 models: install
 	$(BIN)/aeroio simulate-dataset -o runs/simdata --n-flights 64 --duration 60 --seed 7 --workers 2
 	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
@@ -69,9 +71,16 @@ models: install
 	    --seed $$s --init-from src/aeroio/models/weights/aiio-sim.pt; done
 	$(BIN)/aeroio ensemble runs/aiio-indiflight-s1/best.pt runs/aiio-indiflight-s2/best.pt \
 	    runs/aiio-indiflight-s3/best.pt -o runs/aiio-indiflight/ensemble.pt
-	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight/ensemble.pt aiio-indiflight \
-	    "AI-IO on Indiflight, ensemble of seeds 1-3 fine-tuned from aiio-sim, accSmooth with its filter delay taken out, IMU as interval means, 0.5 s window"
-	$(BIN)/aeroio tune -m aiio-indiflight
+	$(BIN)/aeroio tune -m runs/aiio-indiflight/ensemble.pt
+	for s in 1 2 3; do $(BIN)/aeroio train configs/indiflight.toml --final-fit \
+	    -o runs/aiio-indiflight-final-s$$s --seed $$s \
+	    --init-from src/aeroio/models/weights/aiio-sim.pt; done
+	$(BIN)/aeroio ensemble runs/aiio-indiflight-final-s1/best.pt \
+	    runs/aiio-indiflight-final-s2/best.pt runs/aiio-indiflight-final-s3/best.pt \
+	    -o runs/aiio-indiflight-final/ensemble.pt
+	$(BIN)/python -m aeroio.train.ship runs/aiio-indiflight-final/ensemble.pt aiio-indiflight \
+	    "AI-IO on Indiflight, ensemble of seeds 1-3 fine-tuned from aiio-sim on the 18 train and val flights (final fit), accSmooth with its filter delay taken out, IMU as interval means, 0.5 s window"
+	$(BIN)/aeroio tune -m aiio-indiflight --choose-with runs/aiio-indiflight/ensemble.pt
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s1 --seed 1
 	$(BIN)/aeroio train configs/crazyflie.toml -o runs/aiio-crazyflie-s2 --seed 2 \
 	    --init-from src/aeroio/models/weights/aiio-sim.pt

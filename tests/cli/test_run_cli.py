@@ -123,6 +123,17 @@ def test_models_lists_every_shipped_model_with_its_figures(capsys):
     for name in available():
         assert name in out
     assert "(default)" in out and "val network RMSE" in out and "filter tuned" in out
+    blocks: dict[str, str] = {}
+    for line in out.splitlines():
+        if not line.startswith(" "):
+            name = line.split(":")[0].split(" ")[0]
+        blocks[name] = blocks.get(name, "") + line + "\n"
+    # a final fit has no val split of its own: its filter was chosen with the model trained
+    # without it, and the listing says so instead of quoting that model's figures as its own
+    final = blocks["aiio-indiflight"]
+    assert "a final fit on train and val" in final and "val network RMSE" not in final
+    assert "filter chosen with ensemble.pt (its val EKF AVE" in final
+    assert "final fit" not in blocks["aiio-dido"] and "val EKF AVE" in blocks["aiio-dido"]
 
 
 def test_run_writes_an_mcap_that_ros_tools_and_aeroio_read_back(tmp_path, sim_files, capsys):
