@@ -28,12 +28,12 @@ lint: install
 bench: install
 	$(BIN)/python -m bench
 
-# Retrain the shipped models from scratch (CPU: about five hours on one core; see docs/models.md).
+# Retrain the shipped models from scratch (CPU: about six hours on one core; see docs/models.md).
 # Blackbird and DIDO: two seeds of the recipe combined into a deep ensemble; NeuroBEM: one network
 # (a second seed did not pay on its validation split). Each is shipped with its record, then its
-# filter settings are tuned on its validation split. Indiflight: the recipe's seeds are trained on
-# the train flights (the filter tuned on the val flights), then again on train and val (a final
-# fit, shipped, with the filter settings chosen by the first ensemble on val).
+# filter settings are tuned on its validation split. Indiflight and Crazyflie: the recipe's seeds
+# are trained on the train flights (the filter tuned on the val flights), then again on train and
+# val (a final fit, shipped, with the filter settings chosen by the first ensemble on val).
 models: install
 	$(BIN)/aeroio simulate-dataset -o runs/simdata --n-flights 64 --duration 60 --seed 7 --workers 2
 	$(BIN)/aeroio train configs/pretrain-sim.toml -o runs/aiio-sim
@@ -86,9 +86,16 @@ models: install
 	    --init-from src/aeroio/models/weights/aiio-sim.pt
 	$(BIN)/aeroio ensemble runs/aiio-crazyflie-s1/best.pt runs/aiio-crazyflie-s2/best.pt \
 	    -o runs/aiio-crazyflie/ensemble.pt
-	$(BIN)/python -m aeroio.train.ship runs/aiio-crazyflie/ensemble.pt aiio-crazyflie \
-	    "AI-IO on the Crazyflie benchmark runs, ensemble of a scratch and a fine-tuned seed"
-	$(BIN)/aeroio tune -m aiio-crazyflie
+	$(BIN)/aeroio tune -m runs/aiio-crazyflie/ensemble.pt
+	$(BIN)/aeroio train configs/crazyflie.toml --final-fit -o runs/aiio-crazyflie-final-s1 \
+	    --seed 1
+	$(BIN)/aeroio train configs/crazyflie.toml --final-fit -o runs/aiio-crazyflie-final-s2 \
+	    --seed 2 --init-from src/aeroio/models/weights/aiio-sim.pt
+	$(BIN)/aeroio ensemble runs/aiio-crazyflie-final-s1/best.pt \
+	    runs/aiio-crazyflie-final-s2/best.pt -o runs/aiio-crazyflie-final/ensemble.pt
+	$(BIN)/python -m aeroio.train.ship runs/aiio-crazyflie-final/ensemble.pt aiio-crazyflie \
+	    "AI-IO on the Crazyflie benchmark runs, ensemble of a scratch and a fine-tuned seed, on the 13 train and val runs (final fit)"
+	$(BIN)/aeroio tune -m aiio-crazyflie --choose-with runs/aiio-crazyflie/ensemble.pt
 
 real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1

@@ -132,7 +132,7 @@ def test_models_lists_every_shipped_model_with_its_figures(capsys):
     # without it, and the listing says so instead of quoting that model's figures as its own
     final = blocks["aiio-indiflight"]
     assert "a final fit on train and val" in final and "val network RMSE" not in final
-    assert "filter chosen with ensemble.pt (its val EKF AVE" in final
+    assert "filter chosen with aiio-indiflight/ensemble.pt (its val EKF AVE" in final
     assert "final fit" not in blocks["aiio-dido"] and "val EKF AVE" in blocks["aiio-dido"]
 
 

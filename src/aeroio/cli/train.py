@@ -162,8 +162,9 @@ def models_cmd() -> None:
             figs.append("a final fit on train and val")
         by = r.get("tune", {}).get("chosen_with")
         if tuned and by:
-            figs.append(f"filter chosen with {Path(by).name} (its val EKF AVE {tuned['ave']:.3f} "
-                        f"m/s ATE {tuned['ate']:.3f} m)")
+            by = "/".join(Path(by).parts[-2:])
+            figs.append(f"filter chosen with {by} (its val EKF AVE {tuned['ave']:.3f} m/s ATE "
+                        f"{tuned['ate']:.3f} m)")
         elif tuned:
             figs.append(f"val EKF AVE {tuned['ave']:.3f} m/s ATE {tuned['ate']:.3f} m")
         figs.append("filter tuned" if "filter" in r else "default filter settings")
