@@ -161,6 +161,13 @@ MUTANTS = [
      "states)", "filter/kernel.py",
      "Pn[i, j] = L[i, j] + C[i, 0] * K[j, 0] + C[i, 1] * K[j, 1] + C[i, 2] * K[j, 2]",
      "Pn[i, j] = L[i, j]", "tests/filter/test_kernel.py"),
+    ("a final fit keeps its best epoch on the training windows, not its last", "train/loop.py",
+     "improved = rmse < self.best or cfg.final_fit", "improved = rmse < self.best",
+     "tests/train/test_training.py::test_a_final_fit_keeps_the_last_epoch_whatever_validation_"
+     "says"),
+    ("a final fit leaves the sources split val out of training", "train/config.py",
+     'return dataclasses.replace(src, split="train")', "return src",
+     "tests/train/test_training.py::test_a_final_fit_trains_on_val_and_leaves_test_apart"),
 ]
 
 
