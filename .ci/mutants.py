@@ -168,6 +168,11 @@ MUTANTS = [
     ("a final fit leaves the sources split val out of training", "train/config.py",
      'return dataclasses.replace(src, split="train")', "return src",
      "tests/train/test_training.py::test_a_final_fit_trains_on_val_and_leaves_test_apart"),
+    ("adapt ships the held-back model although it made a final fit", "eval/adapt.py",
+     'shutil.copyfile(out / f"{cfg.name}-final" / "last.pt", ckpt)',
+     "shutil.copyfile(chosen, ckpt)",
+     "tests/eval/test_adapt.py::test_a_final_fit_trains_on_the_held_back_part_too_for_the_"
+     "epochs_chosen_on_it"),
 ]
 
 

@@ -104,13 +104,15 @@ def adapt_proxy(start: str | None = None, *options: str) -> dict:
     said = ", ".join(f"{v:.3f} {k}" for k, v in errs.items())
     print(f"adapt proxy (FSYR octocopter, first 70 % → last 30 %): velocity RMSE against the GPS "
           f"receiver {said} m/s (goal ≤ 1.0 without GPS: {'met' if err <= 1.0 else 'not met'}; "
-          f"standing still {still:.3f}); start {rec['start']}; adapt took {took:.0f} s")
+          f"standing still {still:.3f}); start {rec['start']}, epoch {rec['best_epoch']} chosen"
+          f"{', then a final fit' if rec['final_fit'] else ''}; adapt took {took:.0f} s")
     print(f"  GPS outage over the last 30 % (GPS fused before it): {outage.position[-1]:.2f} m "
           f"after {outage.length:.0f} s against {outage.reference}, {outage.per_minute:.1f} m "
           f"per minute (goal ≤ 5: {'met' if outage.per_minute <= 5 else 'not met'}); heading "
           f"{outage.heading[-1]:.1f}°")
     return {"rmse": err, "rmse_gps": errs["as `run` runs it (GPS fused)"], "still": still,
-            "adapt_s": took, "start": rec["start"], "outage_m_per_min": outage.per_minute}
+            "adapt_s": took, "start": rec["start"], "outage_m_per_min": outage.per_minute,
+            "best_epoch": rec["best_epoch"], "final_fit": rec["final_fit"]}
 
 
 def _outage(path: Path, t0: float, model: Path):

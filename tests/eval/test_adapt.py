@@ -44,6 +44,50 @@ def test_adapt_writes_a_model_that_run_uses(tmp_path, vehicle_logs, capsys):
     assert "AVE" in capsys.readouterr().out
 
 
+def test_a_final_fit_trains_on_the_held_back_part_too_for_the_epochs_chosen_on_it(
+        tmp_path, vehicle_logs):
+    """adapt as it ships (final_fit): a start that fine-tuning must improve on (its velocity
+    1 m/s off in body x) is fine-tuned on the first 85 % of each log, the epoch chosen on the
+    rest, then trained again from the same start on the whole of every log for that many
+    epochs; the filter settings are those tuned on the held-back part by the held-back model."""
+    import torch
+
+    from aeroio.eval.tune import TuneConfig, tune
+    from aeroio.filter.settings import load_settings
+    from aeroio.log.native import read_native
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.shipped import shipped_checkpoint
+
+    ck = torch.load(shipped_checkpoint("aiio-sim"), map_location="cpu", weights_only=False)
+    ck["model_state"]["head_v.bias"] += torch.tensor([1.0, 0.0, 0.0])
+    torch.save(ck, tmp_path / "off.pt")
+    said = []
+    ckpt = adapt(vehicle_logs, tmp_path / "m", AdaptConfig(name="q", epochs=2,
+                                                             start=str(tmp_path / "off.pt")),
+                 say=said.append)
+    record = json.loads((tmp_path / "m" / "q.adapt.json").read_text())
+    chose = record["best_epoch"]
+    assert chose >= 1 and record["final_fit"] is True
+    assert any(s.startswith(f"final fit: trained again on the whole of every log (held-back "
+                            f"part included) for the {chose} epoch(s)") for s in said)
+    held, final = (load_checkpoint(p) for p in (tmp_path / "m" / "q-run" / "best.pt", ckpt))
+    assert [r["epoch"] for r in final.data["history"]] == list(range(chose + 1))
+    assert tuple(final.data["config"]["data"]["fractions"]) == (1.0, 0.0, 0.0)
+    # the windows of an epoch: the whole logs against their first 85 % (window and grid as the
+    # start's: 1 s at 100 Hz, one window per grid step)
+    per = [r["windows"] for r in (held.data["history"][1], final.data["history"][1])]
+    logs = [read_native(p) for p in vehicle_logs]
+    whole, part = (sum(f * g.duration - 1.0 for g in logs) for f in (1.0, 0.85))
+    assert per[1] / per[0] == pytest.approx(whole / part, rel=0.02)
+    assert not torch.equal(held.data["model_state"]["head_v.weight"],
+                           final.data["model_state"]["head_v.weight"])
+    stored = json.loads(ckpt.with_suffix(".json").read_text())["tune"]
+    assert stored["split"] == "val" and stored["chosen_with"] == str(
+        tmp_path / "m" / "q-run" / "best.pt")
+    assert load_settings(ckpt) == tune(tmp_path / "m" / "q-run" / "best.pt",
+                                       TuneConfig(split="val"))[0]
+
+
 def test_logs_without_rotor_speeds_start_from_the_imu_only_model(vehicle_logs):
     from aeroio.log.native import read_native
 
@@ -182,12 +226,14 @@ def test_simulate_pretrains_on_the_platform_fitted_to_the_training_parts(vehicle
     logs = [read_native(p) for p in vehicle_logs]
     assert model.fit["seconds"] == pytest.approx(sum(0.85 * g.duration for g in logs), rel=0.02)
     assert len(list((tmp_path / "quad-sim").glob("*/*.h5"))) == 7
-    # pretraining starts from aiio-sim, the fine-tuning from the pretraining's best epoch
-    assert [Path(s).name for s in starts] == ["aiio-sim.pt", "best.pt"]
-    assert Path(starts[1]).resolve().parent == tmp_path / "quad-sim-run"
+    # pretraining starts from aiio-sim, the fine-tuning (and a final fit) from the
+    # pretraining's best epoch
+    record = json.loads((tmp_path / "quad.adapt.json").read_text())
+    assert [Path(s).name for s in starts] == ["aiio-sim.pt"] + ["best.pt"] * (
+        2 if record["final_fit"] else 1)
+    assert {Path(s).resolve().parent for s in starts[1:]} == {tmp_path / "quad-sim-run"}
     run = load_checkpoint(tmp_path / "quad-run" / "best.pt")
     assert run.data["history"][0]["loss_kind"] == "init"  # the pretrained start competes
-    record = json.loads((tmp_path / "quad.adapt.json").read_text())
     assert record["start"] == "aiio-sim pretrained on the fitted platform"
     assert record["adapt"]["sim"]["flights"] == 7 and ckpt.exists()
     with pytest.raises(AeroioError, match="--sim-flights must be an integer ≥ 7"):

@@ -46,11 +46,16 @@ def adapt(
         help="s: how much later the logs stamp rotor telemetry than the IMU it goes with "
         "(aeroio fit-platform identifies it); default: the start model's own.")] =
     _D.rotor_delay,
+    final_fit: Annotated[bool, typer.Option(
+        help="Then train on the whole of every log, held-back part included, for the epochs "
+        "chosen on it, and ship that (the filter settings stay the ones chosen on the "
+        "held-back part).")] = _D.final_fit,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
     capture > GPS receiver > the FC's estimate) and the pretrained model to start from,
-    fine-tunes it, tunes the filter on a held-back part and writes OUTPUT/NAME.pt (+ .json):
+    fine-tunes it, tunes the filter on a held-back part, trains again on all of it for the
+    epochs chosen there and writes OUTPUT/NAME.pt (+ .json):
     ``aeroio run LOG -m OUTPUT/NAME.pt``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -59,7 +64,7 @@ def adapt(
 
     cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
                       start=start, simulate=simulate, imu_resampling=imu_resampling,
-                      rotor_delay=rotor_delay,
+                      rotor_delay=rotor_delay, final_fit=final_fit,
                       sim=SimPretrain(flights=sim_flights, epochs=sim_epochs))
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:

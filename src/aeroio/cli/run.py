@@ -218,10 +218,9 @@ def tune(
 
     tcfg = TuneConfig(sweeps=sweeps, split=split)
     ckpt = resolve(model)
-    on = ckpt
-    if choose_with is not None:
-        on = resolve(choose_with)
-        check_stand_in(ckpt, on)
+    on = ckpt if choose_with is None else resolve(choose_with)
+    if on != ckpt:
+        check_stand_in(ckpt, on)  # before the long part
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from aeroio.eval.tune import tune as run
@@ -230,10 +229,9 @@ def tune(
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   transient=True) as bar:
         task = bar.add_task("predicting", total=None)
-        cfg, report = run(on, tcfg, lambda d, i, n: bar.update(task, description=d,
-                                                               completed=i, total=n))
-    if on != ckpt:
-        report["chosen_with"] = str(on)
+        cfg, report = run(ckpt, tcfg, lambda d, i, n: bar.update(task, description=d,
+                                                                 completed=i, total=n),
+                          choose_with=None if on == ckpt else on)
     mean = report["mean"]
     typer.echo(f"{on.name} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
                f"m/s ATE {mean['ate']:.3f} m; network with ground-truth attitude AVE "

@@ -13,8 +13,12 @@
    logs' training parts (:mod:`.adapt_sim`).
 3. Fine-tune it on the first ``1 - held_back`` of every log (the pretrained network competes as
    epoch 0, so the result is never worse on the held-back part than the start).
-4. Tune the filter on the held-back part (never on training data) and write
-   ``DIR/NAME.pt`` with its settings ``DIR/NAME.json``, usable as ``aeroio run LOG -m
+4. Tune the filter on the held-back part (never on training data).
+5. With ``final_fit`` (the default), train once more from the same start on the whole of every
+   log, held-back part included, for the number of epochs chosen on it, and keep that final
+   epoch (``train --final-fit``); the filter settings are the held-back model's (``tune
+   --choose-with``). A chosen epoch 0 (the start itself) is kept as it is.
+6. Write ``DIR/NAME.pt`` with its settings ``DIR/NAME.json``, usable as ``aeroio run LOG -m
    DIR/NAME.pt``.
 """
 
@@ -75,6 +79,9 @@ class AdaptConfig:
     parts first (a vehicle unlike any pretrained one; needs rotor speeds)."""
     sim: SimPretrain = dataclasses.field(default_factory=SimPretrain)
     """How ``simulate`` pretrains."""
+    final_fit: bool = True
+    """Then train on the whole of every log, held-back part included, for the epochs chosen on
+    it, and ship that (the filter settings stay the ones chosen on the held-back part)."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.epochs, int) and self.epochs >= 1):
@@ -83,6 +90,8 @@ class AdaptConfig:
             raise AeroioError(f"--held-back must be within 0.05..0.5, got {self.held_back!r}")
         if not self.lr > 0:
             raise AeroioError(f"--lr must be > 0, got {self.lr!r}")
+        if not isinstance(self.final_fit, bool):
+            raise AeroioError(f"--final-fit must be true or false, got {self.final_fit!r}")
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise AeroioError(f"--name must be a plain file name, got {self.name!r}")
         if self.imu_resampling is not None:
@@ -268,16 +277,29 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
     res = train(tcfg, out / f"{cfg.name}-run", init_from=base, progress=progress)
     say(f"fine-tuned {cfg.epochs} epochs: held-back network RMSE {res.best_val_rmse:.3f} m/s "
         f"(epoch {res.best_epoch}; epoch 0 is {start} itself)")
+    chosen = out / f"{cfg.name}-run" / "best.pt"
     ckpt = out / f"{cfg.name}.pt"
-    shutil.copyfile(out / f"{cfg.name}-run" / "best.pt", ckpt)
+    final = cfg.final_fit and res.best_epoch >= 1
+    if final:
+        ff = dataclasses.replace(tcfg, epochs=res.best_epoch, final_fit=True)
+        train(ff, out / f"{cfg.name}-final", init_from=base, progress=progress)
+        shutil.copyfile(out / f"{cfg.name}-final" / "last.pt", ckpt)
+        say(f"final fit: trained again on the whole of every log (held-back part included) "
+            f"for the {res.best_epoch} epoch(s) chosen on it; its filter settings are the "
+            "held-back model's")
+    else:
+        shutil.copyfile(chosen, ckpt)
+        if cfg.final_fit:
+            say(f"final fit: not needed (the held-back part chose {start} itself)")
     record = {"adapt": dataclasses.asdict(cfg), "start": start, "why": why,
               "logs": [str(p) for p in paths], "val_rmse": res.best_val_rmse,
-              "best_epoch": res.best_epoch}
+              "best_epoch": res.best_epoch, "final_fit": final}
     if tcfg.model.target == Target.v_b:
-        fcfg, report = tune(ckpt, TuneConfig(split="val"))
+        fcfg, report = tune(ckpt, TuneConfig(split="val"), choose_with=chosen if final else None)
         save_settings(ckpt, fcfg, report)
         m = report["mean"]
-        say(f"filter tuned on the held-back part: EKF AVE {m['ave']:.3f} m/s, ATE "
+        by = " by the held-back model" if final else ""
+        say(f"filter tuned on the held-back part{by}: EKF AVE {m['ave']:.3f} m/s, ATE "
             f"{m['ate']:.3f} m (network alone AVE {m['ave_net']:.3f})")
     else:
         say(f"{start} predicts {tcfg.model.target}: the filter keeps its default settings")

@@ -209,10 +209,16 @@ def check_stand_in(model: str | Path, stand_in: str | Path) -> None:
 
 
 def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
-         progress: Callable[[str, int, int], None] | None = None
-         ) -> tuple[FilterConfig, dict]:
+         progress: Callable[[str, int, int], None] | None = None,
+         choose_with: str | Path | None = None) -> tuple[FilterConfig, dict]:
     """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
-    (module docstring). Returns the settings and the report."""
+    (module docstring), or on ``choose_with``'s (a model of the same recipe trained without
+    that split, for a final fit: :func:`check_stand_in`; the report names it as
+    ``chosen_with``). Returns the settings and the report."""
+    if choose_with is not None:
+        check_stand_in(checkpoint, choose_with)
+        cfg, report = tune(choose_with, tcfg, progress)
+        return cfg, {**report, "chosen_with": str(choose_with)}
     from aeroio.models.checkpoint import load_checkpoint
 
     tc = TrainConfig.of(load_checkpoint(checkpoint))
