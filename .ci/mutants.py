@@ -173,6 +173,10 @@ MUTANTS = [
      "shutil.copyfile(chosen, ckpt)",
      "tests/eval/test_adapt.py::test_a_final_fit_trains_on_the_held_back_part_too_for_the_"
      "epochs_chosen_on_it"),
+    ("ArduPilot's raw gyroscope averaged over the interval before each sample, not centred",
+     "readers/ardupilot.py", "interval_means(t + 0.5 * h, h, tf, fast[:, 1:4])",
+     "interval_means(t, h, tf, fast[:, 1:4])",
+     "tests/readers/test_ardupilot.py::test_a_slow_imu_message_gives_way_to_the_raw_samples"),
 ]
 
 

@@ -24,6 +24,8 @@ MESSAGES = {
     "PARM": (15, "QNf", "TimeUS,Name,Value"),
     "MAG": (16, "QBhhh", "TimeUS,I,MagX,MagY,MagZ"),
     "BARO": (17, "QBf", "TimeUS,I,Alt"),
+    "ACC": (18, "QBQfff", "TimeUS,I,SampleUS,AccX,AccY,AccZ"),
+    "GYR": (19, "QBQfff", "TimeUS,I,SampleUS,GyrX,GyrY,GyrZ"),
 }
 STRUCT = {"Q": "Q", "B": "B", "f": "f", "c": "h", "C": "H", "I": "I", "L": "i", "H": "H",
           "N": "16s", "h": "h"}
@@ -61,10 +63,13 @@ def lla(p):
             LLA0[2] + p[:, 2])
 
 
-def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, params=None):
+def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, params=None,
+                    raw=None):
     """``flight`` (aeroio conventions) as an ArduPilot log: FRD/NED, Euler degrees, µs; ``pwm``
     (N, k) µs at the IMU's times as RCOU C1..Ck every tenth sample (10 Hz), ``params`` as PARM
-    messages."""
+    messages; ``raw = (i, a)``: the IMU messages only every i-th sample, and the raw samples as
+    ArduPilot's IMU_RAW bit logs them: ACC every a-th sample, GYR every sample, stamped
+    ``SampleUS`` and logged 1.5 ms later (``TimeUS``)."""
     out = bytearray()
     for name, (tid, fmt, cols) in MESSAGES.items():
         out += _fmt_message(tid, name, fmt, cols)
@@ -81,9 +86,14 @@ def write_dataflash(flight, path, *, esc_every=4, skip=(), gps=True, pwm=None, p
     mag = Rotation.from_quat(flight.gt.q).inv().apply(FIELD) @ FRD  # body FRD, µT
     baro = flight.gt.p[:, 2] + 3.0
     for k in range(t_us.size):
-        if "IMU" not in skip:
+        if "IMU" not in skip and (raw is None or k % raw[0] == 0):
             out += _data_message("IMU", (t_us[k], 0, *gyr[k], *acc[k]))
             out += _data_message("IMU", (t_us[k], 1, 0, 0, 0, 0, 0, 0))  # a second IMU, ignored
+        if raw is not None:
+            if k % raw[1] == 0:
+                out += _data_message("ACC", (t_us[k] + 1500, 0, t_us[k], *acc[k]))
+            out += _data_message("GYR", (t_us[k] + 1500, 0, t_us[k], *gyr[k]))
+            out += _data_message("GYR", (t_us[k] + 1500, 1, t_us[k], 0, 0, 0))  # ignored
         if k % esc_every == 0 and "ESC" not in skip:
             for m in range(4):
                 out += _data_message("ESC", (t_us[k] + m, m, rpm[k, m], rpm[k, m]))
@@ -125,6 +135,29 @@ def test_dataflash_log_reads_back_to_the_flight(tmp_path, flight):
     np.testing.assert_allclose(log.rotors.speed, flight.rotors.speed[::4], rtol=2e-3)
     assert "not motion capture" in " ".join(log.conversions)
     assert check_conventions(log).passed
+
+
+def test_a_slow_imu_message_gives_way_to_the_raw_samples(tmp_path):
+    """The default 25 Hz IMU messages, and the raw samples of the IMU_RAW bit (accelerometer at
+    400 Hz, gyroscope at 800 Hz): the accelerometer's sample times, its samples, and the
+    gyroscope's mean over each accelerometer interval centred on its sample, which for this
+    smooth flight is the true rate there (to 3e-8 rad/s; a mean over the interval before the
+    sample is 6e-5 off)."""
+    flight = analytic_log(duration=3.0, rate=800.0)
+    path = tmp_path / "raw.bin"
+    write_dataflash(flight, path, esc_every=8, gps=False, skip={"MAG"}, raw=(32, 2))
+    log = read_log(path)
+    np.testing.assert_allclose(log.imu.t - 5.0, flight.imu.t[::2], atol=1e-6)  # SampleUS
+    np.testing.assert_allclose(log.imu.acc, flight.imu.acc[::2], atol=1e-5)
+    np.testing.assert_allclose(log.imu.gyr[1:-1], flight.imu.gyr[2:-2:2], atol=1e-5)
+    said = " ".join(log.conversions)
+    assert "ACC at 400 Hz sets the times, GYR at 800 Hz averaged" in said
+    assert check_conventions(log).passed
+    write_dataflash(flight, tmp_path / "slow.bin", esc_every=8, gps=False, skip={"MAG"},
+                    raw=(32, 10**9))  # one ACC sample: no raw IMU to fall back on
+    with pytest.raises(LogError, match=r"slow\.bin: imu: IMU logged at 25\.0 Hz, too slow .*"
+                       r"IMU_FAST bit .* IMU_RAW bit"):
+        read_log(tmp_path / "slow.bin")
 
 
 def test_gps_reference_from_speed_course_and_vertical_speed(tmp_path, flight):

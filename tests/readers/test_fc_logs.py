@@ -25,7 +25,7 @@ def test_every_crazyflie_run_reads_with_body_specific_force(shared_data):
 
 @pytest.mark.parametrize(("name", "rate", "hint"), [
     ("px4/auterion_fmuv3_uavcan_escrpm_lowrate.ulg", "9.6 Hz", "SDLOG_PROFILE"),
-    ("ardupilot/beast_copter_log_0038.bin", "25.0 Hz", "INS_LOG_BAT_MASK"),
+    ("ardupilot/beast_copter_log_0038.bin", "25.0 Hz", "IMU_RAW"),
     ("ardupilot/beast_copter_log_0039.bin", "25.0 Hz", "IMU_FAST"),
 ])
 def test_an_imu_too_slow_for_odometry_is_refused_naming_rate_and_parameter(shared_data, capsys,

@@ -4,7 +4,12 @@ Publisher conventions → aeroio: ``TimeUS`` µs since boot (→ s); body frame 
 negated); navigation frame NED (→ ENU: x, y swapped, z negated); attitude as Euler angles in
 degrees (yaw-pitch-roll, FRD→NED).
 
-* IMU: ``IMU`` instance 0 (``I`` = 0; GyrX..Z rad/s, AccX..Z m/s²).
+* IMU: ``IMU`` instance 0 (``I`` = 0; GyrX..Z rad/s, AccX..Z m/s²), at the loop rate when
+  ``LOG_BITMASK``'s IMU_FAST bit is set, else at 25 Hz. When that is too slow for odometry and
+  the log holds the raw samples (``ACC`` and ``GYR`` instance 0, the IMU_RAW bit: one message
+  per sensor sample, stamped ``SampleUS``), those are read instead: the slower sensor's samples
+  set the times, and the faster one's mean over each of their intervals (centred on the sample)
+  is taken, so that its vibration does not alias.
 * Rotor speeds: ``ESC`` (``Instance``, ``RPM``; |RPM| × 2π/60 → rad/s), one column per ESC
   instance, each interpolated onto instance 0's times. Without ESC messages, the motor commands
   (``Rotors.command``): ``RCOU`` ``C1..Cn`` PWM µs over ``MOT_PWM_MIN``..``MOT_PWM_MAX`` (when
@@ -39,11 +44,13 @@ from aeroio.geometry import (
     US_TO_S,
     geodetic_to_enu,
     interp_vectors,
+    interval_means,
     slerp_quaternions,
 )
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
+    MIN_IMU_RATE,
     build_log,
     command_fraction,
     fc_policy,
@@ -55,7 +62,10 @@ from aeroio.readers.base import (
     slow_stream_policy,
 )
 
-TYPES = ("IMU", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS", "MAG", "BARO")
+TYPES = ("IMU", "ACC", "GYR", "ESC", "RCOU", "PARM", "XKF1", "NKF1", "GPS", "MAG", "BARO")
+FAST_IMU = ("LOG_BITMASK's IMU_FAST bit (IMU at the loop rate) or its IMU_RAW bit (ACC and GYR "
+            "at the sensor rate)")
+"""How to make ArduPilot log the IMU fast enough for odometry."""
 
 
 @contextlib.contextmanager
@@ -122,13 +132,47 @@ def _first_instance(rows: list[dict], key: str) -> list[dict]:
     return [r for r in rows if r[key] == lowest]
 
 
-def _imu(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _imu(msgs: dict, file: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], str]:
+    """(t s, acc (N, 3) m/s² FLU, gyr (N, 3) rad/s FLU) and how they were read: the ``IMU``
+    messages, else (too slow or none) the raw ``ACC``/``GYR`` samples (module docstring)."""
     rows = _first_instance(msgs["IMU"], "I")
-    if len(rows) < 2:
-        raise LogError("no IMU messages (enable the IMU bit of LOG_BITMASK)", file=file,
-                       stream="imu")
-    x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file, "IMU")
-    return x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
+    imu = None
+    if len(rows) >= 2:
+        x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file,
+                     "IMU")
+        imu = x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
+        if 1.0 / float(np.median(np.diff(imu[0]))) >= 0.9 * MIN_IMU_RATE:
+            return imu, "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
+    raw = _raw_imu(msgs, file)
+    if raw is not None:
+        return raw
+    if imu is None:
+        raise LogError(f"no IMU messages (enable the IMU bit of LOG_BITMASK, and {FAST_IMU})",
+                       file=file, stream="imu")
+    return imu, "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
+
+
+def _raw_imu(msgs: dict, file: str
+             ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], str] | None:
+    """The raw ``ACC``/``GYR`` samples of instance 0 on one time base, or None without both."""
+    acc, gyr = (_first_instance(msgs[k], "I") for k in ("ACC", "GYR"))
+    if len(acc) < 2 or len(gyr) < 2:
+        return None
+    a = _columns(acc, ("SampleUS", "AccX", "AccY", "AccZ"), file, "ACC")
+    g = _columns(gyr, ("SampleUS", "GyrX", "GyrY", "GyrZ"), file, "GYR")
+    for x, name in ((a, "ACC"), (g, "GYR")):
+        if not np.all(np.diff(x[:, 0]) > 0):
+            raise LogError(f"{name} SampleUS stamps do not increase", file=file, stream="imu")
+    (base, bn), (fast, fn) = sorted(((a, "ACC"), (g, "GYR")), key=lambda p: len(p[0]))
+    t, tf = base[:, 0] * US_TO_S, fast[:, 0] * US_TO_S
+    h = float(np.median(np.diff(t)))
+    means = interval_means(t + 0.5 * h, h, tf, fast[:, 1:4])
+    xa, xg = (base[:, 1:4], means) if bn == "ACC" else (means, base[:, 1:4])
+    rate = [1.0 / float(np.median(np.diff(x))) for x in (t, tf)]
+    return (t, frd_to_flu(xa), frd_to_flu(xg)), (
+        f"raw IMU samples (the IMU messages too slow or absent): ACC and GYR instance 0, "
+        f"SampleUS µs → s; {bn} at {rate[0]:.0f} Hz sets the times, {fn} at {rate[1]:.0f} Hz "
+        "averaged over each of its intervals; body FRD → FLU (y, z negated)")
 
 
 def _rotors(msgs: dict, file: str) -> tuple[np.ndarray, np.ndarray] | None:
@@ -237,12 +281,11 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
     path = Path(path)
     file = str(path)
     msgs, bad = _messages(path)
-    imu = _imu(msgs, file)
+    imu, how = _imu(msgs, file)
     require_imu_rate(imu[0], file=file, how="ArduPilot logs the IMU at 25 Hz by default; log "
-                     "it fast (LOG_BITMASK's IMU_FAST bit, or INS_LOG_BAT_MASK = 1 with "
-                     "INS_LOG_BAT_OPT = 4 on Copter ≥ 4.0)")
+                     f"it fast: {FAST_IMU}")
     policy = fc_policy(policy)
-    conversions = ["IMU instance 0: µs → s; body FRD → FLU (y, z negated)"]
+    conversions = [how]
     if bad:
         conversions.append(f"skipped {bad} corrupt bytes between messages")
     rotors = _rotors(msgs, file)
