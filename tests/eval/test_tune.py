@@ -46,25 +46,30 @@ def test_split_logs_cut_where_training_cuts(sim_files):
         split_logs(src, (0.6, 0.25, 0.15), 100.0, splits=("holdout",))
 
 
-def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
-    cfg, rep = tune(tiny_run, TuneConfig(sweeps=1))
-    # σ calibration recomputed independently from the network's validation predictions
+def _sigma_scale(models) -> np.ndarray:
+    """The σ calibration recomputed independently: per body axis, the RMS of the normalised
+    errors of each model's network on its own val logs, all together."""
     from aeroio.models.checkpoint import load_checkpoint
     from aeroio.train.config import TrainConfig
 
-    ck = load_checkpoint(tiny_run)
-    pred = Predictor(ck.model(), ck.model_config)
-    d = TrainConfig.of(ck).data
     r2 = []
-    for log in split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",))["val"]:
-        m = network(log, pred, 20.0)
-        g = log.gt
-        v_w = np.stack([np.interp(m.t, g.t, g.v[:, j]) for j in range(3)], axis=1)
-        v_b = Slerp(g.t, Rotation.from_quat(g.q))(m.t).inv().apply(v_w)
-        sig2 = np.stack([np.diag(S) for S in m.Sigma])
-        r2.append((m.z - v_b) ** 2 / sig2)
-    np.testing.assert_allclose(cfg.sigma_scale, np.sqrt(np.mean(np.concatenate(r2), 0)),
-                               rtol=1e-9)
+    for model in models:
+        ck = load_checkpoint(model)
+        pred = Predictor(ck.model(), ck.model_config)
+        d = TrainConfig.of(ck).data
+        for log in split_logs(d.sources, d.fractions, d.rate, Path(d.root), ("val",))["val"]:
+            m = network(log, pred, 20.0)
+            g = log.gt
+            v_w = np.stack([np.interp(m.t, g.t, g.v[:, j]) for j in range(3)], axis=1)
+            v_b = Slerp(g.t, Rotation.from_quat(g.q))(m.t).inv().apply(v_w)
+            sig2 = np.stack([np.diag(S) for S in m.Sigma])
+            r2.append((m.z - v_b) ** 2 / sig2)
+    return np.sqrt(np.mean(np.concatenate(r2), 0))
+
+
+def test_tune_calibrates_sigma_and_never_does_worse_than_its_start(tiny_run):
+    cfg, rep = tune(tiny_run, TuneConfig(sweeps=1))
+    np.testing.assert_allclose(cfg.sigma_scale, _sigma_scale([tiny_run]), rtol=1e-9)
     starts = rep["path"]
     assert len(starts) == 3
     for run in starts:
@@ -152,3 +157,15 @@ def test_a_final_fit_is_tuned_on_the_val_split_of_a_model_trained_without_it(
     assert load_settings(final) == want
     assert rec["tune"]["chosen_with"] == str(tiny_run)
     assert [r["log"] for r in rec["tune"]["logs"]] == [r["log"] for r in report["logs"]]
+    # the folds of a cross-validation choose together: --choose-with repeated, each val log
+    # predicted by its own model (here a second seed: the same logs twice)
+    assert main(["train", str(path), "-o", str(tmp_path / "s2"), "--seed", "2"]) == 0
+    second = tmp_path / "s2" / "best.pt"
+    assert main(["tune", "-m", str(final), "--choose-with", str(tiny_run), "--choose-with",
+                 str(second), "--sweeps", "1"]) == 0
+    both = json.loads(final.with_suffix(".json").read_text())["tune"]
+    assert both["chosen_with"] == [str(tiny_run), str(second)]
+    assert [r["log"] for r in both["logs"]] == [r["log"] for r in report["logs"]] * 2
+    np.testing.assert_allclose(load_settings(final).sigma_scale,
+                               _sigma_scale([tiny_run, second]), rtol=1e-9)
+    assert not np.allclose(_sigma_scale([second]), _sigma_scale([tiny_run]))

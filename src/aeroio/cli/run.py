@@ -203,10 +203,11 @@ def tune(
     model: ShippedModelOpt = None,
     sweeps: Annotated[int, typer.Option(help="Coordinate-descent passes.")] = 2,
     split: Annotated[str, typer.Option(help="Split to choose on: val (or train).")] = "val",
-    choose_with: Annotated[str | None, typer.Option(
+    choose_with: Annotated[list[str] | None, typer.Option(
         help="Choose on this model's split instead (name or .pt): one of the same recipe "
-        "trained without it, for a model trained on its val split (train --final-fit).")
-    ] = None,
+        "trained without it, for a model trained on its val split (train --final-fit). "
+        "Repeat it for several (the folds of a cross-validation): their splits together, "
+        "each log predicted by its own model.")] = None,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Print the choice without storing it.")] = False,
 ) -> None:
@@ -218,9 +219,9 @@ def tune(
 
     tcfg = TuneConfig(sweeps=sweeps, split=split)
     ckpt = resolve(model)
-    on = ckpt if choose_with is None else resolve(choose_with)
-    if on != ckpt:
-        check_stand_in(ckpt, on)  # before the long part
+    on = [resolve(m) for m in choose_with or ()]
+    for m in on:
+        check_stand_in(ckpt, m)  # before the long part
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from aeroio.eval.tune import tune as run
@@ -231,9 +232,10 @@ def tune(
         task = bar.add_task("predicting", total=None)
         cfg, report = run(ckpt, tcfg, lambda d, i, n: bar.update(task, description=d,
                                                                  completed=i, total=n),
-                          choose_with=None if on == ckpt else on)
+                          choose_with=on or None)
     mean = report["mean"]
-    typer.echo(f"{on.name} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
+    who = " + ".join(m.name for m in on) if on else ckpt.name
+    typer.echo(f"{who} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
                f"m/s ATE {mean['ate']:.3f} m; network with ground-truth attitude AVE "
                f"{mean['ave_net']:.3f} ATE {mean['ate_net']:.3f}; objective "
                f"{report['objective']:.3f} (< 1: the filter adds to the network)")

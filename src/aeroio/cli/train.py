@@ -162,8 +162,10 @@ def models_cmd() -> None:
             figs.append("a final fit on train and val")
         by = r.get("tune", {}).get("chosen_with")
         if tuned and by:
-            by = "/".join(Path(by).parts[-2:])
-            figs.append(f"filter chosen with {by} (its val EKF AVE {tuned['ave']:.3f} m/s ATE "
+            by = ([by] if isinstance(by, str) else by)
+            who = " + ".join("/".join(Path(b).parts[-2:]) for b in by)
+            its = "its" if len(by) == 1 else "their"
+            figs.append(f"filter chosen with {who} ({its} val EKF AVE {tuned['ave']:.3f} m/s ATE "
                         f"{tuned['ate']:.3f} m)")
         elif tuned:
             figs.append(f"val EKF AVE {tuned['ave']:.3f} m/s ATE {tuned['ate']:.3f} m")

@@ -24,7 +24,7 @@ path) are stored with the checkpoint (:mod:`aeroio.filter.settings`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -210,24 +210,34 @@ def check_stand_in(model: str | Path, stand_in: str | Path) -> None:
 
 def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
          progress: Callable[[str, int, int], None] | None = None,
-         choose_with: str | Path | None = None) -> tuple[FilterConfig, dict]:
+         choose_with: str | Path | Sequence[str | Path] | None = None
+         ) -> tuple[FilterConfig, dict]:
     """Choose the filter settings of ``checkpoint`` on its own data's ``tcfg.split``
-    (module docstring), or on ``choose_with``'s (a model of the same recipe trained without
-    that split, for a final fit: :func:`check_stand_in`; the report names it as
-    ``chosen_with``). Returns the settings and the report."""
-    if choose_with is not None:
-        check_stand_in(checkpoint, choose_with)
-        cfg, report = tune(choose_with, tcfg, progress)
-        return cfg, {**report, "chosen_with": str(choose_with)}
+    (module docstring), or on that split of the ``choose_with`` models instead: one or more
+    models of the same recipe trained without it (a final fit's stand-in, or the folds of a
+    cross-validation, each log predicted by the model that did not train on it;
+    :func:`check_stand_in`), their logs together, the IMU prior fitted on all their training
+    logs. The report names them as ``chosen_with`` (a path, or a list of them). Returns the
+    settings and the report."""
     from aeroio.models.checkpoint import load_checkpoint
 
-    tc = TrainConfig.of(load_checkpoint(checkpoint))
-    cases, split = cases_of(checkpoint, tc, tcfg)
+    if choose_with is None:
+        on: list[str | Path] = [checkpoint]
+    else:
+        on = [choose_with] if isinstance(choose_with, str | Path) else list(choose_with)
+        for m in on:
+            check_stand_in(checkpoint, m)
+    cases: list[_Case] = []
+    train: dict[tuple[str, str], FlightLog] = {}  # by file and part: the folds share logs
+    for m in on:
+        tc = TrainConfig.of(load_checkpoint(m))
+        got, split = cases_of(m, tc, tcfg)
+        cases += got
+        train.update(((g.origin, g.name), g) for g in split["train"] if g.gt is not None)
     d = tc.data
     base = FilterConfig()
     scale = calibrate_sigma([c.log for c in cases], [c.meas for c in cases])
-    train_logs = [g for g in split["train"] if g.gt is not None]
-    bias = fit_biases(train_logs, d.rate)
+    bias = fit_biases(list(train.values()), d.rate)
     prior_a, prior_g = platform_prior(bias)
     cfg = replace(base, sigma_scale=tuple(scale))
     prior_bias = {"acc_bias0": tuple(prior_a), "gyr_bias0": tuple(prior_g)}
@@ -284,4 +294,6 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
         "sensors": sensors or "the validation logs have no magnetometer or barometer: their "
                               "settings are the defaults",
     }
+    if choose_with is not None:
+        report["chosen_with"] = str(on[0]) if len(on) == 1 else [str(m) for m in on]
     return cfg, report
