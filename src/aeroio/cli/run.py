@@ -234,7 +234,7 @@ def tune(
                                                                  completed=i, total=n),
                           choose_with=on or None)
     mean = report["mean"]
-    who = " + ".join(m.name for m in on) if on else ckpt.name
+    who = " + ".join("/".join(m.parts[-2:]) for m in on) if on else ckpt.name
     typer.echo(f"{who} on {split} ({len(report['logs'])} logs): EKF AVE {mean['ave']:.3f} "
                f"m/s ATE {mean['ate']:.3f} m; network with ground-truth attitude AVE "
                f"{mean['ave_net']:.3f} ATE {mean['ate_net']:.3f}; objective "

@@ -50,9 +50,9 @@ from aeroio.geometry import (
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
-    MIN_IMU_RATE,
     build_log,
     command_fraction,
+    fast_enough,
     fc_policy,
     frd_to_flu,
     motor_columns,
@@ -141,7 +141,7 @@ def _imu(msgs: dict, file: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarra
         x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file,
                      "IMU")
         imu = x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
-        if 1.0 / float(np.median(np.diff(imu[0]))) >= 0.9 * MIN_IMU_RATE:
+        if fast_enough(1.0 / float(np.median(np.diff(imu[0])))):
             return imu, "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
     raw = _raw_imu(msgs, file)
     if raw is not None:

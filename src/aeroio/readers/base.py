@@ -49,15 +49,20 @@ LOGGER_DROPOUT = 0.4
 the log, and the longest part is read."""
 
 
+def fast_enough(rate: float) -> bool:
+    """Whether an IMU logged at ``rate`` Hz (its median) serves odometry: at least
+    :data:`MIN_IMU_RATE`, less a 10 % margin for timing jitter."""
+    return rate >= 0.9 * MIN_IMU_RATE
+
+
 def require_imu_rate(t: np.ndarray, *, file: str, how: str) -> float:
     """The IMU's median rate, Hz; a :class:`LogError` naming the rate and ``how`` (the
-    flight-controller parameter that logs it faster) when it is below :data:`MIN_IMU_RATE`
-    (a 10 % margin for timing jitter)."""
+    flight-controller parameter that logs it faster) when it is not :func:`fast_enough`."""
     t = np.asarray(t, dtype=np.float64)
     if t.size < 2:
         raise LogError("fewer than two IMU samples", file=file, stream="imu")
     rate = 1.0 / float(np.median(np.diff(t)))
-    if rate < 0.9 * MIN_IMU_RATE:
+    if not fast_enough(rate):
         raise LogError(f"IMU logged at {rate:.1f} Hz, too slow for odometry (≥ "
                        f"{MIN_IMU_RATE:.0f} Hz): {how}", file=file, stream="imu")
     return rate
