@@ -8,6 +8,10 @@ flights (every variant alike) — once with the checkpoint chosen on the held-ou
 flights of val resolve about 5 %; the 18 resolve about ±0.01 m/s (docs/results.md, "Your own
 vehicle").
 
+Then the shipped recipe's folds as three-seed ensembles (seeds 2 and 3 trained beside seed 1)
+choose filter settings on two folds' flights (``tune --choose-with`` repeated), scored on the
+third's, against the shipped settings (:func:`nested_filter_choice`; about 30 minutes more).
+
 One training per core, two at a time: 4–5 minutes per training on an AVX-512 machine (12 on
 stop 38's AVX2 one), so a variant takes about 15 minutes on two cores. Writes ``runs/cv/`` (each
 fold's config as JSON, its run folder, ``cv.json`` with every flight's AVE and ATE). Finished
@@ -65,23 +69,64 @@ def fold_configs() -> list[tuple[str, list[str], Path]]:
     return out
 
 
-def train_all(configs: list[tuple[str, list[str], Path]]) -> None:
-    """Train every fold that has no best.pt yet, two at a time."""
-    todo = [p for _, _, p in configs if not (p.with_suffix("") / "best.pt").exists()]
+def run_dir(config: Path, seed: int = 1) -> Path:
+    """Where the fold ``config`` trained with ``seed`` is kept (seed 1: ``fold1-v0``, others
+    ``fold1-v0-s2``)."""
+    return config.with_suffix("") if seed == 1 else config.parent / f"{config.stem}-s{seed}"
+
+
+def train_all(configs: list[tuple[str, list[str], Path]], seeds: tuple[int, ...] = (1,)
+              ) -> None:
+    """Train every fold and seed that has no best.pt yet, two at a time."""
+    todo = [(p, s) for _, _, p in configs for s in seeds if not (run_dir(p, s) / "best.pt")
+            .exists()]
     init = ROOT / "src" / "aeroio" / "models" / "weights" / "aiio-sim.pt"
     running: list[tuple[Path, subprocess.Popen, IO]] = []
     while todo or running:
         while todo and len(running) < 2:
-            p = todo.pop(0)
-            log = p.with_suffix(".log").open("w")
-            running.append((p, subprocess.Popen(
-                [sys.executable, "-m", "aeroio", "train", str(p), "-o", str(p.with_suffix("")),
-                 "--seed", "1", "--init-from", str(init)], stdout=log, stderr=log), log))
-        p, proc, log = running.pop(0)
+            p, seed = todo.pop(0)
+            out = run_dir(p, seed)
+            log = out.with_suffix(".log").open("w")
+            running.append((out, subprocess.Popen(
+                [sys.executable, "-m", "aeroio", "train", str(p), "-o", str(out),
+                 "--seed", str(seed), "--init-from", str(init)], stdout=log, stderr=log), log))
+        out, proc, log = running.pop(0)
         failed = proc.wait()
         log.close()
         if failed:
-            raise RuntimeError(f"the training of {p} failed: see {p.with_suffix('.log')}")
+            raise RuntimeError(f"the training of {out} failed: see {out.with_suffix('.log')}")
+
+
+def nested_filter_choice() -> dict[str, float]:
+    """Stop 43's check (docs/results.md): the shipped recipe's folds as three-seed ensembles
+    (seeds 2 and 3 trained beside seed 1), filter settings chosen by ``tune --choose-with`` on
+    two folds' held-out flights and scored on the third's, against the shipped settings. Returns
+    the mean EKF AVE over the 18 flights of each."""
+    import numpy as np
+
+    from aeroio.eval.tune import cases_of, objective, tune
+    from aeroio.filter.settings import filter_config
+    from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.shipped import shipped_checkpoint
+    from aeroio.train.config import TrainConfig
+    from aeroio.train.ensemble import combine
+
+    configs = [c for c in fold_configs() if c[0] == next(iter(VARIANTS))]
+    train_all(configs, seeds=(1, 2, 3))
+    ens = [combine([run_dir(p, s) / "best.pt" for s in (1, 2, 3)], run_dir(p).parent /
+                   f"{p.stem}-ensemble.pt") for _, _, p in configs]
+    ship_ck = shipped_checkpoint("aiio-indiflight")
+    ship = filter_config(ship_ck)
+    ave: dict[str, list[float]] = {"shipped": [], "chosen on the other folds": []}
+    for k, e in enumerate(ens):
+        cases, _ = cases_of(e, TrainConfig.of(load_checkpoint(e)))
+        chosen, _ = tune(ship_ck, choose_with=[x for j, x in enumerate(ens) if j != k])
+        for name, cfg in zip(ave, (ship, chosen), strict=True):
+            ave[name] += [r["ave"] for r in objective(cases, cfg)[1]]
+    out = {name: float(np.mean(a)) for name, a in ave.items()}
+    for name, a in out.items():
+        print(f"cv filter settings {name:<26} mean EKF AVE {a:.3f} m/s over 18 flights")
+    return out
 
 
 def score(run: Path, checkpoint: str = "best.pt") -> dict[str, dict[str, tuple[float, float]]]:
@@ -133,4 +178,5 @@ def run() -> dict:
                   f"over {len(ave)} flights (per fold "
                   + ", ".join(f"{np.mean([a for a, _ in f[settings].values()]):.3f}"
                               for f in folds.values()) + ")")
+    summary.update({f"filter settings {k}": v for k, v in nested_filter_choice().items()})
     return summary
