@@ -88,6 +88,31 @@ def test_a_final_fit_trains_on_the_held_back_part_too_for_the_epochs_chosen_on_i
                                        TuneConfig(split="val"))[0]
 
 
+def test_every_adapt_option_is_a_config_field_with_its_docstring_as_help():
+    """One definition of each option: the CLI's defaults and help are AdaptConfig's (and
+    SimPretrain's for --sim-*)."""
+    import dataclasses
+
+    import typer
+
+    from aeroio.cli.app import app
+    from aeroio.cli.options import field_docs
+    from aeroio.eval.adapt_sim import SimPretrain
+
+    cmd = next(c for c in typer.main.get_command(app).commands.values() if c.name == "adapt")
+    opts = {p.name: p for p in cmd.params}
+    docs, sim = field_docs(AdaptConfig), field_docs(SimPretrain)
+    for f in dataclasses.fields(AdaptConfig):
+        if f.name == "sim":
+            for k in ("flights", "epochs"):
+                o = opts[f"sim_{k}"]
+                assert o.default == getattr(SimPretrain(), k) and sim[k][1:] in o.help
+            continue
+        o = opts[f.name]
+        assert o.help == docs[f.name], f.name
+        assert o.default == getattr(AdaptConfig(), f.name), f.name
+
+
 def test_logs_without_rotor_speeds_start_from_the_imu_only_model(vehicle_logs):
     from aeroio.log.native import read_native
 

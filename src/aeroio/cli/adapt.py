@@ -8,48 +8,36 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt
+from aeroio.cli.options import FormatOpt, field_docs
 from aeroio.eval.adapt import AdaptConfig
+from aeroio.eval.adapt_sim import SimPretrain
 from aeroio.log.resample import ImuResampling
 
 _D = AdaptConfig()
+_H = field_docs(AdaptConfig)
+_S = {k: f"With --simulate: {v[0].lower()}{v[1:]}" for k, v in field_docs(SimPretrain).items()}
 
 
 @app.command()
 def adapt(
     logs: Annotated[list[Path], typer.Argument(help="Flight logs of one vehicle.")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")],
-    name: Annotated[str, typer.Option(help="Model name: writes DIR/NAME.pt and "
-                                      "DIR/NAME.json.")] = _D.name,
-    epochs: Annotated[int, typer.Option(help="Fine-tuning epochs.")] = _D.epochs,
-    held_back: Annotated[float, typer.Option(
-        help="Fraction at the end of every log held back to choose the epoch and tune the "
-        "filter.")] = _D.held_back,
-    lr: Annotated[float, typer.Option(help="Adam learning rate.")] = _D.lr,
-    seed: Annotated[int, typer.Option(help="Seed of the fine-tuning.")] = _D.seed,
-    start: Annotated[str | None, typer.Option(
-        help="Model to fine-tune (a shipped name or a checkpoint file); default: chosen from "
-        "the logs (stated).")] = _D.start,
-    simulate: Annotated[bool, typer.Option(
-        help="Pretrain the start on simulated flights of the platform fitted to the logs' "
-        "training parts first (a vehicle unlike any pretrained one; needs rotor speeds).")] =
-    _D.simulate,
-    sim_flights: Annotated[int, typer.Option(
-        help="Simulated 60 s flights with --simulate.")] = _D.sim.flights,
-    sim_epochs: Annotated[int, typer.Option(
-        help="Pretraining epochs on them.")] = _D.sim.epochs,
+    name: Annotated[str, typer.Option(help=_H["name"])] = _D.name,
+    epochs: Annotated[int, typer.Option(help=_H["epochs"])] = _D.epochs,
+    held_back: Annotated[float, typer.Option(help=_H["held_back"])] = _D.held_back,
+    lr: Annotated[float, typer.Option(help=_H["lr"])] = _D.lr,
+    seed: Annotated[int, typer.Option(help=_H["seed"])] = _D.seed,
+    start: Annotated[str | None, typer.Option(help=_H["start"])] = _D.start,
+    simulate: Annotated[bool, typer.Option(help=_H["simulate"])] = _D.simulate,
+    sim_flights: Annotated[int, typer.Option(help=_S["flights"])] =
+    _D.sim.flights,
+    sim_epochs: Annotated[int, typer.Option(help=_S["epochs"])] =
+    _D.sim.epochs,
     imu_resampling: Annotated[ImuResampling | None, typer.Option(
-        help="How the IMU reaches the network's grid: sample (interpolated) or mean (over "
-        "each grid interval: rotor vibration does not alias into the band); default: the "
-        "start model's own.")] = _D.imu_resampling,
-    rotor_delay: Annotated[float | None, typer.Option(
-        help="s: how much later the logs stamp rotor telemetry than the IMU it goes with "
-        "(aeroio fit-platform identifies it); default: the start model's own.")] =
+        help=_H["imu_resampling"])] = _D.imu_resampling,
+    rotor_delay: Annotated[float | None, typer.Option(help=_H["rotor_delay"])] =
     _D.rotor_delay,
-    final_fit: Annotated[bool, typer.Option(
-        help="Then train on the whole of every log, held-back part included, for the epochs "
-        "chosen on it, and ship that (the filter settings stay the ones chosen on the "
-        "held-back part).")] = _D.final_fit,
+    final_fit: Annotated[bool, typer.Option(help=_H["final_fit"])] = _D.final_fit,
     fmt: FormatOpt = None,
 ) -> None:
     """From your vehicle's logs to a model for it: picks each log's best reference (motion
@@ -60,7 +48,6 @@ def adapt(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from aeroio.eval.adapt import adapt as run
-    from aeroio.eval.adapt_sim import SimPretrain
 
     cfg = AdaptConfig(name=name, epochs=epochs, held_back=held_back, lr=lr, seed=seed,
                       start=start, simulate=simulate, imu_resampling=imu_resampling,
