@@ -115,6 +115,36 @@ def adapt_proxy(start: str | None = None, *options: str) -> dict:
             "best_epoch": rec["best_epoch"], "final_fit": rec["final_fit"]}
 
 
+def adapt_indiflight(*options: str) -> dict:
+    """``adapt --start aiio-sim --held-back 0.2`` (and ``options``, e.g. ``"--seed", "1"`` or
+    ``"--no-final-fit"``) on the 15 Indiflight training flights of ``configs/indiflight.toml``,
+    scored by ``aeroio run`` on its 3 val flights (docs/results.md, "adapt makes a final fit";
+    about 10 minutes on one core)."""
+    import tomllib
+
+    d = tomllib.loads((ROOT / MODELS["aiio-indiflight"][0]).read_text())
+    flights = {sp: [str((ROOT / "configs" / s["path"]).resolve()) for s in d["data"]["sources"]
+                    if s["split"] == sp] for sp in ("train", "val")}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        _cli("adapt", *flights["train"], "-o", tmp, "--name", "ind", "--start", "aiio-sim",
+             "--held-back", "0.2", *options)
+        took = time.perf_counter() - t0
+        rows = []
+        for f in flights["val"]:
+            line = next(x for x in _cli("run", f, "-m", f"{tmp}/ind.pt", "-o", f"{tmp}/run")
+                        .splitlines() if "AVE" in x).split()
+            rows.append({"log": Path(f).stem, "ate": float(line[1]), "ave": float(line[7])})
+        rec = json.loads(Path(tmp, "ind.adapt.json").read_text())
+    mean = sum(r["ave"] for r in rows) / len(rows)
+    print(f"adapt on the Indiflight training flights {' '.join(options)}: val EKF AVE {mean:.3f} "
+          f"m/s (" + " / ".join(f"{r['ave']:.3f}" for r in rows) + f"); epoch "
+          f"{rec['best_epoch']} chosen{', then a final fit' if rec['final_fit'] else ''}; "
+          f"adapt took {took:.0f} s")
+    return {"rows": rows, "mean_ave": mean, "adapt_s": took, "best_epoch": rec["best_epoch"],
+            "final_fit": rec["final_fit"]}
+
+
 def _outage(path: Path, t0: float, model: Path):
     """The whole log with the adapted model, GPS fused until ``t0`` s and none after."""
     from aeroio.eval.outage import outage_errors
