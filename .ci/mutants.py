@@ -177,6 +177,10 @@ MUTANTS = [
      "readers/ardupilot.py", "interval_means(t + 0.5 * h, h, tf, fast[:, 1:4])",
      "interval_means(t, h, tf, fast[:, 1:4])",
      "tests/readers/test_ardupilot.py::test_a_slow_imu_message_gives_way_to_the_raw_samples"),
+    ("bf16 inference runs the per-modality convolutions in bf16", "models/base.py",
+     "with torch.autocast(device, enabled=False):\n                h = self.embed(",
+     "with torch.autocast(device, enabled=True):\n                h = self.embed(",
+     "tests/models/test_precision.py"),
 ]
 
 

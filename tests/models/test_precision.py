@@ -30,6 +30,29 @@ def test_bf16_is_close_to_fp32_and_its_outputs_are_float32(seq, monkeypatch):
     assert np.count_nonzero(low) > 0.9 * low.size
 
 
+def test_bf16_keeps_the_convolutions_and_heads_in_float32(seq, monkeypatch):
+    """The products of the transformer run in bf16, the per-modality convolutions and the
+    heads in float32 (in bf16 the convolutions bias the velocity by a few mm/s, which the
+    filter integrates: docs/results.md)."""
+    import torch
+
+    monkeypatch.setattr(inference, "bf16_supported", lambda device="cpu": True)
+    p = Predictor.from_checkpoint(str(shipped_checkpoint()), precision=Precision.bf16)
+    seen: dict[str, set] = {"conv": set(), "linear": set()}
+
+    def hook(kind):
+        return lambda mod, inp, out: seen[kind].add(out.dtype)
+
+    for mod in p.net.modules():
+        if isinstance(mod, torch.nn.Conv1d):
+            mod.register_forward_hook(hook("conv"))
+        elif isinstance(mod, torch.nn.Linear):
+            mod.register_forward_hook(hook("linear"))
+    p.predict(seq, stride=50)
+    assert seen["conv"] == {torch.float32}
+    assert seen["linear"] == {torch.float32, torch.bfloat16}  # heads float32, the rest bf16
+
+
 def test_without_bf16_units_bf16_runs_as_fp32_and_says_so(seq, monkeypatch):
     monkeypatch.setattr(inference, "bf16_supported", lambda device="cpu": False)
     ck = str(shipped_checkpoint())

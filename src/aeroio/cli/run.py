@@ -57,7 +57,7 @@ def run_cmd(
         "the metrics then also give the error against time since the outage began.")] = None,
     precision: Annotated[Precision, typer.Option(
         help="The network's arithmetic: fp32, or bf16 where the CPU has bf16 units (about "
-        "1.3× faster; it moves AVE by up to 1.3 % and ATE by up to 7 % on the shared logs, "
+        "1.3× faster; it moves AVE by up to 1.5 % and ATE by up to 6 % on the shared logs, "
         "docs/results.md); fp32 on CPUs without them.")] = Precision.fp32,
     filter_settings=None,
 ) -> None:

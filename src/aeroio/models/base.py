@@ -36,16 +36,24 @@ class WindowNet(nn.Module):
         return self.embed.offset
 
     def run(self, inputs: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(mean, log σ) from the per-modality inputs, each (B, L, c)."""
-        h = self.embed(inputs)
+        """(mean, log σ) from the per-modality inputs, each (B, L, c). Under reduced-precision
+        autocast (bf16 inference) the per-modality convolutions and the heads stay float32: in
+        bf16 the convolutions shift the velocity by a near-constant few mm/s, which the filter
+        integrates into position, and bf16 heads would round the measurements to 3 digits."""
+        device = inputs[0].device.type
+        reduced = torch.is_autocast_enabled(device)
+        if reduced:
+            with torch.autocast(device, enabled=False):
+                h = self.embed([x.float() for x in inputs])
+        else:
+            h = self.embed(inputs)
         if self.pe is not None:
             h = self.pe(h)
         h = self.backbone(h, last_only=not self.cfg.dense)
         if not self.cfg.dense:
             h = h[:, -1]
-        if torch.is_autocast_enabled(h.device.type):  # reduced-precision inference: the heads
-            # stay float32, their outputs are the filter's measurements (bf16 keeps 3 digits)
-            with torch.autocast(h.device.type, enabled=False):
+        if reduced:
+            with torch.autocast(device, enabled=False):
                 return self._heads(h.float())
         return self._heads(h)
 

@@ -12,5 +12,5 @@ class Precision(StrEnum):
     """float32 throughout (the default, and what streaming runs)."""
     bf16 = "bf16"
     """bfloat16 products under autocast (accumulated in float32) where the CPU has bf16
-    units (AVX512-BF16, AMX) or on CUDA, about 1.3× faster; the output heads stay float32;
-    float32 on devices without bf16 units."""
+    units (AVX512-BF16, AMX) or on CUDA, about 1.3× faster; the per-modality convolutions and
+    the output heads stay float32; float32 on devices without bf16 units."""
