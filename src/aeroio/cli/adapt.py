@@ -29,10 +29,8 @@ def adapt(
     seed: Annotated[int, typer.Option(help=_H["seed"])] = _D.seed,
     start: Annotated[str | None, typer.Option(help=_H["start"])] = _D.start,
     simulate: Annotated[bool, typer.Option(help=_H["simulate"])] = _D.simulate,
-    sim_flights: Annotated[int, typer.Option(help=_S["flights"])] =
-    _D.sim.flights,
-    sim_epochs: Annotated[int, typer.Option(help=_S["epochs"])] =
-    _D.sim.epochs,
+    sim_flights: Annotated[int, typer.Option(help=_S["flights"])] = _D.sim.flights,
+    sim_epochs: Annotated[int, typer.Option(help=_S["epochs"])] = _D.sim.epochs,
     imu_resampling: Annotated[ImuResampling | None, typer.Option(
         help=_H["imu_resampling"])] = _D.imu_resampling,
     rotor_delay: Annotated[float | None, typer.Option(help=_H["rotor_delay"])] =

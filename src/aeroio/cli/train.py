@@ -162,7 +162,7 @@ def models_cmd() -> None:
             figs.append("a final fit on train and val")
         by = r.get("tune", {}).get("chosen_with")
         if tuned and by:
-            by = ([by] if isinstance(by, str) else by)
+            by = [by] if isinstance(by, str) else by
             who = " + ".join("/".join(Path(b).parts[-2:]) for b in by)
             its = "its" if len(by) == 1 else "their"
             figs.append(f"filter chosen with {who} ({its} val EKF AVE {tuned['ave']:.3f} m/s ATE "

@@ -136,20 +136,21 @@ def _imu(msgs: dict, file: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarra
     """(t s, acc (N, 3) m/s² FLU, gyr (N, 3) rad/s FLU) and how they were read: the ``IMU``
     messages, else (too slow or none) the raw ``ACC``/``GYR`` samples (module docstring)."""
     rows = _first_instance(msgs["IMU"], "I")
+    how = "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
     imu = None
     if len(rows) >= 2:
         x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file,
                      "IMU")
         imu = x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
         if fast_enough(1.0 / float(np.median(np.diff(imu[0])))):
-            return imu, "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
+            return imu, how
     raw = _raw_imu(msgs, file)
     if raw is not None:
         return raw
     if imu is None:
         raise LogError(f"no IMU messages (enable the IMU bit of LOG_BITMASK, and {FAST_IMU})",
                        file=file, stream="imu")
-    return imu, "IMU instance 0: µs → s; body FRD → FLU (y, z negated)"
+    return imu, how  # too slow, and no raw samples: require_imu_rate refuses it by its rate
 
 
 def _raw_imu(msgs: dict, file: str
@@ -168,10 +169,10 @@ def _raw_imu(msgs: dict, file: str
     h = float(np.median(np.diff(t)))
     means = interval_means(t + 0.5 * h, h, tf, fast[:, 1:4])
     xa, xg = (base[:, 1:4], means) if bn == "ACC" else (means, base[:, 1:4])
-    rate = [1.0 / float(np.median(np.diff(x))) for x in (t, tf)]
+    fast_rate = 1.0 / float(np.median(np.diff(tf)))
     return (t, frd_to_flu(xa), frd_to_flu(xg)), (
         f"raw IMU samples (the IMU messages too slow or absent): ACC and GYR instance 0, "
-        f"SampleUS µs → s; {bn} at {rate[0]:.0f} Hz sets the times, {fn} at {rate[1]:.0f} Hz "
+        f"SampleUS µs → s; {bn} at {1.0 / h:.0f} Hz sets the times, {fn} at {fast_rate:.0f} Hz "
         "averaged over each of its intervals; body FRD → FLU (y, z negated)")
 
 
