@@ -181,6 +181,12 @@ MUTANTS = [
      "with torch.autocast(device, enabled=False):\n                h = self.embed(",
      "with torch.autocast(device, enabled=True):\n                h = self.embed(",
      "tests/models/test_precision.py"),
+    ("the compact ONNX graph's last layer queries the first token", "models/onnx_graph.py",
+     'x = g.one("Slice", x, g.const([-1], np.int64)',
+     'x = g.one("Slice", x, g.const([0], np.int64)', "tests/models/test_onnx_graph.py"),
+    ("the compact ONNX graph's ensemble drops the members' disagreement",
+     "models/onnx_graph.py", 'average(g.one("Mul", dev, dev))',
+     'g.one("Mul", average(dev), average(dev))', "tests/models/test_onnx_graph.py"),
 ]
 
 

@@ -33,3 +33,25 @@ def test_each_prediction_is_the_networks_online_output_for_its_own_window(sim_se
             m, s = m[:, -1], s[:, -1]
         np.testing.assert_allclose(pred.mean[i], m[0].numpy(), rtol=1e-4, atol=1e-5)
         np.testing.assert_allclose(pred.sigma[i], np.exp(s[0].numpy()), rtol=1e-4)
+
+
+@pytest.mark.parametrize("name, want", [("aiio", "onnx"), ("aiio-collective", "onnx"),
+                                        ("aiio-drag", "torch"), ("aiio-offline", "torch"),
+                                        ("airio", "torch"), ("imo", "torch")])
+def test_onnxruntime_runs_the_ai_io_transformers_offline_and_torch_the_rest(sim_sequences, name,
+                                                                          want):
+    from aeroio.errors import AeroioError
+    from aeroio.models.precision import Runtime
+
+    cfg = PRESET_MODELS[name]
+    torch.manual_seed(1)
+    net = build_model(cfg, torch.full((4,), 2e6), torch.full((4,), 4e5)).eval()
+    auto, plain = Predictor(net, cfg), Predictor(net, cfg, runtime=Runtime.torch)
+    assert auto.runtime == want and plain.runtime == "torch"
+    seq = sim_sequences[0]
+    a, b = auto.predict(seq, stride=10), plain.predict(seq, stride=10)
+    np.testing.assert_allclose(a.mean, b.mean, atol=1e-5, rtol=1e-5)
+    np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-5)
+    if want == "torch":
+        with pytest.raises(AeroioError, match="onnxruntime runs AI-IO transformers"):
+            Predictor(net, cfg, runtime=Runtime.onnx)

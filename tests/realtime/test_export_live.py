@@ -4,6 +4,7 @@ import threading
 import time
 
 import numpy as np
+import onnx
 import pytest
 
 from aeroio.cli import main
@@ -276,3 +277,21 @@ def test_the_default_model_ships_with_its_export(tmp_path, monkeypatch):
     other = tmp_path / "aiio-sim.pt"  # other weights under the same name: not that export
     other.write_bytes(ck.read_bytes() + b"\0")
     assert shipped_export(other) is None
+
+
+@pytest.mark.parametrize("kind, how", [("aiio", "compact"), ("airio", "torch.onnx"),
+                                       ("imo", "torch.onnx")])
+def test_export_writes_each_network_as_its_graph_says(tmp_path, checkpoints, kind, how):
+    path = export_onnx(checkpoints[kind], tmp_path / f"{kind}.onnx")
+    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    assert meta["aeroio_graph"] == how
+    tb, ob = TorchBackend.from_checkpoint(checkpoints[kind]), OnnxBackend(path)
+    rng = np.random.default_rng(3)
+    x = [rng.normal(size=(3, tb.cfg.window, 3)), rng.normal(size=(3, tb.cfg.window, 3)),
+         1200 + 400 * rng.random((3, tb.cfg.window, tb.cfg.n_motors)),
+         rng.normal(size=(3, tb.cfg.window, 4))]
+    x = [a.astype(np.float32) for a in x]
+    x[3] /= np.linalg.norm(x[3], axis=-1, keepdims=True)
+    (m1, s1), (m2, s2) = tb.predict(*x), ob.predict(*x)
+    np.testing.assert_allclose(m2, m1, atol=1e-5, rtol=1e-5)
+    np.testing.assert_allclose(np.log(s2), np.log(s1), atol=1e-5)

@@ -34,5 +34,7 @@ class Ensemble(nn.Module):
         mu = torch.stack([o[0] for o in outs])
         var = torch.stack([torch.exp(2 * o[1]) for o in outs])
         mean = mu.mean(dim=0)
-        v = (var + mu * mu).mean(dim=0) - mean * mean
+        # the docstring's σ² as mean σ_k² + mean (μ_k − μ)²: the same number, without losing
+        # the digits of σ² (~0.01) under μ² (~25) in float32
+        v = var.mean(dim=0) + ((mu - mean) ** 2).mean(dim=0)
         return mean, 0.5 * torch.log(v.clamp_min(1e-12))

@@ -10,7 +10,7 @@ import torch
 from aeroio.data.sequence import Sequence
 from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
-from aeroio.models.precision import Precision
+from aeroio.models.precision import Precision, Runtime
 
 
 @dataclass(frozen=True)
@@ -45,25 +45,41 @@ def bf16_supported(device: str = "cpu") -> bool:
 class Predictor:
     """A network with the window length and rate taken from its checkpoint, never constants.
     ``precision`` bf16 falls back to fp32 where the device lacks bf16 units (``precision``
-    then says fp32: what ran)."""
+    then says fp32: what ran). ``runtime`` says what runs it (:class:`Runtime`; ``runtime``
+    then says what does): onnxruntime reads the network's weights once, here."""
 
     def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu",
                  trained_collective: bool | None = None, trained_command: bool = False,
-                 precision: Precision = Precision.fp32) -> None:
+                 precision: Precision = Precision.fp32, runtime: Runtime = Runtime.auto
+                 ) -> None:
+        from aeroio.models import onnx_graph
+
         self.net = net.to(device).eval()
         self.cfg = model_cfg
         self.device = torch.device(device)
         self.precision = (Precision.bf16 if Precision(precision) == Precision.bf16
                           and bf16_supported(device) else Precision.fp32)
         """The precision the network runs in."""
+        runtime = Runtime(runtime)
+        fits = (self.device.type == "cpu" and self.precision == Precision.fp32
+                and onnx_graph.supported(model_cfg))
+        if runtime == Runtime.onnx and not fits:
+            raise AeroioError("onnxruntime runs AI-IO transformers in fp32 on a CPU; this "
+                              f"network is {model_cfg.kind} {model_cfg.backbone} "
+                              f"({self.precision.value}, {self.device.type}): use torch")
+        self.session = (onnx_graph.session(onnx_graph.build(self.net, model_cfg.n_motors),
+                                           torch.get_num_threads())
+                        if fits and runtime != Runtime.torch else None)
+        self.runtime = Runtime.torch if self.session is None else Runtime.onnx
+        """What runs the network."""
         self.trained_collective = trained_collective
         """Whether the training flights had only collective rotor data (None: unknown)."""
         self.trained_command = trained_command
         """Whether the rotor input it was trained on is motor commands, not speeds."""
 
     @staticmethod
-    def from_checkpoint(path: str, device: str = "cpu",
-                        precision: Precision = Precision.fp32) -> Predictor:
+    def from_checkpoint(path: str, device: str = "cpu", precision: Precision = Precision.fp32,
+                        runtime: Runtime = Runtime.auto) -> Predictor:
         from aeroio.models.checkpoint import load_checkpoint
 
         ck = load_checkpoint(path)
@@ -74,7 +90,7 @@ class Predictor:
             m = ck.data["rotor_stats"]["mean"]
             coll = None if len(set(round(x, 3) for x in m)) == 1 else False
         return Predictor(ck.model(device), ck.model_config, device, coll,
-                         bool(ck.data.get("rotor_command", False)), precision)
+                         bool(ck.data.get("rotor_command", False)), precision, runtime)
 
     @property
     def rate(self) -> float:
@@ -125,6 +141,11 @@ class Predictor:
         bf16 = self.precision == Precision.bf16
         for i in range(0, len(ws), batch):
             b = ws.batch(np.arange(i, min(i + batch, len(ws))))
+            if self.session is not None:
+                m_, s_ = self.session.run(None, {k: b[k] for k in ("acc", "gyr", "rotor", "q")})
+                means.append(m_)
+                logs.append(s_)
+                continue
             with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16):
                 out = self.net(*(torch.from_numpy(b[k]).to(self.device) for k in
                                  ("acc", "gyr", "rotor", "q")))

@@ -78,7 +78,8 @@ class OnnxBackend:
         import json
 
         import onnx
-        import onnxruntime as ort
+
+        from aeroio.models.onnx_graph import session
 
         path = Path(path)
         if not path.exists():
@@ -92,11 +93,7 @@ class OnnxBackend:
             raise AeroioError(f"{path}: not an aeroio export (no model configuration inside)")
         self.cfg = ModelConfig(**json.loads(meta["aeroio_model_config"]))
         self.command = meta.get("aeroio_rotor_command") == "true"
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        self.session = session(str(path), threads)
         self.inputs = [i.name for i in self.session.get_inputs()]
 
     def predict(self, acc: np.ndarray, gyr: np.ndarray, rotor: np.ndarray, q: np.ndarray

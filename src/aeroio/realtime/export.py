@@ -1,5 +1,6 @@
 """ONNX export with the rotor normalisation baked in (it lives in the network's frozen buffers)
-and a dynamic batch axis."""
+and a dynamic batch axis: AI-IO transformers as aeroio's compact graph
+(:mod:`aeroio.models.onnx_graph`), other networks through torch's exporter."""
 
 from __future__ import annotations
 
@@ -14,33 +15,59 @@ import numpy as np
 from aeroio.errors import AeroioError
 
 OPSET = 18
+"""The opset torch's exporter writes (the compact graph's is ``graph.OPSET``)."""
 
 
 def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
     """Export ``checkpoint`` to ``output`` (.onnx). Inputs acc, gyr (B, L, 3), rotor (B, L, n),
     q (B, L, 4) float32 with B dynamic; outputs velocity (B, 3) and log σ (B, 3). The model
-    configuration is stored in the file's metadata."""
+    configuration is stored in the file's metadata. AI-IO transformers (every shipped AI-IO
+    model) are written as :mod:`aeroio.models.onnx_graph`'s compact graph, other networks by
+    torch's exporter; the metadata's ``aeroio_graph`` says which."""
     import onnx
-    import torch
 
+    from aeroio.models import onnx_graph as graph
     from aeroio.models.checkpoint import load_checkpoint
 
     ck = load_checkpoint(checkpoint)
     cfg = ck.model_config
     net = ck.model()
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    if graph.supported(cfg):
+        model, how = graph.build(net, cfg.n_motors), "compact"
+    else:
+        model, how = _torch_export(net, cfg, checkpoint, output), "torch.onnx"
+    for key, value in (("aeroio_model_config", json.dumps(asdict(cfg))),
+                       ("aeroio_checkpoint", str(checkpoint)),
+                       # what the rotor input is: speeds or motor commands
+                       ("aeroio_rotor_command",
+                        "true" if ck.data.get("rotor_command", False) else "false"),
+                       ("aeroio_graph", how),
+                       # which weights, whatever the file is called
+                       ("aeroio_checkpoint_sha256", _sha256(checkpoint))):
+        meta = model.metadata_props.add()
+        meta.key, meta.value = key, value
+    onnx.save(model, str(output))
+    return output
+
+
+def _torch_export(net, cfg, checkpoint: str | Path, output: Path):
+    """``net`` through torch's exporter (opset :data:`OPSET`), as an ``onnx.ModelProto``."""
+    import contextlib
+    import io
+    import logging
+    import warnings
+
+    import onnx
+    import torch
+
     L, n = cfg.window, cfg.n_motors
     g = torch.Generator().manual_seed(0)
     example = (torch.randn(2, L, 3, generator=g), torch.randn(2, L, 3, generator=g),
                1500 * torch.rand(2, L, n, generator=g),
                torch.nn.functional.normalize(torch.randn(2, L, 4, generator=g), dim=-1))
     batch = torch.export.Dim("batch", min=1, max=4096)
-    output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    import contextlib
-    import io
-    import logging
-    import warnings
-
     onnx_log = logging.getLogger("torch.onnx")
     level = onnx_log.level
     onnx_log.setLevel(logging.ERROR)  # e.g. "torchvision is not installed. Skipping ..."
@@ -60,18 +87,7 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
         raise AeroioError(f"ONNX export of {checkpoint} failed: {e}") from None
     finally:
         onnx_log.setLevel(level)
-    model = onnx.load(str(output))
-    meta = model.metadata_props.add()
-    meta.key, meta.value = "aeroio_model_config", json.dumps(asdict(cfg))
-    src = model.metadata_props.add()
-    src.key, src.value = "aeroio_checkpoint", str(checkpoint)
-    kind = model.metadata_props.add()  # what the rotor input is: speeds or motor commands
-    kind.key = "aeroio_rotor_command"
-    kind.value = "true" if ck.data.get("rotor_command", False) else "false"
-    sha = model.metadata_props.add()  # which weights, whatever the file is called
-    sha.key, sha.value = "aeroio_checkpoint_sha256", _sha256(checkpoint)
-    onnx.save(model, str(output))
-    return output
+    return onnx.load(str(output))
 
 
 def _sha256(path: str | Path) -> str:
@@ -142,7 +158,10 @@ def cached_export(checkpoint: str | Path) -> Path:
     shipped = shipped_export(checkpoint)
     if shipped is not None:  # the default model's export ships with it
         return shipped
-    key = hashlib.sha256(checkpoint.read_bytes() + f"{__version__}/{OPSET}".encode())
+    from aeroio.models.onnx_graph import OPSET as GRAPH_OPSET
+
+    key = hashlib.sha256(checkpoint.read_bytes()
+                         + f"{__version__}/{OPSET}/compact-{GRAPH_OPSET}".encode())
     out = cache_dir() / f"{checkpoint.stem}-{key.hexdigest()[:16]}.onnx"
     known = sorted(cache_dir().glob(f"*-{key.hexdigest()[:16]}.onnx"))  # (any name)
     if known:
