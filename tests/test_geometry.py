@@ -146,3 +146,14 @@ def test_an_electrical_rpm_is_one_pole_pairs_turn(erpm, poles, rad_s):
     from aeroio.geometry import erpm_to_rad_s
 
     assert float(erpm_to_rad_s(np.array(erpm), poles)) == pytest.approx(rad_s, rel=1e-12)
+
+
+def test_median_rate_is_the_nominal_rate_through_gaps_and_jitter():
+    from aeroio.geometry import median_interval, median_rate
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 10.0, 1 / 504) + rng.uniform(-2e-4, 2e-4, 5040)  # 504 Hz, jittered
+    t = np.delete(t, np.arange(1000, 1100))  # a 0.2 s gap
+    assert median_interval(t) == pytest.approx(1 / 504, rel=1e-2)
+    assert median_rate(t) == pytest.approx(504, rel=1e-2)
+    assert median_rate(np.array([3.0, 3.5])) == 2.0

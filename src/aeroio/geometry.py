@@ -50,6 +50,17 @@ FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
 """Rotation of forward-right-down body coordinates into forward-left-up."""
 
 
+def median_interval(t: np.ndarray) -> float:
+    """s: the median interval between the stamps ``t`` (N ≥ 2, s): a stream's nominal period,
+    robust to its gaps and jitter."""
+    return float(np.median(np.diff(t)))
+
+
+def median_rate(t: np.ndarray) -> float:
+    """Hz: a stream's nominal rate, 1 / :func:`median_interval`."""
+    return 1.0 / median_interval(t)
+
+
 def erpm_to_rad_s(erpm: np.ndarray, poles: float) -> np.ndarray:
     """Mechanical rad/s of a motor's electrical RPM: an electrical turn is one pole pair's, so
     ω = eRPM / (poles / 2) · 2π/60 for a motor with ``poles`` magnet poles (14 on most racing

@@ -81,6 +81,7 @@ def summary(log) -> list[str]:
     """Lines describing a log: span, rates, speeds, rotor range, checks, gaps, repairs."""
     import numpy as np
 
+    from aeroio.geometry import median_rate
     from aeroio.log.checks import check_conventions, flight_intervals
     from aeroio.models.recommend import recommend, rotors_usable
     from aeroio.models.shipped import available
@@ -129,7 +130,7 @@ def summary(log) -> list[str]:
         kind = " (collective: equal per-motor equivalent)" if log.rotors.collective else ""
         lines.append(f"  rotor speed     {r.min():.0f} .. {r.max():.0f} rad/s, "
                      f"{log.rotors.n_motors} motors{kind}")
-        rate = 1 / np.median(np.diff(log.rotors.t))
+        rate = median_rate(log.rotors.t)
         if rate < SLOW_ROTOR_HZ:
             lines.append(f"  warning         rotor telemetry at {rate:.1f} Hz is too slow for the "
                          f"network's rotor input (≥ {SLOW_ROTOR_HZ:.0f} Hz; log it faster: "

@@ -9,7 +9,7 @@ from numba import njit
 from scipy.spatial.transform import Rotation
 
 from aeroio.filter.ekf import InitialState
-from aeroio.geometry import GRAVITY, TIME_TOL, exp_so3
+from aeroio.geometry import GRAVITY, TIME_TOL, exp_so3, median_rate
 from aeroio.log.types import FlightLog
 
 
@@ -51,7 +51,7 @@ def preintegration(log: FlightLog, init: InitialState, segment_s: float = 1.0
     """Dead-reckoned (t, q (x,y,z,w), v world, p world) at every IMU sample from ``init``."""
     t = log.imu.t
     i0 = int(np.searchsorted(t, init.t - TIME_TOL))
-    rate = 1.0 / np.median(np.diff(t))
+    rate = median_rate(t)
     ba, bg = init.biases()
     seg = max(1, round(segment_s * rate))
     Rs, vs, ps = _preintegrate_chain(t, log.imu.acc, log.imu.gyr,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aeroio.geometry import G0, GRAVITY
+from aeroio.geometry import G0, GRAVITY, median_rate
 from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog, reference_kind
 
@@ -137,7 +137,7 @@ def check_conventions(log: FlightLog, rate: float = 100.0, cutoff: float = 1.0) 
     rates = None
     if reference_kind(log.source) != "mocap":  # the attitude is the FC's own estimate
         need = None
-    elif log.gt is not None and 1.0 / float(np.median(np.diff(log.gt.t))) < SLOW_REFERENCE:
+    elif log.gt is not None and median_rate(log.gt.t) < SLOW_REFERENCE:
         need = None
         rates = rate_correlation(log)
     return ConventionReport(acc[calm].mean(axis=0), int(calm.sum()), corr, offset, need, rotor,
@@ -179,7 +179,7 @@ def flight_intervals(log: FlightLog, min_length: float = 1.0) -> tuple[str, list
     else:
         t = log.imu.t
         g = np.linalg.norm(log.imu.gyr, axis=1)
-        k = max(1, round(1.0 / float(np.median(np.diff(t)))))
+        k = max(1, round(median_rate(t)))
         on = np.convolve(g, np.ones(k) / k, mode="same") > MOVING_GYRO
         how = "IMU moving"
     edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))

@@ -45,6 +45,8 @@ from aeroio.geometry import (
     geodetic_to_enu,
     interp_vectors,
     interval_means,
+    median_interval,
+    median_rate,
     slerp_quaternions,
 )
 from aeroio.log.clean import GapPolicy
@@ -142,7 +144,7 @@ def _imu(msgs: dict, file: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarra
         x = _columns(rows, ("TimeUS", "AccX", "AccY", "AccZ", "GyrX", "GyrY", "GyrZ"), file,
                      "IMU")
         imu = x[:, 0] * US_TO_S, frd_to_flu(x[:, 1:4]), frd_to_flu(x[:, 4:7])
-        if fast_enough(1.0 / float(np.median(np.diff(imu[0])))):
+        if fast_enough(median_rate(imu[0])):
             return imu, how
     raw = _raw_imu(msgs, file)
     if raw is not None:
@@ -166,10 +168,10 @@ def _raw_imu(msgs: dict, file: str
             raise LogError(f"{name} SampleUS stamps do not increase", file=file, stream="imu")
     (base, bn), (fast, fn) = sorted(((a, "ACC"), (g, "GYR")), key=lambda p: len(p[0]))
     t, tf = base[:, 0] * US_TO_S, fast[:, 0] * US_TO_S
-    h = float(np.median(np.diff(t)))
+    h = median_interval(t)
     means = interval_means(t + 0.5 * h, h, tf, fast[:, 1:4])
     xa, xg = (base[:, 1:4], means) if bn == "ACC" else (means, base[:, 1:4])
-    fast_rate = 1.0 / float(np.median(np.diff(tf)))
+    fast_rate = median_rate(tf)
     return (t, frd_to_flu(xa), frd_to_flu(xg)), (
         f"raw IMU samples (the IMU messages too slow or absent): ACC and GYR instance 0, "
         f"SampleUS µs → s; {bn} at {1.0 / h:.0f} Hz sets the times, {fn} at {fast_rate:.0f} Hz "
@@ -295,11 +297,11 @@ def read_ardupilot(path: str | Path, policy: GapPolicy | None = None, *, gps: bo
         rotors = cmd[:2]
         policy = slow_stream_policy(policy, "rotors", rotors[0])
         conversions.append(f"no rotor speeds (ESC): motor commands from {cmd[2]}, logged at "
-                           f"{1 / np.median(np.diff(rotors[0])):.1f} Hz")
+                           f"{median_rate(rotors[0]):.1f} Hz")
     elif rotors is not None:
         policy = slow_stream_policy(policy, "rotors", rotors[0])
         conversions.append(f"rotor speeds from {rotors[1].shape[1]} ESC instances: |RPM| × "
-                           f"2π/60 → rad/s, logged at {1 / np.median(np.diff(rotors[0])):.1f} Hz")
+                           f"2π/60 → rad/s, logged at {median_rate(rotors[0]):.1f} Hz")
     gt, what = _reference(msgs, file, gps)
     policy = slow_stream_policy(policy, "gt", gt[0])
     conversions.append(what)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, wxyz_to_xyzw
+from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, median_interval, median_rate, wxyz_to_xyzw
 from aeroio.log.align import align_reference
 from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
 from aeroio.log.types import SENSOR_FIELDS, FlightLog, GroundTruth, Imu, Platform, Rotors
@@ -61,7 +61,7 @@ def require_imu_rate(t: np.ndarray, *, file: str, how: str) -> float:
     t = np.asarray(t, dtype=np.float64)
     if t.size < 2:
         raise LogError("fewer than two IMU samples", file=file, stream="imu")
-    rate = 1.0 / float(np.median(np.diff(t)))
+    rate = median_rate(t)
     if not fast_enough(rate):
         raise LogError(f"IMU logged at {rate:.1f} Hz, too slow for odometry (≥ "
                        f"{MIN_IMU_RATE:.0f} Hz): {how}", file=file, stream="imu")
@@ -216,7 +216,7 @@ def slow_stream_policy(policy: GapPolicy, stream: str, t: np.ndarray) -> GapPoli
     period ``t`` (s) when that is longer (the log records it slowly, not with holes)."""
     import dataclasses
 
-    limit = SLOW_PERIODS * float(np.median(np.diff(t)))
+    limit = SLOW_PERIODS * median_interval(t)
     if limit > policy.limit(stream):
         return dataclasses.replace(policy, **{stream: limit})
     return policy
@@ -393,7 +393,7 @@ def fresh_samples(x: np.ndarray) -> np.ndarray:
 def velocity_cutoff(t: np.ndarray) -> float:
     """Hz: the spline's half-power frequency for positions at times ``t`` (K,) s: a quarter of
     their median rate, at most :data:`VELOCITY_CUTOFF`."""
-    return min(VELOCITY_CUTOFF, 0.25 / float(np.median(np.diff(t))))
+    return min(VELOCITY_CUTOFF, 0.25 / median_interval(t))
 
 
 def velocity_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:

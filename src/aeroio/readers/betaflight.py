@@ -37,7 +37,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import STANDARD_G, US_TO_S, erpm_to_rad_s, geodetic_to_enu, interp_vectors
+from aeroio.geometry import (
+    STANDARD_G,
+    US_TO_S,
+    erpm_to_rad_s,
+    geodetic_to_enu,
+    interp_vectors,
+    median_interval,
+    median_rate,
+)
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Imu, Platform
 from aeroio.readers.base import (
@@ -276,7 +284,7 @@ def undelayed(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray, delay: float
     if delay <= 0 or t.size < 2 or not np.all(np.diff(t) > 0):
         return t, acc, gyr
     j = np.searchsorted(t, t + delay)
-    step = 2.0 * np.median(np.diff(t))
+    step = 2.0 * median_interval(t)
     inside = j < t.size
     keep = np.zeros(t.size, dtype=bool)
     keep[inside] = t[j[inside]] - t[np.maximum(j[inside] - 1, 0)] <= step
@@ -321,7 +329,7 @@ def _mocap(s, t: np.ndarray, file: str) -> tuple[tuple | None, list[str], list[s
     v = velocity_from_positions(tc, p)
     said = [f"ground truth: motion capture relayed to the FC (extPos mm NED, extAtt mrad ZYX), "
             f"{tc.size} updates kept (held values between them dropped, median "
-            f"{1 / np.median(np.diff(tc)):.1f} Hz); velocity from a {velocity_cutoff(tc):.1f} Hz "
+            f"{median_rate(tc):.1f} Hz); velocity from a {velocity_cutoff(tc):.1f} Hz "
             "smoothing spline through the positions (extVel not used)"]
     return (tc, p, ned_frd_to_enu_flu(R), v), said, notes
 

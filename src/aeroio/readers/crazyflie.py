@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import erpm_to_rad_s
+from aeroio.geometry import erpm_to_rad_s, median_rate
 from aeroio.log.clean import GapPolicy
 from aeroio.log.types import FlightLog, Platform
 from aeroio.readers.base import (
@@ -128,7 +128,7 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None, *,
         f"normalised, up to {np.abs(norm - 1).max() * 100:.1f} % off unit)",
         f"rotor speeds: m1..m4_erpm × 2π / ({POLE_PAIRS} · 60) → rad/s",
         f"reference: motion-capture position at its {t_gt.size} updates (median "
-        f"{1 / np.median(np.diff(t_gt)):.0f} Hz), velocity from a {velocity_cutoff(t_gt):.1f} Hz "
+        f"{median_rate(t_gt):.0f} Hz), velocity from a {velocity_cutoff(t_gt):.1f} Hz "
         "smoothing spline through it, attitude from the onboard estimate (mocap-fused; the log "
         "has no mocap attitude)",
     ]

@@ -39,6 +39,8 @@ from aeroio.geometry import (
     US_TO_S,
     geodetic_to_enu,
     interp_vectors,
+    median_interval,
+    median_rate,
     slerp_quaternions,
 )
 from aeroio.log.clean import GapPolicy
@@ -276,12 +278,12 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
         t_c, u, said = cmd
         command = True
         conversions.append(f"no rotor speeds (esc_status): motor commands from {said}, logged "
-                           f"at {1 / float(np.median(np.diff(t_c))):.1f} Hz")
+                           f"at {median_rate(t_c):.1f} Hz")
         policy = slow_stream_policy(policy, "rotors", t_c)
         rotors = (t_c, u)
     elif rot is not None:
         t_r, speed, slots = rot
-        period = float(np.median(np.diff(t_r)))
+        period = median_interval(t_r)
         conversions.append(f"rotor speeds from esc_status slots {slots}: |esc_rpm| × 2π/60 → "
                            f"rad/s, logged at {1 / period:.1f} Hz")
         slow = slow_stream_policy(policy, "rotors", t_r)

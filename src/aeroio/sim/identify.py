@@ -55,7 +55,7 @@ from scipy.signal import welch
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading, interp_vectors
+from aeroio.geometry import GRAVITY, RPM_TO_RAD_S, heading, interp_vectors, median_rate
 from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog
 from aeroio.sim.fit import fit_aero
@@ -115,10 +115,6 @@ def _above_cutoff(x: np.ndarray, rate: float) -> np.ndarray:
     """(N, 3) samples at ``rate`` Hz minus their low-pass at :data:`CUTOFF`: the part an IMU
     noise model reproduces."""
     return x - lowpass(x, rate, CUTOFF)
-
-
-def _rate(t: np.ndarray) -> float:
-    return float(1.0 / np.median(np.diff(t)))
 
 
 def _noise_fit(hf: np.ndarray, ratio: np.ndarray, rate: float) -> tuple[float, float, float]:
@@ -208,7 +204,7 @@ def _line(hf: np.ndarray, ratio: np.ndarray, rate: float) -> list[list[float]]:
 def residual_spectrum(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and the mean PSD ((m/s²)²/Hz) over the three axes of the accelerometer
     minus its 5 Hz low-pass: the part a platform's IMU model has to reproduce."""
-    rate = _rate(log.imu.t)
+    rate = median_rate(log.imu.t)
     hf = _above_cutoff(log.imu.acc, rate)
     f, p = welch(hf, fs=rate, axis=0, nperseg=min(1024, hf.shape[0]))
     return f, p.mean(axis=1)
@@ -226,11 +222,11 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     aero = aero_fit.coeffs
     lift = -GRAVITY[2] - aero_fit.bias[2]  # what the rotors lift at hover, m/s²
     w_hover = float(np.sqrt(lift / (4 * aero.alpha))) if aero.alpha > 0 and lift > 0 else 1.0
-    imu_rate = float(np.median([_rate(g.imu.t) for g in logs]))
+    imu_rate = float(np.median([median_rate(g.imu.t) for g in logs]))
     hf_a, hf_g, ratios, bias_a, bias_g, spin, drift, lines = [], [], [], [], [], [], [], []
     rates = []
     for log in logs:
-        u = resample(log, _rate(log.imu.t))
+        u = resample(log, median_rate(log.imu.t))
         rate = 1.0 / float(u.imu.t[1] - u.imu.t[0])
         rates.append(rate)
         ugt = u.require_gt()
@@ -283,7 +279,7 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     latency, latencies = telemetry_latency(logs)
     order, orders = rotor_order(logs)
     rotors = dataclasses.replace(
-        base_rot, rate=round(_rate(t_r), 1), order=base_rot.order if order is None else order,
+        base_rot, rate=round(median_rate(t_r), 1), order=base_rot.order if order is None else order,
         latency=base_rot.latency if latency is None else round(latency, 4),
         collective=all(g.require_rotors().collective for g in logs),
         drop_prob=float(np.mean(dt > 1.5 * np.median(dt))),
@@ -291,11 +287,11 @@ def fit_platform(logs: Sequence[FlightLog], base: str = "fpv5") -> PlatformModel
     pos_noise = []
     for log in logs:
         g = log.require_gt()
-        r = _rate(g.t)
+        r = median_rate(g.t)
         if r > 25:  # white noise keeps 1 − 2·10/r of its variance above the 10 Hz low-pass
             pos_noise.append(float(np.std(g.p - lowpass(g.p, r, 10.0)))
                              / np.sqrt(1 - 20.0 / r))
-    gt = GtConfig(rate=round(float(np.median([_rate(g.require_gt().t) for g in logs])), 1),
+    gt = GtConfig(rate=round(float(np.median([median_rate(g.require_gt().t) for g in logs])), 1),
                   pos_noise=float(np.median(pos_noise)) if pos_noise else 0.0)
     spin_all = np.concatenate(spin)
     fit = {"logs": [g.name for g in logs],
