@@ -19,7 +19,7 @@ def test_run_writes_trajectory_and_reports_metrics(tmp_path, sim_files, checkpoi
     for ext in ("velocity.csv", "biases.csv", "cov_diag.csv", "updates.csv", "filter.json"):
         assert list((tmp_path / "a").glob(f"*.{ext}")), ext
     assert main(["run", str(log), "-m", str(checkpoints["aiio"]), "-o", str(tmp_path / "b")]) == 0
-    assert "(network)" in capsys.readouterr().out
+    assert "(network on onnx)" in capsys.readouterr().out
 
 
 def test_run_in_bf16_says_what_ran(tmp_path, sim_files, checkpoints, capsys):
@@ -30,9 +30,9 @@ def test_run_in_bf16_says_what_ran(tmp_path, sim_files, checkpoints, capsys):
                  "-o", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
     if bf16_supported():
-        assert "(network bf16)" in out
+        assert "(network bf16 on torch)" in out
     else:
-        assert "no bf16 units: the network runs in fp32" in out and "(network)" in out
+        assert "no bf16 units: the network runs in fp32" in out and "(network on onnx)" in out
     assert main(["run", str(log), "--precision", "fp16"]) == 2
 
 
@@ -46,7 +46,7 @@ def test_run_with_the_shipped_default_model_and_static_start(tmp_path, capsys):
     path = write_native(log, tmp_path / "f.h5")
     assert main(["run", str(path), "--init", "static", "-o", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
-    assert "yaw + translation alignment" in out and "(network)" in out
+    assert "yaw + translation alignment" in out and "(network on onnx)" in out
     assert out.startswith("model: aiio-sim (recommended for this log: trained on this vehicle")
     # without -m, a log the default cannot take runs with the model recommended for it
     nor = write_native(log.replace(rotors=None), tmp_path / "nor.h5")

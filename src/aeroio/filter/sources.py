@@ -66,6 +66,7 @@ def network(log: FlightLog, predictor, rate: float = 20.0,
         # (the streaming filter skips it too)
         keep = pred.t >= start[0] - TIME_TOL
     Sigma = np.einsum("ni,ij->nij", pred.sigma[keep]**2, np.eye(3))
-    precision = getattr(predictor, "precision", "fp32")
-    return Measurements(pred.t[keep], pred.mean[keep], Sigma,
-                        source="network" if precision == "fp32" else f"network {precision}")
+    precision = str(getattr(predictor, "precision", "fp32"))
+    runtime = str(getattr(predictor, "runtime", "torch"))
+    label = "network" + ("" if precision == "fp32" else f" {precision}") + f" on {runtime}"
+    return Measurements(pred.t[keep], pred.mean[keep], Sigma, source=label)
