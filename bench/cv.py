@@ -40,7 +40,8 @@ on — a learning curve). Stop 38 compared ``{"model": {"rotor_delay": 0.048}}``
 then (window 1 s); stop 39 windows of 1, 0.5 and 0.25 s and a learning rate of 1e-4; stop 40
 mirror images ``augment_mirror = [2, 3, 0, 1]`` and bias augmentation (``augment_acc_bias``
 0.1, ``augment_gyr_bias`` 0.005); stop 41 ``lr_schedule = "cosine"``, ``weight_decay = 1e-4``,
-then weight decay 1e-3 and 50 epochs; stop 42 these (docs/results.md). Runs are kept by their
+then weight decay 1e-3 and 50 epochs; stop 42 these; stop 44, by hand on the same folds, a 200 Hz
+network and the gravity direction as an input (docs/results.md). Runs are kept by their
 variant's position (``fold1-v1``): move ``runs/cv/`` aside before changing this table."""
 
 

@@ -45,8 +45,9 @@ def bf16_supported(device: str = "cpu") -> bool:
 class Predictor:
     """A network with the window length and rate taken from its checkpoint, never constants.
     ``precision`` bf16 falls back to fp32 where the device lacks bf16 units (``precision``
-    then says fp32: what ran). ``runtime`` says what runs it (:class:`Runtime`; ``runtime``
-    then says what does): onnxruntime reads the network's weights once, here."""
+    then says fp32: what ran). ``runtime`` chooses what runs it (:class:`Runtime`), and the
+    attribute ``runtime`` says what does; onnxruntime reads the network's weights once, here (a
+    network changed afterwards is not seen)."""
 
     def __init__(self, net: torch.nn.Module, model_cfg, device: str = "cpu",
                  trained_collective: bool | None = None, trained_command: bool = False,
@@ -142,9 +143,10 @@ class Predictor:
         for i in range(0, len(ws), batch):
             b = ws.batch(np.arange(i, min(i + batch, len(ws))))
             if self.session is not None:
-                m_, s_ = self.session.run(None, {k: b[k] for k in ("acc", "gyr", "rotor", "q")})
-                means.append(m_)
-                logs.append(s_)
+                mean, logsig = self.session.run(None, {k: b[k] for k in
+                                                       ("acc", "gyr", "rotor", "q")})
+                means.append(mean)
+                logs.append(logsig)
                 continue
             with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=bf16):
                 out = self.net(*(torch.from_numpy(b[k]).to(self.device) for k in

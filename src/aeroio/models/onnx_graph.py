@@ -12,7 +12,8 @@ standard ONNX ops, with
 * the final layer's query computed for the last token only (as ``Transformer(last_only)``),
 * both heads as one ``MatMul``,
 
-has a third of the nodes and the same outputs to float32 rounding. :func:`supported` says which
+has half the nodes (46 against 97 for the default network) and the same outputs to float32
+rounding. :func:`supported` says which
 networks it writes (the AI-IO transformer with a convolutional embedding, online, without the
 drag prior, and ensembles of them); the exporter writes the others."""
 
@@ -59,9 +60,7 @@ class _Graph:
 
     def linear(self, x: str, lin) -> str:
         """x @ Wᵀ + b of a ``torch.nn.Linear`` (or of a (weight, bias) pair)."""
-        w, b = (lin.weight, lin.bias) if hasattr(lin, "weight") else lin
-        w = w.detach().numpy() if hasattr(w, "detach") else w
-        b = b.detach().numpy() if hasattr(b, "detach") else b
+        w, b = (_np(lin.weight), _np(lin.bias)) if hasattr(lin, "weight") else lin
         return self.one("Add", self.one("MatMul", x, self.const(w.T)), self.const(b))
 
 

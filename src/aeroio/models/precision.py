@@ -24,7 +24,7 @@ class Runtime(StrEnum):
     """onnxruntime where it can (:data:`onnx`), else torch."""
     onnx = "onnx"
     """onnxruntime on the network's compact ONNX graph (``models.onnx_graph``): AI-IO
-    transformers in float32 on a CPU, about 3× faster than torch there, the same outputs to
-    float32 rounding."""
+    transformers in float32 on a CPU, 2–3× faster than torch there, the same outputs to float32
+    rounding."""
     torch = "torch"
     """PyTorch (every network, precision and device)."""

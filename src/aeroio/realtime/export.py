@@ -15,7 +15,7 @@ import numpy as np
 from aeroio.errors import AeroioError
 
 OPSET = 18
-"""The opset torch's exporter writes (the compact graph's is ``graph.OPSET``)."""
+"""The opset torch's exporter writes (the compact graph's: ``models.onnx_graph.OPSET``)."""
 
 
 def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
