@@ -43,7 +43,7 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/airio-sim airio-sim "AirIO-style baseline, simulated flights"
 	$(BIN)/python -m aeroio.train.ship runs/imo-sim imo-sim "IMO-style baseline, simulated flights"
 	$(BIN)/aeroio tune -m aiio-sim
-	$(BIN)/python -m aeroio.realtime.export aiio-sim  # live needs no export on first use
+	$(BIN)/python -m aeroio.realtime.export aiio-sim  # run and live use it (see below)
 	$(BIN)/aeroio simulate-dataset -o runs/simdata-cmd --n-flights 64 --duration 60 --seed 7 \
 	    --workers 2 --rotor-command
 	$(BIN)/aeroio train configs/pretrain-sim-cmd-collective.toml -o runs/aiio-sim-cmd-collective
@@ -96,6 +96,9 @@ models: install
 	$(BIN)/python -m aeroio.train.ship runs/aiio-crazyflie-final/ensemble.pt aiio-crazyflie \
 	    "AI-IO on the Crazyflie benchmark runs, ensemble of a scratch and a fine-tuned seed, on the 13 train and val runs (final fit)"
 	$(BIN)/aeroio tune -m aiio-crazyflie --choose-with runs/aiio-crazyflie/ensemble.pt
+	# `aeroio run -m NAME` and live sessions run these exports (offline without torch)
+	$(BIN)/python -m aeroio.realtime.export aiio-sim-cmd aiio-blackbird aiio-dido \
+	    aiio-neurobem aiio-indiflight aiio-crazyflie
 
 real-model: install
 	$(BIN)/aeroio train $(CONFIG) -o runs/$(NAME)-s1 --seed 1

@@ -395,3 +395,17 @@ def test_a_log_shorter_than_the_window_is_one_line_naming_it(tmp_path, sim_files
     err = capsys.readouterr().err
     assert "short: 0.6" in err and "s of data, shorter than the model's 1.0 s window" in err
     assert "Traceback" not in err
+
+
+def test_run_with_a_shipped_model_needs_no_torch(tmp_path, sim_files):
+    """A shipped AI-IO model runs from its shipped ONNX export: torch's import (1.5–2.7 s) is
+    not paid by `aeroio run -m NAME`."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from aeroio.cli import main; "
+            f"rc = main(['run', {str(sim_files / 'f0.h5')!r}, '-m', 'aiio-sim', '-o', "
+            f"{str(tmp_path)!r}]); print('rc', rc, 'torch', 'torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert "(network on onnx)" in out and out.strip().endswith("rc 0 torch False")

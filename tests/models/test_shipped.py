@@ -34,3 +34,53 @@ def test_ship_strips_optimiser_state(tmp_path, checkpoints, monkeypatch):
     data = load_checkpoint(path).data
     assert "optimizer" not in data and "model_state" in data
     assert shipped.record("tiny")["note"] == "test"
+
+
+def _ai_io_models() -> list[str]:
+    from aeroio.models import onnx_graph
+
+    return [n for n in available()
+            if onnx_graph.supported(load_checkpoint(shipped_checkpoint(n)).model_config)]
+
+
+@pytest.fixture(scope="module")
+def sim_log():
+    from aeroio.sim.simulate import SimConfig, simulate
+
+    return simulate(SimConfig(duration=6, seed=5))[0]
+
+
+@pytest.mark.parametrize("name", _ai_io_models())
+def test_each_shipped_ai_io_model_runs_its_shipped_export(name, sim_log):
+    """`aeroio run -m NAME` runs the export shipped beside the checkpoint (re-made by `python
+    -m aeroio.realtime.export NAME` whenever NAME is reshipped), with the checkpoint's flags
+    and, to float32 rounding, the checkpoint's outputs."""
+    import dataclasses
+
+    from aeroio.models.inference import Predictor, trained_collective
+    from aeroio.models.precision import Runtime
+
+    ck = shipped_checkpoint(name)
+    fast = Predictor.from_checkpoint(str(ck))
+    plain = Predictor.from_checkpoint(str(ck), runtime=Runtime.torch)
+    assert fast.export == ck.with_suffix(".onnx") and fast.net is None
+    assert plain.export is None and plain.runtime == "torch"
+    assert fast.cfg == plain.cfg
+    assert fast.trained_collective == trained_collective(load_checkpoint(ck))
+    assert fast.trained_command == plain.trained_command
+    seq = fast.sequence(sim_log)
+    if fast.trained_command:  # the command model takes motor commands
+        seq = dataclasses.replace(seq, rotor=seq.rotor / 3400.0, command=True)
+    a, b = fast.predict(seq, stride=7), plain.predict(seq, stride=7)
+    np.testing.assert_allclose(a.mean, b.mean, atol=1e-5, rtol=1e-5)
+    np.testing.assert_allclose(np.log(a.sigma), np.log(b.sigma), atol=1e-4)
+
+
+def test_a_checkpoint_the_shipped_export_does_not_hold_runs_its_own_weights(tmp_path,
+                                                                           checkpoints):
+    from aeroio.models.inference import Predictor
+
+    other = tmp_path / f"{DEFAULT}.pt"  # the default's name, other weights
+    other.write_bytes(checkpoints["aiio"].read_bytes())
+    p = Predictor.from_checkpoint(str(other))
+    assert p.export is None and p.net is not None and p.runtime == "onnx"

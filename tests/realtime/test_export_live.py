@@ -284,7 +284,7 @@ def test_the_default_model_ships_with_its_export(tmp_path, monkeypatch):
 def test_export_writes_each_network_as_its_graph_says(tmp_path, checkpoints, kind, how):
     path = export_onnx(checkpoints[kind], tmp_path / f"{kind}.onnx")
     meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
-    assert meta["aeroio_graph"] == how
+    assert meta["aeroio_graph"] == how and meta["aeroio_rotor_collective"] in ("true", "false", "")
     tb, ob = TorchBackend.from_checkpoint(checkpoints[kind]), OnnxBackend(path)
     rng = np.random.default_rng(3)
     x = [rng.normal(size=(3, tb.cfg.window, 3)), rng.normal(size=(3, tb.cfg.window, 3)),

@@ -3,6 +3,7 @@ was made and ``models/*.json`` for its record; :mod:`aeroio.train.ship` puts the
 
 from __future__ import annotations
 
+import hashlib
 import json
 from importlib import resources
 from pathlib import Path
@@ -55,3 +56,21 @@ def record(name: str = DEFAULT) -> dict:
     if not p.exists():
         raise AeroioError(f"no training record for shipped model {name!r}")
     return json.loads(p.read_text())
+
+
+def sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes (an export names the checkpoint it holds by it)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def export_beside(checkpoint: str | Path) -> Path | None:
+    """The ONNX export shipped beside the shipped checkpoint of this name (``weights/NAME.onnx``,
+    made by ``python -m aeroio.realtime.export NAME``), if there is one; whether it holds this
+    checkpoint's weights is :func:`holds`."""
+    path = weights_dir() / f"{Path(checkpoint).stem}.onnx"
+    return path if path.is_file() else None
+
+
+def holds(metadata: dict[str, str], checkpoint: str | Path) -> bool:
+    """Whether an export's metadata names exactly this checkpoint's weights."""
+    return metadata.get("aeroio_checkpoint_sha256") == sha256(checkpoint)

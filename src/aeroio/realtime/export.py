@@ -28,6 +28,8 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
 
     from aeroio.models import onnx_graph as graph
     from aeroio.models.checkpoint import load_checkpoint
+    from aeroio.models.inference import trained_collective
+    from aeroio.models.shipped import sha256
 
     ck = load_checkpoint(checkpoint)
     cfg = ck.model_config
@@ -44,8 +46,11 @@ def export_onnx(checkpoint: str | Path, output: str | Path) -> Path:
                        ("aeroio_rotor_command",
                         "true" if ck.data.get("rotor_command", False) else "false"),
                        ("aeroio_graph", how),
+                       # what it was trained on: collective rotor data ("" unknown)
+                       ("aeroio_rotor_collective", {None: "", True: "true", False: "false"}[
+                           trained_collective(ck)]),
                        # which weights, whatever the file is called
-                       ("aeroio_checkpoint_sha256", _sha256(checkpoint))):
+                       ("aeroio_checkpoint_sha256", sha256(checkpoint))):
         meta = model.metadata_props.add()
         meta.key, meta.value = key, value
     onnx.save(model, str(output))
@@ -90,24 +95,19 @@ def _torch_export(net, cfg, checkpoint: str | Path, output: Path):
     return onnx.load(str(output))
 
 
-def _sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def shipped_export(checkpoint: str | Path) -> Path | None:
     """The export shipped beside a shipped checkpoint (``weights/NAME.onnx``, made by
     ``python -m aeroio.realtime.export NAME``), if it holds exactly these weights."""
     import onnx
 
-    from aeroio.models.shipped import weights_dir
+    from aeroio.models.shipped import export_beside, holds
 
-    checkpoint = Path(checkpoint)
-    path = weights_dir() / f"{checkpoint.stem}.onnx"
-    if not path.is_file():
+    path = export_beside(checkpoint)
+    if path is None:
         return None
     meta = {p.key: p.value for p in onnx.load(str(path), load_external_data=False)
             .metadata_props}
-    return path if meta.get("aeroio_checkpoint_sha256") == _sha256(checkpoint) else None
+    return path if holds(meta, checkpoint) else None
 
 
 def input_dims(path: str | Path) -> dict[str, list[int | str]]:
