@@ -116,6 +116,32 @@ def test_disturbed_samples_are_dropped_and_the_world_field_is_the_start_attitude
             v.add(k * 0.02, np.array([0, 0, -np.linalg.norm(FIELD)]))
 
 
+def test_a_block_of_magnetometer_samples_gives_what_they_give_one_by_one():
+    """``add_block`` (the offline path) against ``add`` (the streaming one) over samples that
+    start before the filter, cross the anchoring half second, carry disturbances and a motor
+    term, cut into blocks of every size: the same updates, digit for digit."""
+    rng = np.random.default_rng(3)
+    n = 400
+    t = np.sort(rng.uniform(-0.3, 6.0, n))
+    load = rng.uniform(0.2, 1.4, n)
+    raw = _raw_field(n, rng, np.array([5.0, -3, 8]), np.zeros((3, 3)),
+                     np.array([0.4, 0, 1.5]), load, spread=0.3)
+    raw[rng.random(n) < 0.1] += np.array([25.0, 0, 0])  # disturbed
+    cal = mag.fit_calibration(raw, load)
+    q0 = Rotation.from_euler("z", 40, degrees=True).as_quat()
+    one = mag.MagUpdates(FilterConfig(), 0.0, q0, cal)
+    want = [x for k in range(n) for x in one.add(t[k], raw[k], load[k])] + one.close()
+    cuts = np.sort(rng.choice(np.arange(1, n), 30, replace=False))
+    blocks = mag.MagUpdates(FilterConfig(), 0.0, q0, cal)
+    got = [x for a, b in zip([0, *cuts], [*cuts, n], strict=True)
+           for x in blocks.add_block(t[a:b], raw[a:b], load[a:b])] + blocks.close()
+    assert blocks.disturbed == one.disturbed > 0 and len(got) == len(want) > 40
+    for g, w in zip(got, want, strict=True):
+        assert g[:2] == w[:2]
+        for x, y in zip(g[2:], w[2:], strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
 def test_baro_heights_are_taken_about_the_start_and_averaged_per_interval():
     cfg = FilterConfig(baro_rate=10.0)
     t = np.arange(0.0, 2.0, 0.02)

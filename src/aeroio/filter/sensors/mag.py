@@ -113,7 +113,8 @@ class MagCalibration:
         m = np.asarray(raw, np.float64) - self.offset
         if load is not None:
             m = m - np.outer(load, self.motor)
-        return m @ self.A.T
+        A = self.A  # A m row by row, written out: the same digits for one sample and for many
+        return m[:, :1] * A[:, 0] + m[:, 1:2] * A[:, 1] + m[:, 2:] * A[:, 2]
 
     def save(self, path: str | Path) -> Path:
         """Write the calibration as JSON (``aeroio run`` writes NAME.mag.json; ``aeroio live
@@ -339,7 +340,7 @@ class MagUpdates:
                  attitude: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cfg, self.t0, self.q0, self.cal, self.origin = cfg, t0, q0, cal, origin
         self.attitude = attitude
-        self._early: list[tuple[float, np.ndarray]] = []
+        self._early: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._m_w: np.ndarray | None = None
         self._off = False
         self._bins = Binned(cfg.mag_rate, t0)
@@ -349,35 +350,50 @@ class MagUpdates:
     def add(self, t: float, raw: np.ndarray, load: float | None = None) -> list[Item]:
         """One sample at ``t`` s: raw (3,) µT body FLU; ``load`` the rotors' mean ω² over the
         calibration's reference (None: no motor term)."""
-        if self._off or t < self.t0 - TIME_TOL:
+        return self.add_block(np.array([t], np.float64), np.asarray(raw, np.float64)[None],
+                              None if load is None else np.array([load], np.float64))
+
+    def add_block(self, t: np.ndarray, raw: np.ndarray, load: np.ndarray | None = None
+                  ) -> list[Item]:
+        """Samples at times ``t`` (N,) s, in order: raw (N, 3) µT body FLU, ``load`` (N,) as in
+        :meth:`add` — the same as :meth:`add` sample by sample, calibrated at once."""
+        if self._off:
             return []
-        m = self.cal.apply(np.asarray(raw, np.float64)[None],
-                           None if load is None else np.array([load]))[0]
-        norm = float(np.linalg.norm(m))
-        if abs(norm - 1.0) > self.cfg.mag_gate:
-            self.disturbed += 1
-            return []
-        if self._m_w is None:
-            if t <= self.t0 + ANCHOR_S:
-                self._early.append((t, m))
-                return []
-            if not self._early:
-                self._off = True
-                return []
-            te = np.array([tt for tt, _ in self._early])
-            q = (np.tile(self.q0, (te.size, 1)) if self.attitude is None
-                 else self.attitude(te))  # the vehicle may turn in that half second
-            m_w = Rotation.from_quat(q).apply(np.array([x for _, x in self._early])).mean(axis=0)
-            m_w /= np.linalg.norm(m_w)
-            if np.hypot(m_w[0], m_w[1]) < 0.05:
-                self._off = True  # said once; the samples after it are not used
-                raise AeroioError(f"{self.origin}: the magnetic field is vertical here (no "
-                                  "heading from it; use --no-mag)")
-            self._m_w = m_w
-            out = [x for tt, mm in self._early for x in self._bins.add(tt, mm / np.linalg.norm(mm))]
-            self._early = []
-            return self._items(out + self._bins.add(t, m / norm))
-        return self._items(self._bins.add(t, m / norm))
+        keep = t >= self.t0 - TIME_TOL
+        t, m = t[keep], self.cal.apply(raw[keep], None if load is None else load[keep])
+        norm = np.sqrt(m[:, 0] ** 2 + m[:, 1] ** 2 + m[:, 2] ** 2)
+        ok = np.abs(norm - 1.0) <= self.cfg.mag_gate
+        self.disturbed += int(ok.size - np.count_nonzero(ok))
+        t, m, u = t[ok].tolist(), m[ok], m[ok] / norm[ok, None]
+        out: list[tuple[float, np.ndarray]] = []
+        for k, tk in enumerate(t):
+            if self._m_w is None:
+                if tk <= self.t0 + ANCHOR_S:
+                    self._early.append((tk, m[k], u[k]))
+                    continue
+                if not self._early:
+                    self._off = True
+                    return []
+                self._fix_field()
+                for te, _, ue in self._early:
+                    out += self._bins.add(te, ue)
+                self._early = []
+            out += self._bins.add(tk, u[k])
+        return self._items(out)
+
+    def _fix_field(self) -> None:
+        """The world field from the samples of the first :data:`ANCHOR_S` s, each turned by its
+        own attitude."""
+        te = np.array([tt for tt, _, _ in self._early])
+        q = (np.tile(self.q0, (te.size, 1)) if self.attitude is None
+             else self.attitude(te))  # the vehicle may turn in that half second
+        m_w = Rotation.from_quat(q).apply(np.array([m for _, m, _ in self._early])).mean(axis=0)
+        m_w /= np.linalg.norm(m_w)
+        if np.hypot(m_w[0], m_w[1]) < 0.05:
+            self._off = True  # said once; the samples after it are not used
+            raise AeroioError(f"{self.origin}: the magnetic field is vertical here (no "
+                              "heading from it; use --no-mag)")
+        self._m_w = m_w
 
     def close(self) -> list[Item]:
         """End of the stream: the last interval."""
@@ -422,6 +438,5 @@ def measurements(log: FlightLog, cfg: FilterConfig, t0: float, q0: np.ndarray,
     load = rotor_load(log, g.t, cal.load_ref)
     att = start_attitude(log.imu.t, log.imu.gyr, t0, q0, np.zeros(3) if bg is None else bg)
     u = MagUpdates(cfg, t0, q0, cal, log.origin, att)
-    items = [x for k in range(g.t.size)
-             for x in u.add(float(g.t[k]), g.field[k], None if load is None else float(load[k]))]
+    items = u.add_block(np.asarray(g.t, np.float64), np.asarray(g.field, np.float64), load)
     return from_items(items + u.close(), f"magnetometer ({cal.how})")
