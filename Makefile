@@ -11,6 +11,9 @@ $(BIN)/aeroio: pyproject.toml constraints.txt
 	# the pinned CPU torch first, so that no dependency pulls a CUDA build
 	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
 	$(BIN)/pip install -q -c constraints.txt -e '.[dev]'
+	# numba compiles the filter's and the simulator's kernels once into its cache (about a
+	# minute), so that the first `aeroio run` does not
+	$(BIN)/python -m aeroio.filter.jit
 	touch $@
 
 install: $(BIN)/aeroio

@@ -130,6 +130,7 @@ def filter_options(func):
 
     @functools.wraps(func)
     def wrapper(*args, **kw):
+        say_if_compiling()
         given = {k: kw.pop(k) for k in names}
         config_file = kw.pop("filter_config")
         return func(*args, filter_settings=lambda ck: filter_overrides(ck, config_file, **given),
@@ -138,6 +139,15 @@ def filter_options(func):
     wrapper.__signature__ = sig.replace(parameters=own + new, return_annotation=None)
     wrapper.__annotations__ = {p.name: p.annotation for p in own + new}
     return wrapper
+
+
+def say_if_compiling() -> None:
+    """Say that this run compiles the filter's kernels (a minute) when numba's cache lacks them
+    (:mod:`aeroio.filter.jit`; ``make install`` fills it)."""
+    from aeroio.filter.jit import COMPILING, compiled
+
+    if not compiled():
+        typer.echo(COMPILING, err=True)
 
 
 def filter_overrides(checkpoint, config_file: Path | None = None, **options):

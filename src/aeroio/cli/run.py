@@ -15,6 +15,7 @@ from aeroio.cli.options import (
     ShippedModelOpt,
     filter_options,
     read_input,
+    say_if_compiling,
 )
 from aeroio.filter.config import InitMode, VelocitySource
 from aeroio.models.precision import Precision
@@ -219,6 +220,7 @@ def tune(
 
     tcfg = TuneConfig(sweeps=sweeps, split=split)
     ckpt = resolve(model)
+    say_if_compiling()
     on = [resolve(m) for m in choose_with or ()]
     for m in on:
         check_stand_in(ckpt, m)  # before the long part
