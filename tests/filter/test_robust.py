@@ -172,7 +172,8 @@ def test_settings_round_trip_and_overrides(tmp_path):
 
 
 def test_written_results_read_back_exactly_with_epoch_timestamps(flight, tmp_path):
-    """Unix-epoch times (1.6e9 s) keep one distinct time per row and every value round-trips."""
+    """Unix-epoch times (1.6e9 s) keep one distinct time per row and every value, times and the
+    TUM trajectory included, reads back to the same float64."""
     from aeroio.log.types import GroundTruth, Imu, Rotors
 
     log, _ = flight
@@ -189,8 +190,10 @@ def test_written_results_read_back_exactly_with_epoch_timestamps(flight, tmp_pat
                       ("updates", res.updates[:, [5, 0, 1, 2, 3, 4, 6]])):
         back = np.loadtxt(files[key], delimiter=",", skiprows=1)
         assert np.unique(back[:, 0]).size == back.shape[0], key
-        np.testing.assert_allclose(back[:, 0], cols[:, 0], rtol=0, atol=1e-8)
-        np.testing.assert_array_equal(back[:, 1:], cols[:, 1:])
+        np.testing.assert_array_equal(back, cols)
+    tum = np.loadtxt(files["trajectory"])  # evo's reading: '#' a comment, spaces between
+    np.testing.assert_array_equal(tum, np.column_stack([res.t, res.p, res.q]))
+    assert open(files["trajectory"]).readline() == "# t x y z qx qy qz qw\n"
 
 
 def test_platform_prior_keeps_only_biases_the_flights_agree_on():

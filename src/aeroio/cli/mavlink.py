@@ -17,8 +17,11 @@ def save_trajectory(path: Path, rows: list) -> None:
     """The states a stream produced (t, p, q x,y,z,w, world frame) as a TUM file."""
     import numpy as np
 
+    from aeroio.tables import write_tum
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, np.array(rows).reshape(-1, 8), fmt="%.9f", header="t x y z qx qy qz qw")
+    r = np.array(rows, np.float64).reshape(-1, 8)
+    write_tum(path, r[:, 0], r[:, 1:4], r[:, 4:])
     typer.echo(f"  wrote {path}")
 
 

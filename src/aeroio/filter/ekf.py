@@ -18,7 +18,7 @@ from aeroio.filter.measurements import Measurements
 from aeroio.filter.state import FilterState
 from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
-from aeroio.tables import write_csv
+from aeroio.tables import write_csv, write_tum
 
 
 @dataclass(frozen=True)
@@ -131,8 +131,7 @@ class FilterResult:
             "updates": out / f"{name}.updates.csv",
             "config": out / f"{name}.filter.json",
         }
-        np.savetxt(files["trajectory"], np.column_stack([self.t, self.p, self.q]),
-                   fmt="%.9f", header="t x y z qx qy qz qw")
+        write_tum(files["trajectory"], self.t, self.p, self.q)
         vb = self.v_body()
         write_csv(files["velocity"], np.column_stack([self.t, self.v, vb]),
                   "t,vx_w,vy_w,vz_w,vx_b,vy_b,vz_b")
