@@ -157,3 +157,22 @@ def test_median_rate_is_the_nominal_rate_through_gaps_and_jitter():
     assert median_interval(t) == pytest.approx(1 / 504, rel=1e-2)
     assert median_rate(t) == pytest.approx(504, rel=1e-2)
     assert median_rate(np.array([3.0, 3.5])) == 2.0
+
+
+@pytest.mark.parametrize("m", [1, 3, 40, 5000])
+def test_slerp_of_few_times_equals_scipys_over_every_keyframe(m):
+    """A few query times among many keyframes (only their intervals built) give scipy's Slerp
+    over all of them to the bit: keyframe hits, the first and last keyframes, a scalar time."""
+    from scipy.spatial.transform import Slerp
+
+    from aeroio.geometry import slerp_quaternions
+
+    rng = np.random.default_rng(m)
+    t = np.cumsum(rng.uniform(1e-3, 1e-2, 2000))
+    q = Rotation.random(2000, random_state=m).as_quat()
+    tq = np.sort(np.concatenate([rng.uniform(t[0], t[-1], m), t[[0, 1, 999, -1]]]))
+    full = Slerp(t, Rotation.from_quat(q))
+    np.testing.assert_array_equal(slerp_quaternions(tq, t, q), full(tq).as_quat())
+    np.testing.assert_array_equal(slerp_quaternions(tq[2], t, q), full(tq[2]).as_quat())
+    with pytest.raises(ValueError, match="range"):
+        slerp_quaternions(np.array([t[0] - 0.1]), t, q)

@@ -123,9 +123,17 @@ def interval_means(t_new, h, t, x):
 
 
 def slerp_quaternions(t_new: np.ndarray, t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Slerp of (N, 4) x,y,z,w quaternions at times ``t`` onto ``t_new`` (M,) → (M, 4)."""
+    """Slerp of (N, 4) x,y,z,w quaternions at times ``t`` onto ``t_new`` (M,) → (M, 4). For
+    few times among many keyframes only the intervals they fall in are built (each result
+    depends on its interval's two keyframes alone: the same digits, in O(M log N))."""
     from scipy.spatial.transform import Rotation, Slerp
 
+    t_new, t = np.asarray(t_new, np.float64), np.asarray(t, np.float64)
+    if t.size > 2 and 2 * t_new.size < t.size:
+        # the interval Slerp itself picks: t[k] < t_new ≤ t[k + 1], t[0] in the first
+        k = np.clip(np.searchsorted(t, np.atleast_1d(t_new)) - 1, 0, t.size - 2)
+        keep = np.unique(np.concatenate([k, k + 1]))
+        t, q = t[keep], np.asarray(q)[keep]
     return Slerp(t, Rotation.from_quat(q))(t_new).as_quat()
 
 
