@@ -18,8 +18,11 @@ def write_csv(path: str | Path, cols: np.ndarray, header: str, delimiter: str = 
     cols = np.asarray(cols, dtype=np.float64)
     if cols.ndim != 2:
         raise ValueError(f"{path}: a table is (N, k), not {cols.shape}")
-    table = pa.table([pa.array(cols[:, j]) for j in range(cols.shape[1])],
-                     names=[str(j) for j in range(cols.shape[1])])
+    # from the columns' buffers: pa.array would import pandas (0.4 s) to rule it out
+    columns = [np.ascontiguousarray(cols[:, j]) for j in range(cols.shape[1])]
+    table = pa.Table.from_arrays(
+        [pa.Array.from_buffers(pa.float64(), c.size, [None, pa.py_buffer(c)]) for c in columns],
+        names=[str(j) for j in range(len(columns))])
     with open(path, "wb") as f:
         f.write(header.encode() + b"\n")
         if cols.shape[0]:
