@@ -187,6 +187,14 @@ MUTANTS = [
     ("the compact ONNX graph's ensemble drops the members' disagreement",
      "models/onnx_graph.py", 'average(g.one("Mul", dev, dev))',
      'g.one("Mul", average(dev), average(dev))', "tests/models/test_onnx_graph.py"),
+    ("the magnetometer's interval means taken over unnormalised samples",
+     "filter/sensors/mag.py", "out += self._bins.add(tk, u[k])",
+     "out += self._bins.add(tk, m[k])", "tests/filter/test_sensors.py"),
+    ("a slerp among many keyframes keeps only the left end of each interval", "geometry.py",
+     "keep = np.unique(np.concatenate([k, k + 1]))", "keep = np.unique(k)",
+     "tests/test_geometry.py"),
+    ("the TUM trajectory written comma-separated", "tables.py",
+     '"# t x y z qx qy qz qw", " ")', '"# t x y z qx qy qz qw", ",")', "tests/test_tables.py"),
 ]
 
 

@@ -116,6 +116,22 @@ def test_disturbed_samples_are_dropped_and_the_world_field_is_the_start_attitude
             v.add(k * 0.02, np.array([0, 0, -np.linalg.norm(FIELD)]))
 
 
+@pytest.mark.parametrize("three_axis", [True, False])
+def test_an_update_averages_unit_directions_not_magnitudes(three_axis):
+    """Calibrated samples 8 % strong (inside the gate, a field the calibration misjudged):
+    each interval's measurement is the mean of their directions, a unit vector along the body
+    field, so the magnitude error does not reach the attitude."""
+    cfg = FilterConfig(mag_3d=three_axis)
+    cal = mag.MagCalibration(np.zeros(3), 1.08 * np.eye(3) / np.linalg.norm(FIELD), "given", 0.0)
+    q0 = Rotation.from_euler("z", -70, degrees=True).as_quat()
+    body = Rotation.from_quat(q0).inv().apply(FIELD)
+    u = mag.MagUpdates(cfg, 0.0, q0, cal)
+    items = [x for k in range(100) for x in u.add(k * 0.02, body)] + u.close()
+    assert u.disturbed == 0 and len(items) > 10
+    for it in items:
+        np.testing.assert_allclose(it[2], body / np.linalg.norm(body), atol=1e-12)
+
+
 def test_a_block_of_magnetometer_samples_gives_what_they_give_one_by_one():
     """``add_block`` (the offline path) against ``add`` (the streaming one) over samples that
     start before the filter, cross the anchoring half second, carry disturbances and a motor
