@@ -8,7 +8,7 @@ import os
 import platform
 import sys
 
-BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "latency", "mavlink", "precision",
+BENCHES = ["sim_speed", "train_speed", "pipeline_speed", "e2e", "latency", "mavlink", "precision",
            "accuracy", "sim2real", "reference", "fc", "fuzz", "aiding"]
 LONG = ["cv"]
 """Run only when named (``cv``: about 15 minutes of trainings per variant on two cores)."""
