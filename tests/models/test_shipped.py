@@ -84,3 +84,24 @@ def test_a_checkpoint_the_shipped_export_does_not_hold_runs_its_own_weights(tmp_
     other.write_bytes(checkpoints["aiio"].read_bytes())
     p = Predictor.from_checkpoint(str(other))
     assert p.export is None and p.net is not None and p.runtime == "onnx"
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "sched_setaffinity"), reason="no CPU affinity")
+def test_a_shipped_export_runs_as_many_threads_as_the_process_has_cpus():
+    """A process allowed one CPU runs the network on one thread (onnxruntime's default counts
+    the machine's cores, and two threads sharing one core are slower than one)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import os; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+            "from aeroio.models.inference import Predictor; "
+            "from aeroio.models.shipped import shipped_checkpoint; "
+            "p = Predictor.from_checkpoint(str(shipped_checkpoint())); "
+            "print(p.runtime.value, p.session.get_session_options().intra_op_num_threads)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["onnx", "1"]
+    from aeroio.models.onnx_graph import cpus
+
+    assert cpus() == len(os.sched_getaffinity(0))

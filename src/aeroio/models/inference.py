@@ -215,7 +215,7 @@ def _shipped(path: str | Path) -> Predictor | None:
     export = export_beside(path)
     if export is None:
         return None
-    session = onnx_graph.session(str(export), 0)
+    session = onnx_graph.session(str(export), None)
     meta = session.get_modelmeta().custom_metadata_map
     if not holds(meta, path) or "aeroio_rotor_collective" not in meta:
         return None

@@ -181,15 +181,26 @@ def build(net, n_motors: int):
     return model
 
 
-def session(model, threads: int = 1):
+def cpus() -> int:
+    """The CPUs this process may run on (its affinity where the OS has one): onnxruntime's own
+    default counts the machine's cores, and two threads on one allowed core ran the batched
+    network 60 % slower than one (docs/results.md)."""
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+
+
+def session(model, threads: int | None = 1):
     """An onnxruntime CPU session of ``model`` (an ``onnx.ModelProto`` or a file path) with
-    ``threads`` intra-op threads, run sequentially. onnxruntime's fusion of Add and
-    LayerNormalization into SkipLayerNormalization is left out: it makes this small network
-    slower (p50 0.168 → 0.138 ms per window without it, batch 1, one thread; docs/results.md)."""
+    ``threads`` intra-op threads (None: :func:`cpus`), run sequentially. onnxruntime's fusion of
+    Add and LayerNormalization into SkipLayerNormalization is left out: it makes this small
+    network slower (p50 0.168 → 0.138 ms per window without it, batch 1, one thread;
+    docs/results.md)."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
+    opts.intra_op_num_threads = cpus() if threads is None else threads
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     src = model if isinstance(model, str) else model.SerializeToString()
