@@ -58,8 +58,10 @@ def detect_format(path: str | Path) -> str:
         raise LogError("no blackbox header ('H Product:Blackbox flight data recorder') in "
                        "the first 4 KiB: not a blackbox log, or its start is lost", file=str(path))
     if suffix == ".parquet":
+        from aeroio.readers.base import parquet_columns
         from aeroio.readers.crazyflie import is_crazyflie
 
+        parquet_columns(path)  # one line for a truncated or foreign file
         return "crazyflie" if is_crazyflie(path) else "csv"
     if suffix in (".bag", ".mcap", ".db3"):
         return "rosbag"

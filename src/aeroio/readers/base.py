@@ -142,6 +142,7 @@ def build_log(
     gt: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
     platform: Platform | None = None,
     conversions: Sequence[str] = (),
+    repairs: Sequence[str] = (),
     policy: GapPolicy | None = None,
     split: bool = False,
     sensors: dict[str, tuple] | None = None,
@@ -158,9 +159,10 @@ def build_log(
     aiding sensors by name, "mag": (t, field µT body FLU), "baro": (t, height m), "gps": (t,
     p m ENU, v m/s ENU[, whether v's up component was measured]); their gaps are no error
     (the filter has fewer updates), duplicated times are dropped and a sensor with under two
-    samples left is absent (both said)."""
+    samples left is absent (both said). ``repairs``: what the reader itself repaired, said
+    first."""
     policy = policy or GapPolicy()
-    repairs: list[str] = []
+    repairs = list(repairs)
     if split:
         t_a, t_b, said = longest_imu_part(np.asarray(imu[0], np.float64), policy, file=file)
         if said:
@@ -288,19 +290,66 @@ def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | 
     return x[:, -width:] if last else x[:, :width]
 
 
+def parquet_schema(path: Path) -> list[str] | None:
+    """The column names of the parquet file at ``path``, or None where it is no readable
+    parquet."""
+    try:
+        import pyarrow.parquet as pq
+
+        return list(pq.read_schema(path).names)
+    except Exception:  # not parquet, or unreadable: not this format
+        return None
+
+
+def parquet_columns(path: Path) -> list[str]:
+    """The column names of the parquet file at ``path``; one :class:`LogError` line for a file
+    that is not parquet or has lost its end (parquet keeps its schema in a footer, so a cut
+    file has none)."""
+    names = parquet_schema(path)
+    if names is None:
+        with path.open("rb") as f:
+            magic = f.read(4)
+        said = ("it starts as parquet but has no footer: the file is cut off (an incomplete "
+                "copy or download)" if magic == b"PAR1" else "no parquet signature")
+        raise LogError(f"not a readable parquet file: {said}", file=str(path))
+    return names
+
+
+CUT_ROW = ("the file does not end with a line break: its last row, possibly cut off (an "
+           "incomplete copy or a logger stopped mid-write), dropped")
+"""Repair recorded by :func:`read_csv_frame` (in ``DataFrame.attrs["repairs"]``)."""
+
+
 def read_csv_frame(path: Path, skiprows: int = 0):
-    """A CSV file as a DataFrame with stripped column names (the header after ``skiprows``
-    lines); one :class:`LogError` line for a missing or malformed file."""
+    """A CSV file (or a ``.parquet`` table) as a DataFrame with stripped column names (the
+    header after ``skiprows`` lines); one :class:`LogError` line for a missing or malformed
+    file. A CSV that does not end with a line break was cut off mid-row: its last row (a value
+    in it may be cut short: ``1.2`` of ``1.25``) is dropped, and ``attrs["repairs"]`` says so."""
     import pandas as pd
 
     file = str(path)
-    if not Path(path).exists():
+    path = Path(path)
+    if not path.exists():
         raise LogError("file not found", file=file)
+    if path.suffix.lower() == ".parquet":
+        parquet_columns(path)
+        df = pd.read_parquet(path)
+        df.columns = [str(c).strip() for c in df.columns]
+        df.attrs["repairs"] = []
+        return df
     try:
         df = pd.read_csv(path, skipinitialspace=True, skiprows=skiprows)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
         raise LogError(f"malformed CSV: {e}", file=file) from None
     df.columns = [str(c).strip() for c in df.columns]
+    with path.open("rb") as f:
+        f.seek(0, 2)
+        size = f.tell()
+        f.seek(max(size - 1, 0))
+        cut = size > 0 and f.read(1) not in (b"\n", b"\r")
+    if cut and len(df):
+        df = df.iloc[:-1]
+    df.attrs["repairs"] = [CUT_ROW] if cut else []
     return df
 
 

@@ -446,6 +446,10 @@ def read_blackbox(path: str | Path, policy: GapPolicy | None = None,
     if s.corrupt:
         conversions.append(f"{s.corrupt} corrupt frames skipped (decoding resumed at the next "
                            "intra frame)")
+    if not s.ended:
+        conversions.append(f"session {s.index} has no end-of-log event: the log was cut off "
+                           "(power lost in flight, or an incomplete copy); read to its last "
+                           "whole frame")
     rotors, command = None, False
     omega = _fields(s, "omega[{}]", n_motors) if n_motors else None
     erpm = _fields(s, "eRPM[{}]", n_motors) if n_motors else None

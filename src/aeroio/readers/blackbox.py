@@ -15,7 +15,9 @@ is added to); both are listed per field in the header. A frame is accepted only 
 after it starts another frame (or the session ends) and it is at most :data:`MAX_FRAME` bytes
 long; otherwise it is corrupt, decoding resumes one byte after its start and waits for the next
 intra frame, as the reference decoder does. Main frames whose iteration or time goes backwards or
-jumps too far are refused the same way. Counts of both are returned with the frames.
+jumps too far are refused the same way. Counts of both are returned with the frames. A session
+that ends without the end-of-log event was cut off (power lost in flight, an incomplete copy): it
+is read to its last whole frame, and a frame cut at the end is not counted as corrupt.
 
 The decoding loop is compiled with numba (a 40 s Indiflight log holds 20 000 frames of 171
 fields).
@@ -77,7 +79,8 @@ class Session:
 
     ``main`` (N, F) int64 field values of the accepted I and P frames, columns ``main_names``;
     ``gps`` (G, F_G) and ``gps_at`` (G,) the index of the main frame each GPS frame followed;
-    ``slow`` and ``slow_at`` likewise; ``header`` every ``H`` line; ``corrupt`` frames skipped."""
+    ``slow`` and ``slow_at`` likewise; ``header`` every ``H`` line; ``corrupt`` frames skipped;
+    ``ended``: the session closes with the end-of-log event (else it was cut off)."""
 
     index: int
     header: dict[str, str]
@@ -394,7 +397,8 @@ def _append(rows, at, n, values, width, n_main):
 def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp, ge, gsigned,
             hp, he, hsigned, consts, p_interval, max_len):
     """Decode a session's frames. Returns main rows, slow rows (+ main index), GPS rows (+ main
-    index), the count of corrupt frames and whether the end-of-log event was seen."""
+    index), the count of corrupt frames, of the frames that ran past the end (a file cut off
+    mid-frame, where no end-of-log event follows) and whether the end-of-log event was seen."""
     nf = ip.size
     main = np.zeros((1024, nf), np.int64)
     slow = np.zeros((16, max(sp.size, 1)), np.int64)
@@ -417,6 +421,7 @@ def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp
     last_time = np.int64(-1)
     rollover = np.int64(0)
     corrupt = 0
+    tail = 0
     ended = False
     it_col = consts[4]
     t_col = consts[5]
@@ -485,7 +490,11 @@ def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp
         complete = (npos >= 0 and npos - fstart <= max_len and ok_event
                     and (npos >= end or markers[d[npos]] != 0))
         if not complete:
-            if kind <= 2:
+            if npos < 0 and fstart + max_len >= end:
+                tail += 1  # ran past the end: a frame cut off there, if no end marker follows
+                if kind <= 2:
+                    valid = False
+            elif kind <= 2:
                 corrupt += 1
                 valid = False
             elif kind != 6:
@@ -539,7 +548,7 @@ def _decode(d, start, end, markers, ip, ie, pp, pe, msigned, sp, se, ssigned, gp
             home[0] = hcur[0]
             home[1] = hcur[1] if hp.size > 1 else 0
     return (main[:n_main], slow[:n_slow, :sp.size], slow_at[:n_slow], gps[:n_gps, :gp.size],
-            gps_at[:n_gps], corrupt, ended)
+            gps_at[:n_gps], corrupt, tail, ended)
 
 
 def max_frame(n_fields: int) -> int:
@@ -598,14 +607,15 @@ def decode_session(data: bytes, start: int, end: int, index: int, file: str) -> 
     else:
         p_interval = max(1, _header_int(header, "P interval", 1))
     d = np.frombuffer(data, dtype=np.uint8)
-    main, slow, slow_at, gps, gps_at, corrupt, ended = _decode(
+    main, slow, slow_at, gps, gps_at, corrupt, tail, ended = _decode(
         d, pos, end, _MARKERS, i_def.predictor, i_def.encoding, p_def.predictor, p_def.encoding,
         i_def.signed, s_def.predictor, s_def.encoding, s_def.signed, g_def.predictor,
         g_def.encoding, g_def.signed, h_def.predictor, h_def.encoding, h_def.signed, consts,
         p_interval, max_frame(len(names)))
     return Session(index=index, header=header, main_names=names, main=main,
                    gps_names=g_def.names, gps=gps, gps_at=gps_at, slow_names=s_def.names,
-                   slow=slow, slow_at=slow_at, corrupt=int(corrupt), ended=bool(ended))
+                   slow=slow, slow_at=slow_at,
+                   corrupt=int(corrupt) + (int(tail) if ended else 0), ended=bool(ended))
 
 
 def read_sessions(path: str | Path) -> list[Session]:

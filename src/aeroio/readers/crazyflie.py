@@ -34,6 +34,8 @@ from aeroio.readers.base import (
     build_log,
     held_mocap,
     mocap_policy,
+    parquet_columns,
+    parquet_schema,
     unit_quaternions,
     velocity_cutoff,
     velocity_from_positions,
@@ -50,18 +52,9 @@ SPIKE_FACTOR = 3.0
 """A rotor sample above this many times the log's 99th percentile is a telemetry spike."""
 
 
-def _schema(path: Path) -> list[str] | None:
-    try:
-        import pyarrow.parquet as pq
-
-        return list(pq.read_schema(path).names)
-    except Exception:  # not parquet, or unreadable: not this format
-        return None
-
-
 def is_crazyflie(path: Path) -> bool:
     """Whether the parquet file at ``path`` has the benchmark's columns."""
-    names = _schema(path)
+    names = parquet_schema(path)
     return names is not None and all(c in names for c in COLUMNS)
 
 
@@ -89,9 +82,7 @@ def read_crazyflie(path: str | Path, policy: GapPolicy | None = None, *,
     file = str(path)
     if not path.exists():
         raise LogError("file not found", file=file)
-    names = _schema(path)
-    if names is None:
-        raise LogError("not a readable parquet file (truncated or wrong format)", file=file)
+    names = parquet_columns(path)
     cols = COLUMNS + (COMMANDS if command else ())
     missing = [c for c in cols if c not in names]
     if missing:

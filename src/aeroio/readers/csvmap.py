@@ -248,7 +248,8 @@ def read_csv_mapped(path: str | Path, mapping: str | Path | dict,
     plat = m.get("platform", {})
     return build_log(
         file=file, name=path.stem, source=source, imu=(t_all[rows], acc, gyr), rotors=rotors,
-        collective=collective, command=command, gt=gt, conversions=conversions, policy=policy,
+        collective=collective, command=command, gt=gt, conversions=conversions,
+        repairs=df.attrs["repairs"], policy=policy,
         platform=Platform(name=str(plat.get("name", "unknown")), mass=plat.get("mass"),
                           n_motors=None if rotors is None else rotors[1].shape[1]),
         **extra,

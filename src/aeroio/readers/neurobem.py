@@ -29,7 +29,8 @@ CSV_COLUMNS = (
 _MAT_INDEX = [0, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23]
 
 
-def _from_table(x: np.ndarray, file: str, name: str, policy: GapPolicy | None) -> FlightLog:
+def _from_table(x: np.ndarray, file: str, name: str, policy: GapPolicy | None,
+                repairs: tuple[str, ...] | list[str] = ()) -> FlightLog:
     """``x`` (N, 21) in CSV_COLUMNS order → FlightLog."""
     t, gyr, q, acc, v_body, p, mot = (x[:, 0], x[:, 1:4], x[:, 4:8], x[:, 8:11], x[:, 11:14],
                                      x[:, 14:17], x[:, 17:21])
@@ -38,7 +39,7 @@ def _from_table(x: np.ndarray, file: str, name: str, policy: GapPolicy | None) -
     return build_log(
         file=file, name=name, source="neurobem", imu=(t, acc, gyr), rotors=(t, mot),
         gt=(t, p, q, v_world), platform=PLATFORM, policy=policy,
-        conversions=["velocity body → world: v_w = R·v_b"],
+        conversions=["velocity body → world: v_w = R·v_b"], repairs=repairs,
     )
 
 
@@ -74,4 +75,4 @@ def read_neurobem_csv(path: str | Path, policy: GapPolicy | None = None) -> Flig
         x = df[CSV_COLUMNS].to_numpy(dtype=np.float64)
     except ValueError as e:
         raise LogError(f"non-numeric value: {e}", file=file) from None
-    return _from_table(x, file, path.stem, policy)
+    return _from_table(x, file, path.stem, policy, df.attrs["repairs"])

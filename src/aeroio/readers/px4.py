@@ -68,8 +68,12 @@ def _topics(path: Path):
             from None
     if not path.exists():
         raise LogError("file not found", file=str(path))
-    try:
-        ulog = ULog(str(path))
+    import contextlib
+    import io
+
+    try:  # pyulog prints what it finds corrupt: aeroio says it once, in its own words
+        with contextlib.redirect_stdout(io.StringIO()):
+            ulog = ULog(str(path))
     except Exception as e:  # pyulog raises bare exceptions on corrupt or truncated files
         raise LogError(f"not a readable ULog file ({type(e).__name__}: {e})", file=str(path)) \
             from None
@@ -266,11 +270,23 @@ def read_px4(path: str | Path, policy: GapPolicy | None = None, *, gps: bool = F
     path = Path(path)
     file = str(path)
     ulog, topics = _topics(path)
-    t, acc, gyr, imu_topic = _imu(topics, file)
+    corrupt = ulog.file_corruption
+    try:
+        t, acc, gyr, imu_topic = _imu(topics, file)
+    except LogError as e:
+        if corrupt:
+            raise LogError(f"{e.problem} (the file is corrupt or cut off: pyulog read "
+                           f"{len(topics)} topics before the damage)", file=file,
+                           stream="imu") from None
+        raise
     require_imu_rate(t, file=file, how="log it at full rate: set SDLOG_PROFILE to include "
                      "'high rate' (bit 2) or 'system identification' (bit 4)")
     policy = fc_policy(policy)
     conversions = [f"IMU from {imu_topic}: µs → s; body FRD → FLU (y, z negated)"]
+    if corrupt:
+        conversions.append("pyulog found the file corrupt or cut off: read what is intact "
+                           "(the messages after a damaged one up to the next sync marker are "
+                           "lost)")
     rot = _rotors(topics, file)
     rotors, command = None, False
     cmd = None if rot is not None else _commands(topics, ulog.initial_parameters)
