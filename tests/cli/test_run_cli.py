@@ -107,12 +107,20 @@ def test_run_names_an_unknown_model(tmp_path, sim_files, capsys):
     (["run", "{log}", "--gps-outage", "100"], "--gps-outage"),  # after the log's end
     (["run", "{log}", "--baro-sigma", "-1"], "baro_sigma"),
     (["run", "{log}", "--gps-delay", "5"], "gps_delay"),
+    # usage errors: one line too, not Typer's framed box
+    (["run", "{log}", "--bogus"], "No such option: --bogus"),
+    (["run", "{log}", "--gps-outage", "5", "8"], "unexpected extra argument"),
+    (["run"], "Missing argument 'log'"),
+    (["run", "{log}", "--precision", "int4"], "'--precision'"),
+    (["run", "{log}", "--update-rate", "fast"], "'--update-rate'"),
+    (["nosuch"], "No such command 'nosuch'"),
 ])
 def test_nonsense_options_are_refused_naming_the_option(args, hint, sim_files, tmp_path, capsys):
     args = [a.format(log=sim_files / "f0.h5", tmp=tmp_path) for a in args]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert hint in err and "Traceback" not in err
+    assert err.count("\n") == 1 and err.startswith("aeroio"), err
 
 
 def test_models_lists_every_shipped_model_with_its_figures(capsys):

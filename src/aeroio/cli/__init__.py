@@ -7,13 +7,34 @@ import sys
 from aeroio.cli.app import app
 
 
+def _usage_errors() -> tuple[type[Exception], type[Exception]]:
+    """Click's UsageError (the base of Typer's public BadParameter, whichever Click Typer runs
+    on) and Typer's Abort."""
+    import typer
+
+    usage = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+    return usage, typer.Abort
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the Typer app; any :class:`aeroio.errors.AeroioError` (and OS-level file
-    errors) becomes one line on stderr and exit code 2."""
+    """Entry point: run the Typer app; any :class:`aeroio.errors.AeroioError`, usage error (an
+    unknown option, a missing argument, a value of the wrong type) and OS-level file error
+    becomes one line on stderr and exit code 2."""
     from aeroio.errors import AeroioError
 
+    UsageError, Abort = _usage_errors()
+
     try:
-        app(args=argv, prog_name="aeroio")  # usage errors: Typer prints them and exits 2
+        code = app(args=argv, prog_name="aeroio", standalone_mode=False)
+        return code if isinstance(code, int) else 0
+    except UsageError as e:
+        where = e.ctx.command_path if e.ctx is not None else "aeroio"
+        print(f"{where}: error: {e.format_message()} (see {where} --help)".replace("\n", " "),
+              file=sys.stderr)
+        return 2
+    except Abort:
+        print("aeroio: interrupted", file=sys.stderr)
+        return 130
     except AeroioError as e:
         print(f"aeroio: error: {e}", file=sys.stderr)
         return 2
