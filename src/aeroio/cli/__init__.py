@@ -28,9 +28,10 @@ def main(argv: list[str] | None = None) -> int:
         code = app(args=argv, prog_name="aeroio", standalone_mode=False)
         return code if isinstance(code, int) else 0
     except UsageError as e:
-        where = e.ctx.command_path if e.ctx is not None else "aeroio"
-        print(f"{where}: error: {e.format_message()} (see {where} --help)".replace("\n", " "),
-              file=sys.stderr)
+        ctx = getattr(e, "ctx", None)
+        where = ctx.command_path if ctx is not None else "aeroio"
+        said = e.format_message()  # type: ignore[attr-defined]
+        print(f"{where}: error: {said} (see {where} --help)".replace("\n", " "), file=sys.stderr)
         return 2
     except Abort:
         print("aeroio: interrupted", file=sys.stderr)
