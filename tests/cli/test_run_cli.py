@@ -417,3 +417,10 @@ def test_run_with_a_shipped_model_needs_no_torch(tmp_path, sim_files):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert "(network on onnx)" in out and out.strip().endswith("rc 0 torch False")
+
+
+def test_run_with_another_vehicles_model_says_so(tmp_path, sim_files, capsys):
+    assert main(["run", str(sim_files / "f0.h5"), "-m", "aiio-dido", "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("note: aiio-dido was trained on dido, this log is from sim")
+    assert "recommended for this log: aiio-sim" in out

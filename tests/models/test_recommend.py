@@ -4,7 +4,7 @@ network with rotor speeds, else the IMU-only network."""
 import numpy as np
 
 from aeroio.log.types import Platform, Rotors
-from aeroio.models.recommend import recommend
+from aeroio.models.recommend import other_vehicle, recommend
 from tests.conftest import analytic_log
 
 SHIPPED = ["aiio-crazyflie", "aiio-dido", "aiio-indiflight", "aiio-sim", "airio-sim"]
@@ -45,3 +45,16 @@ def test_motor_commands_get_the_imu_only_network_and_say_why():
     # 0.5 of full would be a stationary 0.5 rad/s as a speed: the kind decides the threshold
     still = log.replace(rotors=Rotors(log.imu.t, np.full((log.imu.t.size, 4), 0.5)))
     assert "stationary" in recommend(still, SHIPPED).why
+
+
+def test_another_vehicles_model_is_warned_about_naming_the_logs_own():
+    said = other_vehicle(_log("blackbox", "Indiflight"), "aiio-crazyflie", SHIPPED)
+    assert said is not None
+    assert "trained on crazyflie" in said and "from indiflight" in said
+    assert "recommended for this log: aiio-indiflight" in said
+    assert "aiio-sim" in other_vehicle(_log("px4"), "aiio-dido", SHIPPED)  # no model of its own
+    # the log's own model, the generic ones and checkpoints of the user's: no warning
+    assert other_vehicle(_log("blackbox", "Indiflight"), "aiio-indiflight", SHIPPED) is None
+    assert other_vehicle(_log("px4"), "aiio-sim", SHIPPED) is None
+    assert other_vehicle(_log("px4"), "airio-sim", SHIPPED) is None
+    assert other_vehicle(_log("px4"), "runs/mine/best.pt", SHIPPED) is None

@@ -80,6 +80,13 @@ def run_cmd(
         rec = recommend(flights[0], available())
         model = rec.model
         typer.echo(f"model: {model} (recommended for this log: {rec.why}; -m to choose)")
+    elif model is not None and velocity_source == "network":
+        from aeroio.models.recommend import other_vehicle
+        from aeroio.models.shipped import available
+
+        warning = other_vehicle(flights[0], model, available())
+        if warning:
+            typer.echo(f"note: {warning}")
     ckpt = resolve(model) if velocity_source == "network" else None
     cfg = filter_settings(ckpt)
     if len(flights) > 1:

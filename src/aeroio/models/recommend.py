@@ -75,3 +75,16 @@ def recommend(log: FlightLog, available: list[str]) -> Recommendation:
         why = ("rotor telemetry present but stationary" if log.rotors is not None
                else "no rotor speeds")
     return Recommendation(IMU_ONLY, f"{why}: the IMU-only network")
+
+
+def other_vehicle(log: FlightLog, model: str, available: list[str]) -> str | None:
+    """A warning when the shipped ``model`` was trained on a vehicle other than ``log``'s (its
+    rotors, drag and IMU are another vehicle's: a network reads them wrongly), naming the
+    model recommended instead; None when it is the log's own, a generic one or not shipped."""
+    trained = sorted({v for v, m in VEHICLE_MODELS.items() if m == model and m != WITH_ROTORS})
+    if not trained or vehicle(log) in trained:
+        return None
+    rec = recommend(log, available)
+    return (f"{model} was trained on {' / '.join(trained)}, this log is from "
+            f"{vehicle(log)}: expect large errors (recommended for this log: {rec.model}, "
+            f"{rec.why})")
