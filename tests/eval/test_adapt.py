@@ -131,6 +131,22 @@ def test_logs_too_short_to_hold_back_a_part_are_refused(vehicle_logs, tmp_path):
         adapt(vehicle_logs, tmp_path, AdaptConfig(held_back=0.1), say=lambda s: None)
 
 
+def test_a_log_given_twice_or_an_unknown_start_is_refused_before_reading(vehicle_logs, tmp_path,
+                                                                       monkeypatch):
+    import aeroio.eval.adapt as mod
+
+    def no_reading(*a, **k):
+        raise AssertionError("read a log before refusing the options")
+
+    monkeypatch.setattr(mod, "choose_reference", no_reading)
+    twice = [vehicle_logs[0], vehicle_logs[0].parent / ".." / vehicle_logs[0].parent.name
+             / vehicle_logs[0].name]
+    with pytest.raises(AeroioError, match="given twice"):
+        adapt(twice, tmp_path, say=lambda s: None)
+    with pytest.raises(AeroioError, match="nosuch: no such checkpoint"):
+        adapt(vehicle_logs, tmp_path, AdaptConfig(start="nosuch"), say=lambda s: None)
+
+
 @pytest.mark.parametrize(("kw", "what"), [({"epochs": 0}, "--epochs"),
                                           ({"held_back": 0.9}, "--held-back"),
                                           ({"name": "../x"}, "--name"),

@@ -222,6 +222,16 @@ def adapt(paths: list[Path], out: Path, cfg: AdaptConfig = AdaptConfig(), fmt: s
 
     if not paths:
         raise AeroioError("adapt needs at least one flight log")
+    seen: dict[Path, Path] = {}
+    for p in paths:
+        if Path(p).resolve() in seen:
+            raise AeroioError(f"{p}: given twice (as {seen[Path(p).resolve()]} too): each log "
+                              "once, or it weighs twice in training and in the choice")
+        seen[Path(p).resolve()] = Path(p)
+    if cfg.start is not None:
+        from aeroio.models.shipped import resolve
+
+        resolve(cfg.start)  # an unknown name is said before minutes of reading
     sources, logs = [], []
     for p in paths:
         f, log, why = choose_reference(Path(p), fmt)
