@@ -1,10 +1,13 @@
 """Reading the TOML and JSON files users write or bring (filter configs, ablations, platforms,
-calibrations): one place for the one-line errors of a missing, undecodable or malformed file."""
+calibrations): one place for the one-line errors of a missing, undecodable or malformed file;
+and writing a file in place of another without ever leaving it half-written."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 from aeroio.errors import AeroioError
@@ -31,3 +34,21 @@ def read_json(path: str | Path, what: str):
         raise AeroioError(f"{path}: {what} not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise AeroioError(f"{path}: malformed {what}: {e}") from None
+
+
+@contextlib.contextmanager
+def replacing(path: str | Path) -> Iterator[Path]:
+    """A temporary name beside ``path`` for the block to write; moved onto ``path`` when the
+    block ends (so an existing file is never left half-written), removed when it fails. A
+    ``path`` that is a folder is one :class:`AeroioError` line, before anything is written."""
+    path = Path(path)
+    if path.is_dir():
+        raise AeroioError(f"{path}: is a folder, not a file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        yield tmp
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

@@ -68,6 +68,17 @@ def test_convert_to_any_file_name_reads_back_without_format(tmp_path, sim_files,
     np.testing.assert_array_equal(a.imu.acc, b.imu.acc)
 
 
+def test_convert_into_a_folder_writes_the_logs_name_there(tmp_path, sim_files, capsys):
+    from aeroio.readers import read_log
+
+    assert main(["convert", str(sim_files / "f0.h5"), "-o", str(tmp_path)]) == 0
+    a = read_log(sim_files / "f0.h5")
+    b = read_log(tmp_path / f"{a.name}.h5")
+    np.testing.assert_array_equal(a.imu.gyr, b.imu.gyr)
+    np.testing.assert_array_equal(a.rotors.speed, b.rotors.speed)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{a.name}.h5"]  # no temporary left
+
+
 def test_fit_aero_prints_units_and_marks_terms_at_their_bound(tmp_path, sim_files, capsys):
     assert main(["fit-aero", str(sim_files / "f0.h5"), str(sim_files / "f1.h5")]) == 0
     out = capsys.readouterr().out

@@ -39,6 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     except AeroioError as e:
         print(f"aeroio: error: {e}", file=sys.stderr)
         return 2
+    except (FileExistsError, NotADirectoryError) as e:  # mkdir where a file is in the way
+        from pathlib import Path
+
+        path = Path(e.filename or "")
+        block = next((p for p in (path, *path.parents) if p.exists() and not p.is_dir()), path)
+        print(f"aeroio: error: {block}: is a file, in the way of the folder {path} to write "
+              "(-o names a folder here)", file=sys.stderr)
+        return 2
     except OSError as e:
         print(f"aeroio: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
         return 2

@@ -178,7 +178,8 @@ def inspect(
 @app.command()
 def convert(
     log: Annotated[Path, typer.Argument(help="Flight log (file or folder).")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Native HDF5 file to write.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Native HDF5 file to write (a "
+                                         "folder: NAME.h5 in it).")],
     fmt: FormatOpt = None, mapping: MappingOpt = None, max_imu_gap: MaxImuGapOpt = None,
     max_rotor_gap: RotorGapOpt = None, session: SessionOpt = None,
 ) -> None:
@@ -186,6 +187,8 @@ def convert(
     from aeroio.log.native import write_native
 
     flight = load(log, fmt, mapping, max_imu_gap, max_rotor_gap, session)
+    if output.is_dir():
+        output = output / f"{flight.name}.h5"
     if output.resolve() == log.resolve():
         from aeroio.errors import LogError
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from aeroio.errors import AeroioError
+from aeroio.files import replacing
 from aeroio.filter.ekf import FilterConfig
 
 
@@ -50,9 +51,8 @@ def save_settings(checkpoint: str | Path, cfg: FilterConfig, report: dict) -> Pa
     d = json.loads(p.read_text()) if p.exists() else {}
     d["filter"] = asdict(cfg)
     d["tune"] = report
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(d, indent=1))
-    tmp.replace(p)
+    with replacing(p) as tmp:
+        tmp.write_text(json.dumps(d, indent=1))
     return p
 
 

@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 from aeroio.errors import LogError
+from aeroio.files import replacing
 from aeroio.log.types import SENSOR_FIELDS, FlightLog, Gps, GroundTruth, Imu, Platform, Rotors
 
 FORMAT = "aeroio-flightlog"
@@ -37,9 +38,7 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
     """Write ``log`` to ``path`` (HDF5). The file is written to a temporary name and moved into
     place, so an existing file is never left half-written."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    with replacing(path) as tmp, h5py.File(tmp, "w") as f:
         a = f.attrs
         a["format"] = FORMAT
         a["schema_version"] = SCHEMA_VERSION
@@ -61,7 +60,6 @@ def write_native(log: FlightLog, path: str | Path) -> Path:
                 g.attrs["command"] = bool(stream.command)
             if isinstance(stream, Gps):
                 g.attrs["vertical"] = bool(stream.vertical)
-    tmp.replace(path)
     return path
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 
 from aeroio.errors import AeroioError
+from aeroio.files import replacing
 from aeroio.models.config import PRESET_MODELS, ModelConfig
 
 FORMAT = "aeroio-checkpoint"
@@ -68,12 +69,10 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     from aeroio import __version__
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     data = {"format": FORMAT, "format_version": FORMAT_VERSION, "aeroio_version": __version__,
             **payload}
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(data, tmp)
-    tmp.replace(path)
+    with replacing(path) as tmp:
+        torch.save(data, tmp)
     return path
 
 
