@@ -131,3 +131,35 @@ def test_non_numeric_cells_are_one_line_errors(tmp_path):
     df.to_csv(csv, index=False)
     with pytest.raises(LogError, match="non-numeric time"):
         read_log(csv, mapping=mapping)
+
+
+@pytest.mark.parametrize(("unit", "factor", "said"), [
+    ("m/s^2", 1.0, "in g (set acc_unit"),  # the file holds g, the mapping says m/s²
+    ("g", 1000.0, "in mg, cm/s² or raw counts"),  # the file holds mg, the mapping says g
+    ("g", 1e-3, "not an accelerometer"),
+])
+def test_an_accelerometer_in_the_wrong_unit_is_one_line(tmp_path, unit, factor, said):
+    csv, mapping = _write(tmp_path, analytic_log(duration=5.0))
+    df = pd.read_csv(csv)
+    for a in "xyz":
+        df[f"a{a}"] *= factor
+    df.to_csv(csv, index=False)
+    mapping.write_text(MAPPING.replace('acc_unit = "g"', f'acc_unit = "{unit}"'))
+    with pytest.raises(LogError) as e:
+        read_log(csv, mapping=mapping)
+    msg = str(e.value)
+    assert msg.startswith(f"{csv}: imu.acc: the median |specific force| is") and said in msg
+    assert "\n" not in msg
+
+
+def test_run_and_predict_take_the_mapping(tmp_path, capsys):
+    from aeroio.cli import main
+
+    csv, mapping = _write(tmp_path, analytic_log(duration=8.0))
+    assert main(["run", str(csv), "--mapping", str(mapping), "-o", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "r" / "log.tum").exists()
+    assert main(["predict", str(csv), "--mapping", str(mapping), "-o", str(tmp_path / "p")]) == 0
+    capsys.readouterr()
+    assert main(["run", str(csv), "-o", str(tmp_path / "r2")]) == 2  # no mapping: said
+    err = capsys.readouterr().err
+    assert "needs a column mapping" in err and "aeroio convert LOG --mapping" in err

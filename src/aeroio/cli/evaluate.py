@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, filter_options
+from aeroio.cli.options import FormatOpt, MappingOpt, filter_options
 
 
 def parse_labelled(items: list[str]) -> list[tuple[str | None, str]]:
@@ -31,6 +31,7 @@ def evaluate(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/evaluate"),
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the figures.")] = True,
     no_preintegration: Annotated[bool, typer.Option(
         "--no-preintegration", help="Leave out IMU preintegration.")] = False,
@@ -76,7 +77,7 @@ def evaluate(
         methods = methods[1:]
     flights = []
     for row, path in parse_labelled(logs):
-        flight = read_log(path, fmt)
+        flight = read_log(path, fmt, mapping=mapping)
         if part is not None:
             a, b = part
             flight = flight.crop(flight.t0 + a * flight.duration, flight.t0 + b * flight.duration)

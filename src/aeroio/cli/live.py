@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, field_docs, filter_options
+from aeroio.cli.options import FormatOpt, MappingOpt, field_docs, filter_options
 from aeroio.realtime.mavlink.options import OutputOptions
 
 if TYPE_CHECKING:
@@ -98,6 +98,7 @@ def replay(
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
     mag_calibration: Annotated[Path | None, typer.Option(
         "--mag-calibration", help="Magnetometer calibration (the NAME.mag.json `aeroio run` "
         "writes) instead of the one fitted on this log, as a live session takes it.")] = None,
@@ -135,7 +136,7 @@ def replay(
                 raise typer.BadParameter("does not apply with --mavlink: the peer runs the "
                                          "odometry", param_hint=hint)
         require_positive(linger=linger)
-        replay_mavlink(read_log(log, fmt), mavlink, stack, pwm_range,
+        replay_mavlink(read_log(log, fmt, mapping=mapping), mavlink, stack, pwm_range,
                        speed if realtime else None, linger)
         return
     if init not in ("gt", "static"):
@@ -148,7 +149,7 @@ def replay(
     from aeroio.realtime.events import ImuEvent, feed, log_events
     from aeroio.realtime.odometry import Odometry
 
-    flight = read_log(log, fmt)
+    flight = read_log(log, fmt, mapping=mapping)
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = (from_ground_truth(flight, flight.t0, level=fcfg.level_at_rest) if init == "gt"
              else "static")

@@ -8,10 +8,8 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, MaxImuGapOpt, SessionOpt, read_input
+from aeroio.cli.options import FormatOpt, MappingOpt, MaxImuGapOpt, SessionOpt, read_input
 
-MappingOpt = Annotated[Path | None, typer.Option("--mapping",
-                       help="TOML column mapping for the generic CSV reader.")]
 RotorGapOpt = Annotated[float | None, typer.Option(
     "--max-rotor-gap", help="Longest rotor-telemetry gap bridged by interpolation, s "
     "(default 0.25).")]

@@ -12,6 +12,8 @@ FormatOpt = Annotated[str | None, typer.Option(
 ShippedModelOpt = Annotated[str | None, typer.Option(
     "--model", "-m", help="Shipped model name (`aeroio models`) or checkpoint (.pt); default: "
     "the shipped aiio-sim.")]
+MappingOpt = Annotated[Path | None, typer.Option(
+    "--mapping", help="TOML column mapping for the generic CSV reader (docs/formats.md).")]
 MaxImuGapOpt = Annotated[float | None, typer.Option(
     "--max-imu-gap", help="Longest IMU gap bridged by interpolation, s; longer gaps split a "
     "flight-controller log and its longest part is read (default: 0.05, flight-controller "

@@ -10,6 +10,7 @@ import typer
 from aeroio.cli.app import app
 from aeroio.cli.options import (
     FormatOpt,
+    MappingOpt,
     MaxImuGapOpt,
     SessionOpt,
     ShippedModelOpt,
@@ -34,6 +35,7 @@ def run_cmd(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/run"),
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
     max_imu_gap: MaxImuGapOpt = None,
     session: SessionOpt = None,
     velocity_source: Annotated[VelocitySource, typer.Option(
@@ -72,7 +74,7 @@ def run_cmd(
     opts = dict(source=velocity_source, gt_sigma=gt_sigma, seed=seed,
                 start_position=start_position, start_velocity=start_velocity,
                 start_yaw=start_yaw, gps_outage=parse_outage(gps_outage))
-    flights = read_input(log, fmt, max_imu_gap, session, parts=True)
+    flights = read_input(log, fmt, max_imu_gap, session, parts=True, mapping=mapping)
     if model is None and velocity_source == "network":
         from aeroio.models.recommend import recommend
         from aeroio.models.shipped import available

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt
+from aeroio.cli.options import FormatOpt, MappingOpt
 
 
 def _sensors_help() -> str:
@@ -139,6 +139,7 @@ def simulate_dataset(
 def fit_aero(
     logs: Annotated[list[Path], typer.Argument(help="Logs with rotor speeds and ground truth.")],
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="Write JSON.")] = None,
 ) -> None:
     """Least-squares fit of the paper's equation (2) coefficients (λ, k₁…k₆, α), with R² per
@@ -149,7 +150,7 @@ def fit_aero(
     from aeroio.readers import read_log
     from aeroio.sim.fit import fit_aero as fit
 
-    res = fit([read_log(p, fmt) for p in logs])
+    res = fit([read_log(p, fmt, mapping=mapping) for p in logs])
     c = res.coeffs
     typer.echo(f"fitted on {len(logs)} logs, {res.samples} samples at 100 Hz; equation (2) per "
                "body axis, a = −λ·mean(ω²)·v − k·v − k'·v|v| + b (z: + 4α·mean(ω²))")
@@ -207,6 +208,7 @@ def fit_platform_cmd(
     base: Annotated[str, typer.Option(
         help="Preset for what logs cannot identify (mass, inertia, arm, motor).")] = "fpv5",
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
     check: Annotated[bool, typer.Option(
         "--check/--no-check", help="Simulate the fitted platform and compare its IMU spectrum "
         "with the logs' (plot beside the output).")] = True,
@@ -228,7 +230,7 @@ def fit_platform_cmd(
     from aeroio.sim.params import get_preset
 
     get_preset(base)
-    flights = [read_log(p, fmt) for p in logs]
+    flights = [read_log(p, fmt, mapping=mapping) for p in logs]
     if first < 1.0:
         flights = [g.crop(g.t0, g.t0 + first * g.duration) for g in flights]
     m = save_fitted_platform(flights, base, output, beyond)

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, ShippedModelOpt
+from aeroio.cli.options import FormatOpt, MappingOpt, ShippedModelOpt
 
 
 @app.command()
@@ -95,6 +95,7 @@ def predict(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write.")] =
     Path("out/predict"),
     fmt: FormatOpt = None,
+    mapping: MappingOpt = None,
 ) -> None:
     """Write the network's per-sample body velocity and σ (online windows, stride 1) as CSV."""
     import numpy as np
@@ -107,7 +108,7 @@ def predict(
     from aeroio.tables import write_csv
 
     pred = Predictor.from_checkpoint(str(ckpt))
-    flight = read_log(log, fmt)
+    flight = read_log(log, fmt, mapping=mapping)
     seq = pred.sequence(flight)
     p = pred.predict(seq)
     output.mkdir(parents=True, exist_ok=True)

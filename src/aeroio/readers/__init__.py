@@ -157,8 +157,9 @@ def read_log(path: str | Path, fmt: str | None = None, *, mapping: str | Path | 
     fmt = fmt or ("csv" if mapping is not None else detect_format(path))
     if fmt == "csv":
         if mapping is None:
-            raise LogError("generic CSV needs a column mapping (--mapping FILE.toml)",
-                           file=str(path))
+            raise LogError("generic CSV needs a column mapping (--mapping FILE.toml; to train "
+                           "or adapt on it, convert it first: aeroio convert LOG --mapping "
+                           "FILE.toml -o LOG.h5)", file=str(path))
         from aeroio.readers.csvmap import read_csv_mapped
 
         return read_csv_mapped(path, mapping, policy)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from aeroio.errors import LogError
-from aeroio.geometry import FRD_TO_FLU, NED_TO_ENU, median_interval, median_rate, wxyz_to_xyzw
+from aeroio.geometry import FRD_TO_FLU, G0, NED_TO_ENU, median_interval, median_rate, wxyz_to_xyzw
 from aeroio.log.align import align_reference
 from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
 from aeroio.log.types import SENSOR_FIELDS, FlightLog, GroundTruth, Imu, Platform, Rotors
@@ -182,6 +182,7 @@ def build_log(
         return {"t": t2, **f2}
 
     imu_s = Imu(**stream("imu", imu[0], acc=imu[1], gyr=imu[2]))
+    require_acc_unit(imu_s.acc, file)
     rot_s = None
     if rotors is not None:
         rot_s = Rotors(**stream("rotors", rotors[0], speed=rotors[1]), collective=collective,
@@ -206,6 +207,29 @@ def build_log(
                     repairs=tuple(repairs), **aids, **extra)
     return align_reference(log)  # a rigid body defined off the IMU (aeroio.log.align)
 
+
+
+ACC_UNIT_RANGE = (G0 / 3, 3 * G0)
+"""m/s²: the median |specific force| of a log lies within this (a vehicle that rests or flies
+reads about g most of the time; a throw or a dive is short). An accelerometer in g reads about
+1, in mg or cm/s² about 1000, in raw counts 2048–16384."""
+
+
+def require_acc_unit(acc: np.ndarray, file: str) -> None:
+    """One :class:`LogError` line when ``acc`` (N, 3) is not in m/s² (:data:`ACC_UNIT_RANGE`)."""
+    norm = np.linalg.norm(acc, axis=1)
+    norm = norm[np.isfinite(norm)]  # a non-finite sample is named by the log's own check
+    if norm.size == 0:
+        return
+    med = float(np.median(norm))
+    lo, hi = ACC_UNIT_RANGE
+    if not lo <= med <= hi:
+        guess = ("in g (set acc_unit = \"g\" in a CSV mapping)" if 0.3 < med < 3 else
+                 "in mg, cm/s² or raw counts (a CSV mapping's acc_unit and acc_1g)"
+                 if med > hi else "not an accelerometer (all near zero)")
+        raise LogError(f"the median |specific force| is {med:.3g}, where a vehicle at rest or "
+                       f"in flight reads about {G0} m/s²: the unit is wrong ({guess})",
+                       file=file, stream="imu.acc")
 
 
 SLOW_PERIODS = 2.5
