@@ -195,6 +195,14 @@ MUTANTS = [
      "tests/test_geometry.py"),
     ("the TUM trajectory written comma-separated", "tables.py",
      '"# t x y z qx qy qz qw", " ")', '"# t x y z qx qy qz qw", ",")', "tests/test_tables.py"),
+    ("a blackbox frame cut off at the file's end counted as corrupt", "readers/blackbox.py",
+     "corrupt=int(corrupt) + (int(tail) if ended else 0)", "corrupt=int(corrupt) + int(tail)",
+     "tests/readers/test_cut_logs.py"),
+    ("a CSV's cut-off last row kept", "readers/base.py",
+     "    if cut and len(df):", "    if False and len(df):", "tests/readers/test_cut_logs.py"),
+    ("an accelerometer in g read as m/s²", "readers/base.py",
+     "    if not lo <= med <= hi:", "    if not 0 <= med <= 1e9:",
+     "tests/readers/test_csvmap.py"),
 ]
 
 
