@@ -40,3 +40,56 @@ def test_prepare_leaves_nonmonotonic_for_validation():
     t2, _, notes = prepare("imu", t, {"acc": np.zeros((4, 3))}, "f", GapPolicy())
     np.testing.assert_array_equal(t2, t)  # never reordered silently
     assert notes == []
+
+
+def _real_rotors(shared_data, name="iros2024_LOG00230.BFL"):
+    from aeroio.readers import read_log
+
+    log = read_log(shared_data / "fc" / "indiflight" / name)
+    return log.rotors.t, log.rotors.speed
+
+
+def test_a_motor_that_spins_up_late_is_no_dropout(shared_data):
+    from aeroio.log.clean import drop_rotor_dropouts
+
+    t, w = _real_rotors(shared_data)
+    # LOG00230's motor 2 still reads 0 while the others turn at 300-450 rad/s (its spin-up)
+    med = np.median(w, axis=1)
+    assert np.any((med > 300) & (w[:, 2] < 0.1 * med))
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy())
+    assert keep.all() and said == []
+
+
+def test_packets_a_motor_lost_in_flight_are_left_out_and_said(shared_data):
+    from aeroio.log.clean import drop_rotor_dropouts
+
+    t, w = _real_rotors(shared_data)
+    flying = np.flatnonzero(np.all(w > 1000, axis=1))
+    i = int(flying[len(flying) // 2])
+    w = w.copy()
+    w[i:i + 4, 1] = 0.0  # four packets lost: ~8 ms at 504 Hz
+    w[i + 200, 3] = 0.0  # and one more of another motor
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy())
+    np.testing.assert_array_equal(np.flatnonzero(~keep), [i, i + 1, i + 2, i + 3, i + 200])
+    assert len(said) == 1 and said[0].startswith("rotors: 5 telemetry dropouts")
+    # a motor that reads 0 for longer than the bridged gap stopped: kept, and said
+    w[i + 200, 3] = w[i + 199, 3]
+    w[i:i + 400, 1] = 0.0  # 0.8 s
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy())
+    assert keep[i:i + 400].all() and any("kept as a stopped motor" in s for s in said)
+
+
+def test_a_reader_bridges_the_lost_packets(tmp_path):
+    import pandas as pd
+
+    from aeroio.readers import read_log
+    from tests.conftest import analytic_log
+    from tests.readers.test_csvmap import _write
+
+    csv, mapping = _write(tmp_path, analytic_log(duration=5.0), rotor_every=1)
+    df = pd.read_csv(csv)
+    df.loc[500:502, "m2"] = 0.0
+    df.to_csv(csv, index=False)
+    log = read_log(csv, mapping=mapping)
+    assert log.rotors.t.size == len(df) - 3 and log.rotors.speed.min() > 100
+    assert any("3 telemetry dropouts" in r for r in log.repairs)

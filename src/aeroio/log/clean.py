@@ -55,6 +55,53 @@ def drop_duplicate_times(
     return t[keep], {k: np.asarray(v)[keep] for k, v in fields.items()}, [note]
 
 
+DROPOUT_FLYING = 300.0
+"""rad/s: the median rotor speed above which the vehicle's motors are turning (a motor that reads
+nearly nothing then is a telemetry dropout, not a stop)."""
+DROPOUT_FRACTION = 0.1
+"""A motor reading below this fraction of the median of its row while the rotors turn has
+dropped out."""
+
+
+def drop_rotor_dropouts(t: np.ndarray, speed: np.ndarray, policy: GapPolicy
+                        ) -> tuple[np.ndarray, list[str]]:
+    """Keep-mask (M,) of rotor packets ``speed`` (M, n) rad/s at ``t`` (M,) s without telemetry
+    dropouts: a run of packets in which one motor reads under :data:`DROPOUT_FRACTION` of the
+    row's median while that median is above :data:`DROPOUT_FLYING`, and that motor turns (at
+    least half the median) in the packets just before and after (bidirectional DShot reports 0
+    for a packet it lost; a motor that spins up late or stops early is no dropout). Runs up to
+    ``policy.rotors`` s are left out, so that the gap they leave is bridged by interpolation like
+    any telemetry gap; longer ones are kept (a motor that stopped in flight), and both are
+    said."""
+    keep = np.ones(t.size, bool)
+    if speed.ndim != 2 or speed.shape[1] < 2 or t.size < 3:
+        return keep, []
+    med = np.median(speed, axis=1)
+    low = (med > DROPOUT_FLYING)[:, None] & (speed < DROPOUT_FRACTION * med[:, None])
+    if not low.any():
+        return keep, []
+    turning = speed >= 0.5 * med[:, None]
+    longest = []
+    for j in np.flatnonzero(low.any(axis=0)):
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], low[:, j].astype(np.int8), [0]])))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            if a == 0 or b == t.size or not (turning[a - 1, j] and turning[b, j]):
+                continue  # spinning up, stopping, or at the log's edge: not a dropout
+            if t[b] - t[a - 1] <= policy.rotors:  # the gap left once they are out
+                keep[a:b] = False
+            else:
+                longest.append(float(t[b - 1] - t[a]))
+    notes = []
+    if not keep.all():
+        notes.append(f"rotors: {int((~keep).sum())} telemetry dropouts (a motor reading 0 "
+                     "between packets in which it turns) left out, the gaps bridged by linear "
+                     "interpolation")
+    if longest:
+        notes.append(f"rotors: a motor read 0 while the others turned for up to "
+                     f"{max(longest):.2f} s ({len(longest)} time(s)): kept as a stopped motor")
+    return keep, notes
+
+
 def check_gaps(stream: str, t: np.ndarray, file: str, policy: GapPolicy) -> list[str]:
     """Raise :class:`LogError` on a gap above the policy's limit for ``stream``; return repair
     sentences for rotor gaps that interpolation will bridge (more than 3 nominal periods)."""

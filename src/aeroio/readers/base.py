@@ -12,7 +12,7 @@ import numpy as np
 from aeroio.errors import LogError
 from aeroio.geometry import FRD_TO_FLU, G0, NED_TO_ENU, median_interval, median_rate, wxyz_to_xyzw
 from aeroio.log.align import align_reference
-from aeroio.log.clean import GapPolicy, drop_duplicate_times, prepare
+from aeroio.log.clean import GapPolicy, drop_duplicate_times, drop_rotor_dropouts, prepare
 from aeroio.log.types import SENSOR_FIELDS, FlightLog, GroundTruth, Imu, Platform, Rotors
 
 
@@ -185,7 +185,12 @@ def build_log(
     require_acc_unit(imu_s.acc, file)
     rot_s = None
     if rotors is not None:
-        rot_s = Rotors(**stream("rotors", rotors[0], speed=rotors[1]), collective=collective,
+        t_r, w = np.asarray(rotors[0], np.float64), np.asarray(rotors[1], np.float64)
+        if not command and not collective and t_r.size == w.shape[0]:
+            keep, said = drop_rotor_dropouts(t_r, w, policy)
+            t_r, w = t_r[keep], w[keep]
+            repairs.extend(said)
+        rot_s = Rotors(**stream("rotors", t_r, speed=w), collective=collective,
                        command=command)
     gt_s = None
     if gt is not None:
