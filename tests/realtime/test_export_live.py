@@ -170,6 +170,22 @@ def test_replay_cli(tmp_path, checkpoints, capsys):
     assert time.perf_counter() - t0 >= 0.45  # 1 s of flight at twice wall-clock speed
 
 
+def test_replay_takes_the_model_run_recommends_and_refuses_commands_for_a_speed_model(
+        tmp_path, checkpoints, capsys):
+    from aeroio.log.native import write_native
+    from aeroio.log.types import Rotors
+
+    log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="circle"), duration=3, seed=1))
+    path = write_native(log, tmp_path / "f.h5")
+    assert main(["replay", str(path)]) == 0
+    assert capsys.readouterr().out.startswith("model: aiio-sim (recommended for this log")
+    cmd = log.replace(rotors=Rotors(log.rotors.t, log.rotors.speed / 3400.0, command=True))
+    path = write_native(cmd, tmp_path / "cmd.h5")
+    assert main(["replay", str(path), "-m", str(checkpoints["aiio"])]) == 2
+    err = capsys.readouterr().err
+    assert "takes rotor speeds and the stream has motor commands" in err and err.count("\n") == 1
+
+
 def test_a_live_stream_survives_bad_packets_and_counts_them(checkpoints):
     log, _ = simulate(SimConfig(trajectory=TrajectoryConfig(kind="manual", level="low"),
                                 duration=3, seed=2))

@@ -93,7 +93,8 @@ def _mag_calibration(path: Path | None) -> MagCalibration | None:
 def replay(
     log: Annotated[Path, typer.Argument(help="Flight log.")],
     model: Annotated[str | None, typer.Option(
-        "--model", "-m", help="Shipped model name, checkpoint or .onnx; default shipped.")] = None,
+        "--model", "-m", help="Shipped model name, checkpoint or .onnx; default: the one "
+        "`aeroio inspect` recommends for the log (said), as `aeroio run` takes.")] = None,
     realtime: Annotated[bool, typer.Option(help="Play at wall-clock speed.")] = False,
     speed: Annotated[float, typer.Option(help="Playback speed factor with --realtime.")] = 1.0,
     init: Annotated[str, typer.Option(help="gt or static.")] = "gt",
@@ -150,6 +151,13 @@ def replay(
     from aeroio.realtime.odometry import Odometry
 
     flight = read_log(log, fmt, mapping=mapping)
+    if model is None:  # as `aeroio run` chooses
+        from aeroio.models.recommend import recommend
+        from aeroio.models.shipped import available
+
+        rec = recommend(flight, available())
+        model = rec.model
+        typer.echo(f"model: {model} (recommended for this log: {rec.why}; -m to choose)")
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = (from_ground_truth(flight, flight.t0, level=fcfg.level_at_rest) if init == "gt"
              else "static")

@@ -105,6 +105,11 @@ class Odometry:
         if abs(stride - round(stride)) > 1e-9 or stride < 1:
             raise AeroioError(f"update rate {filter_cfg.update_rate} Hz must divide the model "
                               f"rate {cfg.rate} Hz")
+        if cfg.uses_rotors and rotor_command is not None and rotor_command != backend.command:
+            what = ("motor commands", "rotor speeds")
+            raise AeroioError(f"this model takes {what[not backend.command]} and the stream "
+                              f"has {what[not rotor_command]} (`aeroio inspect` recommends "
+                              "one that fits)")
         if isinstance(init, str) and init != "static":
             raise AeroioError(f"unknown init {init!r}: give an InitialState or 'static'")
         self.backend = backend
