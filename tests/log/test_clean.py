@@ -77,6 +77,15 @@ def test_packets_a_motor_lost_in_flight_are_left_out_and_said(shared_data):
     w[i:i + 400, 1] = 0.0  # 0.8 s
     keep, said = drop_rotor_dropouts(t, w, GapPolicy())
     assert keep[i:i + 400].all() and any("kept as a stopped motor" in s for s in said)
+    # two motors' dropouts back to back, each short, together longer than the bridged gap: kept
+    # (left out, they would leave a gap the gap check refuses)
+    t, w = _real_rotors(shared_data)
+    w = w.copy()
+    w[i:i + 75, 1] = 0.0
+    w[i + 75:i + 150, 2] = 0.0
+    assert t[i + 150] - t[i - 1] > GapPolicy().rotors
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy())
+    assert keep.all() and any("kept as a stopped motor" in s for s in said)
 
 
 def test_a_reader_bridges_the_lost_packets(tmp_path):

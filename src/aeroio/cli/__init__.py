@@ -12,7 +12,8 @@ def _usage_errors() -> tuple[type[Exception], type[Exception]]:
     on) and Typer's Abort."""
     import typer
 
-    usage = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+    usage = next((c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError"),
+                 typer.BadParameter)
     return usage, typer.Abort
 
 
