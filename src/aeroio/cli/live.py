@@ -9,7 +9,13 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from aeroio.cli.app import app
-from aeroio.cli.options import FormatOpt, MappingOpt, field_docs, filter_options
+from aeroio.cli.options import (
+    FormatOpt,
+    MappingOpt,
+    field_docs,
+    filter_options,
+    recommended_model,
+)
 from aeroio.realtime.mavlink.options import OutputOptions
 
 if TYPE_CHECKING:
@@ -152,12 +158,7 @@ def replay(
 
     flight = read_log(log, fmt, mapping=mapping)
     if model is None:  # as `aeroio run` chooses
-        from aeroio.models.recommend import recommend
-        from aeroio.models.shipped import available
-
-        rec = recommend(flight, available())
-        model = rec.model
-        typer.echo(f"model: {model} (recommended for this log: {rec.why}; -m to choose)")
+        model = recommended_model(flight)
     backend, fcfg = _backend_and_filter(model, filter_settings)
     start = (from_ground_truth(flight, flight.t0, level=fcfg.level_at_rest) if init == "gt"
              else "static")

@@ -48,6 +48,17 @@ def read_input(path, fmt: str | None = None, max_imu_gap: float | None = None,
     return read_log(path, fmt, policy=policy, session=session, **kw)
 
 
+def recommended_model(flight) -> str:
+    """The shipped model ``aeroio inspect`` recommends for ``flight``, said (what ``run`` and
+    ``replay`` take without ``-m``)."""
+    from aeroio.models.recommend import recommend
+    from aeroio.models.shipped import available
+
+    rec = recommend(flight, available())
+    typer.echo(f"model: {rec.model} (recommended for this log: {rec.why}; -m to choose)")
+    return rec.model
+
+
 def parse_outage(text: str | None) -> tuple[float, float] | None:
     """``--gps-outage T0[:T1]`` as (T0, T1) s (T1 = inf without one); a one-line error naming the
     option otherwise."""

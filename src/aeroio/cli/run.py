@@ -16,6 +16,7 @@ from aeroio.cli.options import (
     ShippedModelOpt,
     filter_options,
     read_input,
+    recommended_model,
     say_if_compiling,
 )
 from aeroio.filter.config import InitMode, VelocitySource
@@ -76,12 +77,7 @@ def run_cmd(
                 start_yaw=start_yaw, gps_outage=parse_outage(gps_outage))
     flights = read_input(log, fmt, max_imu_gap, session, parts=True, mapping=mapping)
     if model is None and velocity_source == "network":
-        from aeroio.models.recommend import recommend
-        from aeroio.models.shipped import available
-
-        rec = recommend(flights[0], available())
-        model = rec.model
-        typer.echo(f"model: {model} (recommended for this log: {rec.why}; -m to choose)")
+        model = recommended_model(flights[0])
     elif model is not None and velocity_source == "network":
         from aeroio.models.recommend import other_vehicle
         from aeroio.models.shipped import available

@@ -185,3 +185,11 @@ PRESET_MODELS = {
                        rotor_input=RotorInput.collective, window=51),
 }
 """Named configurations: the AI-IO default, its paper ablations and the two baselines."""
+
+
+def rotor_kind_mismatch(trained_command: bool, command: bool, source: str) -> str:
+    """In words: a network trained on motor commands (``trained_command``) or on rotor speeds is
+    given the other kind by ``source`` ("the log", "the stream")."""
+    what = ("motor commands", "rotor speeds")
+    return (f"this model takes {what[not trained_command]} and {source} has "
+            f"{what[not command]} (`aeroio inspect` recommends one that fits)")

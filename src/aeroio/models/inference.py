@@ -12,6 +12,7 @@ import numpy as np
 from aeroio.data.sequence import Sequence
 from aeroio.data.windows import WindowConfig, WindowSet
 from aeroio.errors import AeroioError
+from aeroio.models.config import rotor_kind_mismatch
 from aeroio.models.precision import Precision, Runtime
 
 if TYPE_CHECKING:
@@ -159,10 +160,8 @@ class Predictor:
         if self.cfg.uses_rotors and not seq.has_rotors:
             raise AeroioError(f"{seq.name}: this model needs rotor speeds; the log has none")
         if self.cfg.uses_rotors and seq.command != self.trained_command:
-            what = ("motor commands", "rotor speeds")
-            raise AeroioError(f"{seq.name}: this model takes {what[not self.trained_command]} "
-                              f"and the log has {what[not seq.command]} (`aeroio inspect` "
-                              "recommends one that fits)")
+            raise AeroioError(f"{seq.name}: " + rotor_kind_mismatch(self.trained_command,
+                                                                     seq.command, "the log"))
         if self.cfg.per_motor and seq.rotor.shape[1] != self.cfg.n_motors:
             raise AeroioError(f"{seq.name}: the log has {seq.rotor.shape[1]} rotors, the model "
                               f"was trained for {self.cfg.n_motors}")

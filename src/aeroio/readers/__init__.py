@@ -61,8 +61,8 @@ def detect_format(path: str | Path) -> str:
         from aeroio.readers.base import parquet_columns
         from aeroio.readers.crazyflie import is_crazyflie
 
-        parquet_columns(path)  # one line for a truncated or foreign file
-        return "crazyflie" if is_crazyflie(path) else "csv"
+        # one line for a truncated or foreign file
+        return "crazyflie" if is_crazyflie(parquet_columns(path)) else "csv"
     if suffix in (".bag", ".mcap", ".db3"):
         return "rosbag"
     if suffix == ".mat":

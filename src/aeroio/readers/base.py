@@ -319,29 +319,20 @@ def column_block(x: np.ndarray, width: int, *, file: str, stream: str, n: int | 
     return x[:, -width:] if last else x[:, :width]
 
 
-def parquet_schema(path: Path) -> list[str] | None:
-    """The column names of the parquet file at ``path``, or None where it is no readable
-    parquet."""
-    try:
-        import pyarrow.parquet as pq
-
-        return list(pq.read_schema(path).names)
-    except Exception:  # not parquet, or unreadable: not this format
-        return None
-
-
 def parquet_columns(path: Path) -> list[str]:
     """The column names of the parquet file at ``path``; one :class:`LogError` line for a file
     that is not parquet or has lost its end (parquet keeps its schema in a footer, so a cut
     file has none)."""
-    names = parquet_schema(path)
-    if names is None:
+    import pyarrow.parquet as pq
+
+    try:
+        return list(pq.read_schema(path).names)
+    except Exception:  # pyarrow's errors on a file that is no readable parquet vary
         with path.open("rb") as f:
             magic = f.read(4)
         said = ("it starts as parquet but has no footer: the file is cut off (an incomplete "
                 "copy or download)" if magic == b"PAR1" else "no parquet signature")
-        raise LogError(f"not a readable parquet file: {said}", file=str(path))
-    return names
+        raise LogError(f"not a readable parquet file: {said}", file=str(path)) from None
 
 
 CUT_ROW = ("the file does not end with a line break: its last row, possibly cut off (an "

@@ -35,7 +35,6 @@ from aeroio.readers.base import (
     held_mocap,
     mocap_policy,
     parquet_columns,
-    parquet_schema,
     unit_quaternions,
     velocity_cutoff,
     velocity_from_positions,
@@ -52,10 +51,9 @@ SPIKE_FACTOR = 3.0
 """A rotor sample above this many times the log's 99th percentile is a telemetry spike."""
 
 
-def is_crazyflie(path: Path) -> bool:
-    """Whether the parquet file at ``path`` has the benchmark's columns."""
-    names = parquet_schema(path)
-    return names is not None and all(c in names for c in COLUMNS)
+def is_crazyflie(names: list[str]) -> bool:
+    """Whether a parquet file's column ``names`` are the benchmark's."""
+    return all(c in names for c in COLUMNS)
 
 
 def _despike(speed: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, list[str]]:

@@ -43,7 +43,7 @@ from aeroio.filter.sensors.mag import (
 from aeroio.filter.sensors.standstill import StillUpdates
 from aeroio.geometry import TIME_TOL, integrate_gyro
 from aeroio.log.types import COMMAND_TOL
-from aeroio.models.config import Target
+from aeroio.models.config import Target, rotor_kind_mismatch
 from aeroio.realtime.backends import Backend
 from aeroio.realtime.grid import InputGrid, RotorPolicy
 from aeroio.realtime.health import Health, HealthMonitor
@@ -106,10 +106,7 @@ class Odometry:
             raise AeroioError(f"update rate {filter_cfg.update_rate} Hz must divide the model "
                               f"rate {cfg.rate} Hz")
         if cfg.uses_rotors and rotor_command is not None and rotor_command != backend.command:
-            what = ("motor commands", "rotor speeds")
-            raise AeroioError(f"this model takes {what[not backend.command]} and the stream "
-                              f"has {what[not rotor_command]} (`aeroio inspect` recommends "
-                              "one that fits)")
+            raise AeroioError(rotor_kind_mismatch(backend.command, rotor_command, "the stream"))
         if isinstance(init, str) and init != "static":
             raise AeroioError(f"unknown init {init!r}: give an InitialState or 'static'")
         self.backend = backend
