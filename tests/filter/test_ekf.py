@@ -8,9 +8,10 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from aeroio.eval.metrics import compute
-from aeroio.filter.ekf import FilterConfig, InitialState, Measurements, run_filter
+from aeroio.filter.ekf import FilterConfig, Measurements, run_filter
 from aeroio.filter.init import from_ground_truth, static_start
 from aeroio.filter.sources import gt_noisy
+from aeroio.filter.state import InitialState
 from aeroio.filter.strapdown import preintegration
 from aeroio.log.types import FlightLog, Imu
 from aeroio.sim.sensors import ImuConfig

@@ -12,11 +12,12 @@ from aeroio.errors import AeroioError
 from aeroio.eval.metrics import compute
 from aeroio.filter import kernel
 from aeroio.filter.calibration import fit_biases
-from aeroio.filter.ekf import FilterConfig, InitialState, run_filter
+from aeroio.filter.ekf import FilterConfig, run_filter
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.kinds import NX, Kind
 from aeroio.filter.settings import filter_config, load_settings, save_settings
 from aeroio.filter.sources import gt_noisy
+from aeroio.filter.state import InitialState
 from aeroio.sim.simulate import SimConfig, simulate
 from aeroio.sim.trajectories import TrajectoryConfig
 

@@ -3,6 +3,7 @@ functions too — following the data flow (logs → readers → simulator → da
 → filter → evaluation → real time → CLI)."""
 
 import ast
+import graphlib
 from pathlib import Path
 
 import aeroio
@@ -47,3 +48,41 @@ def test_every_subpackage_has_a_layer():
     pkgs = {p.name.removesuffix(".py") for p in ROOT.iterdir()
             if (p.is_dir() and (p / "__init__.py").exists()) or p.suffix == ".py"}
     assert pkgs - {"__init__"} <= set(RANK), pkgs - set(RANK)
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every aeroio module (a package as its ``__init__``) and the aeroio modules it imports,
+    anywhere in it (lazy and type-checking imports included)."""
+    mods = {}
+    for path in ROOT.rglob("*.py"):
+        parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in mods.items():
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                deps.update(f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in mods
+                            else node.module for a in node.names)
+        graph[name] = {d for d in deps if d in mods and d != name}
+    return graph
+
+
+def test_no_modules_import_each_other_around_a_circle():
+    """Within a layer too: a circle of imports (say the filter's runner → its kernel → a sensor
+    → the runner) means no module of it can be read, tested or replaced alone."""
+    try:
+        graphlib.TopologicalSorter(_module_graph()).prepare()
+    except graphlib.CycleError as e:
+        raise AssertionError(f"import circle: {' → '.join(e.args[1])}") from None
+
+
+def test_the_module_graph_sees_imports_of_every_form():
+    """The circle test's graph is read right: a known lazy import, a type-only one and a
+    ``from package import submodule`` are among its edges."""
+    g = _module_graph()
+    assert "aeroio.filter.state" in g["aeroio.filter.sensors.mag"]  # under TYPE_CHECKING
+    assert "aeroio.filter.kernel" in g["aeroio.filter.ekf"]  # from aeroio.filter import kernel
+    assert "aeroio.log.native" in g["aeroio.cli.logs"]  # inside a function

@@ -215,8 +215,9 @@ def replay(
         save_trajectory(output, [r[:8] for r in rows])
     if mcap is not None and rows:
         from aeroio.eval.mcap import write_mcap
-        from aeroio.filter.ekf import FilterResult, InitialState
+        from aeroio.filter.ekf import FilterResult
         from aeroio.filter.kinds import NX
+        from aeroio.filter.state import InitialState
 
         a = np.array(rows)
         first = InitialState(a[0, 0], a[0, 4:8], a[0, 8:11], a[0, 1:4], how="streaming")

@@ -35,9 +35,10 @@ from aeroio.errors import AeroioError
 from aeroio.eval.methods import network_only
 from aeroio.eval.metrics import compute
 from aeroio.filter.calibration import fit_biases, platform_prior
-from aeroio.filter.ekf import FilterConfig, InitialState, Measurements, run_filter
+from aeroio.filter.ekf import FilterConfig, Measurements, run_filter
 from aeroio.filter.init import from_ground_truth
 from aeroio.filter.sources import network
+from aeroio.filter.state import InitialState
 from aeroio.log.types import FlightLog
 from aeroio.models.config import Target
 from aeroio.models.inference import Predictor

@@ -15,43 +15,10 @@ from aeroio.filter import kernel
 from aeroio.filter.config import FilterConfig
 from aeroio.filter.kinds import ERROR_STATE, LABEL, Kind
 from aeroio.filter.measurements import Measurements
-from aeroio.filter.state import FilterState
+from aeroio.filter.state import InitialState
 from aeroio.geometry import TIME_TOL
 from aeroio.log.types import FlightLog
 from aeroio.tables import write_csv, write_tum
-
-
-@dataclass(frozen=True)
-class InitialState:
-    """Nominal state at time ``t`` (s): attitude body→world x,y,z,w, v (m/s world), p (m world),
-    biases (m/s², rad/s), and how it was obtained."""
-
-    t: float
-    q: np.ndarray
-    v: np.ndarray
-    p: np.ndarray
-    ba: np.ndarray | None = None
-    """None: the filter's prior (``FilterConfig.acc_bias0``)."""
-    bg: np.ndarray | None = None
-    """None: the filter's prior (``FilterConfig.gyr_bias0``)."""
-    how: str = "given"
-    north: bool = True
-    """Whether the heading is geographic (from a reference, the magnetometer or a given yaw):
-    world-frame GPS can be fused only then."""
-
-    def biases(self, cfg: FilterConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(b_a, b_g) to start from: the estimated ones, else ``cfg``'s priors, else zero."""
-        ba0 = np.zeros(3) if cfg is None else np.array(cfg.acc_bias0)
-        bg0 = np.zeros(3) if cfg is None else np.array(cfg.gyr_bias0)
-        return (ba0 if self.ba is None else np.array(self.ba, float),
-                bg0 if self.bg is None else np.array(self.bg, float))
-
-    def state(self, cfg: FilterConfig, P0: np.ndarray | None = None) -> FilterState:
-        """The filter state to start from: this nominal state with ``cfg``'s initial covariance
-        (or ``P0``)."""
-        ba, bg = self.biases(cfg)
-        return FilterState(Rotation.from_quat(self.q).as_matrix(), self.v, self.p, ba, bg,
-                           cfg.P0() if P0 is None else P0)
 
 
 @dataclass(frozen=True)

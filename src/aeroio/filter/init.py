@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from aeroio.errors import AeroioError
-from aeroio.filter.ekf import InitialState
+from aeroio.filter.state import InitialState
 from aeroio.geometry import TIME_TOL, heading
 from aeroio.log.types import FlightLog, Imu
 

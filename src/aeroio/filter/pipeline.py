@@ -11,9 +11,10 @@ from aeroio.choices import parse_choice
 from aeroio.errors import AeroioError
 from aeroio.filter import init as initial
 from aeroio.filter.config import InitMode, VelocitySource
-from aeroio.filter.ekf import FilterConfig, FilterResult, InitialState, run_filter
+from aeroio.filter.ekf import FilterConfig, FilterResult, run_filter
 from aeroio.filter.measurements import Measurements
 from aeroio.filter.sources import gt_noisy, network
+from aeroio.filter.state import InitialState
 from aeroio.log.types import FlightLog
 
 

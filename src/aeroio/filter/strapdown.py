@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial.transform import Rotation
 
-from aeroio.filter.ekf import InitialState
+from aeroio.filter.state import InitialState
 from aeroio.geometry import GRAVITY, TIME_TOL, exp_so3, median_rate
 from aeroio.log.types import FlightLog
 

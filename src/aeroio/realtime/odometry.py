@@ -10,7 +10,7 @@ It composes four parts, one job each:
   every network measurement exactly at its grid time (roll back, update, replay through the
   offline loop), so the output equals ``aeroio run`` on the same log;
 * :class:`~aeroio.filter.init.StaticStartBuffer` (``init="static"``) or a given
-  :class:`~aeroio.filter.ekf.InitialState` starts it;
+  :class:`~aeroio.filter.state.InitialState` starts it;
 * :class:`~aeroio.realtime.health.HealthMonitor` keeps the flags and counts.
 
 Every ``stride``-th grid point (model rate / update rate) whose window is full triggers the
@@ -28,7 +28,6 @@ import numpy as np
 
 from aeroio.errors import AeroioError
 from aeroio.filter.config import FilterConfig
-from aeroio.filter.ekf import InitialState
 from aeroio.filter.init import StaticStartBuffer
 from aeroio.filter.sensors.baro import BaroUpdates
 from aeroio.filter.sensors.gps import GpsUpdates
@@ -41,6 +40,7 @@ from aeroio.filter.sensors.mag import (
     start_north,
 )
 from aeroio.filter.sensors.standstill import StillUpdates
+from aeroio.filter.state import InitialState
 from aeroio.geometry import TIME_TOL, integrate_gyro
 from aeroio.log.types import COMMAND_TOL
 from aeroio.models.config import Target, rotor_kind_mismatch

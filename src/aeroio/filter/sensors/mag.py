@@ -56,7 +56,7 @@ from aeroio.geometry import (
 from aeroio.log.types import FlightLog
 
 if TYPE_CHECKING:
-    from aeroio.filter.ekf import InitialState
+    from aeroio.filter.state import InitialState
 
 COVERAGE = 0.2
 """A principal direction along which the body field's spread (std) stays below this fraction of
