@@ -203,6 +203,20 @@ MUTANTS = [
     ("an accelerometer in g read as m/s²", "readers/base.py",
      "    if not lo <= med <= hi:", "    if not 0 <= med <= 1e9:",
      "tests/readers/test_csvmap.py"),
+    ("a standstill with one motor stopped and the others turning", "filter/sensors/standstill.py",
+     "bool(np.all(rotors < stop))", "bool(np.any(rotors < stop))",
+     "tests/filter/test_sensors.py"),
+    ("the standstill test's spread limit ten times too loose", "filter/sensors/standstill.py",
+     "a.std() > ACC_STD", "a.std() > 10 * ACC_STD", "tests/filter/test_sensors.py"),
+    ("a rotor dropout when the motor turns on one side of it only", "log/clean.py",
+     "turning[a - 1, j] and turning[b, j]", "turning[a - 1, j] or turning[b, j]",
+     "tests/log/test_clean.py"),
+    ("a rotor dropout judged by its own length, not the gap it leaves", "log/clean.py",
+     "t[b] - t[a - 1] <= policy.rotors", "t[b - 1] - t[a] <= policy.rotors",
+     "tests/log/test_clean.py"),
+    ("the outage's errors read at times from the run's start, not the outage's",
+     "eval/outage.py", "    t = t0 + marks", "    t = res.t[0] + marks",
+     "tests/filter/test_sensors.py"),
 ]
 
 

@@ -230,6 +230,33 @@ def test_standstill_gives_zero_velocity_and_the_gyro_bias_on_the_ground_only():
     np.testing.assert_array_equal([i[0] for i in items], m.t)
 
 
+@pytest.mark.parametrize("what", ["spread", "mean", "rate", "one motor", "one command"])
+def test_a_window_is_still_only_inside_every_documented_limit(what):
+    """Each limit of :func:`standstill.still` at 0.8 and 1.25 times its value, the others quiet:
+    the spread of |specific force| (ACC_STD), its mean's distance from g (ACC_TOL), the largest
+    rate (GYR_MAX), and every motor stopped (ROTOR_STOPPED, COMMAND_STOPPED: one turning motor
+    is enough to say the vehicle is not standing still)."""
+    n = 50
+    sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    stopped = np.zeros((10, 4))
+
+    def window(k):
+        acc, gyr, rot, cmd = np.tile([0.0, 0.0, G0], (n, 1)), np.zeros((n, 3)), stopped, False
+        if what == "spread":  # |a| alternates g ± d: std d
+            acc[:, 2] += sign * k * standstill.ACC_STD
+        elif what == "mean":
+            acc[:, 2] += k * standstill.ACC_TOL
+        elif what == "rate":
+            gyr[n // 2, 1] = k * standstill.GYR_MAX
+        else:
+            cmd = what == "one command"
+            rot = stopped.copy()
+            rot[:, 2] = k * (standstill.COMMAND_STOPPED if cmd else standstill.ROTOR_STOPPED)
+        return standstill.still(acc, gyr, rot, cmd)
+
+    assert window(0.8) and not window(1.25)
+
+
 def test_standstill_holds_a_landed_vehicle_and_learns_its_gyro_bias():
     log = _still_log(duration=30.0, seed=2)
     from aeroio.filter.init import static_start

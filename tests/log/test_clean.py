@@ -88,6 +88,42 @@ def test_packets_a_motor_lost_in_flight_are_left_out_and_said(shared_data):
     assert keep.all() and any("kept as a stopped motor" in s for s in said)
 
 
+def _turning(n=300, rate=100.0):
+    return np.arange(n) / rate, np.full((n, 4), 1500.0)
+
+
+def test_a_dropout_is_judged_by_the_gap_it_leaves_not_by_its_own_length():
+    """Ten lost packets at 100 Hz last 0.09 s, but left out they leave 0.11 s between the
+    packets around them, which is what the gap check (and the bridge) sees."""
+    from aeroio.log.clean import drop_rotor_dropouts
+
+    t, w = _turning()
+    w[100:110, 1] = 0.0
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy(rotors=0.105))
+    assert keep.all() and any("kept as a stopped motor" in s for s in said)
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy(rotors=0.115))
+    np.testing.assert_array_equal(np.flatnonzero(~keep), np.arange(100, 110))
+
+
+@pytest.mark.parametrize("ends", ["spins up", "slows down"])
+def test_a_motor_that_turns_on_one_side_only_is_no_dropout(ends):
+    """A motor reading 0 after it turned slowly and before it turns (spinning up), or after it
+    turned and before it turns slowly (stopping): turning means half the row's median, on both
+    sides of the run."""
+    from aeroio.log.clean import drop_rotor_dropouts
+
+    t, w = _turning()
+    slow = 0.3 * 1500.0  # above the dropout threshold, below turning
+    w[90:100, 2], w[100:105, 2] = (slow, 0.0) if ends == "spins up" else (1500.0, 0.0)
+    if ends == "slows down":
+        w[105:115, 2] = slow
+    keep, said = drop_rotor_dropouts(t, w, GapPolicy())
+    assert keep.all() and said == []
+    w[90:100, 2] = w[105:115, 2] = 1500.0  # turning on both sides: now it is a dropout
+    keep, _ = drop_rotor_dropouts(t, w, GapPolicy())
+    np.testing.assert_array_equal(np.flatnonzero(~keep), np.arange(100, 105))
+
+
 def test_a_reader_bridges_the_lost_packets(tmp_path):
     import pandas as pd
 
