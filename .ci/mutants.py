@@ -217,6 +217,12 @@ MUTANTS = [
     ("the outage's errors read at times from the run's start, not the outage's",
      "eval/outage.py", "    t = t0 + marks", "    t = res.t[0] + marks",
      "tests/filter/test_sensors.py"),
+    ("PX4's accelerometer stamped before the gyroscope, not after", "readers/px4.py",
+     't_acc = t + sc["accelerometer_timestamp_relative"]',
+     't_acc = t - sc["accelerometer_timestamp_relative"]', "tests/readers/test_px4.py"),
+    ("GPS fixes east of the first one placed west of it", "geometry.py",
+     "    R = np.array([[-np.sin(lo), np.cos(lo), 0.0],",
+     "    R = np.array([[np.sin(lo), -np.cos(lo), 0.0],", "tests/test_geometry.py"),
 ]
 
 

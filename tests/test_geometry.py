@@ -176,3 +176,26 @@ def test_slerp_of_few_times_equals_scipys_over_every_keyframe(m):
     np.testing.assert_array_equal(slerp_quaternions(tq[2], t, q), full(tq[2]).as_quat())
     with pytest.raises(ValueError, match="range"):
         slerp_quaternions(np.array([t[0] - 0.1]), t, q)
+
+
+@pytest.mark.parametrize("lat0, lon0", [(52.0, 4.37), (-33.87, 151.21), (37.4, -122.1),
+                                        (0.0, 0.0)])
+def test_geodetic_to_enu_against_the_ellipsoids_radii_of_curvature(lat0, lon0):
+    """Small steps north, east and up from a point, against the local radii of WGS84 (an
+    independent, first-order computation): north Δφ·(M + h), east Δλ·(N + h)·cos φ, up Δh; the
+    earth's curvature drops the horizontal steps by d²/2R ≈ 1 mm at 100 m."""
+    from aeroio.geometry import WGS84_A, WGS84_E2, enu_to_geodetic, geodetic_to_enu
+
+    h0, phi = 40.0, np.radians(lat0)
+    w = 1 - WGS84_E2 * np.sin(phi) ** 2
+    N, M = WGS84_A / np.sqrt(w), WGS84_A * (1 - WGS84_E2) / w**1.5
+    dlat = np.degrees(100.0 / (M + h0))
+    dlon = np.degrees(60.0 / ((N + h0) * np.cos(phi)))
+    lat = np.array([lat0 + dlat, lat0, lat0, lat0 - dlat])
+    lon = np.array([lon0, lon0 + dlon, lon0, lon0 - dlon])
+    alt = np.array([h0, h0, h0 + 25.0, h0])
+    enu = geodetic_to_enu(lat, lon, alt, lat0, lon0, h0)
+    want = [[0.0, 100.0, 0.0], [60.0, 0.0, 0.0], [0.0, 0.0, 25.0], [-60.0, -100.0, 0.0]]
+    np.testing.assert_allclose(enu, want, atol=5e-3)
+    back = enu_to_geodetic(enu, lat0, lon0, h0)
+    np.testing.assert_allclose(np.stack(back, 1), np.stack([lat, lon, alt], 1), atol=1e-9)

@@ -124,6 +124,23 @@ def test_synthetic_ulog_reads_back_to_the_flight_in_aeroio_conventions(tmp_path,
     assert check_conventions(log).passed
 
 
+def test_an_accelerometer_sampled_after_the_gyroscope_is_read_at_the_gyroscopes_times(
+        tmp_path, template, flight):
+    """sensor_combined stamps the accelerometer ``accelerometer_timestamp_relative`` µs after
+    the gyroscope: written 5 ms late (the flight's acceleration at t + 5 ms), it reads back
+    at t."""
+    t = flight.imu.t
+    late = np.stack([np.interp(t + 0.005, t, flight.imu.acc[:, i]) for i in range(3)], 1)
+    _write_ulog(template, flight, tmp_path / "late.ulg", patch={"sensor_combined": {
+        "accelerometer_timestamp_relative": 5000,
+        **{f"accelerometer_m_s2[{i}]": (late @ FRD)[:, i] for i in range(3)}}})
+    acc = read_log(tmp_path / "late.ulg").imu.acc
+    inner = slice(2, -2)
+    err = np.abs(acc[inner] - flight.imu.acc[inner]).max()
+    shift = np.abs(late[inner] - flight.imu.acc[inner]).max()  # the error of ignoring it
+    assert shift > 0.005 and err < 0.1 * shift
+
+
 def test_synthetic_ulog_without_esc_status_or_reference(tmp_path, template, flight):
     _write_ulog(template, flight, tmp_path / "a.ulg", drop={"esc_status"})
     assert read_log(tmp_path / "a.ulg").rotors is None
