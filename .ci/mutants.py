@@ -223,6 +223,9 @@ MUTANTS = [
     ("GPS fixes east of the first one placed west of it", "geometry.py",
      "    R = np.array([[-np.sin(lo), np.cos(lo), 0.0],",
      "    R = np.array([[np.sin(lo), -np.cos(lo), 0.0],", "tests/test_geometry.py"),
+    ("the reference velocity's spline cut off at half the mocap rate, not a quarter",
+     "readers/base.py", "return min(VELOCITY_CUTOFF, 0.25 / median_interval(t))",
+     "return min(VELOCITY_CUTOFF, 0.5 / median_interval(t))", "tests/readers/test_base.py"),
 ]
 
 

@@ -447,9 +447,9 @@ def held_mocap(t: np.ndarray, p: np.ndarray, held: np.ndarray) -> tuple[np.ndarr
 
 
 VELOCITY_CUTOFF = 8.0
-"""Hz: highest half-power frequency of the smoothing spline that derives a reference velocity
-from positions; slower references get a quarter of their update rate (16 Hz relayed mocap:
-4 Hz)."""
+"""Hz: highest cutoff of the smoothing spline that derives a reference velocity from positions
+(the frequency it passes at half the amplitude, −6 dB); slower references get a quarter of
+their update rate (16 Hz relayed mocap: 4 Hz)."""
 
 
 def fresh_samples(x: np.ndarray) -> np.ndarray:
@@ -460,16 +460,17 @@ def fresh_samples(x: np.ndarray) -> np.ndarray:
 
 
 def velocity_cutoff(t: np.ndarray) -> float:
-    """Hz: the spline's half-power frequency for positions at times ``t`` (K,) s: a quarter of
-    their median rate, at most :data:`VELOCITY_CUTOFF`."""
+    """Hz: the spline's cutoff (half the amplitude passes) for positions at times ``t`` (K,) s: a
+    quarter of their median rate, at most :data:`VELOCITY_CUTOFF`."""
     return min(VELOCITY_CUTOFF, 0.25 / median_interval(t))
 
 
 def velocity_from_positions(t: np.ndarray, p: np.ndarray) -> np.ndarray:
     """World velocity (K, 3) m/s at ``t`` (K,) s from positions ``p`` (K, 3) m: the derivative of
-    a cubic smoothing spline per axis with half-power frequency :func:`velocity_cutoff`
-    (scipy's ``make_smoothing_spline``; its transfer function is 1 / (1 + λ h ω⁴) for sample
-    spacing h, so λ = 1 / (h ω_c⁴)), robust to the timing jitter of held mocap samples."""
+    a cubic smoothing spline per axis with cutoff :func:`velocity_cutoff` (scipy's
+    ``make_smoothing_spline``; its transfer function is 1 / (1 + λ h ω⁴) for sample spacing h,
+    so λ = 1 / (h ω_c⁴) passes half the amplitude at ω_c), robust to the timing jitter of held
+    mocap samples."""
     from scipy.interpolate import make_smoothing_spline
 
     h = float(np.mean(np.diff(t)))
