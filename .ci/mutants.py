@@ -226,6 +226,13 @@ MUTANTS = [
     ("the reference velocity's spline cut off at half the mocap rate, not a quarter",
      "readers/base.py", "return min(VELOCITY_CUTOFF, 0.25 / median_interval(t))",
      "return min(VELOCITY_CUTOFF, 0.5 / median_interval(t))", "tests/readers/test_base.py"),
+    ("the NLL's log-determinant halved (σ trained √2 too large)", "train/losses.py",
+     "return (e2 * torch.exp(-2 * logsig) + 2 * logsig).sum(dim=-1).mean()",
+     "return (e2 * torch.exp(-2 * logsig) + logsig).sum(dim=-1).mean()",
+     "tests/train/test_losses.py"),
+    ("the NLL against a noisy target without the target's variance in its log-determinant",
+     "train/losses.py", "return (e2 / var + torch.log(var)).sum(dim=-1).mean()",
+     "return (e2 / var + 2 * logsig).sum(dim=-1).mean()", "tests/train/test_losses.py"),
 ]
 
 
