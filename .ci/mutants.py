@@ -233,6 +233,9 @@ MUTANTS = [
     ("the NLL against a noisy target without the target's variance in its log-determinant",
      "train/losses.py", "return (e2 / var + torch.log(var)).sum(dim=-1).mean()",
      "return (e2 / var + 2 * logsig).sum(dim=-1).mean()", "tests/train/test_losses.py"),
+    ("an ESC packet of a MAVLink burst paired with the sample before it, whatever the clear "
+     "ones did", "realtime/mavlink/decode.py", "        return self._pairing > 0",
+     "        return False", "tests/realtime/test_mavlink.py"),
 ]
 
 

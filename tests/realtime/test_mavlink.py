@@ -163,13 +163,19 @@ def test_esc_telemetry_is_stamped_with_the_imu_sample_it_came_with():
     assert [e.t for e in rot] == [1.005, 1.010]
     np.testing.assert_allclose(rot[0].speed, 6000 * RPM_TO_RAD_S)
     assert isinstance(out[1], RotorEvent) and out[2].t == 1.005  # rotor first, as log_events
-    # a burst (a sender that fell behind): arrival says nothing, so the way the clear
-    # packets went, here with the sample after them
+    # a burst (a sender that fell behind: its last ESC packet arrives with the samples on
+    # both sides of it): arrival says nothing, so the way the clear packets went — with the
+    # sample after them, or with the one before
     dec = MavlinkDecoder()
-    clear = [(imu[0], 0.0), (esc, 0.0049), (imu[1], 0.00491), (esc, 0.0099), (imu[2], 0.00991)]
-    burst = [(esc, 0.02), (imu[3], 0.02)]
+    clear = [(imu[0], 0.0), (esc, 0.0049), (imu[1], 0.00491)]
+    burst = [(esc, 0.02), (imu[2], 0.02), (esc, 0.02), (imu[3], 0.02)]
     out = [e for m, t in clear + burst for e in dec.decode(m, t)]
     assert [e.t for e in out if isinstance(e, RotorEvent)] == [1.005, 1.010, 1.015]
+    dec = MavlinkDecoder()
+    clear = [(imu[0], 0.0), (esc, 0.0001), (imu[1], 0.005), (esc, 0.0051)]
+    burst = [(imu[2], 0.02), (esc, 0.02), (imu[3], 0.02)]
+    out = [e for m, t in clear + burst for e in dec.decode(m, t)]
+    assert [e.t for e in out if isinstance(e, RotorEvent)] == [1.0, 1.005, 1.010]
     # without arrival times: the newest IMU time; before any IMU sample: dropped, counted
     dec = MavlinkDecoder(system=1)
     assert dec.decode(esc) == [] and dec.stats.unstamped == 1
@@ -551,6 +557,7 @@ def test_live_mavlink_carries_the_magnetometer_barometer_and_gps(tmp_path):
     gps = [e for e in events if type(e).__name__ == "GpsEvent"]
     np.testing.assert_allclose(np.array([e.p for e in gps]), log.gps.p, atol=0.02)
     np.testing.assert_allclose(np.array([e.v[:2] for e in gps]), log.gps.v[:, :2], atol=0.01)
+    assert not any(e.vertical or e.v[2] for e in gps)  # no climb rate invented
     odo = Odometry(load_backend(ck), fcfg, init="static")
     from aeroio.realtime.events import feed
 

@@ -21,8 +21,8 @@ out; the link that carries the bytes is :mod:`aeroio.realtime.mavlink.link`).
   when ``fields_updated`` says so) or ``SCALED_IMU*`` (mgauss), FRD → FLU, µT; the barometer
   of ``HIGHRES_IMU`` (``pressure_alt``, m) or ``SCALED_PRESSURE`` (hPa → m by the standard
   atmosphere, :func:`aeroio.geometry.pressure_altitude`); ``GPS_RAW_INT`` fixes (``fix_type`` ≥ 3) →
-  east-north-up about the first one (WGS84), velocity from ``vel`` and ``cog``, and, the
-  message having none, vertical velocity from the altitude's change since the previous fix.
+  east-north-up about the first one (WGS84), horizontal velocity from ``vel`` and ``cog`` (the
+  message has no vertical velocity: its up component is marked unmeasured, not fused).
 
 Everything unusable (other systems, another IMU, the rotor kind the network does not take) is
 counted in :class:`LinkStats`, never an error: a live link must keep flying.
@@ -169,7 +169,6 @@ class MavlinkDecoder:
         self._esc_low: np.ndarray | None = None  # ESC_TELEMETRY_1_TO_4 awaiting its 5_TO_8
         self._esc_groups: dict[int, dict[int, np.ndarray]] = {}  # ESC_STATUS by time, index
         self._gps_origin: tuple[float, float, float] | None = None  # the first fix, WGS84
-        self._gps_last: tuple[float, float] | None = None  # (t s, up m) of the previous fix
 
     # ----------------------------------------------------------------------------- messages
     def decode(self, msg, arrival: float | None = None) -> list[Event | Restart]:
@@ -274,12 +273,8 @@ class MavlinkDecoder:
         p = geodetic_to_enu(np.array([lla[0]]), np.array([lla[1]]), np.array([lla[2]]),
                             *self._gps_origin)[0]
         cog = np.radians(msg.cog * 0.01)
-        up = 0.0
-        if self._gps_last is not None and t > self._gps_last[0]:
-            up = (p[2] - self._gps_last[1]) / (t - self._gps_last[0])
-        self._gps_last = (t, p[2])
         speed = msg.vel * 0.01
-        v = np.array([speed * np.sin(cog), speed * np.cos(cog), up])  # ENU
+        v = np.array([speed * np.sin(cog), speed * np.cos(cog), 0.0])  # ENU, up unmeasured
         return [self._sensor(GpsEvent(t, p, v, vertical=False))]
 
     # ------------------------------------------------------------------------------- rotors
