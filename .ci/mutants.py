@@ -236,6 +236,8 @@ MUTANTS = [
     ("an ESC packet of a MAVLink burst paired with the sample before it, whatever the clear "
      "ones did", "realtime/mavlink/decode.py", "        return self._pairing > 0",
      "        return False", "tests/realtime/test_mavlink.py"),
+    ("a slow reference's attitude rate never judged against the gyroscope", "log/checks.py",
+     "if not c > MIN_RATE_CORRELATION:", "if False:", "tests/log/test_checks.py"),
 ]
 
 

@@ -65,3 +65,21 @@ def test_flight_intervals_from_spinning_rotors_and_from_the_imu():
     still = log.replace(imu=log.imu.__class__(t, log.imu.acc, np.zeros_like(log.imu.gyr)),
                         rotors=None)
     assert flight_intervals(still) == ("IMU moving", [])
+
+
+def test_a_slow_reference_is_judged_by_its_attitude_rate_against_the_gyroscope(circle_log):
+    """Below 30 Hz (relayed motion capture) the acceleration check cannot resolve the frame: the
+    attitude's rate between reference samples must follow the gyroscope, and a gyroscope left
+    in FRD (y and z negated) or with x and y swapped fails on the axes it got wrong."""
+    from aeroio.log.types import GroundTruth
+
+    g = circle_log.gt
+    slow = circle_log.replace(gt=GroundTruth(g.t[::10], g.p[::10], g.q[::10], g.v[::10]))
+    rep = check_conventions(slow)  # 20 Hz
+    assert rep.passed and rep.accel_correlation is not None, rep.problems()
+    np.testing.assert_allclose(rep.rate_correlation, 1.0, atol=1e-3)
+    imu = slow.imu
+    for gyr, wrong in ((imu.gyr * [1, -1, -1], "yz"), (imu.gyr[:, [1, 0, 2]], "xy")):
+        text = " ".join(check_conventions(slow.replace(imu=Imu(imu.t, imu.acc, gyr))).problems())
+        for axis in "xyz":
+            assert (f"gyroscope disagree on {axis}" in text) == (axis in wrong), text
