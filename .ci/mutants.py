@@ -238,6 +238,12 @@ MUTANTS = [
      "        return False", "tests/realtime/test_mavlink.py"),
     ("a slow reference's attitude rate never judged against the gyroscope", "log/checks.py",
      "if not c > MIN_RATE_CORRELATION:", "if False:", "tests/log/test_checks.py"),
+    ("a static start's heading not the one given", "filter/init.py",
+     "    q = gravity_aligned(a.mean(axis=0), yaw)", "    q = gravity_aligned(a.mean(axis=0))",
+     "tests/filter/test_init.py"),
+    ("a static start stamped at its window's first sample, not its last", "filter/init.py",
+     "    t0 = float(t[np.flatnonzero(sel)[-1]])", "    t0 = float(t[0])",
+     "tests/filter/test_init.py"),
 ]
 
 

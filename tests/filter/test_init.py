@@ -96,3 +96,22 @@ def test_indiflight_starts_are_levelled_to_the_accelerometer(shared_data):
         return float(np.degrees(np.arccos(np.clip(f @ _up(q), -1, 1))))
 
     assert off(raw.q) > 1.5 and off(lev.q) < 0.01
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.2, -2.9])
+def test_a_static_start_takes_tilt_from_gravity_the_yaw_given_and_starts_after_its_window(yaw):
+    """``static_start`` over the first second of a vehicle at rest: roll and pitch from the mean
+    specific force (gravity's direction, whatever the true heading), the heading as given, the
+    gyroscope's mean as its bias, at rest at the given position, at the window's last sample
+    (the samples before it were used to align, not filtered)."""
+    from aeroio.filter.init import static_start
+
+    log, true = _resting(duration=2.0)
+    init = static_start(log, duration=1.0, yaw=yaw, p=np.array([1.0, 2.0, 3.0]))
+    t = log.imu.t
+    assert init.t == t[t <= t[0] + 1.0][-1]
+    assert float(heading(init.q[None])[0]) == pytest.approx(yaw, abs=1e-9)
+    np.testing.assert_allclose(_up(init.q), true.inv().apply([0.0, 0.0, 1.0]), atol=1e-3)
+    np.testing.assert_allclose(init.bg, log.imu.gyr[t <= t[0] + 1.0].mean(axis=0))
+    np.testing.assert_array_equal(init.v, 0.0)
+    np.testing.assert_array_equal(init.p, [1.0, 2.0, 3.0])

@@ -64,21 +64,21 @@ def level_at_rest(log: FlightLog, init: InitialState) -> InitialState:
     speed = np.linalg.norm(log.gt.at(np.linspace(init.t, init.t + REST_SPAN, 26))[2], axis=1)
     if speed.max() >= REST_SPEED or log.imu.gyr[sel].std(axis=0).max() >= STILL_GYR_STD:
         return init
-    tilt = gravity_aligned(log.imu.acc[sel].mean(axis=0))
-    turn = float(heading(init.q[None])[0] - heading(tilt[None])[0])  # the reference's heading
-    q = (Rotation.from_euler("z", turn) * Rotation.from_quat(tilt)).as_quat()
+    q = gravity_aligned(log.imu.acc[sel].mean(axis=0), float(heading(init.q[None])[0]))
     return dataclasses.replace(init, q=q, how=init.how + ", roll and pitch from the "
                                f"accelerometer at rest over {REST_SPAN} s")
 
 
 def gravity_aligned(acc_mean: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     """Body→world quaternion (x,y,z,w) whose body z maps the measured specific force (3,) onto
-    world +z, with heading ``yaw`` rad."""
+    world +z, with heading ``yaw`` rad (:func:`~aeroio.geometry.heading`: body x's direction on
+    the horizontal)."""
     z = acc_mean / np.linalg.norm(acc_mean)
-    # rotation taking body z-axis measurement to world z: R such that R z = e_z
+    # rotation taking body z-axis measurement to world z: R such that R z = e_z; the smallest
+    # such rotation has a heading of its own when tilted, which the turn about world z replaces
     tilt, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [z])
-    r = Rotation.from_euler("z", yaw) * tilt
-    return r.as_quat()
+    turn = yaw - float(heading(tilt.as_quat()[None])[0])
+    return (Rotation.from_euler("z", turn) * tilt).as_quat()
 
 
 def static_start(log: FlightLog, duration: float = 1.0, yaw: float = 0.0,
