@@ -244,6 +244,19 @@ MUTANTS = [
     ("a static start stamped at its window's first sample, not its last", "filter/init.py",
      "    t0 = float(t[np.flatnonzero(sel)[-1]])", "    t0 = float(t[0])",
      "tests/filter/test_init.py"),
+    ("a start turned to magnetic north the wrong way round", "filter/sensors/mag.py",
+     "return float(np.pi / 2 - np.arctan2(u[1], u[0]))",
+     "return float(np.arctan2(u[1], u[0]) - np.pi / 2)",
+     "tests/filter/test_sensors.py -k magnetic_north"),
+    ("a heading taken from a vertical field", "filter/sensors/mag.py",
+     "if np.hypot(u[0], u[1]) < 0.05 * np.linalg.norm(u):", "if False:",
+     "tests/filter/test_sensors.py -k magnetic_north"),
+    ("the heading residual not wrapped", "filter/sensors/mag.py",
+     "r[0] = np.arctan2(np.sin(d), np.cos(d))", "r[0] = d",
+     "tests/filter/test_sensors.py -k wrapped"),
+    ("hard iron fitted along an axis the flight never turned about", "filter/sensors/mag.py",
+     "weak = V[:, spread < COVERAGE].T", "weak = V[:, spread < 0.0].T",
+     "tests/filter/test_sensors.py -k only_yaws"),
 ]
 
 

@@ -93,6 +93,54 @@ def test_a_field_the_autopilot_calibrated_is_taken_as_logged():
     assert np.allclose(cal.offset, 0) and np.allclose(cal.motor, 0)
 
 
+def test_a_flight_that_only_yaws_fixes_no_offset_along_its_vertical_axis():
+    """Body z stays vertical (a flight that only yaws): the body field's z component never
+    changes, so hard iron along z cannot be told from the field; it is held at zero there, and
+    fitted along x and y, which the yawing turns through every direction."""
+    rng = np.random.default_rng(3)
+    hard = np.array([6.0, -4.0, 9.0])
+    yaw = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi, (3000, 1)))
+    raw = yaw.inv().apply(FIELD) + hard + rng.normal(0, 0.1, (3000, 3))
+    cal = mag.fit_calibration(raw, None)
+    assert abs(cal.offset[2]) < 0.05  # along the principal direction nearest z: held at 0
+    np.testing.assert_allclose(cal.offset[:2], hard[:2], atol=0.3)
+
+
+@pytest.mark.parametrize("psi_deg", [0.0, 75.0, -150.0])
+def test_a_start_without_heading_is_turned_to_magnetic_north(psi_deg):
+    """A level or tilted vehicle at rest, heading ψ (ENU: 90° is north), its start given with
+    heading 0: the magnetometer turns it to ψ; a vertical field (at the magnetic pole) gives
+    no heading, and the start stays marked not north."""
+    from aeroio.filter.state import InitialState
+
+    tilt = Rotation.from_euler("xy", [4.0, -3.0], degrees=True)
+    true = Rotation.from_euler("z", psi_deg, degrees=True) * tilt
+    field = np.tile(true.inv().apply(FIELD), (20, 1))
+    q0 = (Rotation.from_euler("z", -heading(tilt.as_quat()[None])[0]) * tilt).as_quat()
+    init = InitialState(1.0, q0, np.zeros(3), np.zeros(3))
+    t = np.linspace(0.6, 1.0, 20)
+    out = mag.start_north(init, t, field)
+    assert out.north
+    err = Rotation.from_quat(out.q) * true.inv()
+    assert np.degrees(err.magnitude()) < 1e-6
+    pole = np.tile(true.inv().apply([0.0, 0.0, -50.0]), (20, 1))
+    assert not mag.start_north(init, t, pole).north
+
+
+@pytest.mark.parametrize("d_deg", [3.0, 179.0, -179.0, 181.0])
+def test_the_heading_residual_is_wrapped_into_a_half_turn(d_deg):
+    """World field heading ψ_w, measured field heading ψ_w − d: the residual is d wrapped into
+    (−180°, 180°], so that headings either side of south differ by a few degrees, not a turn."""
+    R = np.eye(3)
+    world = Rotation.from_euler("z", 170.0, degrees=True).apply([1.0, 0.0, -1.0])
+    body = Rotation.from_euler("z", -d_deg, degrees=True).apply(world)
+    H, r = np.zeros((3, 16)), np.zeros(3)
+    mag.observe_heading(R, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(1), body, world,
+                        H, r)
+    want = (d_deg + 180.0) % 360.0 - 180.0
+    assert np.degrees(r[0]) == pytest.approx(want, abs=1e-9)
+
+
 @pytest.mark.parametrize("three_axis", [True, False])
 def test_disturbed_samples_are_dropped_and_the_world_field_is_the_start_attitudes(three_axis):
     cfg = FilterConfig(mag_3d=three_axis)
