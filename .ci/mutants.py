@@ -257,6 +257,15 @@ MUTANTS = [
     ("hard iron fitted along an axis the flight never turned about", "filter/sensors/mag.py",
      "weak = V[:, spread < COVERAGE].T", "weak = V[:, spread < 0.0].T",
      "tests/filter/test_sensors.py -k only_yaws"),
+    ("an IMU bias prior kept where the flights' spread is up to twice the bias",
+     "filter/calibration.py", "return np.where(spread < 0.5 * np.abs(mean), mean, 0.0)",
+     "return np.where(spread < 2.0 * np.abs(mean), mean, 0.0)",
+     "tests/filter/test_calibration.py"),
+    ("the reference latency's refinement moved the wrong way", "data/reference.py",
+     "lag += 0.5 * (c0 - c2) / den * float(lags[1] - lags[0])",
+     "lag -= 0.5 * (c0 - c2) / den * float(lags[1] - lags[0])", "tests/data/test_reference.py"),
+    ("the reference check's IMU integrated without gravity", "data/reference.py",
+     "apply(imu.acc[keep]) + GRAVITY", "apply(imu.acc[keep])", "tests/data/test_reference.py"),
 ]
 
 

@@ -67,6 +67,26 @@ def test_estimate_of_exact_truth_finds_no_latency(circle):
     assert abs(fit.latency) < 0.005 and np.all(fit.noise < 0.01)
 
 
+@pytest.mark.parametrize("latency", [0.0275, 0.1275])
+def test_a_latency_between_the_grids_steps_is_found_and_jittered_stamps_do_not_bias_it(
+        circle, latency):
+    """The truth's velocity and position, delayed by a latency halfway between two 5 ms grid
+    points (the attitude on time, as a receiver's velocity beside the flight controller's
+    attitude is) and sampled at jittered instants (20 Hz ± 15 ms): the parabola through the
+    grid's best point finds it to a fifth of a step, and the increments' uneven lengths
+    (gravity's share of the IMU's velocity change differs between them) leave the estimate and
+    the noise where they are."""
+    g = circle.gt
+    rng = np.random.default_rng(5)
+    t = np.cumsum(0.05 + rng.uniform(-0.015, 0.015, 1700)) + 1.0
+    t = t[t < g.t[-1] - 1.0]
+    (p, _, v), q = g.at(t), g.at(t + latency)[1]
+    log = circle.replace(gt=GroundTruth(t + latency, p, q, v))
+    fit = estimate(log)
+    assert fit.latency == pytest.approx(latency, abs=0.001)
+    assert np.all(fit.noise < 0.01)
+
+
 def test_compensate_moves_the_velocity_earlier_and_leaves_the_attitude(circle):
     # a delayed reference on a yawing flight (the circle turns 60°/s): compensated, its
     # body-frame velocity is the truth's; moving the attitude too would rotate it by ~15°

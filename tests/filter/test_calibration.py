@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from aeroio.filter.calibration import bias_residuals, fit_biases
+from aeroio.filter.calibration import bias_residuals, fit_biases, platform_prior
 from aeroio.geometry import GRAVITY
 from aeroio.log.types import FlightLog, GroundTruth, Imu
 
@@ -42,3 +42,16 @@ def test_fit_biases_over_two_logs_gives_mean_and_spread(rolling):
     np.testing.assert_allclose(fit["acc_bias"], B_ACC + [0.01, 0, 0], atol=3e-3)
     np.testing.assert_allclose(fit["acc_spread"], [0.01, 0, 0], atol=1e-6)
     np.testing.assert_allclose(fit["gyr_bias"], B_GYR, atol=1e-6)
+
+
+def test_the_platform_prior_keeps_only_the_biases_the_flights_agree_on():
+    """Per axis, a bias whose spread between flights is under half its size is the platform's
+    (kept); one that changes more from flight to flight is a turn-on bias (zero), whatever its
+    sign."""
+    mean = np.array([0.10, -0.10, 0.10])
+    spread = np.array([0.04, 0.06, 0.15])  # 0.4, 0.6 and 1.5 times the bias
+    fit = {"acc_bias": mean, "acc_spread": spread, "gyr_bias": -mean[::-1],
+           "gyr_spread": spread[::-1]}
+    acc, gyr = platform_prior(fit)
+    np.testing.assert_array_equal(acc, [0.10, 0.0, 0.0])
+    np.testing.assert_array_equal(gyr, [0.0, 0.0, -0.10])
