@@ -121,8 +121,8 @@ def compute(t: np.ndarray, p: np.ndarray, v: np.ndarray, gt: GroundTruth,
 
 
 def heading_error_deg(t: np.ndarray, q: np.ndarray, gt: GroundTruth) -> np.ndarray:
-    """(K,) heading error of an attitude estimate, degrees: the world-z component of the
-    rotation vector of R̂_k R_kᵀ (the part velocity updates cannot observe), unwrapped."""
+    """(K,) heading error of an attitude estimate, degrees: the ZYX yaw of R̂_k R_kᵀ, its turn
+    about world z (the part velocity updates cannot observe), unwrapped."""
     _, qg, _ = gt_at(gt, t)
     d = Rotation.from_quat(q) * Rotation.from_quat(qg).inv()
     yaw = d.as_euler("ZYX")[:, 0]
