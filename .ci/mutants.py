@@ -266,6 +266,9 @@ MUTANTS = [
      "lag -= 0.5 * (c0 - c2) / den * float(lags[1] - lags[0])", "tests/data/test_reference.py"),
     ("the reference check's IMU integrated without gravity", "data/reference.py",
      "apply(imu.acc[keep]) + GRAVITY", "apply(imu.acc[keep])", "tests/data/test_reference.py"),
+    ("motor commands written to the native format without their flag (read back as speeds)",
+     "log/native.py", '                g.attrs["command"] = bool(stream.command)\n', "",
+     "tests/log/test_native.py"),
 ]
 
 

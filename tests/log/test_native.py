@@ -20,6 +20,21 @@ def test_round_trip_is_lossless(tmp_path, circle_log):
     assert back.rotors.collective == log.rotors.collective and back.origin == str(path)
 
 
+@pytest.mark.parametrize("kind", ["collective", "command"])
+def test_what_the_rotor_columns_hold_reads_back(tmp_path, circle_log, kind):
+    """Not only the default: a collective speed, or motor commands (fractions 0..1, not rad/s),
+    stay what they are through the native format (a command log read back as speeds would feed
+    0..1 rad/s to a speed network)."""
+    from aeroio.log.types import Rotors
+
+    r = circle_log.rotors
+    speed = r.speed / r.speed.max() if kind == "command" else r.speed
+    log = circle_log.replace(rotors=Rotors(r.t, speed, **{kind: True}))
+    back = read_native(write_native(log, tmp_path / "f.h5")).rotors
+    assert (back.collective, back.command) == (kind == "collective", kind == "command")
+    np.testing.assert_array_equal(back.speed, speed)
+
+
 def test_truncated_file_gives_one_line_error(tmp_path, circle_log):
     path = write_native(circle_log, tmp_path / "f.h5")
     data = path.read_bytes()
