@@ -269,6 +269,9 @@ MUTANTS = [
     ("motor commands written to the native format without their flag (read back as speeds)",
      "log/native.py", '                g.attrs["command"] = bool(stream.command)\n', "",
      "tests/log/test_native.py"),
+    ("tune turns a sensor off for any gain on a validation part seconds long",
+     "eval/tune.py", "margin = off_margin if x is False else 0.0", "margin = 0.0",
+     "tests/eval/test_tune.py -k margin"),
 ]
 
 

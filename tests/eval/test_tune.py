@@ -169,3 +169,25 @@ def test_a_final_fit_is_tuned_on_the_val_split_of_a_model_trained_without_it(
     np.testing.assert_allclose(load_settings(final).sigma_scale,
                                _sigma_scale([tiny_run, second]), rtol=1e-9)
     assert not np.allclose(_sigma_scale([second]), _sigma_scale([tiny_run]))
+
+
+def test_the_sensor_stage_judges_each_sensor_at_its_best_noise_and_turns_it_off_only_by_a_margin(
+        monkeypatch):
+    """A synthetic objective: the barometer at σ 3 m beats it at the default σ, and off beats
+    both by 4 % (inside the margin: kept on, at σ 3); the magnetometer off wins by 15 % (off).
+    The noise is searched before the switch, so the barometer is judged at σ 3."""
+    from aeroio.eval import tune as T
+
+    def objective(cases, cfg, aided=False):
+        j = 1.0 if cfg.mag else 0.85
+        j *= 0.96 * 0.9 if not cfg.baro else (0.9 if cfg.baro_sigma == 3.0 else 1.0)
+        return j, []
+
+    monkeypatch.setattr(T, "objective", objective)
+    trail: list[dict] = []
+    start = FilterConfig()
+    cfg, j, _ = T._descend([], start, objective([], start)[0], [], T.SENSOR_GRIDS, trail,
+                           lambda name: None, aided=True, off_margin=T.SWITCH_OFF_MARGIN)
+    assert (cfg.mag, cfg.baro, cfg.baro_sigma) == (False, True, 3.0)
+    assert [s["option"] for s in trail] == ["baro_sigma", "mag"]
+    assert j == pytest.approx(0.85 * 0.9)

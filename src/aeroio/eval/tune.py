@@ -16,8 +16,9 @@
    computed once per log and every candidate costs one filter run.
 
 4. **Sensors.** Where the validation logs have a magnetometer or barometer, one more pass over
-   :data:`SENSOR_GRIDS` (whether to fuse each, the magnetometer's form and σ, the barometer's σ
-   and bias walk) with them fused and GPS left out: the filter a GPS outage leaves.
+   :data:`SENSOR_GRIDS` (the magnetometer's form and σ, the barometer's σ and bias walk, then
+   whether to fuse each: off only where that is better by :data:`SWITCH_OFF_MARGIN`) with them
+   fused and GPS left out: the filter a GPS outage leaves.
 
 The chosen :class:`FilterConfig` and a report (validation figures, calibration, the search
 path) are stored with the checkpoint (:mod:`aeroio.filter.settings`)."""
@@ -66,15 +67,22 @@ STARTS: tuple[dict, ...] = (
 """Starting points of the coordinate descent (the objective has several local minima)."""
 
 SENSOR_GRIDS: dict[str, tuple[float | bool, ...]] = {
-    "mag": (True, False),
     "mag_3d": (True, False),
     "mag_sigma": (0.02, 0.05, 0.1, 0.2),
-    "baro": (True, False),
     "baro_sigma": (0.5, 1.0, 1.5, 3.0),
     "baro_bias_rw": (0.003, 0.01, 0.03),
+    "mag": (True, False),
+    "baro": (True, False),
 }
 """Candidates of the sensor stage (logs with a magnetometer or barometer): searched with the
-network and those sensors fused and GPS left out — the filter a GPS outage leaves."""
+network and those sensors fused and GPS left out — the filter a GPS outage leaves. Each
+sensor's form and noise come before the switch that turns it off, so that it is judged at its
+best settings, not at the defaults."""
+SWITCH_OFF_MARGIN = 0.1
+"""A sensor is turned off only where that lowers the objective by more than this fraction: a
+validation part lasts seconds, and what a barometer or magnetometer holds (height, heading)
+shows over the minutes an outage lasts (the FSYR octocopter's barometer errs 2–4 m in fast
+flight and halves the height error of a 23 s outage all the same: docs/results.md)."""
 
 
 @dataclass(frozen=True)
@@ -117,12 +125,13 @@ def calibrate_sigma(logs: list[FlightLog], meas: list[Measurements]) -> np.ndarr
 
 
 def _descend(cases: list[_Case], cur: FilterConfig, cur_j: float, cur_rows: list[dict],
-             grids: dict, trail: list[dict], tick: Callable[[str], None], aided: bool = False
-             ) -> tuple[FilterConfig, float, list[dict]]:
+             grids: dict, trail: list[dict], tick: Callable[[str], None], aided: bool = False,
+             off_margin: float = 0.0) -> tuple[FilterConfig, float, list[dict]]:
     """One coordinate-descent pass over ``grids`` from ``cur`` (objective ``cur_j``, its rows
     ``cur_rows``): each option's candidates in turn, a better one kept (and appended to
-    ``trail``); ``tick(option)`` before each candidate. Returns the settings reached, their
-    objective and rows."""
+    ``trail``) — a switch to False only when better by the fraction ``off_margin``;
+    ``tick(option)`` before each candidate. Returns the settings reached, their objective and
+    rows."""
     for name, values in grids.items():
         for x in values:
             tick(name)
@@ -130,7 +139,8 @@ def _descend(cases: list[_Case], cur: FilterConfig, cur_j: float, cur_rows: list
                 continue
             cand = FilterConfig.from_dict({**asdict(cur), name: x})
             j, rows = objective(cases, cand, aided)
-            if j < cur_j - 1e-6:
+            margin = off_margin if x is False else 0.0
+            if j < cur_j * (1.0 - margin) - 1e-6:
                 cur, cur_j, cur_rows = cand, j, rows
                 trail.append({"option": name, "value": x, "objective": j})
     return cur, cur_j, cur_rows
@@ -281,7 +291,7 @@ def tune(checkpoint: str | Path, tcfg: TuneConfig = TuneConfig(),
                 progress(f"tuning {name} (sensors)", done, total)
 
         cfg, _, _ = _descend(cases, cfg, cur_j, cur_rows, SENSOR_GRIDS, sensors, say,
-                             aided=True)
+                             aided=True, off_margin=SWITCH_OFF_MARGIN)
     report = {
         "split": tcfg.split, "objective": best,
         "objective_definition": "mean over logs of (ATE_EKF/ATE_Net + AVE_EKF/AVE_Net)/2",
