@@ -199,3 +199,20 @@ def test_geodetic_to_enu_against_the_ellipsoids_radii_of_curvature(lat0, lon0):
     np.testing.assert_allclose(enu, want, atol=5e-3)
     back = enu_to_geodetic(enu, lat0, lon0, h0)
     np.testing.assert_allclose(np.stack(back, 1), np.stack([lat, lon, alt], 1), atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_true_runs_are_the_runs_itertools_groups(seed):
+    import itertools
+
+    from aeroio.geometry import true_runs
+
+    mask = np.random.default_rng(seed).random(60) < 0.5
+    want, i = [], 0
+    for value, group in itertools.groupby(mask):
+        n = len(list(group))
+        if value:
+            want.append((i, i + n))
+        i += n
+    assert true_runs(mask) == want
+    assert true_runs(np.zeros(4, bool)) == [] and true_runs(np.ones(3, bool)) == [(0, 3)]

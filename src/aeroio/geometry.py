@@ -61,6 +61,12 @@ def median_rate(t: np.ndarray) -> float:
     return 1.0 / median_interval(t)
 
 
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) index pairs of every run of True in the boolean ``mask`` (N,), in order."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
 def erpm_to_rad_s(erpm: np.ndarray, poles: float) -> np.ndarray:
     """Mechanical rad/s of a motor's electrical RPM: an electrical turn is one pole pair's, so
     ω = eRPM / (poles / 2) · 2π/60 for a motor with ``poles`` magnet poles (14 on most racing

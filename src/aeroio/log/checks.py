@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from aeroio.geometry import G0, GRAVITY, median_rate
+from aeroio.geometry import G0, GRAVITY, median_rate, true_runs
 from aeroio.log.resample import lowpass, resample
 from aeroio.log.types import FlightLog, reference_kind
 
@@ -182,9 +182,8 @@ def flight_intervals(log: FlightLog, min_length: float = 1.0) -> tuple[str, list
         k = max(1, round(median_rate(t)))
         on = np.convolve(g, np.ones(k) / k, mode="same") > MOVING_GYRO
         how = "IMU moving"
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
     spans: list[tuple[float, float]] = []
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in true_runs(on):
         if spans and t[a] - spans[-1][1] < min_length:
             spans[-1] = (spans[-1][0], float(t[b - 1]))
         else:

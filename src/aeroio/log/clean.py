@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeroio.errors import LogError
+from aeroio.geometry import true_runs
 
 
 @dataclass(frozen=True)
@@ -63,12 +64,6 @@ DROPOUT_FRACTION = 0.1
 dropped out."""
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) of every run of True in ``mask``."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-
-
 def drop_rotor_dropouts(t: np.ndarray, speed: np.ndarray, policy: GapPolicy
                         ) -> tuple[np.ndarray, list[str]]:
     """Keep-mask (M,) of rotor packets ``speed`` (M, n) rad/s at ``t`` (M,) s without telemetry
@@ -89,11 +84,11 @@ def drop_rotor_dropouts(t: np.ndarray, speed: np.ndarray, policy: GapPolicy
     turning = speed >= 0.5 * med[:, None]
     lost = np.zeros(t.size, bool)
     for j in np.flatnonzero(low.any(axis=0)):
-        for a, b in _runs(low[:, j]):
+        for a, b in true_runs(low[:, j]):
             if a > 0 and b < t.size and turning[a - 1, j] and turning[b, j]:
                 lost[a:b] = True  # else spinning up, stopping, or at the log's edge
     longest = []
-    for a, b in _runs(lost):  # the packets of every motor's dropouts together
+    for a, b in true_runs(lost):  # the packets of every motor's dropouts together
         if b < t.size and t[b] - t[a - 1] <= policy.rotors:  # the gap left once they are out
             keep[a:b] = False
         else:
